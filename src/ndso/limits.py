@@ -1,0 +1,130 @@
+"""Joint limits at the three levels (angle, velocity, acceleration), validated on construction."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from ._validate import finite_array
+from .exceptions import LimitError
+
+__all__ = ["JointLimits"]
+
+_FIELDS = (
+    "angle_lower", "angle_upper", "velocity_lower", "velocity_upper",
+    "acceleration_lower", "acceleration_upper",
+)
+
+
+@dataclass(frozen=True)
+class JointLimits:
+    """Per-joint bounds θ± [rad], θ̇± [rad/s], θ̈± [rad/s²] of one arm (or a stacked system).
+
+    Checks on construction: equal lengths, finite values, lower < upper at every level, and
+    0 inside the velocity and acceleration ranges (a joint must be able to rest and stop).
+    ``name`` labels the arm in error messages; joints are numbered from 1 in messages.
+    """
+
+    angle_lower: np.ndarray
+    angle_upper: np.ndarray
+    velocity_lower: np.ndarray
+    velocity_upper: np.ndarray
+    acceleration_lower: np.ndarray
+    acceleration_upper: np.ndarray
+    name: str = "arm"
+
+    def __post_init__(self) -> None:
+        n = None
+        for f in _FIELDS:
+            arr = finite_array(f"{f} of arm {self.name!r}", getattr(self, f))
+            if arr.ndim != 1:
+                raise LimitError(f"{f} of arm {self.name!r} must be a vector, got shape {arr.shape}")
+            if n is None:
+                n = arr.shape[0]
+            elif arr.shape[0] != n:
+                raise LimitError(f"{f} of arm {self.name!r} has {arr.shape[0]} joints, expected {n}")
+            object.__setattr__(self, f, arr)
+        for level in ("angle", "velocity", "acceleration"):
+            lo, hi = getattr(self, f"{level}_lower"), getattr(self, f"{level}_upper")
+            bad = np.flatnonzero(lo >= hi)
+            if bad.size:
+                i = int(bad[0])
+                raise LimitError(
+                    f"arm {self.name!r} joint {i + 1}: {level} lower limit {lo[i]} must be below "
+                    f"the upper limit {hi[i]}"
+                )
+            if level != "angle":
+                bad = np.flatnonzero((lo >= 0) | (hi <= 0))
+                if bad.size:
+                    i = int(bad[0])
+                    raise LimitError(
+                        f"arm {self.name!r} joint {i + 1}: {level} limits [{lo[i]}, {hi[i]}] must "
+                        f"contain 0 (lower < 0 < upper)"
+                    )
+
+    @classmethod
+    def uniform(cls, angle_lower: Sequence[float], angle_upper: Sequence[float], velocity: float,
+                acceleration: float, name: str = "arm") -> JointLimits:
+        """Angle limits per joint and symmetric ±velocity, ±acceleration for every joint."""
+        lo = np.asarray(angle_lower, dtype=float)
+        n = lo.shape[0]
+        return cls(lo, np.asarray(angle_upper, float), -velocity * np.ones(n), velocity * np.ones(n),
+                   -acceleration * np.ones(n), acceleration * np.ones(n), name)
+
+    @classmethod
+    def from_dict(cls, data: dict, name: str = "arm") -> JointLimits:
+        """From a mapping with the six field names as keys (lists of numbers)."""
+        missing = [f for f in _FIELDS if f not in data]
+        if missing:
+            raise LimitError(f"limits of arm {name!r} miss {', '.join(missing)}")
+        unknown = sorted(set(data) - set(_FIELDS))
+        if unknown:
+            raise LimitError(f"limits of arm {name!r}: unknown keys {unknown}; valid: {', '.join(_FIELDS)}")
+        return cls(*(data[f] for f in _FIELDS), name=name)
+
+    def to_dict(self) -> dict[str, list[float]]:
+        return {f: getattr(self, f).tolist() for f in _FIELDS}
+
+    @property
+    def n_joints(self) -> int:
+        return int(self.angle_lower.shape[0])
+
+    @staticmethod
+    def concatenate(parts: Sequence[JointLimits], name: str = "stacked") -> JointLimits:
+        """Stack the limits of several arms in order (the NDSO combined limits (50)–(52))."""
+        return JointLimits(*(np.concatenate([getattr(p, f) for p in parts]) for f in _FIELDS), name=name)
+
+    def check_state(self, q: object, dq: object | None = None, margin: float = 0.0) -> None:
+        """Raise :class:`LimitError` naming the arm and joint if ``q`` (or ``dq``) is outside.
+
+        ``margin`` [rad] shrinks the angle range on both sides (the scheme's critical area ϑ).
+        """
+        qv = finite_array(f"joint angles of arm {self.name!r}", q, (self.n_joints,))
+        lo, hi = self.angle_lower + margin, self.angle_upper - margin
+        bad = np.flatnonzero((qv < lo) | (qv > hi))
+        if bad.size:
+            i = int(bad[0])
+            raise LimitError(
+                f"arm {self.name!r} joint {i + 1}: angle {qv[i]:.6g} rad is outside its limits "
+                f"[{lo[i]:.6g}, {hi[i]:.6g}] rad"
+            )
+        if dq is not None:
+            dv = finite_array(f"joint velocities of arm {self.name!r}", dq, (self.n_joints,))
+            bad = np.flatnonzero((dv < self.velocity_lower) | (dv > self.velocity_upper))
+            if bad.size:
+                i = int(bad[0])
+                raise LimitError(
+                    f"arm {self.name!r} joint {i + 1}: velocity {dv[i]:.6g} rad/s is outside its "
+                    f"limits [{self.velocity_lower[i]:.6g}, {self.velocity_upper[i]:.6g}] rad/s"
+                )
+
+    def excess(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> dict[str, float]:
+        """Largest excess beyond any bound over sampled series (k, n) [rad, rad/s, rad/s²]; 0 if inside."""
+        out = {}
+        for level, arr in (("angle", q), ("velocity", dq), ("acceleration", ddq)):
+            lo, hi = getattr(self, f"{level}_lower"), getattr(self, f"{level}_upper")
+            ex = np.maximum(np.max(arr - hi, initial=0.0), np.max(lo - arr, initial=0.0))
+            out[level] = float(max(ex, 0.0))
+        return out

@@ -1,0 +1,20 @@
+"""Task paths: desired end-effector r_d(t), ṙ_d(t), r̈_d(t) of one arm over [0, T]."""
+
+from .base import CLOSURE_TOL_M, Path
+from .derived import FunctionPath, MirroredPath, ScaledPath
+from .shapes import (
+    NUMBER_47_HEIGHT_M,
+    PENTAGRAM_RADIUS_M,
+    CirclePath,
+    circle,
+    number_47,
+    pentagram,
+    plane_axes,
+)
+from .strokes import WaypointPath, cycloidal
+
+__all__ = [
+    "CLOSURE_TOL_M", "Path", "FunctionPath", "MirroredPath", "ScaledPath", "CirclePath",
+    "circle", "number_47", "pentagram", "plane_axes", "WaypointPath", "cycloidal",
+    "NUMBER_47_HEIGHT_M", "PENTAGRAM_RADIUS_M",
+]

@@ -1,0 +1,19 @@
+"""Robot models: DH chains, multi-arm systems, compiled kinematics and shipped presets."""
+
+from .chain import DHTable, MultiArm, SerialChain, transform_from_xyz_rpy
+from .presets import (
+    DEFAULT_SEPARATION_M,
+    ROBOTS,
+    dual_arm,
+    load_dh,
+    mirror_configuration,
+    pa10_chain,
+    paper_initial_state,
+    paper_limits,
+)
+
+__all__ = [
+    "DHTable", "MultiArm", "SerialChain", "transform_from_xyz_rpy", "DEFAULT_SEPARATION_M",
+    "ROBOTS", "dual_arm", "load_dh", "mirror_configuration", "pa10_chain",
+    "paper_initial_state", "paper_limits",
+]
