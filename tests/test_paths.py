@@ -82,11 +82,12 @@ def test_coupled_accelerations_are_scaled():
 
 
 def test_pentagram_geometry():
-    p = pentagram(START, radius=0.1)
+    p = pentagram(START, radius=0.1, u_axis=[0, 1, 0], v_axis=[0, 0, 1])
     v = p.waypoints
     sides = np.linalg.norm(np.diff(v, axis=0), axis=1)
     np.testing.assert_allclose(sides, 2 * 0.1 * np.sin(2 * np.pi / 5), rtol=1e-12)
     np.testing.assert_allclose(v[:, 0], START[0])  # lies in the y-z plane
+    np.testing.assert_allclose(v[0], START)
     np.testing.assert_allclose(p.stroke_durations, 0.8)
 
 

@@ -4,11 +4,14 @@ Choices (the paper gives no formulas; see SPEC §5 and docs/paths.md):
 
 * **Pentagram** — a regular five-pointed star drawn as 5 straight cycloidal strokes
   (vertex order 0 → 2 → 4 → 1 → 3 → 0), T = 4 s (0.8 s per stroke). The start point is the
-  top vertex; the star lies in the plane spanned by ``u_axis`` (horizontal) and ``v_axis``
-  (vertical), by default the world y–z plane, i.e. the vertical plane facing the other arm.
-  The default circumradius (``PENTAGRAM_RADIUS_M``) was chosen by measurement so that the
-  scheme without limits (set 2) exceeds ±6 rad/s² while full NDSO (set 4) stays feasible and
-  inside every limit; ``benchmarks/pentagram_window.py`` measures that window.
+  top vertex; the star lies in the plane spanned by ``u_axis`` and ``v_axis``. The default
+  plane (``DEFAULT_U_AXIS``, ``DEFAULT_V_AXIS``) contains the world x axis (towards the other
+  arm) and is tilted 45° between the horizontal y axis and the vertical: of the planes we
+  measured (x–z, y–z, x–y, three tilted ones) it leaves the widest window in which the scheme
+  without limits (set 2) exceeds ±6 rad/s² while full NDSO (set 4) stays feasible, and it has
+  the smallest drift. The default circumradius (``PENTAGRAM_RADIUS_M`` = 0.182 m) sits inside
+  that window, which is narrow (≈0.178–0.185 m with the LVI-PDNN, λ_v = 20, λ_p = 400);
+  ``benchmarks/pentagram_window.py`` measures it.
 * **Number "47"** — the strokes of a 4 and a 7 and a closing stroke back to the start,
   T = 2 s, stroke times ∝ √length (equal peak acceleration on every stroke).
 * **Circle** — φ(t) = 2π sin²(πt/(2T)); its acceleration is not zero at t = 0 and T.
@@ -25,19 +28,22 @@ from .strokes import WaypointPath
 
 __all__ = [
     "pentagram", "number_47", "circle", "CirclePath", "plane_axes",
-    "PENTAGRAM_RADIUS_M", "NUMBER_47_HEIGHT_M",
+    "PENTAGRAM_RADIUS_M", "NUMBER_47_HEIGHT_M", "DEFAULT_U_AXIS", "DEFAULT_V_AXIS",
 ]
 
 #: Default pentagram circumradius [m] (see module docstring for how it was chosen).
-PENTAGRAM_RADIUS_M = 0.1
-#: Default height of the "47" [m].
-NUMBER_47_HEIGHT_M = 0.08
+PENTAGRAM_RADIUS_M = 0.182
+#: Default height of the "47" [m]: its peak joint accelerations reach ≈6 rad/s² at T = 2 s.
+NUMBER_47_HEIGHT_M = 0.041
+#: Default drawing plane: world x and the 45° diagonal between world y and z.
+DEFAULT_U_AXIS = (1.0, 0.0, 0.0)
+DEFAULT_V_AXIS = (0.0, 0.5**0.5, 0.5**0.5)
 
-_Y = (0.0, 1.0, 0.0)
-_Z = (0.0, 0.0, 1.0)
+_U = DEFAULT_U_AXIS
+_V = DEFAULT_V_AXIS
 
 
-def plane_axes(u_axis: object = _Y, v_axis: object = _Z) -> tuple[np.ndarray, np.ndarray]:
+def plane_axes(u_axis: object = _U, v_axis: object = _V) -> tuple[np.ndarray, np.ndarray]:
     """Validate two orthonormal in-plane axes (world frame) and return them as arrays."""
     u = finite_array("u_axis", u_axis, (3,))
     v = finite_array("v_axis", v_axis, (3,))
@@ -52,7 +58,7 @@ def _place(points_2d: np.ndarray, start: np.ndarray, u: np.ndarray, v: np.ndarra
 
 
 def pentagram(start: object, radius: float = PENTAGRAM_RADIUS_M, duration: float = 4.0,
-              u_axis: object = _Y, v_axis: object = _Z) -> WaypointPath:
+              u_axis: object = _U, v_axis: object = _V) -> WaypointPath:
     """Five-pointed star of circumradius ``radius`` [m] starting at its top vertex ``start``."""
     p0 = finite_array("start", start, (3,))
     R = positive("pentagram radius [m]", radius)
@@ -64,7 +70,7 @@ def pentagram(start: object, radius: float = PENTAGRAM_RADIUS_M, duration: float
 
 
 def number_47(start: object, height: float = NUMBER_47_HEIGHT_M, duration: float = 2.0,
-              u_axis: object = _Y, v_axis: object = _Z) -> WaypointPath:
+              u_axis: object = _U, v_axis: object = _V) -> WaypointPath:
     """The digits "4" and "7" (height ``height`` [m]) as one closed chain of strokes.
 
     Starts at the foot of the 4's vertical bar: up the bar, down its diagonal, across its
@@ -81,8 +87,8 @@ def number_47(start: object, height: float = NUMBER_47_HEIGHT_M, duration: float
 class CirclePath(Path):
     """Circle through ``start`` with centre ``start − radius·u_axis``, φ(t) = 2π sin²(πt/(2T))."""
 
-    def __init__(self, start: object, radius: float, duration: float, u_axis: object = _Y,
-                 v_axis: object = _Z):
+    def __init__(self, start: object, radius: float, duration: float, u_axis: object = _U,
+                 v_axis: object = _V):
         super().__init__(duration)
         self.start_point = finite_array("start", start, (3,))
         self.radius = positive("circle radius [m]", radius)
@@ -104,7 +110,7 @@ class CirclePath(Path):
         return r, dr, ddr
 
 
-def circle(start: object, radius: float = 0.1, duration: float = 4.0, u_axis: object = _Y,
-           v_axis: object = _Z) -> CirclePath:
+def circle(start: object, radius: float = 0.1, duration: float = 4.0, u_axis: object = _U,
+           v_axis: object = _V) -> CirclePath:
     """A :class:`CirclePath`."""
     return CirclePath(start, radius, duration, u_axis, v_axis)

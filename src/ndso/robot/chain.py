@@ -129,6 +129,19 @@ class SerialChain:
                          self.transform_base_to_world, qv, dqv, p, J, Jd)
         return p, J, Jd
 
+    def frame_origins(self, q: object) -> np.ndarray:
+        """World positions [m] of the base and of every frame origin, (n + 1, 3); the last row is f(q).
+
+        For drawing; not used on the simulation's hot path.
+        """
+        from .kernels import _frames
+
+        qv = self._q(q)
+        z = np.empty((self.n_joints, 3))
+        o = np.empty((self.n_joints, 3))
+        p = _frames(self.dh.a, self.dh.alpha, self.dh.d, self.dh.offset, self.transform_base_to_world, qv, z, o)
+        return np.vstack([o, p])
+
     def jacobian(self, q: object) -> np.ndarray:
         """Position Jacobian J(q) = ∂f/∂q [m/rad], shape (3, n)."""
         return self.kinematics(q)[1]

@@ -20,15 +20,26 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["chain_kinematics", "chain_position", "multi_kinematics"]
+__all__ = ["chain_kinematics", "chain_kinematics_into", "chain_position", "multi_kinematics", "multi_kinematics_into"]
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True)
 def _frames(a, alpha, d, offset, base, q, z_out, o_out):
     """Fill z_out (n,3), o_out (n,3) with joint axes/origins; return end-effector position."""
-    n = q.shape[0]
     T = base.copy()
     tmp = np.empty((4, 4))
+    p = np.empty(3)
+    _frames_into(a, alpha, d, offset, base, q, z_out, o_out, T, tmp, p)
+    return p
+
+
+@njit(cache=True)
+def _frames_into(a, alpha, d, offset, base, q, z_out, o_out, T, tmp, p):
+    """As :func:`_frames`, with scratch T, tmp (4,4) and the end-effector position into p (3,)."""
+    n = q.shape[0]
+    for r in range(4):
+        for c in range(4):
+            T[r, c] = base[r, c]
     for i in range(n):
         for k in range(3):
             z_out[i, k] = T[k, 2]
@@ -50,10 +61,8 @@ def _frames(a, alpha, d, offset, base, q, z_out, o_out):
         for r in range(3):
             for c in range(4):
                 T[r, c] = tmp[r, c]
-    p = np.empty(3)
     for k in range(3):
         p[k] = T[k, 3]
-    return p
 
 
 @njit(cache=True)
@@ -71,11 +80,15 @@ def chain_position(a, alpha, d, offset, base, q, p_out):
 def chain_kinematics(a, alpha, d, offset, base, q, dq, p_out, J_out, Jd_out):
     """f(q) into p_out (3,), J(q) into J_out (3,n), J̇(q, q̇) into Jd_out (3,n)."""
     n = q.shape[0]
-    z = np.empty((n, 3))
-    o = np.empty((n, 3))
-    p = _frames(a, alpha, d, offset, base, q, z, o)
-    for k in range(3):
-        p_out[k] = p[k]
+    chain_kinematics_into(a, alpha, d, offset, base, q, dq, p_out, J_out, Jd_out,
+                          np.empty((n, 3)), np.empty((n, 3)), np.empty((4, 4)), np.empty((4, 4)))
+
+
+@njit(cache=True)
+def chain_kinematics_into(a, alpha, d, offset, base, q, dq, p, J_out, Jd_out, z, o, T, tmp):
+    """As :func:`chain_kinematics` with caller-owned scratch z, o (n,3) and T, tmp (4,4)."""
+    n = q.shape[0]
+    _frames_into(a, alpha, d, offset, base, q, z, o, T, tmp, p)
     # Jacobian columns
     for i in range(n):
         rx = p[0] - o[i, 0]
@@ -85,44 +98,47 @@ def chain_kinematics(a, alpha, d, offset, base, q, dq, p_out, J_out, Jd_out):
         J_out[1, i] = z[i, 2] * rx - z[i, 0] * rz
         J_out[2, i] = z[i, 0] * ry - z[i, 1] * rx
     # end-effector velocity ḟ = J q̇
-    fd = np.zeros(3)
+    fd0 = 0.0
+    fd1 = 0.0
+    fd2 = 0.0
     for i in range(n):
-        for k in range(3):
-            fd[k] += J_out[k, i] * dq[i]
-    w = np.zeros(3)  # angular velocity of frame i (sum over joints before i)
-    od = np.zeros(3)  # velocity of origin o_i
+        fd0 += J_out[0, i] * dq[i]
+        fd1 += J_out[1, i] * dq[i]
+        fd2 += J_out[2, i] * dq[i]
+    w0 = w1 = w2 = 0.0  # angular velocity of frame i (sum over joints before i)
+    od0 = od1 = od2 = 0.0  # velocity of origin o_i
     for i in range(n):
         if i > 0:
             # ȯ_i = ȯ_{i-1} + ω_{i} × (o_i − o_{i-1}) where ω_i includes joint i-1
             dx = o[i, 0] - o[i - 1, 0]
             dy = o[i, 1] - o[i - 1, 1]
             dz = o[i, 2] - o[i - 1, 2]
-            od0 = od[0] + w[1] * dz - w[2] * dy
-            od1 = od[1] + w[2] * dx - w[0] * dz
-            od2 = od[2] + w[0] * dy - w[1] * dx
-            od[0] = od0
-            od[1] = od1
-            od[2] = od2
+            n0 = od0 + w1 * dz - w2 * dy
+            n1 = od1 + w2 * dx - w0 * dz
+            n2 = od2 + w0 * dy - w1 * dx
+            od0 = n0
+            od1 = n1
+            od2 = n2
         # ż_i = ω_i × z_i
         zx = z[i, 0]
         zy = z[i, 1]
         zz = z[i, 2]
-        zdx = w[1] * zz - w[2] * zy
-        zdy = w[2] * zx - w[0] * zz
-        zdz = w[0] * zy - w[1] * zx
+        zdx = w1 * zz - w2 * zy
+        zdy = w2 * zx - w0 * zz
+        zdz = w0 * zy - w1 * zx
         rx = p[0] - o[i, 0]
         ry = p[1] - o[i, 1]
         rz = p[2] - o[i, 2]
-        vx = fd[0] - od[0]
-        vy = fd[1] - od[1]
-        vz = fd[2] - od[2]
+        vx = fd0 - od0
+        vy = fd1 - od1
+        vz = fd2 - od2
         Jd_out[0, i] = (zdy * rz - zdz * ry) + (zy * vz - zz * vy)
         Jd_out[1, i] = (zdz * rx - zdx * rz) + (zz * vx - zx * vz)
         Jd_out[2, i] = (zdx * ry - zdy * rx) + (zx * vy - zy * vx)
         # add joint i's rotation for the next frame
-        w[0] += dq[i] * zx
-        w[1] += dq[i] * zy
-        w[2] += dq[i] * zz
+        w0 += dq[i] * zx
+        w1 += dq[i] * zy
+        w2 += dq[i] * zz
 
 
 @njit(cache=True)
@@ -133,13 +149,25 @@ def multi_kinematics(a, alpha, d, offset, bases, starts, q, dq, f_out, J_out, Jd
     q[starts[k]:starts[k+1]] and rows 3k:3k+3 of f_out (3K,), J_out and Jd_out (3K, N).
     J_out and Jd_out are block-diagonal; entries outside the blocks are set to zero.
     """
-    K = bases.shape[0]
+    n = q.shape[0]
     J_out[:, :] = 0.0
     Jd_out[:, :] = 0.0
+    multi_kinematics_into(a, alpha, d, offset, bases, starts, q, dq, f_out, J_out, Jd_out,
+                          np.empty((n, 3)), np.empty((n, 3)), np.empty((4, 4)), np.empty((4, 4)))
+
+
+@njit(cache=True)
+def multi_kinematics_into(a, alpha, d, offset, bases, starts, q, dq, f_out, J_out, Jd_out, z, o, T, tmp):
+    """As :func:`multi_kinematics` with caller-owned scratch (z, o (N,3); T, tmp (4,4)).
+
+    Writes only the diagonal blocks of J_out and Jd_out: the caller keeps the rest at zero.
+    """
+    K = bases.shape[0]
     for k in range(K):
         s = starts[k]
         e = starts[k + 1]
-        chain_kinematics(
+        chain_kinematics_into(
             a[s:e], alpha[s:e], d[s:e], offset[s:e], bases[k], q[s:e], dq[s:e],
             f_out[3 * k : 3 * k + 3], J_out[3 * k : 3 * k + 3, s:e], Jd_out[3 * k : 3 * k + 3, s:e],
+            z[s:e], o[s:e], T, tmp,
         )

@@ -1,0 +1,64 @@
+"""An animation of the arms drawing their paths (GIF through Pillow, MP4 where ffmpeg exists)."""
+
+from __future__ import annotations
+
+import os
+import shutil
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib import animation  # noqa: E402
+
+from .config import Experiment  # noqa: E402
+from .exceptions import ConfigError  # noqa: E402
+from .figures import ARM_COLOURS, _equal_box  # noqa: E402
+from .result import SimulationResult, atomic_write  # noqa: E402
+
+__all__ = ["animate"]
+
+
+def animate(exp: Experiment, res: SimulationResult, out: str, frames: int = 80, fps: int = 20) -> str:
+    """Write an animation of ``res`` to ``out`` (.gif, or .mp4 when ffmpeg is installed)."""
+    ext = os.path.splitext(out)[1].lower()
+    if ext not in (".gif", ".mp4"):
+        raise ConfigError(f"animation file must end in .gif or .mp4, got {out!r}")
+    if ext == ".mp4" and shutil.which("ffmpeg") is None:
+        raise ConfigError("writing .mp4 needs ffmpeg on the PATH; write a .gif instead")
+    system = exp.task.system
+    fig = plt.figure(figsize=(6, 5))
+    ax = fig.add_subplot(projection="3d")
+    idx = np.linspace(0, len(res.t) - 1, frames).astype(int)
+    lines, traces = [], []
+    for k, arm in enumerate(system.arms):
+        col = ARM_COLOURS.get(arm.name, "k")
+        rd = res.rd[:, 3 * k:3 * k + 3]
+        ax.plot(rd[:, 0], rd[:, 1], rd[:, 2], "k--", lw=0.6)
+        lines.append(ax.plot([], [], [], "-o", color=col, lw=2, ms=3)[0])
+        traces.append(ax.plot([], [], [], color=col, lw=1.2)[0])
+    _equal_box(ax, np.vstack([res.r.reshape(-1, 3)] + [
+        arm.frame_origins(res.q[i, system.arm_slice(k)]) for i in idx[:: max(1, frames // 10)]
+        for k, arm in enumerate(system.arms)]))
+    title = ax.set_title("")
+
+    def update(f: int):
+        i = idx[f]
+        for k, arm in enumerate(system.arms):
+            p = arm.frame_origins(res.q[i, system.arm_slice(k)])
+            lines[k].set_data_3d(p[:, 0], p[:, 1], p[:, 2])
+            r = res.r[: i + 1, 3 * k:3 * k + 3]
+            traces[k].set_data_3d(r[:, 0], r[:, 1], r[:, 2])
+        title.set_text(f"{exp.id}  t = {res.t[i]:.2f} s")
+        return lines + traces
+
+    anim = animation.FuncAnimation(fig, update, frames=len(idx), blit=False)
+    writer = animation.PillowWriter(fps=fps) if ext == ".gif" else animation.FFMpegWriter(fps=fps)
+
+    def write(tmp: str) -> None:
+        anim.save(tmp, writer=writer)
+
+    atomic_write(out, write)
+    plt.close(fig)
+    return out

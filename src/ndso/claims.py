@@ -1,0 +1,188 @@
+"""The paper's statements of SPEC §6, judged on our own measured runs."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from .result import SimulationResult
+
+__all__ = ["Claim", "judge", "CLAIMS", "EXCESS_TOL", "DRIFT_CEILING_RAD"]
+
+#: Largest limit excess still counted as "inside" (floating-point round-off only).
+EXCESS_TOL = 1e-9
+#: The paper's drift ceilings [rad]: Table 3 (pentagram) and Table 4 ("47").
+DRIFT_CEILING_RAD = {"table3": 6.2e-3, "table4": 2.4e-3}
+
+
+@dataclass(frozen=True)
+class Claim:
+    claim: str
+    paper: str
+    measured: object
+    holds: bool
+
+    def to_dict(self) -> dict:
+        return {"claim": self.claim, "paper": self.paper, "measured": self.measured, "holds": bool(self.holds)}
+
+
+def _err_norm(r: SimulationResult) -> np.ndarray:
+    return np.max([np.linalg.norm(r.position_error(a), axis=1) for a in r.arm_names], axis=0)
+
+
+def _grows(r: SimulationResult) -> tuple[float, float]:
+    """Mean position-error norm over the first and the last quarter of the run [m]."""
+    e = _err_norm(r)
+    k = max(1, len(e) // 4)
+    return float(e[:k].mean()), float(e[-k:].mean())
+
+
+def _max_err(r: SimulationResult) -> float:
+    return max(r.metrics["max_position_error_m"].values())
+
+
+def _final_err(r: SimulationResult) -> float:
+    return max(r.metrics["final_position_error_m"].values())
+
+
+def _inside(r: SimulationResult) -> Claim:
+    ex = r.metrics["max_limit_excess"]
+    worst = max(ex.values())
+    return Claim("inside every joint limit (angle, velocity, acceleration)", "never exceeded",
+                 {k: float(v) for k, v in ex.items()}, worst <= EXCESS_TOL)
+
+
+def _drift_below(r: SimulationResult, ceiling: float, table: str) -> Claim:
+    d = r.metrics["max_abs_drift_rad"]
+    return Claim(f"every |joint drift| below the paper's ceiling ({table})", f"<= {ceiling:g} rad",
+                 float(d), d <= ceiling)
+
+
+def _err_below(r: SimulationResult, ceiling: float) -> Claim:
+    e = _max_err(r)
+    return Claim("position error below the paper's figure", f"<= {ceiling:g} m", float(e), e <= ceiling)
+
+
+def _converging(r: SimulationResult) -> Claim:
+    e = _err_norm(r)
+    return Claim("position error converging at the end (error at T below its maximum)",
+                 "convergent", {"max_m": float(e.max()), "final_m": float(e[-1])}, bool(e[-1] < e.max()))
+
+
+def _reaches_limits(r: SimulationResult) -> Claim:
+    peak = float(np.max(np.abs(r.ddq)))
+    lim = min(float(np.min(np.abs(lm.acceleration_upper))) for lm in r.limits)
+    return Claim("joint accelerations reach the ±6 rad/s² limits", "reach but never exceed",
+                 peak, peak >= lim - 1e-6)
+
+
+def _ends_at_rest(r: SimulationResult, with_acc: bool) -> Claim:
+    v0, vT = float(np.abs(r.dq[0]).max()), float(np.abs(r.dq[-1]).max())
+    meas = {"max|dq(0)|": v0, "max|dq(T)|": vT}
+    ok = v0 <= 1e-9 and vT <= 1e-2
+    what = "joint velocities"
+    if with_acc:
+        a0, aT = float(np.abs(r.ddq[0]).max()), float(np.abs(r.ddq[-1]).max())
+        meas |= {"max|ddq(0)|": a0, "max|ddq(T)|": aT}
+        ok = ok and a0 <= 1e-9 and aT <= 5e-2
+        what += " and accelerations"
+    return Claim(f"{what} start and end at 0 (|dq(T)| <= 1e-2 rad/s, |ddq(T)| <= 5e-2 rad/s²)",
+                 "0 at both ends", meas, ok)
+
+
+def _set1(r, others):
+    base = others["4.1-set4"].metrics["max_abs_drift_rad"]
+    d = r.metrics["max_abs_drift_rad"]
+    return [Claim("final joint state differs from the initial one (drift at least 10x set 4's)",
+                  "joint drift (Fig. 3A)", {"max_abs_drift_rad": d, "ratio_to_set4": d / base}, d >= 10 * base)]
+
+
+def _set2(r, others):
+    ex = r.metrics["max_limit_excess"]["acceleration"]
+    return [_ends_at_rest(r, False),
+            Claim("some joint acceleration exceeds ±6 rad/s²", "exceeds (Fig. 4E,F)",
+                  {"max_acceleration_excess": ex, "max|ddq|": float(np.abs(r.ddq).max())}, ex > EXCESS_TOL)]
+
+
+def _set3(r, others):
+    first, last = _grows(r)
+    e4 = _max_err(others["4.1-set4"])
+    return [Claim("position error larger than with feedback (set 4)", "up to 6e-4 m (Fig. 6)",
+                  {"max_error_m": _max_err(r), "set4_max_error_m": e4}, _max_err(r) > e4),
+            Claim("position error grows over the run (mean of last quarter > first quarter)", "diverging",
+                  {"first_quarter_m": first, "last_quarter_m": last}, last > first)]
+
+
+def _set4(r, others):
+    return [_drift_below(r, DRIFT_CEILING_RAD["table3"], "Table 3"), _inside(r), _reaches_limits(r),
+            _err_below(r, 6e-4), _converging(r),
+            Claim("QP feasible at every instant", "feasible", r.metrics["infeasible_steps"],
+                  r.metrics["infeasible_steps"] == 0)]
+
+
+def _s42(r, others):
+    return [_drift_below(r, DRIFT_CEILING_RAD["table4"], "Table 4"), _err_below(r, 3e-4), _inside(r),
+            _ends_at_rest(r, True)]
+
+
+def _s43(r, others):
+    return [_err_below(r, 6e-4), _converging(r), _drift_below(r, DRIFT_CEILING_RAD["table3"], "Table 3"),
+            _inside(r)]
+
+
+def _s44(r, others):
+    ex = r.metrics["max_limit_excess"]["acceleration"]
+    first, last = _grows(r)
+    ndso = others["4.3"]
+    return [Claim("pseudo-inverse exceeds an acceleration limit", "exceeds (Fig. 10A)",
+                  {"max_acceleration_excess": ex}, ex > EXCESS_TOL),
+            Claim("pseudo-inverse position error grows (mean of last quarter > first quarter)",
+                  "divergent (Fig. 10C)", {"first_quarter_m": first, "last_quarter_m": last}, last > first),
+            Claim("NDSO on the same task stays inside every limit", "stays inside (Fig. 10B,D)",
+                  {k: float(v) for k, v in ndso.metrics["max_limit_excess"].items()},
+                  max(ndso.metrics["max_limit_excess"].values()) <= EXCESS_TOL)]
+
+
+def _s45(r, others):
+    d45 = np.concatenate([r.metrics["drift_rad"][a] for a in r.arm_names])
+    base = others["4.1-set4"]
+    d4 = np.concatenate([base.metrics["drift_rad"][a] for a in base.arm_names])
+    diff = float(np.abs(d45 - d4).max())
+    acc = r.metrics["max_limit_excess"]["acceleration"]
+    e = _max_err(r)
+    return [Claim("drifts close to the unperturbed run (max difference below a tenth of Table 3's ceiling)",
+                  "almost no change (Table 6 vs 3)", {"max_abs_difference_rad": diff}, diff <= 6.2e-4),
+            Claim("accelerations inside ±6 rad/s²", "constrained within the limits (Fig. 12A,B)",
+                  float(acc), acc <= EXCESS_TOL),
+            Claim("position error below 1e-3 m", "< 1e-3 m (Fig. 12C,D)", float(e), e < 1e-3),
+            _converging(r)]
+
+
+Judge = Callable[[SimulationResult, Mapping[str, SimulationResult]], list[Claim]]
+#: experiment id → (the ids it needs, judge)
+CLAIMS: dict[str, tuple[tuple[str, ...], Judge]] = {
+    "4.1-set1": (("4.1-set4",), _set1),
+    "4.1-set2": ((), _set2),
+    "4.1-set3": (("4.1-set4",), _set3),
+    "4.1-set4": ((), _set4),
+    "4.2": ((), _s42),
+    "4.3": ((), _s43),
+    "4.4": (("4.3",), _s44),
+    "4.5": (("4.1-set4",), _s45),
+}
+
+
+def judge(exp_id: str, result: SimulationResult, others: Mapping[str, SimulationResult]) -> list[Claim]:
+    """The claims of ``exp_id`` judged on ``result`` (``others`` holds the runs it compares with).
+
+    Experiments without shipped claims (a user's own) get the generic checks: limits and drift.
+    """
+    if exp_id not in CLAIMS:
+        return [_inside(result)]
+    needs, fn = CLAIMS[exp_id]
+    missing = [n for n in needs if n not in others]
+    if missing:
+        return [Claim(f"(needs the run of {', '.join(missing)} to be judged)", "-", None, False)]
+    return fn(result, others)

@@ -1,0 +1,150 @@
+"""Turn a validated experiment document into a Task, scheme settings, solver and options."""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from importlib import resources
+
+import numpy as np
+
+from ..exceptions import ConfigError, NDSOError
+from ..limits import JointLimits
+from ..paths import MirroredPath, Path, ScaledPath, WaypointPath, circle, number_47, pentagram
+from ..result import SimulationResult
+from ..robot import ROBOTS, dual_arm, paper_initial_state, paper_limits
+from ..scheme import SchemeSettings
+from ..simulate import Progress, SimulationOptions, simulate
+from ..task import Task
+from .loader import load_yaml
+from .schema import validate_experiment
+
+__all__ = ["Experiment", "build_experiment", "load_experiment", "shipped_ids", "shipped_path"]
+
+
+@dataclass
+class Experiment:
+    """A runnable experiment: the validated document and the objects built from it."""
+
+    spec: dict
+    task: Task
+    settings: SchemeSettings
+    solver: str
+    solver_options: dict = field(default_factory=dict)
+    options: SimulationOptions = field(default_factory=SimulationOptions)
+
+    @property
+    def id(self) -> str:
+        return self.spec["id"]
+
+    def run(self, progress: Progress | None = None) -> SimulationResult:
+        res = simulate(self.task, self.settings, self.solver, self.options, progress, **self.solver_options)
+        res.config["experiment"] = {k: v for k, v in self.spec.items() if not k.startswith("_")}
+        return res
+
+
+def _where(spec: dict, key: str) -> str:
+    return f"{spec.get('_file', '<experiment>')}:{spec.get('_lines', {}).get(key, 1)}"
+
+
+def _build_path(spec: dict, arm: str, start: np.ndarray, built: dict[str, Path]) -> Path:
+    p = spec["paths"][arm]
+    axes = {k: p[k] for k in ("u_axis", "v_axis") if k in p}
+    if "shape" in p:
+        dur = p.get("duration", 2.0 if p["shape"] == "number47" else 4.0)
+        if p["shape"] == "pentagram":
+            return pentagram(start, **({"radius": p["radius"]} if "radius" in p else {}), duration=dur, **axes)
+        if p["shape"] == "number47":
+            return number_47(start, **({"height": p["height"]} if "height" in p else {}), duration=dur, **axes)
+        return circle(start, p.get("radius", 0.1), dur, **axes)
+    if "waypoints" in p:
+        pts = start + np.asarray(p["waypoints"], dtype=float)
+        return WaypointPath(pts, p.get("duration"), p.get("durations"), p.get("close", False))
+    ref = p.get("mirror_of", p.get("scaled_from"))
+    if ref not in built:
+        raise ConfigError(f"paths.{arm} refers to arm {ref!r}, which has no path of its own; "
+                          f"arms with paths: {', '.join(built) or 'none'}")
+    if "mirror_of" in p:
+        return MirroredPath(built[ref], start, p.get("axis", 0))
+    return ScaledPath(built[ref], p.get("scale", [1.0, 1.0, 1.0]), start)
+
+
+def build_experiment(spec: dict) -> Experiment:
+    """Build an :class:`Experiment` from a document checked by ``validate_experiment``."""
+    try:
+        return _build(spec)
+    except NDSOError as exc:
+        msg = str(exc)
+        if not msg.startswith(spec.get("_file", "\0")):
+            msg = f"{spec.get('_file', '<experiment>')}: {msg}"
+        raise ConfigError(msg) from exc
+
+
+def _build(spec: dict) -> Experiment:
+    if spec["robot"] not in ROBOTS:
+        raise ConfigError(f"{_where(spec, 'robot')}: unknown robot {spec['robot']!r}; available: {', '.join(ROBOTS)}")
+    system = dual_arm(spec["robot"], **spec.get("layout", {}))
+    names = system.names
+    for key in ("paths",) + tuple(k for k in ("initial_state", "limits") if isinstance(spec[k], dict)):
+        unknown = sorted(set(spec[key]) - set(names))
+        missing = sorted(set(names) - set(spec[key]))
+        if unknown or missing:
+            raise ConfigError(f"{_where(spec, key)}: {key} must name each arm of the layout "
+                              f"({', '.join(names)}); unknown {unknown}, missing {missing}")
+    if isinstance(spec["initial_state"], str):
+        try:
+            q0 = paper_initial_state(spec["initial_state"])
+        except ConfigError as exc:
+            raise ConfigError(f"{_where(spec, 'initial_state')}: {exc}") from None
+    else:
+        q0 = {a: np.asarray(v, dtype=float) for a, v in spec["initial_state"].items()}
+    if isinstance(spec["limits"], str):
+        try:
+            limits = paper_limits(spec["limits"])
+        except ConfigError as exc:
+            raise ConfigError(f"{_where(spec, 'limits')}: {exc}") from None
+    else:
+        limits = {a: JointLimits.from_dict(d, name=a) for a, d in spec["limits"].items()}
+    for a in names:
+        n = system.arms[system.index(a)].n_joints
+        if len(q0[a]) != n:
+            raise ConfigError(f"{_where(spec, 'initial_state')}: arm {a!r} has {n} joints, "
+                              f"initial_state gives {len(q0[a])}")
+    q = np.concatenate([q0[a] for a in names])
+    for k, a in enumerate(names):
+        limits[a].check_state(q[system.arm_slice(k)])
+    f0 = system.positions(q)
+    built: dict[str, Path] = {}
+    order = sorted(names, key=lambda a: ("mirror_of" in spec["paths"][a] or "scaled_from" in spec["paths"][a]))
+    for a in order:
+        k = system.index(a)
+        built[a] = _build_path(spec, a, f0[3 * k:3 * k + 3], built)
+    task = Task(system, built, limits, q0)
+    settings = SchemeSettings(**spec.get("scheme", {}))
+    solver_spec = dict(spec.get("solver", {}))
+    solver = solver_spec.pop("name", "lvi-pdnn")
+    if "seed" in spec and solver == "lvi-pdnn-perturbed":
+        solver_spec.setdefault("seed", spec["seed"])
+    options = SimulationOptions(**spec.get("simulation", {}))
+    return Experiment(spec, task, settings, solver, solver_spec, options)
+
+
+def shipped_ids() -> list[str]:
+    """Ids of the experiments shipped with ndso (files in ``ndso/experiments``)."""
+    files = resources.files("ndso.experiments")
+    return sorted(f.name[:-5] for f in files.iterdir() if f.name.endswith(".yaml"))
+
+
+def shipped_path(exp_id: str) -> str:
+    if exp_id not in shipped_ids():
+        raise ConfigError(f"unknown experiment {exp_id!r}; valid ids: {', '.join(shipped_ids())}")
+    return os.fspath(resources.files("ndso.experiments").joinpath(f"{exp_id}.yaml"))
+
+
+def load_experiment(id_or_file: str | os.PathLike) -> Experiment:
+    """Load a shipped experiment by id, or a user's experiment file by path."""
+    s = os.fspath(id_or_file)
+    path = s if (os.path.sep in s or s.endswith((".yaml", ".yml")) or os.path.exists(s)) else shipped_path(s)
+    if not os.path.exists(path):
+        raise ConfigError(f"no experiment file {path!r}; shipped ids: {', '.join(shipped_ids())}")
+    return build_experiment(validate_experiment(load_yaml(path)))

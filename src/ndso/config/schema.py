@@ -1,0 +1,176 @@
+"""The experiment-file schema: every key, its type and range; errors name file, line and key."""
+
+from __future__ import annotations
+
+import math
+
+from .._expr import number
+from ..exceptions import ConfigError
+from .loader import Located, located_error
+
+__all__ = ["validate_experiment", "TOP_KEYS", "PATH_SHAPES"]
+
+TOP_KEYS = ("id", "title", "paper", "description", "robot", "layout", "initial_state", "limits",
+            "paths", "scheme", "solver", "simulation", "seed", "compare_with")
+REQUIRED = ("id", "robot", "initial_state", "limits", "paths")
+SCHEME_KEYS = {"repetitive": "bool", "limits": "bool", "feedback": "bool", "alpha": "pos",
+               "beta": "pos", "rho_p": "nonneg", "rho_v": "nonneg", "lambda_v": "pos",
+               "lambda_p": "pos", "vartheta": "nonneg", "varpi": "pos"}
+SIMULATION_KEYS = {"duration": "pos", "record_dt": "pos", "control_dt": "pos", "network_dt": "pos",
+                   "kin_every": "posint", "path_node_dt": "pos"}
+SOLVER_KEYS = {"name": "str", "gamma": "pos", "backend": "str", "rcond": "pos", "seed": "nonnegint"}
+LIMIT_KEYS = ("angle_lower", "angle_upper", "velocity_lower", "velocity_upper",
+              "acceleration_lower", "acceleration_upper")
+PATH_SHAPES = {
+    "pentagram": {"radius": "pos", "duration": "pos", "u_axis": "vec3", "v_axis": "vec3"},
+    "number47": {"height": "pos", "duration": "pos", "u_axis": "vec3", "v_axis": "vec3"},
+    "circle": {"radius": "pos", "duration": "pos", "u_axis": "vec3", "v_axis": "vec3"},
+}
+PATH_FORMS = {
+    "shape": None,  # plus the shape's own keys
+    "waypoints": {"waypoints": "points", "duration": "pos", "durations": "posvec", "close": "bool"},
+    "mirror_of": {"mirror_of": "str", "axis": "axis"},
+    "scaled_from": {"scaled_from": "str", "scale": "vec3"},
+}
+
+
+def _keys(node: Located, allowed, what: str) -> dict[str, Located]:
+    if not isinstance(node.value, dict):
+        raise located_error(node, f"{what} must be a mapping of keys to values")
+    for k, v in node.value.items():
+        if k not in allowed:
+            close = _closest(k, allowed)
+            hint = f" (did you mean {close!r}?)" if close else ""
+            raise located_error(v, f"unknown key {k!r} in {what}{hint}; valid: {', '.join(allowed)}")
+    return node.value  # type: ignore[return-value]
+
+
+def _closest(word: str, options) -> str | None:
+    import difflib
+
+    m = difflib.get_close_matches(word, list(options), n=1, cutoff=0.6)
+    return m[0] if m else None
+
+
+def _scalar(node: Located, kind: str, what: str):
+    v = node.value
+    if kind == "bool":
+        if not isinstance(v, bool):
+            raise located_error(node, f"{what} must be true or false, got {v!r}")
+        return v
+    if kind == "str":
+        if not isinstance(v, str) or not v:
+            raise located_error(node, f"{what} must be a non-empty text, got {v!r}")
+        return v
+    if kind in ("posint", "nonnegint"):
+        if isinstance(v, bool) or not isinstance(v, int) or v < (1 if kind == "posint" else 0):
+            sign = "positive" if kind == "posint" else "non-negative"
+            raise located_error(node, f"{what} must be a {sign} integer, got {v!r}")
+        return v
+    if kind == "axis":
+        if v not in (0, 1, 2) or isinstance(v, bool):
+            raise located_error(node, f"{what} must be 0 (x), 1 (y) or 2 (z), got {v!r}")
+        return v
+    if kind in ("pos", "nonneg", "num"):
+        try:
+            x = number(v, what)
+        except ConfigError as exc:
+            raise located_error(node, str(exc)) from None
+        if not math.isfinite(x):
+            raise located_error(node, f"{what} must be finite, got {v!r}")
+        if kind == "pos" and x <= 0:
+            raise located_error(node, f"{what} must be positive, got {x}")
+        if kind == "nonneg" and x < 0:
+            raise located_error(node, f"{what} must be zero or positive, got {x}")
+        return x
+    if kind in ("vec3", "posvec", "numvec"):
+        if not isinstance(v, list) or (kind == "vec3" and len(v) != 3) or not v:
+            want = "a list of 3 numbers" if kind == "vec3" else "a non-empty list of numbers"
+            raise located_error(node, f"{what} must be {want}, got {_plain(node)!r}")
+        sub = "pos" if kind == "posvec" else "num"
+        return [_scalar(e, sub, f"{what}[{i}]") for i, e in enumerate(v)]
+    if kind == "points":
+        if not isinstance(v, list) or len(v) < 2:
+            raise located_error(node, f"{what} must be a list of at least 2 points [dx, dy, dz] in m")
+        return [_scalar(e, "vec3", f"{what}[{i}]") for i, e in enumerate(v)]
+    raise AssertionError(kind)  # pragma: no cover
+
+
+def _plain(node: Located):
+    v = node.value
+    if isinstance(v, dict):
+        return {k: _plain(x) for k, x in v.items()}
+    if isinstance(v, list):
+        return [_plain(x) for x in v]
+    return v
+
+
+def _typed_mapping(node: Located, spec: dict[str, str], what: str) -> dict:
+    return {k: _scalar(v, spec[k], f"{what}.{k}") for k, v in _keys(node, spec, what).items()}
+
+
+def _path(node: Located, arm: str) -> dict:
+    what = f"paths.{arm}"
+    if not isinstance(node.value, dict):
+        raise located_error(node, f"{what} must be a mapping")
+    forms = [f for f in PATH_FORMS if f in node.value]
+    if len(forms) != 1:
+        raise located_error(node, f"{what} needs exactly one of {', '.join(PATH_FORMS)}, got {sorted(node.value)}")
+    form = forms[0]
+    if form == "shape":
+        shape = _scalar(node.value["shape"], "str", f"{what}.shape")
+        if shape not in PATH_SHAPES:
+            raise located_error(node.value["shape"], f"unknown shape {shape!r} in {what}; valid: {', '.join(PATH_SHAPES)}")
+        spec = {"shape": "str", **PATH_SHAPES[shape]}
+        return _typed_mapping(node, spec, what)
+    out = _typed_mapping(node, PATH_FORMS[form], what)  # type: ignore[arg-type]
+    if form == "waypoints" and "duration" not in out and "durations" not in out:
+        raise located_error(node, f"{what}: waypoints need a duration or one duration per stroke")
+    return out
+
+
+def _per_arm(node: Located, what: str, fn) -> dict:
+    if not isinstance(node.value, dict) or not node.value:
+        raise located_error(node, f"{what} must map arm names to values")
+    return {arm: fn(v, arm) for arm, v in node.value.items()}
+
+
+def validate_experiment(root: Located) -> dict:
+    """Check an experiment document and return it as plain, typed Python values."""
+    top = _keys(root, TOP_KEYS, "the experiment")
+    missing = [k for k in REQUIRED if k not in top]
+    if missing:
+        raise located_error(root, f"missing required keys: {', '.join(missing)}")
+    out: dict = {}
+    for k in ("id", "title", "paper", "description", "robot", "compare_with"):
+        if k in top:
+            out[k] = _scalar(top[k], "str", k)
+    if "layout" in top:
+        out["layout"] = _typed_mapping(top["layout"], {"separation": "pos"}, "layout")
+    ist = top["initial_state"]
+    if isinstance(ist.value, str):
+        out["initial_state"] = ist.value
+    else:
+        out["initial_state"] = _per_arm(ist, "initial_state",
+                                        lambda v, a: _scalar(v, "numvec", f"initial_state.{a}"))
+    lim = top["limits"]
+    if isinstance(lim.value, str):
+        out["limits"] = lim.value
+    else:
+        def one(v: Located, arm: str) -> dict:
+            spec = dict.fromkeys(LIMIT_KEYS, "numvec")
+            d = _typed_mapping(v, spec, f"limits.{arm}")
+            miss = [k for k in LIMIT_KEYS if k not in d]
+            if miss:
+                raise located_error(v, f"limits.{arm} misses {', '.join(miss)}")
+            return d
+        out["limits"] = _per_arm(lim, "limits", one)
+    out["paths"] = _per_arm(top["paths"], "paths", _path)
+    out["scheme"] = _typed_mapping(top["scheme"], SCHEME_KEYS, "scheme") if "scheme" in top else {}
+    out["simulation"] = _typed_mapping(top["simulation"], SIMULATION_KEYS, "simulation") if "simulation" in top else {}
+    out["solver"] = _typed_mapping(top["solver"], SOLVER_KEYS, "solver") if "solver" in top else {}
+    if "seed" in top:
+        out["seed"] = _scalar(top["seed"], "nonnegint", "seed")
+    out["_file"] = root.file
+    out["_lines"] = {k: v.line for k, v in top.items()}
+    return out

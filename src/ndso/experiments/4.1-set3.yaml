@@ -1,0 +1,15 @@
+id: "4.1-set3"
+title: "Pentagram without position/velocity feedback (Table 2, set 3)"
+paper: "Fig. 6"
+description: "rho_p = rho_v = 0: the position error is larger than with feedback and grows"
+robot: pa10
+layout: {separation: 1.0}
+initial_state: s4.1
+limits: table1
+paths:
+  L: {shape: pentagram, radius: 0.182, duration: 4.0, u_axis: [1, 0, 0], v_axis: [0, 0.7071067811865476, 0.7071067811865476]}
+  R: {mirror_of: L}
+scheme: {feedback: false}
+solver: {name: lvi-pdnn, gamma: 1.0e5}
+simulation: {duration: 4.0, record_dt: 0.001, network_dt: 5.0e-6, kin_every: 10, control_dt: 0.001}
+compare_with: "4.1-set4"

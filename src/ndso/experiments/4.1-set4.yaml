@@ -1,0 +1,14 @@
+id: "4.1-set4"
+title: "Pentagram, full NDSO (Table 2, set 4)"
+paper: "Figs. 3B, 5, 7, Table 3"
+description: "repetitive criterion, limits and feedback: no drift, inside every limit, tiny error"
+robot: pa10
+layout: {separation: 1.0}
+initial_state: s4.1
+limits: table1
+paths:
+  L: {shape: pentagram, radius: 0.182, duration: 4.0, u_axis: [1, 0, 0], v_axis: [0, 0.7071067811865476, 0.7071067811865476]}
+  R: {mirror_of: L}
+scheme: {rho_p: 1, rho_v: 200}
+solver: {name: lvi-pdnn, gamma: 1.0e5}
+simulation: {duration: 4.0, record_dt: 0.001, network_dt: 5.0e-6, kin_every: 10, control_dt: 0.001}

@@ -1,0 +1,14 @@
+id: "4.3"
+title: "Coupled stars"
+paper: "Fig. 9"
+description: "the right arm's accelerations are (1, 0.5, 0.5) times the left's: an inner star drawn in step"
+robot: pa10
+layout: {separation: 1.0}
+initial_state: s4.3
+limits: table1
+paths:
+  L: {shape: pentagram, radius: 0.103, duration: 4.0, u_axis: [1, 0, 0], v_axis: [0, 0.7071067811865476, 0.7071067811865476]}
+  R: {scaled_from: L, scale: [1, 0.5, 0.5]}
+scheme: {rho_p: 1, rho_v: 200}
+solver: {name: lvi-pdnn, gamma: 1.0e5}
+simulation: {duration: 4.0, record_dt: 0.001, network_dt: 5.0e-6, kin_every: 10, control_dt: 0.001}

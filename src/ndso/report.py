@@ -1,0 +1,101 @@
+"""report.md and a self-contained report.html (figures embedded) from a reproduce run."""
+
+from __future__ import annotations
+
+import base64
+import html
+import json
+import re
+from pathlib import Path
+
+from . import __version__
+
+__all__ = ["write_report"]
+
+
+def _fmt(v: object) -> str:
+    if isinstance(v, float):
+        return f"{v:.3e}"
+    if isinstance(v, dict):
+        return ", ".join(f"{k}: {_fmt(x)}" for k, x in v.items())
+    return json.dumps(v) if v is not None else "—"
+
+
+def write_report(folder: Path, summary: dict, figures: dict, tables: dict, comparisons: dict) -> None:
+    n_claims = sum(len(s["claims"]) for s in summary.values())
+    n_hold = sum(c["holds"] for s in summary.values() for c in s["claims"])
+    md = [f"# ndso {__version__}: reproduction of the NDSO paper", "",
+          f"{n_hold} of {n_claims} claims hold on our own runs. Numbers are measured, not copied: the "
+          "paper's paths are unknown, so its figures are ceilings to beat, not values to match.", "",
+          "| experiment | claims held | max drift [rad] | max error [m] | infeasible instants |",
+          "|---|---|---|---|---|"]
+    for i, s in summary.items():
+        held = sum(c["holds"] for c in s["claims"])
+        drift = max(abs(v) for arm in s["drift_rad"].values() for v in arm)
+        err = max(s["max_position_error_m"].values())
+        md.append(f"| {i} | {held}/{len(s['claims'])} | {drift:.3e} | {err:.3e} | {s['infeasible_steps']} |")
+    md.append("")
+    for i, s in summary.items():
+        md += [f"## {i}: {s['title']}", "", "| claim | paper | measured | holds |", "|---|---|---|---|"]
+        for c in s["claims"]:
+            md.append(f"| {c['claim']} | {c['paper']} | {_fmt(c['measured'])} | {'yes' if c['holds'] else '**no**'} |")
+        md.append("")
+        lim = s["max_limit_excess"]
+        md.append(f"Largest limit excess: angle {lim['angle']:.3e} rad, velocity {lim['velocity']:.3e} rad/s, "
+                  f"acceleration {lim['acceleration']:.3e} rad/s². Wall time {s['wall_time_s']:.1f} s.")
+        md.append("")
+        if i in tables:
+            md += [(folder / tables[i]).read_text(encoding="utf-8"), ""]
+        for key, rel in figures.get(i, {}).items():
+            md.append(f"![{i} {key}]({rel})")
+        md.append("")
+    if comparisons:
+        md += ["## Comparisons", ""] + [f"![{k}]({v})" for k, v in comparisons.items()] + [""]
+    text = "\n".join(md)
+    (folder / "report.md").write_text(text, encoding="utf-8")
+    (folder / "report.html").write_text(_html(text, folder), encoding="utf-8")
+
+
+def _html(md: str, folder: Path) -> str:
+    """A small Markdown subset to HTML, images inlined as data URIs."""
+    out, in_table = [], False
+    for line in md.splitlines():
+        if line.startswith("|"):
+            cells = [c.strip() for c in line.strip("|").split("|")]
+            if all(re.fullmatch(r"-+", c) for c in cells):
+                continue
+            tag = "th" if not in_table else "td"
+            if not in_table:
+                out.append("<table>")
+                in_table = True
+            out.append("<tr>" + "".join(f"<{tag}>{_inline(c)}</{tag}>" for c in cells) + "</tr>")
+            continue
+        if in_table:
+            out.append("</table>")
+            in_table = False
+        m = re.fullmatch(r"!\[(.*)\]\((.*)\)", line)
+        if m:
+            path = folder / m.group(2)
+            mime = {"png": "image/png", "svg": "image/svg+xml"}.get(path.suffix[1:])
+            if mime and path.exists():
+                data = base64.b64encode(path.read_bytes()).decode()
+                out.append(f'<p><img alt="{html.escape(m.group(1))}" src="data:{mime};base64,{data}" style="max-width:100%"></p>')
+            else:
+                out.append(f'<p><a href="{html.escape(m.group(2))}">{html.escape(m.group(1))}</a></p>')
+        elif line.startswith("## "):
+            out.append(f"<h2>{html.escape(line[3:])}</h2>")
+        elif line.startswith("# "):
+            out.append(f"<h1>{html.escape(line[2:])}</h1>")
+        elif line.strip():
+            out.append(f"<p>{_inline(line)}</p>")
+    if in_table:
+        out.append("</table>")
+    style = ("body{font-family:sans-serif;max-width:1100px;margin:auto;padding:1em}"
+             "table{border-collapse:collapse;margin:0.5em 0}td,th{border:1px solid #bbb;padding:3px 6px;"
+             "font-size:0.9em}th{background:#eee}")
+    return f"<!doctype html><html><head><meta charset='utf-8'><title>ndso report</title><style>{style}</style></head><body>{''.join(out)}</body></html>"
+
+
+def _inline(text: str) -> str:
+    t = html.escape(text)
+    return re.sub(r"\*\*(.+?)\*\*", r"<b>\1</b>", t)

@@ -1,0 +1,142 @@
+"""The result of a run: time series, the settings that produced it, and its metrics."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import tempfile
+from collections.abc import Sequence
+from pathlib import Path as FsPath
+
+import numpy as np
+
+from .exceptions import ConfigError
+from .limits import JointLimits
+from .metrics import compute_metrics
+
+__all__ = ["SimulationResult", "atomic_write"]
+
+SERIES = ("t", "q", "dq", "ddq", "rd", "r", "lower", "upper", "residual", "solver_error",
+          "crossed", "infeasible")
+
+
+def atomic_write(path: str | os.PathLike, write) -> None:
+    """Call ``write(tmp_path)`` then rename onto ``path``: readers never see a partial file."""
+    path = FsPath(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix or ".tmp", dir=path.parent)
+    os.close(fd)
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+class SimulationResult:
+    """Recorded series of a run (arrays with one row per recorded instant), its config and metrics.
+
+    Series (N joints, M = 3K task rows): ``t`` (k,) [s]; ``q``, ``dq``, ``ddq`` (k, N) in
+    [rad], [rad/s], [rad/s²]; ``rd``, ``r`` (k, M) desired and actual end-effector positions
+    in the world frame [m]; ``lower``, ``upper`` (k, N) the box ζ± [rad/s²]; ``residual`` (k,)
+    ‖Cθ̈ − h‖ [m/s²]; ``solver_error`` (k,) the network's ‖e‖∞ or the exact solver's KKT
+    residual; ``crossed`` (k,) joints whose converted bounds crossed; ``infeasible`` (k,).
+    """
+
+    def __init__(self, series: dict[str, np.ndarray], arm_names: Sequence[str], starts: Sequence[int],
+                 limits: Sequence[JointLimits], config: dict, wall_time_s: float = float("nan")):
+        missing = [s for s in SERIES if s not in series]
+        if missing:
+            raise ConfigError(f"result series missing: {missing}")
+        self.series = {k: np.asarray(series[k]) for k in SERIES}
+        self.arm_names = tuple(arm_names)
+        self.starts = [int(s) for s in starts]
+        self.limits = tuple(limits)
+        self.config = config
+        self.wall_time_s = float(wall_time_s)
+        self._metrics: dict | None = None
+
+    def __getattr__(self, name: str) -> np.ndarray:
+        series = self.__dict__.get("series", {})
+        if name in series:
+            return series[name]
+        raise AttributeError(name)
+
+    @property
+    def metrics(self) -> dict:
+        """SPEC §7 metrics (see :func:`ndso.metrics.compute_metrics`)."""
+        if self._metrics is None:
+            s = self.series
+            self._metrics = compute_metrics(self.arm_names, self.starts, self.limits, s["t"], s["q"],
+                                            s["dq"], s["ddq"], s["rd"], s["r"], s["infeasible"])
+        return self._metrics
+
+    def arm_slice(self, name: str) -> slice:
+        if name not in self.arm_names:
+            raise ConfigError(f"unknown arm {name!r}; arms: {', '.join(self.arm_names)}")
+        k = self.arm_names.index(name)
+        return slice(self.starts[k], self.starts[k + 1])
+
+    def position_error(self, name: str) -> np.ndarray:
+        """ε = r_d − f(θ) (k, 3) [m] of one arm."""
+        k = self.arm_names.index(name)
+        return self.series["rd"][:, 3 * k:3 * k + 3] - self.series["r"][:, 3 * k:3 * k + 3]
+
+    # --- persistence -------------------------------------------------------------------
+    def save(self, path: str | os.PathLike) -> None:
+        """Save to a compressed NPZ file (written atomically)."""
+        meta = {"arm_names": self.arm_names, "starts": self.starts, "config": self.config,
+                "limits": [{"name": lim.name, **lim.to_dict()} for lim in self.limits],
+                "wall_time_s": self.wall_time_s}
+
+        def write(tmp: str) -> None:
+            with open(tmp, "wb") as fh:
+                np.savez_compressed(fh, meta=np.array(json.dumps(meta)), **self.series)
+
+        atomic_write(path, write)
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> SimulationResult:
+        """Load a result saved by :meth:`save`."""
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                meta = json.loads(str(z["meta"]))
+                series = {k: z[k] for k in SERIES}
+        except (OSError, KeyError, ValueError) as exc:
+            raise ConfigError(f"cannot read result file {os.fspath(path)!r}: {exc}") from exc
+        limits = [JointLimits.from_dict({k: v for k, v in d.items() if k != "name"}, name=d["name"])
+                  for d in meta["limits"]]
+        return cls(series, meta["arm_names"], meta["starts"], limits, meta["config"], meta["wall_time_s"])
+
+    def csv_columns(self) -> list[str]:
+        cols = ["t"]
+        for k, name in enumerate(self.arm_names):
+            nk = self.starts[k + 1] - self.starts[k]
+            for pre in ("q", "dq", "ddq"):
+                cols += [f"{name}.{pre}{i + 1}" for i in range(nk)]
+            cols += [f"{name}.rd_{a}" for a in "xyz"] + [f"{name}.r_{a}" for a in "xyz"]
+        return cols
+
+    def csv_matrix(self) -> np.ndarray:
+        s = self.series
+        blocks = [s["t"][:, None]]
+        for k in range(len(self.arm_names)):
+            sl = slice(self.starts[k], self.starts[k + 1])
+            blocks += [s["q"][:, sl], s["dq"][:, sl], s["ddq"][:, sl],
+                       s["rd"][:, 3 * k:3 * k + 3], s["r"][:, 3 * k:3 * k + 3]]
+        return np.hstack(blocks)
+
+    def to_csv(self, path: str | os.PathLike) -> None:
+        """Write t, then per arm A: A.q1.., A.dq1.., A.ddq1.., A.rd_xyz, A.r_xyz (full precision)."""
+        cols, mat = self.csv_columns(), self.csv_matrix()
+
+        def write(tmp: str) -> None:
+            with open(tmp, "w", newline="") as fh:
+                w = csv.writer(fh)
+                w.writerow(cols)
+                for row in mat:
+                    w.writerow([repr(float(v)) for v in row])
+
+        atomic_write(path, write)

@@ -1,0 +1,184 @@
+"""The NDSO scheme: from the state of all arms to the standard QP (56)–(58).
+
+.. math::
+
+    \\min_x \\; ½ xᵀ W x + dᵀ x \\quad \\text{s.t.} \\quad C x = h, \\; ζ⁻ ≤ x ≤ ζ⁺
+
+with x = θ̈ [rad/s²] of every arm stacked, W = I by default, d = b(t) (30),
+C = blockdiag(J_k), h = r̈_af (48)/(49), and ζ± folded from the angle, velocity and
+acceleration limits (§3.1). Table 2's four sets are four :class:`SchemeSettings`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field, replace
+
+import numpy as np
+
+from ._validate import finite_array, non_negative, positive
+from .exceptions import ConfigError, ShapeError
+from .scheme_kernels import qp_terms, structure
+from .task import Task
+
+__all__ = ["SchemeSettings", "QP", "build_qp", "TABLE2_SETS"]
+
+#: λ_v [1/s]: the velocity-derived bound λ_v(θ̇± − θ̇) stays outside ±6 rad/s² while
+#: |θ̇| ≤ 1.2 rad/s (80 % of the ±1.5 rad/s limit), and a joint approaches its velocity limit
+#: exponentially (time constant 50 ms) instead of overshooting.
+LAMBDA_V_DEFAULT = 20.0
+#: λ_p [1/s²]: the angle-derived bound λ_p(θ± ∓ ϑ − θ) leaves the ±6 rad/s² box untouched
+#: farther than 6/λ_p = 0.015 rad from the critical area, and saturates at full braking
+#: within 0.015 rad past it, so a joint arriving at up to ≈0.3 rad/s stops inside ϑ.
+LAMBDA_P_DEFAULT = 400.0
+
+
+@dataclass(frozen=True)
+class SchemeSettings:
+    """Switches and parameters of the NDSO scheme (defaults: the paper's full scheme, set 4).
+
+    repetitive: use d = b(t) (drift-free criterion); off gives d = 0 (Table 2, set 1).
+    limits: fold the physical limits into ζ±; off gives ζ± = ±ϖ (set 2).
+    feedback: use ρ_p, ρ_v in r̈_af; off is ρ_p = ρ_v = 0 (set 3).
+    alpha, beta [1/s]: the neural-dynamic gains of (30). rho_p [1/s²], rho_v [1/s]: feedback.
+    lambda_v [1/s], lambda_p [1/s²], vartheta [rad]: the limit conversion of §3.1.
+    varpi: the stand-in for infinity (ϖ). weight: diagonal of W (None means W = I).
+    """
+
+    repetitive: bool = True
+    limits: bool = True
+    feedback: bool = True
+    alpha: float = 4.0
+    beta: float = 4.0
+    rho_p: float = 1.0
+    rho_v: float = 200.0
+    lambda_v: float = LAMBDA_V_DEFAULT
+    lambda_p: float = LAMBDA_P_DEFAULT
+    vartheta: float = 0.01
+    varpi: float = 1e10
+    weight: tuple[float, ...] | None = field(default=None)
+
+    def __post_init__(self) -> None:
+        for name in ("alpha", "beta", "lambda_v", "lambda_p", "varpi"):
+            object.__setattr__(self, name, positive(name, getattr(self, name)))
+        for name in ("rho_p", "rho_v", "vartheta"):
+            object.__setattr__(self, name, non_negative(name, getattr(self, name)))
+        for name in ("repetitive", "limits", "feedback"):
+            if not isinstance(getattr(self, name), bool):
+                raise ConfigError(f"{name} must be true or false, got {getattr(self, name)!r}")
+        if self.weight is not None:
+            w = finite_array("weight", self.weight)
+            if w.ndim != 1 or np.any(w <= 0):
+                raise ConfigError(f"weight must be a vector of positive numbers, got {self.weight!r}")
+            object.__setattr__(self, "weight", tuple(float(v) for v in w))
+
+    def replace(self, **changes: object) -> SchemeSettings:
+        """A copy with some fields changed (validated again)."""
+        unknown = sorted(set(changes) - set(asdict(self)))
+        if unknown:
+            raise ConfigError(f"unknown scheme settings {unknown}; valid: {', '.join(asdict(self))}")
+        return replace(self, **changes)  # type: ignore[arg-type]
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    def weight_matrix(self, n: int) -> np.ndarray:
+        """W (n, n)."""
+        if self.weight is None:
+            return np.eye(n)
+        if len(self.weight) != n:
+            raise ShapeError(f"weight has {len(self.weight)} entries, the system has {n} joints")
+        return np.diag(self.weight)
+
+    @property
+    def effective_rho(self) -> tuple[float, float]:
+        """(ρ_p, ρ_v) as used: zero when feedback is off."""
+        return (self.rho_p, self.rho_v) if self.feedback else (0.0, 0.0)
+
+
+#: Table 2 of the paper as settings: set k ↦ SchemeSettings.
+TABLE2_SETS: dict[int, SchemeSettings] = {
+    1: SchemeSettings(repetitive=False),
+    2: SchemeSettings(limits=False),
+    3: SchemeSettings(feedback=False),
+    4: SchemeSettings(),
+}
+
+
+@dataclass(frozen=True)
+class QP:
+    """The standard QP (56)–(58): min ½xᵀWx + dᵀx s.t. Cx = h, lower ≤ x ≤ upper.
+
+    ``crossed`` counts joints whose converted bounds crossed and were collapsed to a point.
+    """
+
+    W: np.ndarray
+    d: np.ndarray
+    C: np.ndarray
+    h: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    crossed: int = 0
+
+    @property
+    def n_vars(self) -> int:
+        return int(self.d.shape[0])
+
+    @property
+    def n_eq(self) -> int:
+        return int(self.h.shape[0])
+
+    def objective(self, x: np.ndarray) -> float:
+        return float(0.5 * x @ self.W @ x + self.d @ x)
+
+    def lvi(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(M, q, u⁻, u⁺)`` of the LVI (59): M = [[W, −Cᵀ], [C, 0]], q = [d; −h]."""
+        m = self.n_eq
+        M = np.block([[self.W, -self.C.T], [self.C, np.zeros((m, m))]])
+        q = np.concatenate([self.d, -self.h])
+        return M, q, self.lower, self.upper
+
+    def kkt_residual(self, x: np.ndarray, eta: np.ndarray) -> float:
+        """max of ‖Cx − h‖∞, box violation and the natural stationarity residual ‖x − P(x − g)‖∞.
+
+        g = Wx + d − Cᵀη is the Lagrangian gradient; the natural residual is zero exactly
+        when the box multipliers exist with the right signs (complementarity).
+        """
+        g = self.W @ x + self.d - self.C.T @ eta
+        stat = np.max(np.abs(x - np.clip(x - g, self.lower, self.upper)), initial=0.0)
+        eq = np.max(np.abs(self.C @ x - self.h), initial=0.0)
+        box = max(np.max(self.lower - x, initial=0.0), np.max(x - self.upper, initial=0.0), 0.0)
+        return float(max(stat, eq, box))
+
+    def task_residual(self, x: np.ndarray) -> float:
+        """‖Cx − h‖₂ [m/s²]: how far x is from the task equality."""
+        return float(np.linalg.norm(self.C @ x - self.h))
+
+
+def build_qp(task: Task, settings: SchemeSettings, t: float, q: object, dq: object,
+             q_ref: object | None = None) -> QP:
+    """The QP of the scheme at time t [s] and stacked state (q [rad], dq [rad/s]).
+
+    ``q_ref`` is θ(0) of the repetitive criterion (the task's q0 by default).
+    """
+    sys = task.system
+    n = sys.n_joints
+    qv = finite_array("q", q, (n,))
+    dqv = finite_array("dq", dq, (n,))
+    qr = task.q0 if q_ref is None else finite_array("q_ref", q_ref, (n,))
+    f, J, Jd = sys.kinematics(qv, dqv)
+    rd, drd, ddrd = (a[0] for a in task.sample_paths(np.array([float(t)])))
+    d = np.empty(n)
+    h = np.empty(sys.n_task)
+    lo = np.empty(n)
+    hi = np.empty(n)
+    lim = task.stacked_limits
+    rho_p, rho_v = settings.effective_rho
+    W = settings.weight_matrix(n)
+    _, _, rlo, rhi, _, _ = structure(W, J, sys.starts)
+    crossed = qp_terms(
+        qv, dqv, qr, f, J, Jd, rd, drd, ddrd, settings.alpha, settings.beta, rho_p, rho_v,
+        settings.repetitive, settings.limits, settings.lambda_v, settings.lambda_p,
+        settings.vartheta, settings.varpi, lim.angle_lower, lim.angle_upper, lim.velocity_lower,
+        lim.velocity_upper, lim.acceleration_lower, lim.acceleration_upper, d, h, lo, hi, rlo, rhi,
+    )
+    return QP(W, d, J, h, lo, hi, int(crossed))

@@ -1,0 +1,248 @@
+"""Run the scheme over [0, T]: the network in continuous time, other solvers in a sampled loop."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import __version__
+from ._validate import positive
+from .exceptions import ConfigError
+from .result import SimulationResult
+from .robot.kernels import multi_kinematics
+from .scheme import QP, SchemeSettings
+from .scheme_kernels import qp_terms, structure
+from .simulate_kernels import network_run
+from .solvers import Solver, get_solver, least_violation
+from .task import Task
+
+__all__ = ["simulate", "SimulationOptions", "Progress"]
+
+#: progress(fraction_done in [0, 1], simulated time [s])
+Progress = Callable[[float, float], None]
+
+
+@dataclass(frozen=True)
+class SimulationOptions:
+    """Time grids of a run.
+
+    duration [s]: simulated horizon (None: the task's T). record_dt [s]: spacing of the
+    recorded time series. control_dt [s]: control period of the sampled-data loop (exact and
+    pinv solvers; θ̈ held over each period). network_dt [s]: micro-step of the network
+    integration (continuous solvers); 1e-6 s resolves the network's fastest mode (≈3e5 s⁻¹).
+    kin_every: micro-steps between kinematics evaluations (1 = every micro-step).
+    path_node_dt [s]: spacing of the path samples the network interpolates between.
+    """
+
+    duration: float | None = None
+    record_dt: float = 1e-3
+    control_dt: float = 1e-3
+    network_dt: float = 1e-6
+    kin_every: int = 1
+    path_node_dt: float = 1e-4
+
+    def __post_init__(self) -> None:
+        if self.duration is not None:
+            object.__setattr__(self, "duration", positive("duration T [s]", self.duration))
+        for name in ("record_dt", "control_dt", "network_dt", "path_node_dt"):
+            object.__setattr__(self, name, positive(name, getattr(self, name)))
+        if isinstance(self.kin_every, bool) or int(self.kin_every) != self.kin_every or self.kin_every < 1:
+            raise ConfigError(f"kin_every must be a positive integer, got {self.kin_every!r}")
+
+    def to_dict(self) -> dict:
+        from dataclasses import asdict
+
+        return asdict(self)
+
+
+def _ratio(name: str, big: float, small: float, small_name: str) -> int:
+    k = big / small
+    kr = int(round(k))
+    if kr < 1 or abs(k - kr) > 1e-6 * k:
+        raise ConfigError(f"{name} ({big:g} s) must be a whole multiple of {small_name} ({small:g} s)")
+    return kr
+
+
+def simulate(task: Task, settings: SchemeSettings | None = None, solver: str | Solver = "lvi-pdnn",
+             options: SimulationOptions | None = None, progress: Progress | None = None,
+             **solver_options: object) -> SimulationResult:
+    """Simulate the arms of ``task`` under the NDSO scheme solved by ``solver``.
+
+    Returns a :class:`SimulationResult` with the recorded series, the settings and metrics.
+    """
+    settings = SchemeSettings() if settings is None else settings
+    options = SimulationOptions() if options is None else options
+    if not isinstance(task, Task):
+        raise ConfigError(f"task must be a Task, got {type(task).__name__}")
+    if not isinstance(settings, SchemeSettings):
+        raise ConfigError(f"settings must be SchemeSettings, got {type(settings).__name__}")
+    slv = get_solver(solver, **solver_options)
+    settings.weight_matrix(task.system.n_joints)  # checks the weight size
+    T = task.duration if options.duration is None else options.duration
+    wall0 = time.perf_counter()
+    if slv.continuous:
+        series = _run_network(task, settings, slv, options, T, progress)
+    else:
+        series = _run_sampled(task, settings, slv, options, T, progress)
+    _flag_infeasible(task, settings, series)
+    series.pop("_certified", None)
+    wall = time.perf_counter() - wall0
+    config = {
+        "ndso_version": __version__,
+        "settings": settings.to_dict(),
+        "solver": {"name": slv.name, **slv.options()},
+        "options": {**options.to_dict(), "duration": T},
+        "system": _system_dict(task),
+    }
+    return SimulationResult(series=series, arm_names=task.system.names,
+                            starts=task.system.starts.tolist(), limits=task.limits,
+                            config=config, wall_time_s=wall)
+
+
+def _system_dict(task: Task) -> dict:
+    return {
+        "arms": [
+            {"name": a.name, "dh": a.dh.rows().tolist(), "dh_source": a.dh.source,
+             "transform_base_to_world": a.transform_base_to_world.tolist()}
+            for a in task.system.arms
+        ],
+        "limits": {lim.name: lim.to_dict() for lim in task.limits},
+        "q0": task.q0.tolist(),
+    }
+
+
+def _alloc(k: int, n: int, m: int) -> dict[str, np.ndarray]:
+    return {
+        "t": np.empty(k), "q": np.empty((k, n)), "dq": np.empty((k, n)), "ddq": np.empty((k, n)),
+        "rd": np.empty((k, m)), "r": np.empty((k, m)), "lower": np.empty((k, n)),
+        "upper": np.empty((k, n)), "residual": np.empty(k), "solver_error": np.empty(k),
+        "crossed": np.zeros(k, dtype=np.int64), "infeasible": np.zeros(k, dtype=bool),
+    }
+
+
+def _run_network(task: Task, settings: SchemeSettings, slv: Solver, opt: SimulationOptions,
+                 T: float, progress: Progress | None) -> dict[str, np.ndarray]:
+    sys = task.system
+    n, m = sys.n_joints, sys.n_task
+    dt = opt.network_dt
+    n_steps = _ratio("duration", T, dt, "network_dt")
+    rec_every = _ratio("record_dt", opt.record_dt, dt, "network_dt")
+    if n_steps % rec_every:
+        raise ConfigError(f"duration ({T:g} s) must be a whole multiple of record_dt ({opt.record_dt:g} s)")
+    n_rec = n_steps // rec_every + 1
+    node_dt = opt.path_node_dt
+    n_nodes = int(np.ceil(T / node_dt)) + 2
+    R, dR, ddR = task.sample_paths(np.arange(n_nodes) * node_dt)
+    lim = task.stacked_limits
+    rho_p, rho_v = settings.effective_rho
+    pert = slv.perturbation(n + m)  # type: ignore[attr-defined]
+    if pert is None:
+        arrs = (np.zeros((1, 1)), np.ones((1, 1), np.int64), np.zeros((1, 1), np.int64),
+                np.zeros(1), np.ones(1, np.int64), np.zeros(1, np.int64))
+    else:
+        arrs = pert.arrays()
+    q, dq = task.q0.copy(), task.dq0.copy()
+    x, eta = np.zeros(n), np.zeros(m)
+    f_k, J_k, Jd, q_kin, J = np.empty(m), np.zeros((m, n)), np.zeros((m, n)), q.copy(), np.zeros((m, n))
+    rec = _alloc(n_rec, n, m)
+    W = settings.weight_matrix(n)
+    struct = structure(W, J, sys.starts)
+    certified = np.zeros(n_rec, dtype=np.bool_)
+    chunk = max(rec_every, (int(0.05 / dt) // rec_every) * rec_every)
+    ri = 0
+    for i0 in range(0, n_steps, chunk):
+        i1 = min(i0 + chunk, n_steps)
+        ri = network_run(
+            *sys.kernel_arrays(), q, dq, x, eta, task.q0, f_k, J_k, Jd, q_kin, J,
+            i0, i1, i1 == n_steps, dt, int(opt.kin_every), node_dt, R, dR, ddR,
+            settings.alpha, settings.beta, rho_p, rho_v, settings.repetitive, settings.limits,
+            settings.lambda_v, settings.lambda_p, settings.vartheta, settings.varpi,
+            lim.angle_lower, lim.angle_upper, lim.velocity_lower, lim.velocity_upper,
+            lim.acceleration_lower, lim.acceleration_upper, W, *struct, slv.gamma,  # type: ignore[attr-defined]
+            pert is not None, *arrs, rec_every, rec["t"], rec["q"], rec["dq"], rec["ddq"],
+            rec["rd"], rec["r"], rec["lower"], rec["upper"], rec["residual"],
+            rec["solver_error"], rec["crossed"], certified, ri,
+        )
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(x))):
+            raise ConfigError(f"the network diverged at t = {i1 * dt:.4f} s; reduce network_dt")
+        if progress is not None:
+            progress(i1 / n_steps, i1 * dt)
+    if ri != n_rec:
+        raise AssertionError(f"internal: recorded {ri} of {n_rec} samples")
+    rec["_certified"] = certified
+    return rec
+
+
+def _run_sampled(task: Task, settings: SchemeSettings, slv: Solver, opt: SimulationOptions,
+                 T: float, progress: Progress | None) -> dict[str, np.ndarray]:
+    sys = task.system
+    n, m = sys.n_joints, sys.n_task
+    dt = opt.control_dt
+    n_steps = _ratio("duration", T, dt, "control_dt")
+    rec_every = _ratio("record_dt", opt.record_dt, dt, "control_dt")
+    if n_steps % rec_every:
+        raise ConfigError(f"duration ({T:g} s) must be a whole multiple of record_dt ({opt.record_dt:g} s)")
+    n_rec = n_steps // rec_every + 1
+    R, dR, ddR = task.sample_paths(np.arange(n_steps + 1) * dt)
+    lim = task.stacked_limits
+    rho_p, rho_v = settings.effective_rho
+    W = settings.weight_matrix(n)
+    q, dq = task.q0.copy(), task.dq0.copy()
+    f, J, Jd = np.empty(m), np.empty((m, n)), np.empty((m, n))
+    d, h, lo, hi = np.empty(n), np.empty(m), np.empty(n), np.empty(n)
+    _, _, rlo, rhi, _, _ = structure(W, J, sys.starts)
+    rec = _alloc(n_rec, n, m)
+    ri = 0
+    report_every = max(1, n_steps // 50)
+    warm = None
+    for k in range(n_steps + 1):
+        multi_kinematics(*sys.kernel_arrays(), q, dq, f, J, Jd)
+        crossed = qp_terms(q, dq, task.q0, f, J, Jd, R[k], dR[k], ddR[k], settings.alpha,
+                           settings.beta, rho_p, rho_v, settings.repetitive, settings.limits,
+                           settings.lambda_v, settings.lambda_p, settings.vartheta, settings.varpi,
+                           lim.angle_lower, lim.angle_upper, lim.velocity_lower, lim.velocity_upper,
+                           lim.acceleration_lower, lim.acceleration_upper, d, h, lo, hi, rlo, rhi)
+        sol = slv.solve(QP(W, d, J, h, lo, hi, int(crossed)), warm)
+        acc = sol.x
+        warm = acc
+        if not np.all(np.isfinite(acc)):
+            raise ConfigError(f"solver {slv.name} returned a non-finite θ̈ at t = {k * dt:.4f} s")
+        if k % rec_every == 0:
+            rec["t"][ri] = k * dt
+            rec["q"][ri], rec["dq"][ri], rec["ddq"][ri] = q, dq, acc
+            rec["rd"][ri], rec["r"][ri] = R[k], f
+            rec["lower"][ri], rec["upper"][ri] = lo, hi
+            rec["residual"][ri] = np.linalg.norm(J @ acc - h)
+            rec["solver_error"][ri] = sol.kkt
+            rec["crossed"][ri] = crossed
+            rec["infeasible"][ri] = sol.infeasible
+            ri += 1
+        if k == n_steps:
+            break
+        q = q + dt * dq + 0.5 * dt * dt * acc
+        dq = dq + dt * acc
+        if progress is not None and (k + 1) % report_every == 0:
+            progress((k + 1) / n_steps, (k + 1) * dt)
+    return rec
+
+
+#: Task residual ‖Cx − h‖ [m/s²] above which a recorded instant is checked for feasibility.
+_SUSPECT_RESIDUAL = 1e-6
+
+
+def _flag_infeasible(task: Task, settings: SchemeSettings, rec: dict[str, np.ndarray]) -> None:
+    """Mark recorded instants whose QP has no feasible point (checked where the residual is large)."""
+    if not settings.limits:
+        return  # the box is ±ϖ: every QP with full-rank J is feasible
+    from .scheme import build_qp
+
+    certified = rec.pop("_certified", np.zeros(len(rec["t"]), dtype=bool))
+    for i in np.flatnonzero(rec["residual"] > _SUSPECT_RESIDUAL):
+        if rec["infeasible"][i] or certified[i]:
+            continue
+        qp: QP = build_qp(task, settings, rec["t"][i], rec["q"][i], rec["dq"][i])
+        best = qp.task_residual(least_violation(qp))
+        rec["infeasible"][i] = best > 1e-9 * (1.0 + np.linalg.norm(qp.h))

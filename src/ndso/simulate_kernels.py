@@ -1,0 +1,184 @@
+"""Compiled coupled simulation of the robot and the LVI-PDNN network (61)/(62).
+
+State: θ, θ̇ (N,) and the network state u = [x; η] (N + M,). Each micro-step of length dt:
+
+    terms of the QP at (θ, θ̇, t)            (scheme_kernels.qp_terms)
+    u̇ from (61), plus γΔD e + ΔS for (62)   (scheme_kernels.network_field / perturbation_field)
+    θ̈ = P_[ζ⁻, ζ⁺](x)                        (the network's x, kept inside the box)
+    θ ← θ + dt θ̇ + dt²/2 θ̈,  θ̇ ← θ̇ + dt θ̈,  u ← u + dt u̇
+
+i.e. explicit Euler for the network and exact integration of the robot over the micro-step
+with θ̈ held. ``kin_every`` > 1 re-evaluates f, J, J̇ only every ``kin_every`` micro-steps (at θ_k, time t_k)
+and in between uses the first-order expansions J ≈ J_k + (t − t_k) J̇_k and
+f ≈ f_k + (J_k + ½ (t − t_k) J̇_k)(θ − θ_k), J̇ held (exact for ``kin_every`` = 1).
+The path is sampled at uniform nodes and interpolated linearly between them.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from .robot.kernels import multi_kinematics_into
+from .scheme_kernels import network_field, perturbation_field, qp_terms
+
+__all__ = ["network_run", "certify_feasible"]
+
+
+@njit(cache=True)
+def certify_feasible(x, J, h, lo, hi, starts):
+    """True if projecting x onto {J x = h} (per arm, x + J_kᵀ(J_k J_kᵀ)⁻¹(h_k − J_k x)) lands in the box.
+
+    A cheap sufficient test that the QP is feasible; False means "not certified", not infeasible.
+    """
+    K = starts.shape[0] - 1
+    for k in range(K):
+        s = starts[k]
+        e = starts[k + 1]
+        r = np.empty(3)
+        G = np.zeros((3, 3))
+        for a in range(3):
+            ra = h[3 * k + a]
+            for j in range(s, e):
+                ra -= J[3 * k + a, j] * x[j]
+            r[a] = ra
+            for b in range(3):
+                g = 0.0
+                for j in range(s, e):
+                    g += J[3 * k + a, j] * J[3 * k + b, j]
+                G[a, b] = g
+        det = (G[0, 0] * (G[1, 1] * G[2, 2] - G[1, 2] * G[2, 1])
+               - G[0, 1] * (G[1, 0] * G[2, 2] - G[1, 2] * G[2, 0])
+               + G[0, 2] * (G[1, 0] * G[2, 1] - G[1, 1] * G[2, 0]))
+        if abs(det) < 1e-14:
+            return False
+        y = np.linalg.solve(G, r)
+        for j in range(s, e):
+            xc = x[j]
+            for a in range(3):
+                xc += J[3 * k + a, j] * y[a]
+            if xc < lo[j] - 1e-12 or xc > hi[j] + 1e-12:
+                return False
+    return True
+
+
+@njit(cache=True)
+def network_run(
+    a, alpha, d_dh, offset, bases, starts,            # kinematics
+    q, dq, x, eta, q_ref,                               # state (updated in place)
+    f_k, J_k, Jd, q_kin, J,                             # held kinematics (updated in place)
+    i0, i1, last_chunk, dt, kin_every,                  # micro-steps [i0, i1)
+    node_dt, R, dR, ddR,                                # path nodes
+    alpha_s, beta_s, rho_p, rho_v, repetitive, limits, lam_v, lam_p, vartheta, varpi,
+    qmin, qmax, dqmin, dqmax, ddqmin, ddqmax, W, w_diag, diag, rlo, rhi, clo, chi, gamma,
+    perturbed, D_amp, D_freq, D_sin, S_amp, S_freq, S_sin,
+    record_every, rec_t, rec_q, rec_dq, rec_ddq, rec_rd, rec_r, rec_lo, rec_hi, rec_res,
+    rec_err, rec_crossed, rec_cert, rec_idx,
+):
+    """Advance micro-steps i0 … i1−1 (time i·dt); record every ``record_every`` steps.
+
+    Returns the next free record index. On the last chunk the state at i1 is recorded too.
+    J_k, Jd and J must be zero outside their diagonal blocks (rows r, columns rlo[r]:rhi[r]).
+    """
+    n = q.shape[0]
+    m = R.shape[1]
+    f = np.empty(m)
+    rd = np.empty(m)
+    drd = np.empty(m)
+    ddrd = np.empty(m)
+    dvec = np.empty(n)
+    h = np.empty(m)
+    lo = np.empty(n)
+    hi = np.empty(n)
+    e_x = np.empty(n)
+    e_eta = np.empty(m)
+    dx = np.empty(n)
+    deta = np.empty(m)
+    acc = np.empty(n)
+    sines = np.empty(6)
+    cosines = np.empty(6)
+    f_exact = np.empty(m)
+    J_tmp = np.zeros((m, n))
+    Jd_tmp = np.zeros((m, n))
+    zs = np.empty((n, 3))
+    os_ = np.empty((n, 3))
+    Ts = np.empty((4, 4))
+    tmps = np.empty((4, 4))
+    n_nodes = R.shape[0]
+    end = i1 + 1 if last_chunk else i1
+    for i in range(i0, end):
+        t = i * dt
+        phase = i % kin_every
+        if phase == 0:
+            multi_kinematics_into(a, alpha, d_dh, offset, bases, starts, q, dq, f_k, J_k, Jd,
+                                  zs, os_, Ts, tmps)
+            for j in range(n):
+                q_kin[j] = q[j]
+            for r in range(m):
+                f[r] = f_k[r]
+                for j in range(rlo[r], rhi[r]):
+                    J[r, j] = J_k[r, j]
+        else:
+            tau = phase * dt
+            for r in range(m):
+                s = f_k[r]
+                for j in range(rlo[r], rhi[r]):
+                    J[r, j] = J_k[r, j] + tau * Jd[r, j]
+                    s += (J_k[r, j] + 0.5 * tau * Jd[r, j]) * (q[j] - q_kin[j])
+                f[r] = s
+        # path sample (linear interpolation between nodes)
+        u_node = t / node_dt
+        k = int(u_node)
+        if k > n_nodes - 2:
+            k = n_nodes - 2
+        w = u_node - k
+        if w > 1.0:
+            w = 1.0
+        for r in range(m):
+            rd[r] = (1.0 - w) * R[k, r] + w * R[k + 1, r]
+            drd[r] = (1.0 - w) * dR[k, r] + w * dR[k + 1, r]
+            ddrd[r] = (1.0 - w) * ddR[k, r] + w * ddR[k + 1, r]
+        crossed = qp_terms(q, dq, q_ref, f, J, Jd, rd, drd, ddrd, alpha_s, beta_s, rho_p, rho_v,
+                           repetitive, limits, lam_v, lam_p, vartheta, varpi, qmin, qmax, dqmin,
+                           dqmax, ddqmin, ddqmax, dvec, h, lo, hi, rlo, rhi)
+        err = network_field(x, eta, W, w_diag, diag, J, rlo, rhi, clo, chi, dvec, h, lo, hi, varpi,
+                            gamma, e_x, e_eta, dx, deta)
+        if perturbed:
+            perturbation_field(t, gamma, e_x, e_eta, D_amp, D_freq, D_sin, S_amp, S_freq, S_sin,
+                               sines, cosines, dx, deta)
+        for j in range(n):
+            acc[j] = min(max(x[j], lo[j]), hi[j])
+        if i % record_every == 0:
+            ri = rec_idx
+            rec_t[ri] = t
+            multi_kinematics_into(a, alpha, d_dh, offset, bases, starts, q, dq, f_exact, J_tmp, Jd_tmp,
+                                  zs, os_, Ts, tmps)
+            res = 0.0
+            for r in range(m):
+                cx = 0.0
+                for j in range(rlo[r], rhi[r]):
+                    cx += J[r, j] * acc[j]
+                res += (cx - h[r]) ** 2
+                rec_rd[ri, r] = rd[r]
+                rec_r[ri, r] = f_exact[r]
+            rec_res[ri] = np.sqrt(res)
+            rec_cert[ri] = certify_feasible(acc, J, h, lo, hi, starts)
+            rec_err[ri] = err
+            rec_crossed[ri] = crossed
+            for j in range(n):
+                rec_q[ri, j] = q[j]
+                rec_dq[ri, j] = dq[j]
+                rec_ddq[ri, j] = acc[j]
+                rec_lo[ri, j] = lo[j]
+                rec_hi[ri, j] = hi[j]
+            rec_idx += 1
+        if i == i1:
+            break
+        half_dt2 = 0.5 * dt * dt
+        for j in range(n):
+            q[j] += dt * dq[j] + half_dt2 * acc[j]
+            dq[j] += dt * acc[j]
+            x[j] += dt * dx[j]
+        for r in range(m):
+            eta[r] += dt * deta[r]
+    return rec_idx

@@ -1,0 +1,164 @@
+"""The LVI-based primal-dual neural network (61) and its perturbed form (62)/(64)."""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from .._validate import positive
+from ..exceptions import ConfigError
+from ..scheme import QP
+from ..scheme_kernels import network_field, perturbation_field, structure
+from .base import QPSolution, Solver
+
+__all__ = ["LVIPDNNSolver", "PerturbedLVIPDNNSolver", "Perturbation", "network_step_size"]
+
+
+def network_step_size(gamma: float, W: np.ndarray, C: np.ndarray, safety: float = 0.5) -> float:
+    """An explicit-Euler step [s] that is stable for the network: safety / (γ (1 + ‖W‖ + ‖C‖)²)."""
+    L = 1.0 + np.linalg.norm(W, 2) + np.linalg.norm(C, 2)
+    return safety / (gamma * L * L)
+
+
+@njit(cache=True)
+def network_relax(W, w_diag, diag, C, rlo, rhi, clo, chi, d, h, lo, hi, varpi, gamma, dt, tol,
+                  max_steps, x, eta):
+    """Integrate (61) on a frozen QP from (x, eta) until ‖e‖∞ ≤ tol; returns (steps, ‖e‖∞)."""
+    n = x.shape[0]
+    m = eta.shape[0]
+    e_x = np.empty(n)
+    e_eta = np.empty(m)
+    dx = np.empty(n)
+    deta = np.empty(m)
+    err = 0.0
+    for k in range(max_steps):
+        err = network_field(x, eta, W, w_diag, diag, C, rlo, rhi, clo, chi, d, h, lo, hi, varpi,
+                            gamma, e_x, e_eta, dx, deta)
+        if err <= tol:
+            return k, err
+        for i in range(n):
+            x[i] += dt * dx[i]
+        for r in range(m):
+            eta[r] += dt * deta[r]
+    return max_steps, err
+
+
+class LVIPDNNSolver(Solver):
+    """The paper's network (61): u̇ = γ (I + Mᵀ)(P_Ω(u − (Mu + q)) − u), γ = 1e5 by default.
+
+    In a simulation the network state u = [x; η] is integrated in continuous time together
+    with the robot, starting from u(0) = ``u0`` (zero by default, i.e. the network at rest).
+    :meth:`solve` runs the network on one frozen QP until the projection error ‖e‖∞ falls
+    below ``tol`` (its equilibrium is the QP's solution).
+    """
+
+    name = "lvi-pdnn"
+    continuous = True
+
+    def __init__(self, gamma: float = 1e5, tol: float = 1e-12, max_steps: int = 2_000_000):
+        self.gamma = positive("gamma", gamma)
+        self.tol = positive("tol", tol)
+        if int(max_steps) < 1:
+            raise ConfigError(f"max_steps must be at least 1, got {max_steps}")
+        self.max_steps = int(max_steps)
+
+    def options(self) -> dict:
+        return {"gamma": self.gamma}
+
+    def perturbation(self, n_state: int) -> Perturbation | None:
+        return None
+
+    def solve(self, qp: QP, warm_start: np.ndarray | None = None) -> QPSolution:
+        n, m = qp.n_vars, qp.n_eq
+        x = np.zeros(n) if warm_start is None else np.array(warm_start[:n], dtype=float)
+        eta = np.zeros(m) if warm_start is None or len(warm_start) < n + m else np.array(warm_start[n:], float)
+        varpi = max(float(np.max(np.abs(np.concatenate([qp.lower, qp.upper])))), 1e10)
+        dt = network_step_size(self.gamma, qp.W, qp.C)
+        wd, dg, rlo, rhi, clo, chi = structure(qp.W, qp.C)
+        steps, err = network_relax(qp.W, wd, dg, qp.C, rlo, rhi, clo, chi, qp.d, qp.h, qp.lower,
+                                   qp.upper, varpi, self.gamma, dt, self.tol, self.max_steps, x, eta)
+        x_box = np.clip(x, qp.lower, qp.upper)
+        status = "ok" if err <= self.tol else f"not converged (|e| = {err:.2e})"
+        infeasible = bool(np.max(np.abs(eta)) >= 0.5 * varpi)
+        return QPSolution(x_box, eta, int(steps), infeasible, qp.kkt_residual(x_box, eta), status)
+
+
+class Perturbation:
+    """ΔD (L×L) and ΔS (L) of (62), entries 0.1·v_a (v_c sin(v_b t) + (1 − v_c) cos(v_b t)) (64).
+
+    v_a ∈ {−5..5}, v_b ∈ {1..5}, v_c ∈ {0, 1}, drawn once per entry, uniformly, from
+    ``numpy.random.default_rng(seed)``: the same seed gives the same perturbation.
+    """
+
+    def __init__(self, size: int, seed: int):
+        rng = np.random.default_rng(seed)
+        self.seed = int(seed)
+        self.D_amp = rng.integers(-5, 6, (size, size)).astype(np.float64)
+        self.D_freq = rng.integers(1, 6, (size, size)).astype(np.int64)
+        self.D_sin = rng.integers(0, 2, (size, size)).astype(np.int64)
+        self.S_amp = rng.integers(-5, 6, size).astype(np.float64)
+        self.S_freq = rng.integers(1, 6, size).astype(np.int64)
+        self.S_sin = rng.integers(0, 2, size).astype(np.int64)
+
+    def matrices(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """(ΔD(t), ΔS(t)) as dense arrays (for inspection and tests)."""
+        wave_D = np.where(self.D_sin == 1, np.sin(self.D_freq * t), np.cos(self.D_freq * t))
+        wave_S = np.where(self.S_sin == 1, np.sin(self.S_freq * t), np.cos(self.S_freq * t))
+        return 0.1 * self.D_amp * wave_D, 0.1 * self.S_amp * wave_S
+
+    def arrays(self) -> tuple[np.ndarray, ...]:
+        return self.D_amp, self.D_freq, self.D_sin, self.S_amp, self.S_freq, self.S_sin
+
+
+class PerturbedLVIPDNNSolver(LVIPDNNSolver):
+    """The perturbed network (62): u̇ = γ (I + Mᵀ + ΔD)(P_Ω(u − (Mu + q)) − u) + ΔS, seeded."""
+
+    name = "lvi-pdnn-perturbed"
+
+    def __init__(self, seed: int = 0, gamma: float = 1e5, tol: float = 1e-12, max_steps: int = 2_000_000):
+        super().__init__(gamma, tol, max_steps)
+        if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+            raise ConfigError(f"seed must be a non-negative integer, got {seed!r}")
+        self.seed = int(seed)
+
+    def options(self) -> dict:
+        return {"gamma": self.gamma, "seed": self.seed}
+
+    def perturbation(self, n_state: int) -> Perturbation:
+        return Perturbation(n_state, self.seed)
+
+    def solve(self, qp: QP, warm_start: np.ndarray | None = None) -> QPSolution:
+        """Integrate (62) over 1 ms of network time on a frozen QP and report the end state."""
+        n, m = qp.n_vars, qp.n_eq
+        x = np.zeros(n) if warm_start is None else np.array(warm_start[:n], dtype=float)
+        eta = np.zeros(m)
+        p = self.perturbation(n + m)
+        dt = network_step_size(self.gamma, qp.W, qp.C)
+        steps = int(np.ceil(1e-3 / dt))
+        wd, dg, rlo, rhi, clo, chi = structure(qp.W, qp.C)
+        _perturbed_relax(qp.W, wd, dg, qp.C, rlo, rhi, clo, chi, qp.d, qp.h, qp.lower, qp.upper,
+                         1e10, self.gamma, dt, steps, x, eta, *p.arrays())
+        x_box = np.clip(x, qp.lower, qp.upper)
+        return QPSolution(x_box, eta, steps, False, qp.kkt_residual(x_box, eta), "ok")
+
+
+@njit(cache=True)
+def _perturbed_relax(W, w_diag, diag, C, rlo, rhi, clo, chi, d, h, lo, hi, varpi, gamma, dt, steps,
+                     x, eta, D_amp, D_freq, D_sin, S_amp, S_freq, S_sin):
+    n = x.shape[0]
+    m = eta.shape[0]
+    e_x = np.empty(n)
+    e_eta = np.empty(m)
+    dx = np.empty(n)
+    deta = np.empty(m)
+    sines = np.empty(6)
+    cosines = np.empty(6)
+    for k in range(steps):
+        network_field(x, eta, W, w_diag, diag, C, rlo, rhi, clo, chi, d, h, lo, hi, varpi, gamma,
+                      e_x, e_eta, dx, deta)
+        perturbation_field(k * dt, gamma, e_x, e_eta, D_amp, D_freq, D_sin, S_amp, S_freq, S_sin,
+                           sines, cosines, dx, deta)
+        for i in range(n):
+            x[i] += dt * dx[i]
+        for r in range(m):
+            eta[r] += dt * deta[r]

@@ -1,0 +1,155 @@
+"""The paper's experiments through the public API and the CLI: claims, files, the CSV as truth."""
+
+import csv
+import json
+import os
+
+import numpy as np
+import pytest
+
+from ndso.cli import main
+from ndso.config import load_experiment, shipped_ids
+from ndso.reproduce import reproduce
+
+IDS = ["4.1-set1", "4.1-set2", "4.1-set3", "4.1-set4", "4.2", "4.3", "4.4", "4.5"]
+
+
+@pytest.fixture(scope="session")
+def reproduced(tmp_path_factory):
+    out = tmp_path_factory.mktemp("results")
+    summary = reproduce(out)
+    return out, summary
+
+
+def claims(summary, exp_id):
+    return {c["claim"]: c for c in summary[exp_id]["claims"]}
+
+
+def test_every_experiment_is_shipped_and_judged(reproduced):
+    out, summary = reproduced
+    assert shipped_ids() == IDS
+    on_disk = json.loads((out / "summary.json").read_text())
+    assert sorted(on_disk) == sorted(IDS)
+    for i in IDS:
+        assert on_disk[i]["claims"] and all(isinstance(c["holds"], bool) for c in on_disk[i]["claims"])
+        for f in ("trajectory.csv", "setup.json", "3d.png", "joints.png", "error.png"):
+            assert (out / i / f).stat().st_size > 0
+    for f in ("report.md", "report.html", "tables/drift_4.1-set4_table3.csv", "comparisons/set2_vs_set4_acceleration.png"):
+        assert (out / f).stat().st_size > 0
+    assert "data:image/png;base64," in (out / "report.html").read_text()
+
+
+def test_spec_section6_outcomes(reproduced):
+    _, s = reproduced
+    for i, drift_ceiling, err_ceiling in (("4.1-set4", 6.2e-3, 6e-4), ("4.2", 2.4e-3, 3e-4), ("4.3", 6.2e-3, 6e-4)):
+        assert max(s[i]["max_limit_excess"].values()) <= 1e-9, i
+        assert max(abs(v) for a in s[i]["drift_rad"].values() for v in a) < drift_ceiling, i
+        assert max(s[i]["max_position_error_m"].values()) < err_ceiling, i
+    drift = {i: max(abs(v) for a in s[i]["drift_rad"].values() for v in a) for i in ("4.1-set1", "4.1-set4")}
+    assert drift["4.1-set1"] >= 10 * drift["4.1-set4"]
+    assert s["4.1-set2"]["max_limit_excess"]["acceleration"] > 0
+    c3 = claims(s, "4.1-set3")
+    assert all(c["holds"] for c in c3.values())  # larger than set 4's, and growing
+    assert s["4.4"]["max_limit_excess"]["acceleration"] > 0
+    assert s["4.5"]["max_limit_excess"]["acceleration"] <= 1e-9
+    assert max(s["4.5"]["max_position_error_m"].values()) < 1e-3
+    assert s["4.1-set4"]["infeasible_steps"] == 0
+
+
+def test_summary_is_exactly_what_the_csv_gives(reproduced):
+    out, s = reproduced
+    for i in ("4.1-set2", "4.1-set4", "4.4"):
+        with open(out / i / "trajectory.csv") as fh:
+            rows = list(csv.reader(fh))
+        head, data = rows[0], np.array(rows[1:], dtype=float)
+        col = {h: data[:, k] for k, h in enumerate(head)}
+        setup = json.loads((out / i / "setup.json").read_text())
+        lim = setup["system"]["limits"]
+        exc = {"angle": 0.0, "velocity": 0.0, "acceleration": 0.0}
+        for arm in ("L", "R"):
+            q = np.column_stack([col[f"{arm}.q{j}"] for j in range(1, 8)])
+            assert s[i]["drift_rad"][arm] == (q[-1] - q[0]).tolist()
+            eps = np.column_stack([col[f"{arm}.rd_{a}"] - col[f"{arm}.r_{a}"] for a in "xyz"])
+            assert s[i]["max_position_error_m"][arm] == float(np.linalg.norm(eps, axis=1).max())
+            assert s[i]["final_position_error_m"][arm] == float(np.linalg.norm(eps, axis=1)[-1])
+            for level, pre in (("angle", "q"), ("velocity", "dq"), ("acceleration", "ddq")):
+                x = np.column_stack([col[f"{arm}.{pre}{j}"] for j in range(1, 8)])
+                e = max(np.max(x - lim[arm][f"{level}_upper"]), np.max(lim[arm][f"{level}_lower"] - x), 0.0)
+                exc[level] = max(exc[level], float(e))
+        assert s[i]["max_limit_excess"] == exc
+
+
+def test_setup_recomputes_positions(reproduced):
+    """setup.json holds what is needed to recompute f(θ) without ndso's presets."""
+    from ndso.robot import DHTable, SerialChain
+
+    out, _ = reproduced
+    setup = json.loads((out / "4.2" / "setup.json").read_text())
+    with open(out / "4.2" / "trajectory.csv") as fh:
+        rows = list(csv.reader(fh))
+    head, last = rows[0], np.array(rows[-1], dtype=float)
+    for arm in setup["system"]["arms"]:
+        chain = SerialChain(DHTable.from_rows(arm["dh"]), np.array(arm["transform_base_to_world"]))
+        q = [last[head.index(f"{arm['name']}.q{j}")] for j in range(1, 8)]
+        r = [last[head.index(f"{arm['name']}.r_{a}")] for a in "xyz"]
+        np.testing.assert_allclose(chain.position(q), r, atol=1e-12)
+
+
+def test_cli_lists_experiments(capsys):
+    assert main(["experiments"]) == 0
+    out = capsys.readouterr().out
+    assert all(i in out for i in IDS)
+
+
+def test_cli_errors_are_one_line_with_exit_2(tmp_path, capsys):
+    assert main(["reproduce", "--only", "4.9", "--out", str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "unknown experiment id '4.9'; valid ids: 4.1-set1" in err
+    bad = tmp_path / "bad.yaml"
+    text = open(load_experiment("4.2").spec["_file"]).read().replace("rho_v: 100", "rho_vv: 100")
+    bad.write_text(text)
+    assert main(["run", str(bad), "--out", str(tmp_path / "y")]) == 2
+    err = capsys.readouterr().err
+    line = [i + 1 for i, t in enumerate(text.splitlines()) if "rho_vv" in t][0]
+    assert f"{bad}:{line}: unknown key 'rho_vv' in scheme (did you mean 'rho_v'?)" in err
+    blocked = tmp_path / "file"
+    blocked.write_text("not a folder")
+    assert main(["reproduce", "--only", "4.4", "--out", str(blocked / "sub")]) == 2
+    assert "cannot write to output folder" in capsys.readouterr().err
+    bad.write_text("id: [unclosed\n")
+    assert main(["run", str(bad)]) == 2
+    assert "malformed YAML" in capsys.readouterr().err
+
+
+def test_user_file_with_own_waypoints_runs(tmp_path, capsys):
+    f = tmp_path / "mine.yaml"
+    f.write_text("""
+id: my-square
+robot: pa10
+initial_state: s4.1
+limits: table1
+paths:
+  L: {waypoints: [[0, 0, 0], [0.04, 0, 0], [0.04, 0.04, 0], [0, 0.04, 0]], duration: 1.0, close: true}
+  R: {mirror_of: L}
+solver: {name: exact}
+simulation: {duration: 1.0}
+""")
+    out = tmp_path / "out"
+    assert main(["run", str(f), "--out", str(out), "--quiet"]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    assert s["my-square"]["claims"][0]["holds"]
+    assert max(s["my-square"]["max_position_error_m"].values()) < 1e-4
+
+
+def test_interrupted_reproduce_writes_no_summary(tmp_path, monkeypatch):
+    import ndso.reproduce as rp
+
+    def boom(*a, **k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(rp, "run_experiments", boom)
+    with pytest.raises(KeyboardInterrupt):
+        rp.reproduce(tmp_path, only=["4.4"])
+    assert not (tmp_path / "summary.json").exists()
+    assert not any(p.name.startswith(".staging") for p in tmp_path.iterdir())
+    assert os.listdir(tmp_path) == []

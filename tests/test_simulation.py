@@ -1,0 +1,122 @@
+"""Closed-loop runs: network vs exact solver, determinism, fast paths, bad input."""
+
+import numpy as np
+import pytest
+
+from ndso import ConfigError, ShapeError
+from ndso.simulate import SimulationOptions, simulate
+from ndso.task import Task
+from tests.helpers import pentagram_task
+
+TASK = pentagram_task()
+
+
+@pytest.fixture(scope="module")
+def network_run():
+    return simulate(TASK, None, "lvi-pdnn", SimulationOptions(kin_every=1))
+
+
+def test_network_and_exact_solver_agree_on_final_state(network_run):
+    exact = simulate(TASK, None, "exact", SimulationOptions(control_dt=2e-5, record_dt=1e-3))
+    assert np.max(np.abs(network_run.q[-1] - exact.q[-1])) < 1e-5
+    # and the closed loop did its job
+    m = network_run.metrics
+    assert m["max_abs_drift_rad"] < 6.2e-3 and max(m["max_position_error_m"].values()) < 6e-4
+
+
+def test_limits_hold_after_integration(network_run):
+    assert max(network_run.metrics["max_limit_excess"].values()) <= 1e-9
+    assert np.all(network_run.ddq >= network_run.lower - 1e-12)
+    assert np.all(network_run.ddq <= network_run.upper + 1e-12)
+
+
+def test_a_target_already_reached_gives_no_motion():
+    from ndso.paths import WaypointPath
+
+    f0 = TASK.system.positions(TASK.q0)
+    still = [WaypointPath(np.tile(f0[3 * k:3 * k + 3], (2, 1)), 0.05) for k in range(2)]
+    task = Task(TASK.system, still, TASK.limits, TASK.q0)
+    for solver in ("lvi-pdnn", "exact", "pinv"):
+        res = simulate(task, None, solver, SimulationOptions(duration=0.05))
+        assert np.max(np.abs(res.q - TASK.q0)) < 1e-12 and np.max(np.abs(res.ddq)) < 1e-10
+
+
+def test_perturbed_run_is_bit_for_bit_repeatable():
+    opt = SimulationOptions(duration=0.05)
+    a = simulate(TASK, None, "lvi-pdnn-perturbed", opt, seed=3)
+    b = simulate(TASK, None, "lvi-pdnn-perturbed", opt, seed=3)
+    c = simulate(TASK, None, "lvi-pdnn-perturbed", opt, seed=4)
+    for key in ("q", "dq", "ddq", "r"):
+        assert np.array_equal(a.series[key], b.series[key])
+    assert not np.array_equal(a.ddq, c.ddq)
+
+
+def test_save_load_and_csv_round_trip(tmp_path, network_run):
+    from ndso.result import SimulationResult
+
+    network_run.save(tmp_path / "r.npz")
+    back = SimulationResult.load(tmp_path / "r.npz")
+    for key in network_run.series:
+        assert np.array_equal(back.series[key], network_run.series[key])
+    assert back.metrics == network_run.metrics and back.config == network_run.config
+    network_run.to_csv(tmp_path / "r.csv")
+    data = np.genfromtxt(tmp_path / "r.csv", delimiter=",", names=True)
+    assert np.array_equal(data["Lq4"], network_run.q[:, 3])
+
+
+def test_bad_input_is_rejected():
+    with pytest.raises(ConfigError, match="duration T"):
+        SimulationOptions(duration=0)
+    with pytest.raises(ConfigError, match="control_dt"):
+        SimulationOptions(control_dt=-1e-3)
+    with pytest.raises(ConfigError, match="whole multiple"):
+        simulate(TASK, None, "exact", SimulationOptions(control_dt=3e-3, duration=0.01))
+    with pytest.raises(ConfigError, match="one path per arm"):
+        Task(TASK.system, TASK.paths[:1], TASK.limits, TASK.q0)
+    with pytest.raises(ShapeError, match="cover 6 joints"):
+        from ndso import JointLimits
+
+        lim6 = JointLimits.uniform([-1] * 6, [1] * 6, 1.5, 6, name="L")
+        Task(TASK.system, TASK.paths, [lim6, TASK.limits[1]], TASK.q0)
+    q_nan = TASK.q0.copy()
+    q_nan[2] = np.nan
+    with pytest.raises(ShapeError, match="finite"):
+        Task(TASK.system, TASK.paths, TASK.limits, q_nan)
+    with pytest.raises(ShapeError, match=r"shape \(14\)"):
+        Task(TASK.system, TASK.paths, TASK.limits, TASK.q0[:7])
+    from ndso.scheme import SchemeSettings, build_qp
+
+    with pytest.raises(ShapeError, match="finite"):
+        build_qp(TASK, SchemeSettings(), 0.0, q_nan, np.zeros(14))
+    with pytest.raises(ConfigError, match="unknown solver"):
+        simulate(TASK, None, "lvi")
+
+
+def test_fast_network_integration_matches_the_fine_step_reference(network_run):
+    """network_dt = 5 µs with kinematics every 10 micro-steps vs 1 µs with kinematics every step."""
+    fast = simulate(TASK, None, "lvi-pdnn", SimulationOptions(network_dt=5e-6, kin_every=10))
+    assert np.max(np.abs(fast.q[-1] - network_run.q[-1])) < 1e-6
+    assert np.max(np.abs(fast.q - network_run.q)) < 1e-5
+    assert np.max(np.abs(fast.ddq - network_run.ddq)) < 1e-2
+
+
+def test_block_structured_kernels_match_dense_algebra():
+    """The compiled field (61) with block-diagonal structure equals the dense matrix formula."""
+    from ndso.scheme import SchemeSettings, build_qp
+    from ndso.scheme_kernels import network_field, structure
+
+    rng = np.random.default_rng(5)
+    qp = build_qp(TASK, SchemeSettings(), 0.7, TASK.q0 + rng.uniform(-0.1, 0.1, 14), rng.uniform(-1, 1, 14))
+    M, q, lo, hi = qp.lvi()
+    u = rng.normal(size=20)
+    Om_lo = np.concatenate([lo, -1e10 * np.ones(6)])
+    Om_hi = np.concatenate([hi, 1e10 * np.ones(6)])
+    e = np.clip(u - (M @ u + q), Om_lo, Om_hi) - u
+    want = 1e5 * (np.eye(20) + M.T) @ e
+    for starts in (TASK.system.starts, None):
+        wd, dg, rlo, rhi, clo, chi = structure(qp.W, qp.C, starts)
+        out = [np.empty(14), np.empty(6), np.empty(14), np.empty(6)]
+        err = network_field(u[:14].copy(), u[14:].copy(), qp.W, wd, dg, qp.C, rlo, rhi, clo, chi,
+                            qp.d, qp.h, lo, hi, 1e10, 1e5, *out)
+        np.testing.assert_allclose(np.concatenate(out[2:]), want, rtol=1e-12, atol=1e-6)
+        assert err == pytest.approx(np.abs(e).max(), rel=1e-12)
