@@ -6,10 +6,14 @@ from ndso.robot import DHTable, SerialChain, pa10_chain, transform_from_xyz_rpy
 
 def random_chain(rng: np.random.Generator, n: int = 5, name: str = "rand") -> SerialChain:
     """A chain with random a, alpha, d, offsets and a random base placement."""
-    rows = np.column_stack([
-        rng.uniform(-0.3, 0.3, n), rng.uniform(-np.pi, np.pi, n),
-        rng.uniform(-0.3, 0.3, n), rng.uniform(-np.pi, np.pi, n),
-    ])
+    rows = np.column_stack(
+        [
+            rng.uniform(-0.3, 0.3, n),
+            rng.uniform(-np.pi, np.pi, n),
+            rng.uniform(-0.3, 0.3, n),
+            rng.uniform(-np.pi, np.pi, n),
+        ]
+    )
     base = transform_from_xyz_rpy(rng.uniform(-1, 1, 3), rng.uniform(-np.pi, np.pi, 3))
     return SerialChain(DHTable.from_rows(rows), base, name)
 

@@ -16,9 +16,7 @@ def test_jacobian_matches_central_differences(chain, rng):
     for _ in range(10):
         q = rng.uniform(-np.pi, np.pi, n)
         J = chain.jacobian(q)
-        fd = np.column_stack([
-            (chain.position(q + h * e) - chain.position(q - h * e)) / (2 * h) for e in np.eye(n)
-        ])
+        fd = np.column_stack([(chain.position(q + h * e) - chain.position(q - h * e)) / (2 * h) for e in np.eye(n)])
         assert rel_err(J, fd) < 1e-6
 
 
@@ -62,12 +60,12 @@ def test_multi_arm_stacks_block_diagonal(rng):
     for k, arm in enumerate(sys.arms):
         s = sys.arm_slice(k)
         fk, Jk, Jdk = arm.kinematics(q[s], dq[s])
-        np.testing.assert_allclose(f[3 * k:3 * k + 3], fk, atol=1e-15)
-        np.testing.assert_allclose(J[3 * k:3 * k + 3, s], Jk, atol=1e-15)
-        np.testing.assert_allclose(Jd[3 * k:3 * k + 3, s], Jdk, atol=1e-15)
+        np.testing.assert_allclose(f[3 * k : 3 * k + 3], fk, atol=1e-15)
+        np.testing.assert_allclose(J[3 * k : 3 * k + 3, s], Jk, atol=1e-15)
+        np.testing.assert_allclose(Jd[3 * k : 3 * k + 3, s], Jdk, atol=1e-15)
         mask = np.ones(J.shape[1], bool)
         mask[s] = False
-        assert np.all(J[3 * k:3 * k + 3, mask] == 0) and np.all(Jd[3 * k:3 * k + 3, mask] == 0)
+        assert np.all(J[3 * k : 3 * k + 3, mask] == 0) and np.all(Jd[3 * k : 3 * k + 3, mask] == 0)
 
 
 def test_bad_dh_tables_and_states_are_rejected():

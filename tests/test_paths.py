@@ -107,8 +107,9 @@ def test_bad_paths_are_rejected():
     with pytest.raises(PathError, match="starts at"):
         pentagram(START).check_starts_at(START + [0.01, 0, 0], arm="L")
     with pytest.raises(PathError, match="not closed"):
-        FunctionPath(lambda t: np.column_stack([t, t, t]), lambda t: np.ones((len(t), 3)),
-                     lambda t: np.zeros((len(t), 3)), 1.0)
+        FunctionPath(
+            lambda t: np.column_stack([t, t, t]), lambda t: np.ones((len(t), 3)), lambda t: np.zeros((len(t), 3)), 1.0
+        )
 
 
 def test_zero_length_stroke_holds_its_point():

@@ -35,11 +35,15 @@ def _tail(a, alpha, d):
 
 def urdf_from_chain(chain: SerialChain) -> str:
     dh = chain.dh
-    inertial = ('<inertial><mass value="1"/><origin xyz="0 0 0"/>'
-                '<inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial>')
+    inertial = (
+        '<inertial><mass value="1"/><origin xyz="0 0 0"/>'
+        '<inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial>'
+    )
     links = ['<link name="world"/>'] + [f'<link name="l{i}">{inertial}</link>' for i in range(dh.n_joints + 1)]
-    joints = [f'<joint name="base" type="fixed"><parent link="world"/><child link="l0"/>'
-              f'{_origin(chain.transform_base_to_world)}</joint>']
+    joints = [
+        f'<joint name="base" type="fixed"><parent link="world"/><child link="l0"/>'
+        f"{_origin(chain.transform_base_to_world)}</joint>"
+    ]
     prev = np.eye(4)
     for i in range(dh.n_joints):
         T = prev @ _rz(dh.offset[i])
@@ -49,8 +53,9 @@ def urdf_from_chain(chain: SerialChain) -> str:
         )
         prev = _tail(dh.a[i], dh.alpha[i], dh.d[i])
     links.append('<link name="ee"/>')
-    joints.append(f'<joint name="tool" type="fixed"><parent link="l{dh.n_joints}"/><child link="ee"/>'
-                  f'{_origin(prev)}</joint>')
+    joints.append(
+        f'<joint name="tool" type="fixed"><parent link="l{dh.n_joints}"/><child link="ee"/>{_origin(prev)}</joint>'
+    )
     return '<robot name="dh">' + "".join(links + joints) + "</robot>"
 
 

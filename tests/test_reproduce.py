@@ -34,7 +34,12 @@ def test_every_experiment_is_shipped_and_judged(reproduced):
         assert on_disk[i]["claims"] and all(isinstance(c["holds"], bool) for c in on_disk[i]["claims"])
         for f in ("trajectory.csv", "setup.json", "3d.png", "joints.png", "error.png"):
             assert (out / i / f).stat().st_size > 0
-    for f in ("report.md", "report.html", "tables/drift_4.1-set4_table3.csv", "comparisons/set2_vs_set4_acceleration.png"):
+    for f in (
+        "report.md",
+        "report.html",
+        "tables/drift_4.1-set4_table3.csv",
+        "comparisons/set2_vs_set4_acceleration.png",
+    ):
         assert (out / f).stat().st_size > 0
     assert "data:image/png;base64," in (out / "report.html").read_text()
 

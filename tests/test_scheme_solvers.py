@@ -11,7 +11,7 @@ from ndso.solvers import available_solvers, get_solver, least_violation
 from tests.helpers import pentagram_task
 
 TASK = pentagram_task()
-QP_SOLVERS = [s for s in available_solvers() if s.startswith("exact")] + ["lvi-pdnn"]
+QP_SOLVERS = [s for s in available_solvers() if s.startswith("exact")] + ["lvi-pdnn", "dual-newton"]
 
 
 def random_feasible_qps(n=8, seed=7):
@@ -40,10 +40,22 @@ def test_qp_terms_match_the_equations():
     np.testing.assert_allclose(qp.d, 8 * dq + 16 * (q - TASK.q0), atol=1e-14)
     np.testing.assert_allclose(qp.h, ddrd - Jd @ dq + 200 * (drd - J @ dq) + 1 * (rd - f), atol=1e-12)
     lim = TASK.stacked_limits
-    lo = np.maximum.reduce([lim.acceleration_lower, 20 * (lim.velocity_lower - dq), 400 * (lim.angle_lower + 0.01 - q)])
-    hi = np.minimum.reduce([lim.acceleration_upper, 20 * (lim.velocity_upper - dq), 400 * (lim.angle_upper - 0.01 - q)])
+    gap_lo, gap_hi = q - (lim.angle_lower + 0.01), (lim.angle_upper - 0.01) - q
+    v_lo = -np.sign(gap_lo) * np.sqrt(2 * 3.0 * np.abs(gap_lo))
+    v_hi = np.sign(gap_hi) * np.sqrt(2 * 3.0 * np.abs(gap_hi))
+    lo = np.maximum.reduce(
+        [lim.acceleration_lower, 20 * (lim.velocity_lower - dq), 400 * (lim.angle_lower + 0.01 - q), 20 * (v_lo - dq)]
+    )
+    hi = np.minimum.reduce(
+        [lim.acceleration_upper, 20 * (lim.velocity_upper - dq), 400 * (lim.angle_upper - 0.01 - q), 20 * (v_hi - dq)]
+    )
     np.testing.assert_allclose(qp.lower, lo)
     np.testing.assert_allclose(qp.upper, hi)
+    paper = build_qp(TASK, SchemeSettings(braking_deceleration=0.0), 1.3, q, dq)  # the paper's conversion
+    np.testing.assert_allclose(
+        paper.upper,
+        np.minimum.reduce([lim.acceleration_upper, 20 * (lim.velocity_upper - dq), 400 * (lim.angle_upper - 0.01 - q)]),
+    )
     np.testing.assert_array_equal(qp.C, J)
     # the four sets of Table 2 are four settings of one scheme
     assert np.all(build_qp(TASK, TABLE2_SETS[1], 1.3, q, dq).d == 0)
@@ -59,6 +71,7 @@ def test_solutions_satisfy_kkt(solver):
         sol = slv.solve(qp)
         assert not sol.infeasible
         assert sol.kkt < 1e-8, sol.kkt
+        assert sol.status == "ok", sol.status  # answered by the solver itself, not a fallback
         assert np.all(sol.x >= qp.lower) and np.all(sol.x <= qp.upper)
         n_active += int(np.sum((sol.x <= qp.lower + 1e-9) | (sol.x >= qp.upper - 1e-9)))
     assert n_active > 0  # the set exercises active bounds

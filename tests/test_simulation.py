@@ -34,7 +34,7 @@ def test_a_target_already_reached_gives_no_motion():
     from ndso.paths import WaypointPath
 
     f0 = TASK.system.positions(TASK.q0)
-    still = [WaypointPath(np.tile(f0[3 * k:3 * k + 3], (2, 1)), 0.05) for k in range(2)]
+    still = [WaypointPath(np.tile(f0[3 * k : 3 * k + 3], (2, 1)), 0.05) for k in range(2)]
     task = Task(TASK.system, still, TASK.limits, TASK.q0)
     for solver in ("lvi-pdnn", "exact", "pinv"):
         res = simulate(task, None, solver, SimulationOptions(duration=0.05))
@@ -116,7 +116,31 @@ def test_block_structured_kernels_match_dense_algebra():
     for starts in (TASK.system.starts, None):
         wd, dg, rlo, rhi, clo, chi = structure(qp.W, qp.C, starts)
         out = [np.empty(14), np.empty(6), np.empty(14), np.empty(6)]
-        err = network_field(u[:14].copy(), u[14:].copy(), qp.W, wd, dg, qp.C, rlo, rhi, clo, chi,
-                            qp.d, qp.h, lo, hi, 1e10, 1e5, *out)
+        err = network_field(
+            u[:14].copy(), u[14:].copy(), qp.W, wd, dg, qp.C, rlo, rhi, clo, chi, qp.d, qp.h, lo, hi, 1e10, 1e5, *out
+        )
         np.testing.assert_allclose(np.concatenate(out[2:]), want, rtol=1e-12, atol=1e-6)
         assert err == pytest.approx(np.abs(e).max(), rel=1e-12)
+
+
+def test_controller_step_matches_the_exact_solver_along_a_trajectory():
+    from ndso.controller import Controller
+    from ndso.scheme import SchemeSettings, build_qp
+    from ndso.solvers import get_solver
+
+    ref = simulate(TASK, None, "exact", SimulationOptions(duration=1.0))
+    ctl, exact = Controller(TASK), get_solver("exact")
+    for i in range(0, len(ref.t), 25):  # path nodes every 0.1 ms: t = i ms is a node, no interpolation
+        x = ctl.step(ref.t[i], ref.q[i].copy(), ref.dq[i].copy()).copy()
+        qp = build_qp(TASK, SchemeSettings(), ref.t[i], ref.q[i], ref.dq[i])
+        np.testing.assert_allclose(x, exact.solve(qp).x, atol=1e-9)
+    rd, drd, ddrd = (a[0] for a in TASK.sample_paths(np.array([0.5])))
+    x = ctl.step_reference(ref.q[500].copy(), ref.dq[500].copy(), rd, drd, ddrd)
+    qp = build_qp(TASK, SchemeSettings(), 0.5, ref.q[500], ref.dq[500])
+    np.testing.assert_allclose(x, exact.solve(qp).x, atol=1e-9)
+    with pytest.raises(ShapeError, match="shape"):
+        ctl.step(0.0, np.zeros(7), np.zeros(7))
+    q_nan = ref.q[3].copy()
+    q_nan[0] = np.nan
+    with pytest.raises(ShapeError, match="finite"):
+        ctl.step(0.003, q_nan, ref.dq[3].copy())

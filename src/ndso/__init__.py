@@ -11,6 +11,12 @@ from .limits import JointLimits
 __version__ = "0.1.0"
 
 __all__ = [
-    "__version__", "NDSOError", "ConfigError", "ShapeError", "LimitError", "PathError",
-    "SolverError", "JointLimits",
+    "__version__",
+    "NDSOError",
+    "ConfigError",
+    "ShapeError",
+    "LimitError",
+    "PathError",
+    "SolverError",
+    "JointLimits",
 ]

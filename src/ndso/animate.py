@@ -34,13 +34,21 @@ def animate(exp: Experiment, res: SimulationResult, out: str, frames: int = 80, 
     lines, traces = [], []
     for k, arm in enumerate(system.arms):
         col = ARM_COLOURS.get(arm.name, "k")
-        rd = res.rd[:, 3 * k:3 * k + 3]
+        rd = res.rd[:, 3 * k : 3 * k + 3]
         ax.plot(rd[:, 0], rd[:, 1], rd[:, 2], "k--", lw=0.6)
         lines.append(ax.plot([], [], [], "-o", color=col, lw=2, ms=3)[0])
         traces.append(ax.plot([], [], [], color=col, lw=1.2)[0])
-    _equal_box(ax, np.vstack([res.r.reshape(-1, 3)] + [
-        arm.frame_origins(res.q[i, system.arm_slice(k)]) for i in idx[:: max(1, frames // 10)]
-        for k, arm in enumerate(system.arms)]))
+    _equal_box(
+        ax,
+        np.vstack(
+            [res.r.reshape(-1, 3)]
+            + [
+                arm.frame_origins(res.q[i, system.arm_slice(k)])
+                for i in idx[:: max(1, frames // 10)]
+                for k, arm in enumerate(system.arms)
+            ]
+        ),
+    )
     title = ax.set_title("")
 
     def update(f: int):
@@ -48,7 +56,7 @@ def animate(exp: Experiment, res: SimulationResult, out: str, frames: int = 80, 
         for k, arm in enumerate(system.arms):
             p = arm.frame_origins(res.q[i, system.arm_slice(k)])
             lines[k].set_data_3d(p[:, 0], p[:, 1], p[:, 2])
-            r = res.r[: i + 1, 3 * k:3 * k + 3]
+            r = res.r[: i + 1, 3 * k : 3 * k + 3]
             traces[k].set_data_3d(r[:, 0], r[:, 1], r[:, 2])
         title.set_text(f"{exp.id}  t = {res.t[i]:.2f} s")
         return lines + traces

@@ -50,14 +50,19 @@ def _final_err(r: SimulationResult) -> float:
 def _inside(r: SimulationResult) -> Claim:
     ex = r.metrics["max_limit_excess"]
     worst = max(ex.values())
-    return Claim("inside every joint limit (angle, velocity, acceleration)", "never exceeded",
-                 {k: float(v) for k, v in ex.items()}, worst <= EXCESS_TOL)
+    return Claim(
+        "inside every joint limit (angle, velocity, acceleration)",
+        "never exceeded",
+        {k: float(v) for k, v in ex.items()},
+        worst <= EXCESS_TOL,
+    )
 
 
 def _drift_below(r: SimulationResult, ceiling: float, table: str) -> Claim:
     d = r.metrics["max_abs_drift_rad"]
-    return Claim(f"every |joint drift| below the paper's ceiling ({table})", f"<= {ceiling:g} rad",
-                 float(d), d <= ceiling)
+    return Claim(
+        f"every |joint drift| below the paper's ceiling ({table})", f"<= {ceiling:g} rad", float(d), d <= ceiling
+    )
 
 
 def _err_below(r: SimulationResult, ceiling: float) -> Claim:
@@ -67,15 +72,18 @@ def _err_below(r: SimulationResult, ceiling: float) -> Claim:
 
 def _converging(r: SimulationResult) -> Claim:
     e = _err_norm(r)
-    return Claim("position error converging at the end (error at T below its maximum)",
-                 "convergent", {"max_m": float(e.max()), "final_m": float(e[-1])}, bool(e[-1] < e.max()))
+    return Claim(
+        "position error converging at the end (error at T below its maximum)",
+        "convergent",
+        {"max_m": float(e.max()), "final_m": float(e[-1])},
+        bool(e[-1] < e.max()),
+    )
 
 
 def _reaches_limits(r: SimulationResult) -> Claim:
     peak = float(np.max(np.abs(r.ddq)))
     lim = min(float(np.min(np.abs(lm.acceleration_upper))) for lm in r.limits)
-    return Claim("joint accelerations reach the ±6 rad/s² limits", "reach but never exceed",
-                 peak, peak >= lim - 1e-6)
+    return Claim("joint accelerations reach the ±6 rad/s² limits", "reach but never exceed", peak, peak >= lim - 1e-6)
 
 
 def _ends_at_rest(r: SimulationResult, with_acc: bool) -> Claim:
@@ -88,61 +96,109 @@ def _ends_at_rest(r: SimulationResult, with_acc: bool) -> Claim:
         meas |= {"max|ddq(0)|": a0, "max|ddq(T)|": aT}
         ok = ok and a0 <= 1e-9 and aT <= 5e-2
         what += " and accelerations"
-    return Claim(f"{what} start and end at 0 (|dq(T)| <= 1e-2 rad/s, |ddq(T)| <= 5e-2 rad/s²)",
-                 "0 at both ends", meas, ok)
+    return Claim(
+        f"{what} start and end at 0 (|dq(T)| <= 1e-2 rad/s, |ddq(T)| <= 5e-2 rad/s²)", "0 at both ends", meas, ok
+    )
 
 
 def _set1(r, others):
     base = others["4.1-set4"].metrics["max_abs_drift_rad"]
     d = r.metrics["max_abs_drift_rad"]
-    return [Claim("final joint state differs from the initial one (drift at least 10x set 4's)",
-                  "joint drift (Fig. 3A)", {"max_abs_drift_rad": d, "ratio_to_set4": d / base}, d >= 10 * base)]
+    return [
+        Claim(
+            "final joint state differs from the initial one (drift at least 10x set 4's)",
+            "joint drift (Fig. 3A)",
+            {"max_abs_drift_rad": d, "ratio_to_set4": d / base},
+            d >= 10 * base,
+        )
+    ]
 
 
 def _set2(r, others):
     ex = r.metrics["max_limit_excess"]["acceleration"]
-    return [_ends_at_rest(r, False),
-            Claim("some joint acceleration exceeds ±6 rad/s²", "exceeds (Fig. 4E,F)",
-                  {"max_acceleration_excess": ex, "max|ddq|": float(np.abs(r.ddq).max())}, ex > EXCESS_TOL)]
+    return [
+        _ends_at_rest(r, False),
+        Claim(
+            "some joint acceleration exceeds ±6 rad/s²",
+            "exceeds (Fig. 4E,F)",
+            {"max_acceleration_excess": ex, "max|ddq|": float(np.abs(r.ddq).max())},
+            ex > EXCESS_TOL,
+        ),
+    ]
 
 
 def _set3(r, others):
     first, last = _grows(r)
     e4 = _max_err(others["4.1-set4"])
-    return [Claim("position error larger than with feedback (set 4)", "up to 6e-4 m (Fig. 6)",
-                  {"max_error_m": _max_err(r), "set4_max_error_m": e4}, _max_err(r) > e4),
-            Claim("position error grows over the run (mean of last quarter > first quarter)", "diverging",
-                  {"first_quarter_m": first, "last_quarter_m": last}, last > first)]
+    return [
+        Claim(
+            "position error larger than with feedback (set 4)",
+            "up to 6e-4 m (Fig. 6)",
+            {"max_error_m": _max_err(r), "set4_max_error_m": e4},
+            _max_err(r) > e4,
+        ),
+        Claim(
+            "position error grows over the run (mean of last quarter > first quarter)",
+            "diverging",
+            {"first_quarter_m": first, "last_quarter_m": last},
+            last > first,
+        ),
+    ]
 
 
 def _set4(r, others):
-    return [_drift_below(r, DRIFT_CEILING_RAD["table3"], "Table 3"), _inside(r), _reaches_limits(r),
-            _err_below(r, 6e-4), _converging(r),
-            Claim("QP feasible at every instant", "feasible", r.metrics["infeasible_steps"],
-                  r.metrics["infeasible_steps"] == 0)]
+    return [
+        _drift_below(r, DRIFT_CEILING_RAD["table3"], "Table 3"),
+        _inside(r),
+        _reaches_limits(r),
+        _err_below(r, 6e-4),
+        _converging(r),
+        Claim(
+            "QP feasible at every instant",
+            "feasible",
+            r.metrics["infeasible_steps"],
+            r.metrics["infeasible_steps"] == 0,
+        ),
+    ]
 
 
 def _s42(r, others):
-    return [_drift_below(r, DRIFT_CEILING_RAD["table4"], "Table 4"), _err_below(r, 3e-4), _inside(r),
-            _ends_at_rest(r, True)]
+    return [
+        _drift_below(r, DRIFT_CEILING_RAD["table4"], "Table 4"),
+        _err_below(r, 3e-4),
+        _inside(r),
+        _ends_at_rest(r, True),
+    ]
 
 
 def _s43(r, others):
-    return [_err_below(r, 6e-4), _converging(r), _drift_below(r, DRIFT_CEILING_RAD["table3"], "Table 3"),
-            _inside(r)]
+    return [_err_below(r, 6e-4), _converging(r), _drift_below(r, DRIFT_CEILING_RAD["table3"], "Table 3"), _inside(r)]
 
 
 def _s44(r, others):
     ex = r.metrics["max_limit_excess"]["acceleration"]
     first, last = _grows(r)
     ndso = others["4.3"]
-    return [Claim("pseudo-inverse exceeds an acceleration limit", "exceeds (Fig. 10A)",
-                  {"max_acceleration_excess": ex}, ex > EXCESS_TOL),
-            Claim("pseudo-inverse position error grows (mean of last quarter > first quarter)",
-                  "divergent (Fig. 10C)", {"first_quarter_m": first, "last_quarter_m": last}, last > first),
-            Claim("NDSO on the same task stays inside every limit", "stays inside (Fig. 10B,D)",
-                  {k: float(v) for k, v in ndso.metrics["max_limit_excess"].items()},
-                  max(ndso.metrics["max_limit_excess"].values()) <= EXCESS_TOL)]
+    return [
+        Claim(
+            "pseudo-inverse exceeds an acceleration limit",
+            "exceeds (Fig. 10A)",
+            {"max_acceleration_excess": ex},
+            ex > EXCESS_TOL,
+        ),
+        Claim(
+            "pseudo-inverse position error grows (mean of last quarter > first quarter)",
+            "divergent (Fig. 10C)",
+            {"first_quarter_m": first, "last_quarter_m": last},
+            last > first,
+        ),
+        Claim(
+            "NDSO on the same task stays inside every limit",
+            "stays inside (Fig. 10B,D)",
+            {k: float(v) for k, v in ndso.metrics["max_limit_excess"].items()},
+            max(ndso.metrics["max_limit_excess"].values()) <= EXCESS_TOL,
+        ),
+    ]
 
 
 def _s45(r, others):
@@ -152,12 +208,22 @@ def _s45(r, others):
     diff = float(np.abs(d45 - d4).max())
     acc = r.metrics["max_limit_excess"]["acceleration"]
     e = _max_err(r)
-    return [Claim("drifts close to the unperturbed run (max difference below a tenth of Table 3's ceiling)",
-                  "almost no change (Table 6 vs 3)", {"max_abs_difference_rad": diff}, diff <= 6.2e-4),
-            Claim("accelerations inside ±6 rad/s²", "constrained within the limits (Fig. 12A,B)",
-                  float(acc), acc <= EXCESS_TOL),
-            Claim("position error below 1e-3 m", "< 1e-3 m (Fig. 12C,D)", float(e), e < 1e-3),
-            _converging(r)]
+    return [
+        Claim(
+            "drifts close to the unperturbed run (max difference below a tenth of Table 3's ceiling)",
+            "almost no change (Table 6 vs 3)",
+            {"max_abs_difference_rad": diff},
+            diff <= 6.2e-4,
+        ),
+        Claim(
+            "accelerations inside ±6 rad/s²",
+            "constrained within the limits (Fig. 12A,B)",
+            float(acc),
+            acc <= EXCESS_TOL,
+        ),
+        Claim("position error below 1e-3 m", "< 1e-3 m (Fig. 12C,D)", float(e), e < 1e-3),
+        _converging(r),
+    ]
 
 
 Judge = Callable[[SimulationResult, Mapping[str, SimulationResult]], list[Claim]]

@@ -13,8 +13,9 @@ __all__ = ["main"]
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="ndso", description=(
-        "Drift-free, limit-respecting motion planning of redundant arms (the NDSO scheme)."))
+    p = argparse.ArgumentParser(
+        prog="ndso", description=("Drift-free, limit-respecting motion planning of redundant arms (the NDSO scheme).")
+    )
     p.add_argument("--version", action="version", version=f"ndso {__version__}")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
@@ -58,8 +59,10 @@ def _cmd_run(args) -> int:
     summary = reproduce(out, fmt=args.format, progress=ProgressLine(quiet=args.quiet), experiments=[exp])
     m = summary[exp.id]
     drift = max(abs(v) for arm in m["drift_rad"].values() for v in arm)
-    print(f"{exp.id}: max |drift| {drift:.3e} rad, max error {max(m['max_position_error_m'].values()):.3e} m, "
-          f"infeasible instants {m['infeasible_steps']}; wrote {out}")
+    print(
+        f"{exp.id}: max |drift| {drift:.3e} rad, max error {max(m['max_position_error_m'].values()):.3e} m, "
+        f"infeasible instants {m['infeasible_steps']}; wrote {out}"
+    )
     return 0
 
 
@@ -89,8 +92,9 @@ def _cmd_animate(args) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
-    handler = {"reproduce": _cmd_reproduce, "run": _cmd_run, "experiments": _cmd_experiments,
-               "animate": _cmd_animate}[args.command]
+    handler = {"reproduce": _cmd_reproduce, "run": _cmd_run, "experiments": _cmd_experiments, "animate": _cmd_animate}[
+        args.command
+    ]
     try:
         return handler(args)
     except NDSOError as exc:

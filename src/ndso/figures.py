@@ -20,6 +20,7 @@ ARM_COLOURS = {"L": "tab:blue", "R": "tab:red"}
 
 def save(fig, path: str) -> str:
     """Save atomically and close; returns the path."""
+
     def write(tmp: str) -> None:
         fig.savefig(tmp, dpi=110, bbox_inches="tight", format=os.path.splitext(path)[1][1:])
 
@@ -46,7 +47,7 @@ def figure_3d(res: SimulationResult, system: MultiArm, title: str, n_poses: int 
         draw_arms(ax, system, res.q[i], alpha=0.25 + 0.75 * (j == 0 or j == len(idx) - 1))
     for k, name in enumerate(res.arm_names):
         col = ARM_COLOURS.get(name, "k")
-        rd, r = res.rd[:, 3 * k:3 * k + 3], res.r[:, 3 * k:3 * k + 3]
+        rd, r = res.rd[:, 3 * k : 3 * k + 3], res.r[:, 3 * k : 3 * k + 3]
         ax.plot(r[:, 0], r[:, 1], r[:, 2], color=col, lw=1.2, label=f"{name}: end-effector")
         ax.plot(rd[:, 0], rd[:, 1], rd[:, 2], "k--", lw=0.7)
     ax.set_xlabel("x [m]")
@@ -54,8 +55,13 @@ def figure_3d(res: SimulationResult, system: MultiArm, title: str, n_poses: int 
     ax.set_zlabel("z [m]")
     ax.set_title(title, fontsize=10)
     ax.legend(loc="upper left", fontsize=8)
-    _equal_box(ax, np.vstack([res.r.reshape(-1, 3)] + [
-        arm.frame_origins(res.q[i, system.arm_slice(k)]) for i in idx for k, arm in enumerate(system.arms)]))
+    _equal_box(
+        ax,
+        np.vstack(
+            [res.r.reshape(-1, 3)]
+            + [arm.frame_origins(res.q[i, system.arm_slice(k)]) for i in idx for k, arm in enumerate(system.arms)]
+        ),
+    )
     return fig
 
 

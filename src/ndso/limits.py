@@ -13,8 +13,12 @@ from .exceptions import LimitError
 __all__ = ["JointLimits"]
 
 _FIELDS = (
-    "angle_lower", "angle_upper", "velocity_lower", "velocity_upper",
-    "acceleration_lower", "acceleration_upper",
+    "angle_lower",
+    "angle_upper",
+    "velocity_lower",
+    "velocity_upper",
+    "acceleration_lower",
+    "acceleration_upper",
 )
 
 
@@ -65,13 +69,26 @@ class JointLimits:
                     )
 
     @classmethod
-    def uniform(cls, angle_lower: Sequence[float], angle_upper: Sequence[float], velocity: float,
-                acceleration: float, name: str = "arm") -> JointLimits:
+    def uniform(
+        cls,
+        angle_lower: Sequence[float],
+        angle_upper: Sequence[float],
+        velocity: float,
+        acceleration: float,
+        name: str = "arm",
+    ) -> JointLimits:
         """Angle limits per joint and symmetric ±velocity, ±acceleration for every joint."""
         lo = np.asarray(angle_lower, dtype=float)
         n = lo.shape[0]
-        return cls(lo, np.asarray(angle_upper, float), -velocity * np.ones(n), velocity * np.ones(n),
-                   -acceleration * np.ones(n), acceleration * np.ones(n), name)
+        return cls(
+            lo,
+            np.asarray(angle_upper, float),
+            -velocity * np.ones(n),
+            velocity * np.ones(n),
+            -acceleration * np.ones(n),
+            acceleration * np.ones(n),
+            name,
+        )
 
     @classmethod
     def from_dict(cls, data: dict, name: str = "arm") -> JointLimits:

@@ -24,11 +24,15 @@ def _fmt(v: object) -> str:
 def write_report(folder: Path, summary: dict, figures: dict, tables: dict, comparisons: dict) -> None:
     n_claims = sum(len(s["claims"]) for s in summary.values())
     n_hold = sum(c["holds"] for s in summary.values() for c in s["claims"])
-    md = [f"# ndso {__version__}: reproduction of the NDSO paper", "",
-          f"{n_hold} of {n_claims} claims hold on our own runs. Numbers are measured, not copied: the "
-          "paper's paths are unknown, so its figures are ceilings to beat, not values to match.", "",
-          "| experiment | claims held | max drift [rad] | max error [m] | infeasible instants |",
-          "|---|---|---|---|---|"]
+    md = [
+        f"# ndso {__version__}: reproduction of the NDSO paper",
+        "",
+        f"{n_hold} of {n_claims} claims hold on our own runs. Numbers are measured, not copied: the "
+        "paper's paths are unknown, so its figures are ceilings to beat, not values to match.",
+        "",
+        "| experiment | claims held | max drift [rad] | max error [m] | infeasible instants |",
+        "|---|---|---|---|---|",
+    ]
     for i, s in summary.items():
         held = sum(c["holds"] for c in s["claims"])
         drift = max(abs(v) for arm in s["drift_rad"].values() for v in arm)
@@ -41,8 +45,10 @@ def write_report(folder: Path, summary: dict, figures: dict, tables: dict, compa
             md.append(f"| {c['claim']} | {c['paper']} | {_fmt(c['measured'])} | {'yes' if c['holds'] else '**no**'} |")
         md.append("")
         lim = s["max_limit_excess"]
-        md.append(f"Largest limit excess: angle {lim['angle']:.3e} rad, velocity {lim['velocity']:.3e} rad/s, "
-                  f"acceleration {lim['acceleration']:.3e} rad/s². Wall time {s['wall_time_s']:.1f} s.")
+        md.append(
+            f"Largest limit excess: angle {lim['angle']:.3e} rad, velocity {lim['velocity']:.3e} rad/s, "
+            f"acceleration {lim['acceleration']:.3e} rad/s². Wall time {s['wall_time_s']:.1f} s."
+        )
         md.append("")
         if i in tables:
             md += [(folder / tables[i]).read_text(encoding="utf-8"), ""]
@@ -79,7 +85,8 @@ def _html(md: str, folder: Path) -> str:
             mime = {"png": "image/png", "svg": "image/svg+xml"}.get(path.suffix[1:])
             if mime and path.exists():
                 data = base64.b64encode(path.read_bytes()).decode()
-                out.append(f'<p><img alt="{html.escape(m.group(1))}" src="data:{mime};base64,{data}" style="max-width:100%"></p>')
+                alt = html.escape(m.group(1))
+                out.append(f'<p><img alt="{alt}" src="data:{mime};base64,{data}" style="max-width:100%"></p>')
             else:
                 out.append(f'<p><a href="{html.escape(m.group(2))}">{html.escape(m.group(1))}</a></p>')
         elif line.startswith("## "):
@@ -90,10 +97,13 @@ def _html(md: str, folder: Path) -> str:
             out.append(f"<p>{_inline(line)}</p>")
     if in_table:
         out.append("</table>")
-    style = ("body{font-family:sans-serif;max-width:1100px;margin:auto;padding:1em}"
-             "table{border-collapse:collapse;margin:0.5em 0}td,th{border:1px solid #bbb;padding:3px 6px;"
-             "font-size:0.9em}th{background:#eee}")
-    return f"<!doctype html><html><head><meta charset='utf-8'><title>ndso report</title><style>{style}</style></head><body>{''.join(out)}</body></html>"
+    style = (
+        "body{font-family:sans-serif;max-width:1100px;margin:auto;padding:1em}"
+        "table{border-collapse:collapse;margin:0.5em 0}td,th{border:1px solid #bbb;padding:3px 6px;"
+        "font-size:0.9em}th{background:#eee}"
+    )
+    head = f"<head><meta charset='utf-8'><title>ndso report</title><style>{style}</style></head>"
+    return f"<!doctype html><html>{head}<body>{''.join(out)}</body></html>"
 
 
 def _inline(text: str) -> str:

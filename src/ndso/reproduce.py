@@ -63,7 +63,9 @@ def _writable(out: Path) -> None:
         raise ConfigError(f"cannot write to output folder {os.fspath(out)!r}: {exc.strerror or exc}") from exc
 
 
-def run_experiments(experiments: Sequence[Experiment], progress: ProgressLine | None = None) -> dict[str, SimulationResult]:
+def run_experiments(
+    experiments: Sequence[Experiment], progress: ProgressLine | None = None
+) -> dict[str, SimulationResult]:
     """Run each experiment in order, with a progress line; returns id → result."""
     out: dict[str, SimulationResult] = {}
     n = len(experiments)
@@ -93,8 +95,10 @@ def summary_entry(exp_id: str, res: SimulationResult, others: dict[str, Simulati
 
 def _setup(res: SimulationResult) -> dict:
     cfg = dict(res.config)
-    cfg["note"] = ("f(θ) of each arm: standard DH chain (rows a, alpha, d, offset) placed by "
-                   "transform_base_to_world; recompute r_x, r_y, r_z of trajectory.csv from its q columns.")
+    cfg["note"] = (
+        "f(θ) of each arm: standard DH chain (rows a, alpha, d, offset) placed by "
+        "transform_base_to_world; recompute r_x, r_y, r_z of trajectory.csv from its q columns."
+    )
     return cfg
 
 
@@ -122,8 +126,13 @@ def write_experiment(stage: Path, exp: Experiment, res: SimulationResult, fmt: s
     return {k: os.path.relpath(v, stage) for k, v in figs.items()}
 
 
-def reproduce(out: str | os.PathLike = "results", only: Sequence[str] | None = None, fmt: str = "png",
-              progress: ProgressLine | None = None, experiments: Sequence[Experiment] | None = None) -> dict:
+def reproduce(
+    out: str | os.PathLike = "results",
+    only: Sequence[str] | None = None,
+    fmt: str = "png",
+    progress: ProgressLine | None = None,
+    experiments: Sequence[Experiment] | None = None,
+) -> dict:
     """Run the shipped experiments (or ``only`` those ids) and write everything into ``out``.
 
     Files are produced in a staging folder and moved into place at the end, ``summary.json``

@@ -17,8 +17,7 @@ from .metrics import compute_metrics
 
 __all__ = ["SimulationResult", "atomic_write"]
 
-SERIES = ("t", "q", "dq", "ddq", "rd", "r", "lower", "upper", "residual", "solver_error",
-          "crossed", "infeasible")
+SERIES = ("t", "q", "dq", "ddq", "rd", "r", "lower", "upper", "residual", "solver_error", "crossed", "infeasible")
 
 
 def atomic_write(path: str | os.PathLike, write) -> None:
@@ -45,8 +44,15 @@ class SimulationResult:
     residual; ``crossed`` (k,) joints whose converted bounds crossed; ``infeasible`` (k,).
     """
 
-    def __init__(self, series: dict[str, np.ndarray], arm_names: Sequence[str], starts: Sequence[int],
-                 limits: Sequence[JointLimits], config: dict, wall_time_s: float = float("nan")):
+    def __init__(
+        self,
+        series: dict[str, np.ndarray],
+        arm_names: Sequence[str],
+        starts: Sequence[int],
+        limits: Sequence[JointLimits],
+        config: dict,
+        wall_time_s: float = float("nan"),
+    ):
         missing = [s for s in SERIES if s not in series]
         if missing:
             raise ConfigError(f"result series missing: {missing}")
@@ -69,8 +75,18 @@ class SimulationResult:
         """SPEC §7 metrics (see :func:`ndso.metrics.compute_metrics`)."""
         if self._metrics is None:
             s = self.series
-            self._metrics = compute_metrics(self.arm_names, self.starts, self.limits, s["t"], s["q"],
-                                            s["dq"], s["ddq"], s["rd"], s["r"], s["infeasible"])
+            self._metrics = compute_metrics(
+                self.arm_names,
+                self.starts,
+                self.limits,
+                s["t"],
+                s["q"],
+                s["dq"],
+                s["ddq"],
+                s["rd"],
+                s["r"],
+                s["infeasible"],
+            )
         return self._metrics
 
     def arm_slice(self, name: str) -> slice:
@@ -82,14 +98,18 @@ class SimulationResult:
     def position_error(self, name: str) -> np.ndarray:
         """ε = r_d − f(θ) (k, 3) [m] of one arm."""
         k = self.arm_names.index(name)
-        return self.series["rd"][:, 3 * k:3 * k + 3] - self.series["r"][:, 3 * k:3 * k + 3]
+        return self.series["rd"][:, 3 * k : 3 * k + 3] - self.series["r"][:, 3 * k : 3 * k + 3]
 
     # --- persistence -------------------------------------------------------------------
     def save(self, path: str | os.PathLike) -> None:
         """Save to a compressed NPZ file (written atomically)."""
-        meta = {"arm_names": self.arm_names, "starts": self.starts, "config": self.config,
-                "limits": [{"name": lim.name, **lim.to_dict()} for lim in self.limits],
-                "wall_time_s": self.wall_time_s}
+        meta = {
+            "arm_names": self.arm_names,
+            "starts": self.starts,
+            "config": self.config,
+            "limits": [{"name": lim.name, **lim.to_dict()} for lim in self.limits],
+            "wall_time_s": self.wall_time_s,
+        }
 
         def write(tmp: str) -> None:
             with open(tmp, "wb") as fh:
@@ -106,8 +126,9 @@ class SimulationResult:
                 series = {k: z[k] for k in SERIES}
         except (OSError, KeyError, ValueError) as exc:
             raise ConfigError(f"cannot read result file {os.fspath(path)!r}: {exc}") from exc
-        limits = [JointLimits.from_dict({k: v for k, v in d.items() if k != "name"}, name=d["name"])
-                  for d in meta["limits"]]
+        limits = [
+            JointLimits.from_dict({k: v for k, v in d.items() if k != "name"}, name=d["name"]) for d in meta["limits"]
+        ]
         return cls(series, meta["arm_names"], meta["starts"], limits, meta["config"], meta["wall_time_s"])
 
     def csv_columns(self) -> list[str]:
@@ -124,8 +145,13 @@ class SimulationResult:
         blocks = [s["t"][:, None]]
         for k in range(len(self.arm_names)):
             sl = slice(self.starts[k], self.starts[k + 1])
-            blocks += [s["q"][:, sl], s["dq"][:, sl], s["ddq"][:, sl],
-                       s["rd"][:, 3 * k:3 * k + 3], s["r"][:, 3 * k:3 * k + 3]]
+            blocks += [
+                s["q"][:, sl],
+                s["dq"][:, sl],
+                s["ddq"][:, sl],
+                s["rd"][:, 3 * k : 3 * k + 3],
+                s["r"][:, 3 * k : 3 * k + 3],
+            ]
         return np.hstack(blocks)
 
     def to_csv(self, path: str | os.PathLike) -> None:

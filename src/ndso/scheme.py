@@ -30,6 +30,10 @@ LAMBDA_V_DEFAULT = 20.0
 #: farther than 6/λ_p = 0.015 rad from the critical area, and saturates at full braking
 #: within 0.015 rad past it, so a joint arriving at up to ≈0.3 rad/s stops inside ϑ.
 LAMBDA_P_DEFAULT = 400.0
+#: a_b [rad/s²]: the braking bound lets every joint stop before its critical area with half the
+#: ±6 rad/s² limit, keeping the other half for the task and for the lag of the first-order
+#: approach (overshoot of the braking curve ≤ (a_b/λ_v)²/(2(6 − a_b)) ≈ 0.004 rad < ϑ).
+BRAKING_DEFAULT = 3.0
 
 
 @dataclass(frozen=True)
@@ -41,6 +45,9 @@ class SchemeSettings:
     feedback: use ρ_p, ρ_v in r̈_af; off is ρ_p = ρ_v = 0 (set 3).
     alpha, beta [1/s]: the neural-dynamic gains of (30). rho_p [1/s²], rho_v [1/s]: feedback.
     lambda_v [1/s], lambda_p [1/s²], vartheta [rad]: the limit conversion of §3.1.
+    braking_deceleration [rad/s²]: ndso's extension of §3.1, a braking bound that keeps a fast
+    joint from overshooting its angle limit (see ``scheme_kernels.qp_terms``); 0 gives the
+    paper's conversion exactly.
     varpi: the stand-in for infinity (ϖ). weight: diagonal of W (None means W = I).
     """
 
@@ -54,13 +61,14 @@ class SchemeSettings:
     lambda_v: float = LAMBDA_V_DEFAULT
     lambda_p: float = LAMBDA_P_DEFAULT
     vartheta: float = 0.01
+    braking_deceleration: float = BRAKING_DEFAULT
     varpi: float = 1e10
     weight: tuple[float, ...] | None = field(default=None)
 
     def __post_init__(self) -> None:
         for name in ("alpha", "beta", "lambda_v", "lambda_p", "varpi"):
             object.__setattr__(self, name, positive(name, getattr(self, name)))
-        for name in ("rho_p", "rho_v", "vartheta"):
+        for name in ("rho_p", "rho_v", "vartheta", "braking_deceleration"):
             object.__setattr__(self, name, non_negative(name, getattr(self, name)))
         for name in ("repetitive", "limits", "feedback"):
             if not isinstance(getattr(self, name), bool):
@@ -154,8 +162,7 @@ class QP:
         return float(np.linalg.norm(self.C @ x - self.h))
 
 
-def build_qp(task: Task, settings: SchemeSettings, t: float, q: object, dq: object,
-             q_ref: object | None = None) -> QP:
+def build_qp(task: Task, settings: SchemeSettings, t: float, q: object, dq: object, q_ref: object | None = None) -> QP:
     """The QP of the scheme at time t [s] and stacked state (q [rad], dq [rad/s]).
 
     ``q_ref`` is θ(0) of the repetitive criterion (the task's q0 by default).
@@ -176,9 +183,37 @@ def build_qp(task: Task, settings: SchemeSettings, t: float, q: object, dq: obje
     W = settings.weight_matrix(n)
     _, _, rlo, rhi, _, _ = structure(W, J, sys.starts)
     crossed = qp_terms(
-        qv, dqv, qr, f, J, Jd, rd, drd, ddrd, settings.alpha, settings.beta, rho_p, rho_v,
-        settings.repetitive, settings.limits, settings.lambda_v, settings.lambda_p,
-        settings.vartheta, settings.varpi, lim.angle_lower, lim.angle_upper, lim.velocity_lower,
-        lim.velocity_upper, lim.acceleration_lower, lim.acceleration_upper, d, h, lo, hi, rlo, rhi,
+        qv,
+        dqv,
+        qr,
+        f,
+        J,
+        Jd,
+        rd,
+        drd,
+        ddrd,
+        settings.alpha,
+        settings.beta,
+        rho_p,
+        rho_v,
+        settings.repetitive,
+        settings.limits,
+        settings.lambda_v,
+        settings.lambda_p,
+        settings.vartheta,
+        settings.braking_deceleration,
+        settings.varpi,
+        lim.angle_lower,
+        lim.angle_upper,
+        lim.velocity_lower,
+        lim.velocity_upper,
+        lim.acceleration_lower,
+        lim.acceleration_upper,
+        d,
+        h,
+        lo,
+        hi,
+        rlo,
+        rhi,
     )
     return QP(W, d, J, h, lo, hi, int(crossed))

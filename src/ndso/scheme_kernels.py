@@ -13,15 +13,50 @@ __all__ = ["qp_terms", "network_field", "perturbation_field", "structure"]
 
 
 @njit(cache=True)
-def qp_terms(q, dq, q_ref, f, J, Jd, rd, drd, ddrd, alpha, beta, rho_p, rho_v, repetitive, limits,
-             lam_v, lam_p, vartheta, varpi, qmin, qmax, dqmin, dqmax, ddqmin, ddqmax,
-             d_out, h_out, lo_out, hi_out, rlo, rhi):
+def qp_terms(
+    q,
+    dq,
+    q_ref,
+    f,
+    J,
+    Jd,
+    rd,
+    drd,
+    ddrd,
+    alpha,
+    beta,
+    rho_p,
+    rho_v,
+    repetitive,
+    limits,
+    lam_v,
+    lam_p,
+    vartheta,
+    brake,
+    varpi,
+    qmin,
+    qmax,
+    dqmin,
+    dqmax,
+    ddqmin,
+    ddqmax,
+    d_out,
+    h_out,
+    lo_out,
+    hi_out,
+    rlo,
+    rhi,
+):
     """Fill the QP vectors of the NDSO scheme at state (q, dq) and path sample (rd, drd, ddrd).
 
     d = (α+β) q̇ + αβ (q − q_ref) if ``repetitive`` else 0                     (30)
     h = r̈_d − J̇ q̇ + ρ_v (ṙ_d − J q̇) + ρ_p (r_d − f)                          (48)/(49)
     ζ⁻ = max{θ̈⁻, λ_v(θ̇⁻ − θ̇), λ_p(θ⁻ + ϑ − θ)},  ζ⁺ = min{θ̈⁺, λ_v(θ̇⁺ − θ̇), λ_p(θ⁺ − ϑ − θ)}
-    (§3.1) if ``limits`` else ±ϖ. Where the converted bounds cross (ζ⁻ > ζ⁺) both are set to
+    (§3.1) if ``limits`` else ±ϖ. With ``brake`` = a_b > 0 [rad/s²] (ndso's extension; 0 gives the
+    paper's conversion exactly) each side also gets the braking bound λ_v(v_b − θ̇), where
+    v_b = ±√(2 a_b D) is the speed from which the joint can still stop with deceleration a_b
+    within the distance D to its critical area (negative D: move back out).
+    Where the converted bounds cross (ζ⁻ > ζ⁺) both are set to
     their midpoint clipped to [θ̈⁻, θ̈⁺]; the return value counts such joints. Row r of J and
     J̇ is read only in columns rlo[r]:rhi[r] (see :func:`structure`).
     """
@@ -43,6 +78,18 @@ def qp_terms(q, dq, q_ref, f, J, Jd, rd, drd, ddrd, alpha, beta, rho_p, rho_v, r
         if limits:
             lo = max(ddqmin[i], max(lam_v * (dqmin[i] - dq[i]), lam_p * (qmin[i] + vartheta - q[i])))
             hi = min(ddqmax[i], min(lam_v * (dqmax[i] - dq[i]), lam_p * (qmax[i] - vartheta - q[i])))
+            if brake > 0.0:
+                # the braking bound can only bind when v_b < θ̇ + θ̈⁺/λ_v: test that before the sqrt
+                gap_hi = qmax[i] - vartheta - q[i]
+                reach = dq[i] + ddqmax[i] / lam_v
+                if gap_hi <= 0.0 or (reach > 0.0 and 2.0 * brake * gap_hi < reach * reach):
+                    v_hi = np.sqrt(2.0 * brake * gap_hi) if gap_hi > 0.0 else -np.sqrt(-2.0 * brake * gap_hi)
+                    hi = min(hi, lam_v * (v_hi - dq[i]))
+                gap_lo = q[i] - (qmin[i] + vartheta)
+                reach = -dq[i] - ddqmin[i] / lam_v
+                if gap_lo <= 0.0 or (reach > 0.0 and 2.0 * brake * gap_lo < reach * reach):
+                    v_lo = -np.sqrt(2.0 * brake * gap_lo) if gap_lo > 0.0 else np.sqrt(-2.0 * brake * gap_lo)
+                    lo = max(lo, lam_v * (v_lo - dq[i]))
             if lo > hi:
                 mid = min(max(0.5 * (lo + hi), ddqmin[i]), ddqmax[i])
                 lo = mid
@@ -57,8 +104,9 @@ def qp_terms(q, dq, q_ref, f, J, Jd, rd, drd, ddrd, alpha, beta, rho_p, rho_v, r
 
 
 @njit(cache=True)
-def network_field(x, eta, W, w_diag, diag, C, rlo, rhi, clo, chi, d, h, lo, hi, varpi, gamma,
-                  e_x, e_eta, dx_out, deta_out):
+def network_field(
+    x, eta, W, w_diag, diag, C, rlo, rhi, clo, chi, d, h, lo, hi, varpi, gamma, e_x, e_eta, dx_out, deta_out
+):
     """LVI-PDNN vector field (61): u̇ = γ (I + Mᵀ)(P_Ω(u − (Mu + q)) − u).
 
     With u = [x; η], M = [[W, −Cᵀ], [C, 0]], q = [d; −h], Ω = {lo ≤ x ≤ hi, |η| ≤ ϖ}.
@@ -130,8 +178,9 @@ def structure(W: np.ndarray, C: np.ndarray, starts: np.ndarray | None = None) ->
 
 
 @njit(cache=True)
-def perturbation_field(t, gamma, e_x, e_eta, D_amp, D_freq, D_sin, S_amp, S_freq, S_sin,
-                       sines, cosines, dx_out, deta_out):
+def perturbation_field(
+    t, gamma, e_x, e_eta, D_amp, D_freq, D_sin, S_amp, S_freq, S_sin, sines, cosines, dx_out, deta_out
+):
     """Add the perturbation of (62): γ ΔD(t) e + ΔS(t), entries from (64).
 
     Each entry is 0.1·v_a·(v_c sin(v_b t) + (1 − v_c) cos(v_b t)) with ``D_amp``/``S_amp`` = v_a,

@@ -66,9 +66,14 @@ def _ratio(name: str, big: float, small: float, small_name: str) -> int:
     return kr
 
 
-def simulate(task: Task, settings: SchemeSettings | None = None, solver: str | Solver = "lvi-pdnn",
-             options: SimulationOptions | None = None, progress: Progress | None = None,
-             **solver_options: object) -> SimulationResult:
+def simulate(
+    task: Task,
+    settings: SchemeSettings | None = None,
+    solver: str | Solver = "lvi-pdnn",
+    options: SimulationOptions | None = None,
+    progress: Progress | None = None,
+    **solver_options: object,
+) -> SimulationResult:
     """Simulate the arms of ``task`` under the NDSO scheme solved by ``solver``.
 
     Returns a :class:`SimulationResult` with the recorded series, the settings and metrics.
@@ -97,16 +102,25 @@ def simulate(task: Task, settings: SchemeSettings | None = None, solver: str | S
         "options": {**options.to_dict(), "duration": T},
         "system": _system_dict(task),
     }
-    return SimulationResult(series=series, arm_names=task.system.names,
-                            starts=task.system.starts.tolist(), limits=task.limits,
-                            config=config, wall_time_s=wall)
+    return SimulationResult(
+        series=series,
+        arm_names=task.system.names,
+        starts=task.system.starts.tolist(),
+        limits=task.limits,
+        config=config,
+        wall_time_s=wall,
+    )
 
 
 def _system_dict(task: Task) -> dict:
     return {
         "arms": [
-            {"name": a.name, "dh": a.dh.rows().tolist(), "dh_source": a.dh.source,
-             "transform_base_to_world": a.transform_base_to_world.tolist()}
+            {
+                "name": a.name,
+                "dh": a.dh.rows().tolist(),
+                "dh_source": a.dh.source,
+                "transform_base_to_world": a.transform_base_to_world.tolist(),
+            }
             for a in task.system.arms
         ],
         "limits": {lim.name: lim.to_dict() for lim in task.limits},
@@ -116,15 +130,24 @@ def _system_dict(task: Task) -> dict:
 
 def _alloc(k: int, n: int, m: int) -> dict[str, np.ndarray]:
     return {
-        "t": np.empty(k), "q": np.empty((k, n)), "dq": np.empty((k, n)), "ddq": np.empty((k, n)),
-        "rd": np.empty((k, m)), "r": np.empty((k, m)), "lower": np.empty((k, n)),
-        "upper": np.empty((k, n)), "residual": np.empty(k), "solver_error": np.empty(k),
-        "crossed": np.zeros(k, dtype=np.int64), "infeasible": np.zeros(k, dtype=bool),
+        "t": np.empty(k),
+        "q": np.empty((k, n)),
+        "dq": np.empty((k, n)),
+        "ddq": np.empty((k, n)),
+        "rd": np.empty((k, m)),
+        "r": np.empty((k, m)),
+        "lower": np.empty((k, n)),
+        "upper": np.empty((k, n)),
+        "residual": np.empty(k),
+        "solver_error": np.empty(k),
+        "crossed": np.zeros(k, dtype=np.int64),
+        "infeasible": np.zeros(k, dtype=bool),
     }
 
 
-def _run_network(task: Task, settings: SchemeSettings, slv: Solver, opt: SimulationOptions,
-                 T: float, progress: Progress | None) -> dict[str, np.ndarray]:
+def _run_network(
+    task: Task, settings: SchemeSettings, slv: Solver, opt: SimulationOptions, T: float, progress: Progress | None
+) -> dict[str, np.ndarray]:
     sys = task.system
     n, m = sys.n_joints, sys.n_task
     dt = opt.network_dt
@@ -140,8 +163,14 @@ def _run_network(task: Task, settings: SchemeSettings, slv: Solver, opt: Simulat
     rho_p, rho_v = settings.effective_rho
     pert = slv.perturbation(n + m)  # type: ignore[attr-defined]
     if pert is None:
-        arrs = (np.zeros((1, 1)), np.ones((1, 1), np.int64), np.zeros((1, 1), np.int64),
-                np.zeros(1), np.ones(1, np.int64), np.zeros(1, np.int64))
+        arrs = (
+            np.zeros((1, 1)),
+            np.ones((1, 1), np.int64),
+            np.zeros((1, 1), np.int64),
+            np.zeros(1),
+            np.ones(1, np.int64),
+            np.zeros(1, np.int64),
+        )
     else:
         arrs = pert.arrays()
     q, dq = task.q0.copy(), task.dq0.copy()
@@ -156,15 +185,62 @@ def _run_network(task: Task, settings: SchemeSettings, slv: Solver, opt: Simulat
     for i0 in range(0, n_steps, chunk):
         i1 = min(i0 + chunk, n_steps)
         ri = network_run(
-            *sys.kernel_arrays(), q, dq, x, eta, task.q0, f_k, J_k, Jd, q_kin, J,
-            i0, i1, i1 == n_steps, dt, int(opt.kin_every), node_dt, R, dR, ddR,
-            settings.alpha, settings.beta, rho_p, rho_v, settings.repetitive, settings.limits,
-            settings.lambda_v, settings.lambda_p, settings.vartheta, settings.varpi,
-            lim.angle_lower, lim.angle_upper, lim.velocity_lower, lim.velocity_upper,
-            lim.acceleration_lower, lim.acceleration_upper, W, *struct, slv.gamma,  # type: ignore[attr-defined]
-            pert is not None, *arrs, rec_every, rec["t"], rec["q"], rec["dq"], rec["ddq"],
-            rec["rd"], rec["r"], rec["lower"], rec["upper"], rec["residual"],
-            rec["solver_error"], rec["crossed"], certified, ri,
+            *sys.kernel_arrays(),
+            q,
+            dq,
+            x,
+            eta,
+            task.q0,
+            f_k,
+            J_k,
+            Jd,
+            q_kin,
+            J,
+            i0,
+            i1,
+            i1 == n_steps,
+            dt,
+            int(opt.kin_every),
+            node_dt,
+            R,
+            dR,
+            ddR,
+            settings.alpha,
+            settings.beta,
+            rho_p,
+            rho_v,
+            settings.repetitive,
+            settings.limits,
+            settings.lambda_v,
+            settings.lambda_p,
+            settings.vartheta,
+            settings.braking_deceleration,
+            settings.varpi,
+            lim.angle_lower,
+            lim.angle_upper,
+            lim.velocity_lower,
+            lim.velocity_upper,
+            lim.acceleration_lower,
+            lim.acceleration_upper,
+            W,
+            *struct,
+            slv.gamma,  # type: ignore[attr-defined]
+            pert is not None,
+            *arrs,
+            rec_every,
+            rec["t"],
+            rec["q"],
+            rec["dq"],
+            rec["ddq"],
+            rec["rd"],
+            rec["r"],
+            rec["lower"],
+            rec["upper"],
+            rec["residual"],
+            rec["solver_error"],
+            rec["crossed"],
+            certified,
+            ri,
         )
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(x))):
             raise ConfigError(f"the network diverged at t = {i1 * dt:.4f} s; reduce network_dt")
@@ -176,8 +252,9 @@ def _run_network(task: Task, settings: SchemeSettings, slv: Solver, opt: Simulat
     return rec
 
 
-def _run_sampled(task: Task, settings: SchemeSettings, slv: Solver, opt: SimulationOptions,
-                 T: float, progress: Progress | None) -> dict[str, np.ndarray]:
+def _run_sampled(
+    task: Task, settings: SchemeSettings, slv: Solver, opt: SimulationOptions, T: float, progress: Progress | None
+) -> dict[str, np.ndarray]:
     sys = task.system
     n, m = sys.n_joints, sys.n_task
     dt = opt.control_dt
@@ -200,11 +277,40 @@ def _run_sampled(task: Task, settings: SchemeSettings, slv: Solver, opt: Simulat
     warm = None
     for k in range(n_steps + 1):
         multi_kinematics(*sys.kernel_arrays(), q, dq, f, J, Jd)
-        crossed = qp_terms(q, dq, task.q0, f, J, Jd, R[k], dR[k], ddR[k], settings.alpha,
-                           settings.beta, rho_p, rho_v, settings.repetitive, settings.limits,
-                           settings.lambda_v, settings.lambda_p, settings.vartheta, settings.varpi,
-                           lim.angle_lower, lim.angle_upper, lim.velocity_lower, lim.velocity_upper,
-                           lim.acceleration_lower, lim.acceleration_upper, d, h, lo, hi, rlo, rhi)
+        crossed = qp_terms(
+            q,
+            dq,
+            task.q0,
+            f,
+            J,
+            Jd,
+            R[k],
+            dR[k],
+            ddR[k],
+            settings.alpha,
+            settings.beta,
+            rho_p,
+            rho_v,
+            settings.repetitive,
+            settings.limits,
+            settings.lambda_v,
+            settings.lambda_p,
+            settings.vartheta,
+            settings.braking_deceleration,
+            settings.varpi,
+            lim.angle_lower,
+            lim.angle_upper,
+            lim.velocity_lower,
+            lim.velocity_upper,
+            lim.acceleration_lower,
+            lim.acceleration_upper,
+            d,
+            h,
+            lo,
+            hi,
+            rlo,
+            rhi,
+        )
         sol = slv.solve(QP(W, d, J, h, lo, hi, int(crossed)), warm)
         acc = sol.x
         warm = acc

@@ -47,9 +47,11 @@ def certify_feasible(x, J, h, lo, hi, starts):
                 for j in range(s, e):
                     g += J[3 * k + a, j] * J[3 * k + b, j]
                 G[a, b] = g
-        det = (G[0, 0] * (G[1, 1] * G[2, 2] - G[1, 2] * G[2, 1])
-               - G[0, 1] * (G[1, 0] * G[2, 2] - G[1, 2] * G[2, 0])
-               + G[0, 2] * (G[1, 0] * G[2, 1] - G[1, 1] * G[2, 0]))
+        det = (
+            G[0, 0] * (G[1, 1] * G[2, 2] - G[1, 2] * G[2, 1])
+            - G[0, 1] * (G[1, 0] * G[2, 2] - G[1, 2] * G[2, 0])
+            + G[0, 2] * (G[1, 0] * G[2, 1] - G[1, 1] * G[2, 0])
+        )
         if abs(det) < 1e-14:
             return False
         y = np.linalg.solve(G, r)
@@ -64,16 +66,77 @@ def certify_feasible(x, J, h, lo, hi, starts):
 
 @njit(cache=True)
 def network_run(
-    a, alpha, d_dh, offset, bases, starts,            # kinematics
-    q, dq, x, eta, q_ref,                               # state (updated in place)
-    f_k, J_k, Jd, q_kin, J,                             # held kinematics (updated in place)
-    i0, i1, last_chunk, dt, kin_every,                  # micro-steps [i0, i1)
-    node_dt, R, dR, ddR,                                # path nodes
-    alpha_s, beta_s, rho_p, rho_v, repetitive, limits, lam_v, lam_p, vartheta, varpi,
-    qmin, qmax, dqmin, dqmax, ddqmin, ddqmax, W, w_diag, diag, rlo, rhi, clo, chi, gamma,
-    perturbed, D_amp, D_freq, D_sin, S_amp, S_freq, S_sin,
-    record_every, rec_t, rec_q, rec_dq, rec_ddq, rec_rd, rec_r, rec_lo, rec_hi, rec_res,
-    rec_err, rec_crossed, rec_cert, rec_idx,
+    a,
+    alpha,
+    d_dh,
+    offset,
+    bases,
+    starts,  # kinematics
+    q,
+    dq,
+    x,
+    eta,
+    q_ref,  # state (updated in place)
+    f_k,
+    J_k,
+    Jd,
+    q_kin,
+    J,  # held kinematics (updated in place)
+    i0,
+    i1,
+    last_chunk,
+    dt,
+    kin_every,  # micro-steps [i0, i1)
+    node_dt,
+    R,
+    dR,
+    ddR,  # path nodes
+    alpha_s,
+    beta_s,
+    rho_p,
+    rho_v,
+    repetitive,
+    limits,
+    lam_v,
+    lam_p,
+    vartheta,
+    brake,
+    varpi,
+    qmin,
+    qmax,
+    dqmin,
+    dqmax,
+    ddqmin,
+    ddqmax,
+    W,
+    w_diag,
+    diag,
+    rlo,
+    rhi,
+    clo,
+    chi,
+    gamma,
+    perturbed,
+    D_amp,
+    D_freq,
+    D_sin,
+    S_amp,
+    S_freq,
+    S_sin,
+    record_every,
+    rec_t,
+    rec_q,
+    rec_dq,
+    rec_ddq,
+    rec_rd,
+    rec_r,
+    rec_lo,
+    rec_hi,
+    rec_res,
+    rec_err,
+    rec_crossed,
+    rec_cert,
+    rec_idx,
 ):
     """Advance micro-steps i0 … i1−1 (time i·dt); record every ``record_every`` steps.
 
@@ -110,8 +173,7 @@ def network_run(
         t = i * dt
         phase = i % kin_every
         if phase == 0:
-            multi_kinematics_into(a, alpha, d_dh, offset, bases, starts, q, dq, f_k, J_k, Jd,
-                                  zs, os_, Ts, tmps)
+            multi_kinematics_into(a, alpha, d_dh, offset, bases, starts, q, dq, f_k, J_k, Jd, zs, os_, Ts, tmps)
             for j in range(n):
                 q_kin[j] = q[j]
             for r in range(m):
@@ -138,21 +200,55 @@ def network_run(
             rd[r] = (1.0 - w) * R[k, r] + w * R[k + 1, r]
             drd[r] = (1.0 - w) * dR[k, r] + w * dR[k + 1, r]
             ddrd[r] = (1.0 - w) * ddR[k, r] + w * ddR[k + 1, r]
-        crossed = qp_terms(q, dq, q_ref, f, J, Jd, rd, drd, ddrd, alpha_s, beta_s, rho_p, rho_v,
-                           repetitive, limits, lam_v, lam_p, vartheta, varpi, qmin, qmax, dqmin,
-                           dqmax, ddqmin, ddqmax, dvec, h, lo, hi, rlo, rhi)
-        err = network_field(x, eta, W, w_diag, diag, J, rlo, rhi, clo, chi, dvec, h, lo, hi, varpi,
-                            gamma, e_x, e_eta, dx, deta)
+        crossed = qp_terms(
+            q,
+            dq,
+            q_ref,
+            f,
+            J,
+            Jd,
+            rd,
+            drd,
+            ddrd,
+            alpha_s,
+            beta_s,
+            rho_p,
+            rho_v,
+            repetitive,
+            limits,
+            lam_v,
+            lam_p,
+            vartheta,
+            brake,
+            varpi,
+            qmin,
+            qmax,
+            dqmin,
+            dqmax,
+            ddqmin,
+            ddqmax,
+            dvec,
+            h,
+            lo,
+            hi,
+            rlo,
+            rhi,
+        )
+        err = network_field(
+            x, eta, W, w_diag, diag, J, rlo, rhi, clo, chi, dvec, h, lo, hi, varpi, gamma, e_x, e_eta, dx, deta
+        )
         if perturbed:
-            perturbation_field(t, gamma, e_x, e_eta, D_amp, D_freq, D_sin, S_amp, S_freq, S_sin,
-                               sines, cosines, dx, deta)
+            perturbation_field(
+                t, gamma, e_x, e_eta, D_amp, D_freq, D_sin, S_amp, S_freq, S_sin, sines, cosines, dx, deta
+            )
         for j in range(n):
             acc[j] = min(max(x[j], lo[j]), hi[j])
         if i % record_every == 0:
             ri = rec_idx
             rec_t[ri] = t
-            multi_kinematics_into(a, alpha, d_dh, offset, bases, starts, q, dq, f_exact, J_tmp, Jd_tmp,
-                                  zs, os_, Ts, tmps)
+            multi_kinematics_into(
+                a, alpha, d_dh, offset, bases, starts, q, dq, f_exact, J_tmp, Jd_tmp, zs, os_, Ts, tmps
+            )
             res = 0.0
             for r in range(m):
                 cx = 0.0

@@ -28,16 +28,29 @@ def drift_table(exp_id: str, res: SimulationResult) -> tuple[str, str]:
         for j, (o, p) in enumerate(zip(ours, theirs, strict=False)):
             rows.append((name, j + 1, o, np.degrees(o), p, None if p is None else np.degrees(p)))
     head = ["arm", "joint", "ndso drift [rad]", "ndso drift [deg]", "paper drift [rad]", "paper drift [deg]"]
-    md = [f"Joint drift θ(T) − θ(0), T = {T:g} s" + (f" (paper: {table.replace('table', 'Table ')})" if table else ""), "",
-          "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    md = [
+        f"Joint drift θ(T) − θ(0), T = {T:g} s" + (f" (paper: {table.replace('table', 'Table ')})" if table else ""),
+        "",
+        "| " + " | ".join(head) + " |",
+        "|" + "---|" * len(head),
+    ]
     buf = io.StringIO()
     w = csv.writer(buf)
     w.writerow(head)
+
     def fmt(v: float | None, sci: bool = True) -> str:
         return "—" if v is None else (f"{v:+.5e}" if sci else f"{v:+.5f}")
 
     for arm, j, o, od, p, pd in rows:
         md.append(f"| {arm} | {j} | {fmt(o)} | {fmt(od, False)} | {fmt(p)} | {fmt(pd, False)} |")
-        w.writerow([arm, j, repr(float(o)), repr(float(od)), "" if p is None else repr(float(p)),
-                    "" if pd is None else repr(float(pd))])
+        w.writerow(
+            [
+                arm,
+                j,
+                repr(float(o)),
+                repr(float(od)),
+                "" if p is None else repr(float(p)),
+                "" if pd is None else repr(float(pd)),
+            ]
+        )
     return "\n".join(md) + "\n", buf.getvalue()

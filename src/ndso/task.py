@@ -28,9 +28,14 @@ class Task:
     starts at its arm's initial end-effector position.
     """
 
-    def __init__(self, system: MultiArm, paths: Sequence[Path] | Mapping[str, Path],
-                 limits: Sequence[JointLimits] | Mapping[str, JointLimits],
-                 q0: object, dq0: object | None = None):
+    def __init__(
+        self,
+        system: MultiArm,
+        paths: Sequence[Path] | Mapping[str, Path],
+        limits: Sequence[JointLimits] | Mapping[str, JointLimits],
+        q0: object,
+        dq0: object | None = None,
+    ):
         self.system = system
         self.paths: tuple[Path, ...] = tuple(self._per_arm("path", paths))
         self.limits: tuple[JointLimits, ...] = tuple(self._per_arm("limits", limits))
@@ -45,14 +50,17 @@ class Task:
         if isinstance(q0, Mapping):
             q0 = np.concatenate([self._arm_value("q0", q0, a.name) for a in system.arms])
         self.q0 = finite_array("initial joint angles q0", q0, (system.n_joints,))
-        self.dq0 = (np.zeros(system.n_joints) if dq0 is None
-                    else finite_array("initial joint velocities dq0", dq0, (system.n_joints,)))
+        self.dq0 = (
+            np.zeros(system.n_joints)
+            if dq0 is None
+            else finite_array("initial joint velocities dq0", dq0, (system.n_joints,))
+        )
         for k, lim in enumerate(self.limits):
             s = system.arm_slice(k)
             lim.check_state(self.q0[s], self.dq0[s])
         f0 = system.positions(self.q0)
         for k, (arm, p) in enumerate(zip(system.arms, self.paths, strict=True)):
-            p.check_starts_at(f0[3 * k:3 * k + 3], START_TOL_M, arm.name)
+            p.check_starts_at(f0[3 * k : 3 * k + 3], START_TOL_M, arm.name)
         self.stacked_limits = JointLimits.concatenate(self.limits)
 
     def _per_arm(self, what: str, values: object) -> list:

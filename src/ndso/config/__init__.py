@@ -4,4 +4,13 @@ from .build import Experiment, build_experiment, load_experiment, shipped_ids, s
 from .loader import Located, load_yaml
 from .schema import validate_experiment
 
-__all__ = ["Experiment", "build_experiment", "load_experiment", "shipped_ids", "shipped_path", "Located", "load_yaml", "validate_experiment"]
+__all__ = [
+    "Experiment",
+    "build_experiment",
+    "load_experiment",
+    "shipped_ids",
+    "shipped_path",
+    "Located",
+    "load_yaml",
+    "validate_experiment",
+]

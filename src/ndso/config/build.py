@@ -62,8 +62,10 @@ def _build_path(spec: dict, arm: str, start: np.ndarray, built: dict[str, Path])
         return WaypointPath(pts, p.get("duration"), p.get("durations"), p.get("close", False))
     ref = p.get("mirror_of", p.get("scaled_from"))
     if ref not in built:
-        raise ConfigError(f"paths.{arm} refers to arm {ref!r}, which has no path of its own; "
-                          f"arms with paths: {', '.join(built) or 'none'}")
+        raise ConfigError(
+            f"paths.{arm} refers to arm {ref!r}, which has no path of its own; "
+            f"arms with paths: {', '.join(built) or 'none'}"
+        )
     if "mirror_of" in p:
         return MirroredPath(built[ref], start, p.get("axis", 0))
     return ScaledPath(built[ref], p.get("scale", [1.0, 1.0, 1.0]), start)
@@ -89,8 +91,10 @@ def _build(spec: dict) -> Experiment:
         unknown = sorted(set(spec[key]) - set(names))
         missing = sorted(set(names) - set(spec[key]))
         if unknown or missing:
-            raise ConfigError(f"{_where(spec, key)}: {key} must name each arm of the layout "
-                              f"({', '.join(names)}); unknown {unknown}, missing {missing}")
+            raise ConfigError(
+                f"{_where(spec, key)}: {key} must name each arm of the layout "
+                f"({', '.join(names)}); unknown {unknown}, missing {missing}"
+            )
     if isinstance(spec["initial_state"], str):
         try:
             q0 = paper_initial_state(spec["initial_state"])
@@ -108,17 +112,18 @@ def _build(spec: dict) -> Experiment:
     for a in names:
         n = system.arms[system.index(a)].n_joints
         if len(q0[a]) != n:
-            raise ConfigError(f"{_where(spec, 'initial_state')}: arm {a!r} has {n} joints, "
-                              f"initial_state gives {len(q0[a])}")
+            raise ConfigError(
+                f"{_where(spec, 'initial_state')}: arm {a!r} has {n} joints, initial_state gives {len(q0[a])}"
+            )
     q = np.concatenate([q0[a] for a in names])
     for k, a in enumerate(names):
         limits[a].check_state(q[system.arm_slice(k)])
     f0 = system.positions(q)
     built: dict[str, Path] = {}
-    order = sorted(names, key=lambda a: ("mirror_of" in spec["paths"][a] or "scaled_from" in spec["paths"][a]))
+    order = sorted(names, key=lambda a: "mirror_of" in spec["paths"][a] or "scaled_from" in spec["paths"][a])
     for a in order:
         k = system.index(a)
-        built[a] = _build_path(spec, a, f0[3 * k:3 * k + 3], built)
+        built[a] = _build_path(spec, a, f0[3 * k : 3 * k + 3], built)
     task = Task(system, built, limits, q0)
     settings = SchemeSettings(**spec.get("scheme", {}))
     solver_spec = dict(spec.get("solver", {}))

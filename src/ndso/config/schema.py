@@ -10,17 +10,54 @@ from .loader import Located, located_error
 
 __all__ = ["validate_experiment", "TOP_KEYS", "PATH_SHAPES"]
 
-TOP_KEYS = ("id", "title", "paper", "description", "robot", "layout", "initial_state", "limits",
-            "paths", "scheme", "solver", "simulation", "seed", "compare_with")
+TOP_KEYS = (
+    "id",
+    "title",
+    "paper",
+    "description",
+    "robot",
+    "layout",
+    "initial_state",
+    "limits",
+    "paths",
+    "scheme",
+    "solver",
+    "simulation",
+    "seed",
+    "compare_with",
+)
 REQUIRED = ("id", "robot", "initial_state", "limits", "paths")
-SCHEME_KEYS = {"repetitive": "bool", "limits": "bool", "feedback": "bool", "alpha": "pos",
-               "beta": "pos", "rho_p": "nonneg", "rho_v": "nonneg", "lambda_v": "pos",
-               "lambda_p": "pos", "vartheta": "nonneg", "varpi": "pos"}
-SIMULATION_KEYS = {"duration": "pos", "record_dt": "pos", "control_dt": "pos", "network_dt": "pos",
-                   "kin_every": "posint", "path_node_dt": "pos"}
+SCHEME_KEYS = {
+    "repetitive": "bool",
+    "limits": "bool",
+    "feedback": "bool",
+    "alpha": "pos",
+    "beta": "pos",
+    "rho_p": "nonneg",
+    "rho_v": "nonneg",
+    "lambda_v": "pos",
+    "lambda_p": "pos",
+    "vartheta": "nonneg",
+    "braking_deceleration": "nonneg",
+    "varpi": "pos",
+}
+SIMULATION_KEYS = {
+    "duration": "pos",
+    "record_dt": "pos",
+    "control_dt": "pos",
+    "network_dt": "pos",
+    "kin_every": "posint",
+    "path_node_dt": "pos",
+}
 SOLVER_KEYS = {"name": "str", "gamma": "pos", "backend": "str", "rcond": "pos", "seed": "nonnegint"}
-LIMIT_KEYS = ("angle_lower", "angle_upper", "velocity_lower", "velocity_upper",
-              "acceleration_lower", "acceleration_upper")
+LIMIT_KEYS = (
+    "angle_lower",
+    "angle_upper",
+    "velocity_lower",
+    "velocity_upper",
+    "acceleration_lower",
+    "acceleration_upper",
+)
 PATH_SHAPES = {
     "pentagram": {"radius": "pos", "duration": "pos", "u_axis": "vec3", "v_axis": "vec3"},
     "number47": {"height": "pos", "duration": "pos", "u_axis": "vec3", "v_axis": "vec3"},
@@ -120,7 +157,9 @@ def _path(node: Located, arm: str) -> dict:
     if form == "shape":
         shape = _scalar(node.value["shape"], "str", f"{what}.shape")
         if shape not in PATH_SHAPES:
-            raise located_error(node.value["shape"], f"unknown shape {shape!r} in {what}; valid: {', '.join(PATH_SHAPES)}")
+            raise located_error(
+                node.value["shape"], f"unknown shape {shape!r} in {what}; valid: {', '.join(PATH_SHAPES)}"
+            )
         spec = {"shape": "str", **PATH_SHAPES[shape]}
         return _typed_mapping(node, spec, what)
     out = _typed_mapping(node, PATH_FORMS[form], what)  # type: ignore[arg-type]
@@ -151,12 +190,12 @@ def validate_experiment(root: Located) -> dict:
     if isinstance(ist.value, str):
         out["initial_state"] = ist.value
     else:
-        out["initial_state"] = _per_arm(ist, "initial_state",
-                                        lambda v, a: _scalar(v, "numvec", f"initial_state.{a}"))
+        out["initial_state"] = _per_arm(ist, "initial_state", lambda v, a: _scalar(v, "numvec", f"initial_state.{a}"))
     lim = top["limits"]
     if isinstance(lim.value, str):
         out["limits"] = lim.value
     else:
+
         def one(v: Located, arm: str) -> dict:
             spec = dict.fromkeys(LIMIT_KEYS, "numvec")
             d = _typed_mapping(v, spec, f"limits.{arm}")
@@ -164,6 +203,7 @@ def validate_experiment(root: Located) -> dict:
             if miss:
                 raise located_error(v, f"limits.{arm} misses {', '.join(miss)}")
             return d
+
         out["limits"] = _per_arm(lim, "limits", one)
     out["paths"] = _per_arm(top["paths"], "paths", _path)
     out["scheme"] = _typed_mapping(top["scheme"], SCHEME_KEYS, "scheme") if "scheme" in top else {}

@@ -14,7 +14,18 @@ from .shapes import (
 from .strokes import WaypointPath, cycloidal
 
 __all__ = [
-    "CLOSURE_TOL_M", "Path", "FunctionPath", "MirroredPath", "ScaledPath", "CirclePath",
-    "circle", "number_47", "pentagram", "plane_axes", "WaypointPath", "cycloidal",
-    "NUMBER_47_HEIGHT_M", "PENTAGRAM_RADIUS_M",
+    "CLOSURE_TOL_M",
+    "Path",
+    "FunctionPath",
+    "MirroredPath",
+    "ScaledPath",
+    "CirclePath",
+    "circle",
+    "number_47",
+    "pentagram",
+    "plane_axes",
+    "WaypointPath",
+    "cycloidal",
+    "NUMBER_47_HEIGHT_M",
+    "PENTAGRAM_RADIUS_M",
 ]

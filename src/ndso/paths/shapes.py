@@ -27,8 +27,15 @@ from .base import Path
 from .strokes import WaypointPath
 
 __all__ = [
-    "pentagram", "number_47", "circle", "CirclePath", "plane_axes",
-    "PENTAGRAM_RADIUS_M", "NUMBER_47_HEIGHT_M", "DEFAULT_U_AXIS", "DEFAULT_V_AXIS",
+    "pentagram",
+    "number_47",
+    "circle",
+    "CirclePath",
+    "plane_axes",
+    "PENTAGRAM_RADIUS_M",
+    "NUMBER_47_HEIGHT_M",
+    "DEFAULT_U_AXIS",
+    "DEFAULT_V_AXIS",
 ]
 
 #: Default pentagram circumradius [m] (see module docstring for how it was chosen).
@@ -57,8 +64,9 @@ def _place(points_2d: np.ndarray, start: np.ndarray, u: np.ndarray, v: np.ndarra
     return start + rel[:, :1] * u + rel[:, 1:2] * v
 
 
-def pentagram(start: object, radius: float = PENTAGRAM_RADIUS_M, duration: float = 4.0,
-              u_axis: object = _U, v_axis: object = _V) -> WaypointPath:
+def pentagram(
+    start: object, radius: float = PENTAGRAM_RADIUS_M, duration: float = 4.0, u_axis: object = _U, v_axis: object = _V
+) -> WaypointPath:
     """Five-pointed star of circumradius ``radius`` [m] starting at its top vertex ``start``."""
     p0 = finite_array("start", start, (3,))
     R = positive("pentagram radius [m]", radius)
@@ -69,8 +77,9 @@ def pentagram(start: object, radius: float = PENTAGRAM_RADIUS_M, duration: float
     return WaypointPath(_place(verts[order], p0, u, v), duration=duration)
 
 
-def number_47(start: object, height: float = NUMBER_47_HEIGHT_M, duration: float = 2.0,
-              u_axis: object = _U, v_axis: object = _V) -> WaypointPath:
+def number_47(
+    start: object, height: float = NUMBER_47_HEIGHT_M, duration: float = 2.0, u_axis: object = _U, v_axis: object = _V
+) -> WaypointPath:
     """The digits "4" and "7" (height ``height`` [m]) as one closed chain of strokes.
 
     Starts at the foot of the 4's vertical bar: up the bar, down its diagonal, across its
@@ -79,16 +88,14 @@ def number_47(start: object, height: float = NUMBER_47_HEIGHT_M, duration: float
     p0 = finite_array("start", start, (3,))
     h = positive("height of the 47 [m]", height)
     u, v = plane_axes(u_axis, v_axis)
-    unit = np.array([[0.6, 0.0], [0.6, 1.0], [0.0, 0.35], [0.8, 0.35],
-                     [1.1, 1.0], [1.8, 1.0], [1.3, 0.0], [0.6, 0.0]])
+    unit = np.array([[0.6, 0.0], [0.6, 1.0], [0.0, 0.35], [0.8, 0.35], [1.1, 1.0], [1.8, 1.0], [1.3, 0.0], [0.6, 0.0]])
     return WaypointPath(_place(h * unit, p0, u, v), duration=duration)
 
 
 class CirclePath(Path):
     """Circle through ``start`` with centre ``start − radius·u_axis``, φ(t) = 2π sin²(πt/(2T))."""
 
-    def __init__(self, start: object, radius: float, duration: float, u_axis: object = _U,
-                 v_axis: object = _V):
+    def __init__(self, start: object, radius: float, duration: float, u_axis: object = _U, v_axis: object = _V):
         super().__init__(duration)
         self.start_point = finite_array("start", start, (3,))
         self.radius = positive("circle radius [m]", radius)
@@ -110,7 +117,8 @@ class CirclePath(Path):
         return r, dr, ddr
 
 
-def circle(start: object, radius: float = 0.1, duration: float = 4.0, u_axis: object = _U,
-           v_axis: object = _V) -> CirclePath:
+def circle(
+    start: object, radius: float = 0.1, duration: float = 4.0, u_axis: object = _U, v_axis: object = _V
+) -> CirclePath:
     """A :class:`CirclePath`."""
     return CirclePath(start, radius, duration, u_axis, v_axis)

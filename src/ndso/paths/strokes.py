@@ -34,8 +34,9 @@ class WaypointPath(Path):
     pass ``close=True`` to append the first waypoint.
     """
 
-    def __init__(self, waypoints: object, duration: float | None = None,
-                 durations: object | None = None, close: bool = False):
+    def __init__(
+        self, waypoints: object, duration: float | None = None, durations: object | None = None, close: bool = False
+    ):
         pts = finite_array("waypoints", waypoints)
         if pts.ndim != 2 or pts.shape[1] != 3 or pts.shape[0] < 2:
             raise PathError(f"waypoints must have shape (k >= 2, 3) in m, got {pts.shape}")

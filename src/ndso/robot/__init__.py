@@ -13,7 +13,16 @@ from .presets import (
 )
 
 __all__ = [
-    "DHTable", "MultiArm", "SerialChain", "transform_from_xyz_rpy", "DEFAULT_SEPARATION_M",
-    "ROBOTS", "dual_arm", "load_dh", "mirror_configuration", "pa10_chain",
-    "paper_initial_state", "paper_limits",
+    "DHTable",
+    "MultiArm",
+    "SerialChain",
+    "transform_from_xyz_rpy",
+    "DEFAULT_SEPARATION_M",
+    "ROBOTS",
+    "dual_arm",
+    "load_dh",
+    "mirror_configuration",
+    "pa10_chain",
+    "paper_initial_state",
+    "paper_limits",
 ]

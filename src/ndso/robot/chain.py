@@ -33,9 +33,7 @@ class DHTable:
         """Build from an (n, 4) table of rows ``[a, alpha, d, offset]``."""
         arr = finite_array("DH table", rows)
         if arr.ndim != 2 or arr.shape[1] != 4 or arr.shape[0] < 1:
-            raise ShapeError(
-                f"DH table must have shape (n, 4) with rows [a, alpha, d, offset], got {arr.shape}"
-            )
+            raise ShapeError(f"DH table must have shape (n, 4) with rows [a, alpha, d, offset], got {arr.shape}")
         return cls(arr[:, 0].copy(), arr[:, 1].copy(), arr[:, 2].copy(), arr[:, 3].copy(), source)
 
     def __post_init__(self) -> None:
@@ -101,7 +99,9 @@ class SerialChain:
 
     def __post_init__(self) -> None:
         object.__setattr__(
-            self, "transform_base_to_world", _check_transform(f"base transform of arm {self.name!r}", self.transform_base_to_world)
+            self,
+            "transform_base_to_world",
+            _check_transform(f"base transform of arm {self.name!r}", self.transform_base_to_world),
         )
 
     @property
@@ -114,8 +114,9 @@ class SerialChain:
     def position(self, q: object) -> np.ndarray:
         """End-effector position f(q) in the world frame [m], shape (3,)."""
         out = np.empty(3)
-        chain_position(self.dh.a, self.dh.alpha, self.dh.d, self.dh.offset,
-                       self.transform_base_to_world, self._q(q), out)
+        chain_position(
+            self.dh.a, self.dh.alpha, self.dh.d, self.dh.offset, self.transform_base_to_world, self._q(q), out
+        )
         return out
 
     def kinematics(self, q: object, dq: object | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -125,8 +126,9 @@ class SerialChain:
         p = np.empty(3)
         J = np.empty((3, self.n_joints))
         Jd = np.empty((3, self.n_joints))
-        chain_kinematics(self.dh.a, self.dh.alpha, self.dh.d, self.dh.offset,
-                         self.transform_base_to_world, qv, dqv, p, J, Jd)
+        chain_kinematics(
+            self.dh.a, self.dh.alpha, self.dh.d, self.dh.offset, self.transform_base_to_world, qv, dqv, p, J, Jd
+        )
         return p, J, Jd
 
     def frame_origins(self, q: object) -> np.ndarray:

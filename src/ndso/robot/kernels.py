@@ -80,8 +80,22 @@ def chain_position(a, alpha, d, offset, base, q, p_out):
 def chain_kinematics(a, alpha, d, offset, base, q, dq, p_out, J_out, Jd_out):
     """f(q) into p_out (3,), J(q) into J_out (3,n), J̇(q, q̇) into Jd_out (3,n)."""
     n = q.shape[0]
-    chain_kinematics_into(a, alpha, d, offset, base, q, dq, p_out, J_out, Jd_out,
-                          np.empty((n, 3)), np.empty((n, 3)), np.empty((4, 4)), np.empty((4, 4)))
+    chain_kinematics_into(
+        a,
+        alpha,
+        d,
+        offset,
+        base,
+        q,
+        dq,
+        p_out,
+        J_out,
+        Jd_out,
+        np.empty((n, 3)),
+        np.empty((n, 3)),
+        np.empty((4, 4)),
+        np.empty((4, 4)),
+    )
 
 
 @njit(cache=True)
@@ -152,8 +166,23 @@ def multi_kinematics(a, alpha, d, offset, bases, starts, q, dq, f_out, J_out, Jd
     n = q.shape[0]
     J_out[:, :] = 0.0
     Jd_out[:, :] = 0.0
-    multi_kinematics_into(a, alpha, d, offset, bases, starts, q, dq, f_out, J_out, Jd_out,
-                          np.empty((n, 3)), np.empty((n, 3)), np.empty((4, 4)), np.empty((4, 4)))
+    multi_kinematics_into(
+        a,
+        alpha,
+        d,
+        offset,
+        bases,
+        starts,
+        q,
+        dq,
+        f_out,
+        J_out,
+        Jd_out,
+        np.empty((n, 3)),
+        np.empty((n, 3)),
+        np.empty((4, 4)),
+        np.empty((4, 4)),
+    )
 
 
 @njit(cache=True)
@@ -167,7 +196,18 @@ def multi_kinematics_into(a, alpha, d, offset, bases, starts, q, dq, f_out, J_ou
         s = starts[k]
         e = starts[k + 1]
         chain_kinematics_into(
-            a[s:e], alpha[s:e], d[s:e], offset[s:e], bases[k], q[s:e], dq[s:e],
-            f_out[3 * k : 3 * k + 3], J_out[3 * k : 3 * k + 3, s:e], Jd_out[3 * k : 3 * k + 3, s:e],
-            z[s:e], o[s:e], T, tmp,
+            a[s:e],
+            alpha[s:e],
+            d[s:e],
+            offset[s:e],
+            bases[k],
+            q[s:e],
+            dq[s:e],
+            f_out[3 * k : 3 * k + 3],
+            J_out[3 * k : 3 * k + 3, s:e],
+            Jd_out[3 * k : 3 * k + 3, s:e],
+            z[s:e],
+            o[s:e],
+            T,
+            tmp,
         )

@@ -81,8 +81,10 @@ def paper_limits(table: str = "table1") -> dict[str, JointLimits]:
     tables = _data("paper")["limits"]
     if table not in tables:
         raise ConfigError(f"unknown limits table {table!r}; available: {', '.join(tables)}")
-    return {arm: JointLimits.from_dict({k: numbers(v, k) for k, v in d.items()}, name=arm)
-            for arm, d in tables[table].items()}
+    return {
+        arm: JointLimits.from_dict({k: numbers(v, k) for k, v in d.items()}, name=arm)
+        for arm, d in tables[table].items()
+    }
 
 
 def paper_initial_state(which: str = "s4.1") -> dict[str, np.ndarray]:

@@ -21,9 +21,11 @@ def network_step_size(gamma: float, W: np.ndarray, C: np.ndarray, safety: float 
 
 
 @njit(cache=True)
-def network_relax(W, w_diag, diag, C, rlo, rhi, clo, chi, d, h, lo, hi, varpi, gamma, dt, tol,
-                  max_steps, x, eta):
-    """Integrate (61) on a frozen QP from (x, eta) until ‖e‖∞ ≤ tol; returns (steps, ‖e‖∞)."""
+def network_relax(W, w_diag, diag, C, rlo, rhi, clo, chi, d, h, lo, hi, varpi, gamma, dt, tol, max_steps, x, eta):
+    """Integrate (61) on a frozen QP from (x, eta) until ‖e‖∞ ≤ tol·(1 + ‖u‖∞); returns (steps, ‖e‖∞).
+
+    The tolerance is relative to the state because round-off alone leaves ‖e‖ ≈ 1e-16·‖u‖.
+    """
     n = x.shape[0]
     m = eta.shape[0]
     e_x = np.empty(n)
@@ -32,15 +34,27 @@ def network_relax(W, w_diag, diag, C, rlo, rhi, clo, chi, d, h, lo, hi, varpi, g
     deta = np.empty(m)
     err = 0.0
     for k in range(max_steps):
-        err = network_field(x, eta, W, w_diag, diag, C, rlo, rhi, clo, chi, d, h, lo, hi, varpi,
-                            gamma, e_x, e_eta, dx, deta)
-        if err <= tol:
-            return k, err
+        err = network_field(
+            x, eta, W, w_diag, diag, C, rlo, rhi, clo, chi, d, h, lo, hi, varpi, gamma, e_x, e_eta, dx, deta
+        )
+        if k % 64 == 0 or err <= tol:
+            scale = 1.0
+            for i in range(n):
+                scale = max(scale, abs(x[i]))
+            for r in range(m):
+                scale = max(scale, abs(eta[r]))
+            if err <= tol * scale:
+                return k, err / scale
         for i in range(n):
             x[i] += dt * dx[i]
         for r in range(m):
             eta[r] += dt * deta[r]
-    return max_steps, err
+    scale = 1.0
+    for i in range(n):
+        scale = max(scale, abs(x[i]))
+    for r in range(m):
+        scale = max(scale, abs(eta[r]))
+    return max_steps, err / scale
 
 
 class LVIPDNNSolver(Solver):
@@ -75,10 +89,29 @@ class LVIPDNNSolver(Solver):
         varpi = max(float(np.max(np.abs(np.concatenate([qp.lower, qp.upper])))), 1e10)
         dt = network_step_size(self.gamma, qp.W, qp.C)
         wd, dg, rlo, rhi, clo, chi = structure(qp.W, qp.C)
-        steps, err = network_relax(qp.W, wd, dg, qp.C, rlo, rhi, clo, chi, qp.d, qp.h, qp.lower,
-                                   qp.upper, varpi, self.gamma, dt, self.tol, self.max_steps, x, eta)
+        steps, err = network_relax(
+            qp.W,
+            wd,
+            dg,
+            qp.C,
+            rlo,
+            rhi,
+            clo,
+            chi,
+            qp.d,
+            qp.h,
+            qp.lower,
+            qp.upper,
+            varpi,
+            self.gamma,
+            dt,
+            self.tol,
+            self.max_steps,
+            x,
+            eta,
+        )
         x_box = np.clip(x, qp.lower, qp.upper)
-        status = "ok" if err <= self.tol else f"not converged (|e| = {err:.2e})"
+        status = "ok" if err <= self.tol else f"not converged (relative |e| = {err:.2e})"
         infeasible = bool(np.max(np.abs(eta)) >= 0.5 * varpi)
         return QPSolution(x_box, eta, int(steps), infeasible, qp.kkt_residual(x_box, eta), status)
 
@@ -136,15 +169,58 @@ class PerturbedLVIPDNNSolver(LVIPDNNSolver):
         dt = network_step_size(self.gamma, qp.W, qp.C)
         steps = int(np.ceil(1e-3 / dt))
         wd, dg, rlo, rhi, clo, chi = structure(qp.W, qp.C)
-        _perturbed_relax(qp.W, wd, dg, qp.C, rlo, rhi, clo, chi, qp.d, qp.h, qp.lower, qp.upper,
-                         1e10, self.gamma, dt, steps, x, eta, *p.arrays())
+        _perturbed_relax(
+            qp.W,
+            wd,
+            dg,
+            qp.C,
+            rlo,
+            rhi,
+            clo,
+            chi,
+            qp.d,
+            qp.h,
+            qp.lower,
+            qp.upper,
+            1e10,
+            self.gamma,
+            dt,
+            steps,
+            x,
+            eta,
+            *p.arrays(),
+        )
         x_box = np.clip(x, qp.lower, qp.upper)
         return QPSolution(x_box, eta, steps, False, qp.kkt_residual(x_box, eta), "ok")
 
 
 @njit(cache=True)
-def _perturbed_relax(W, w_diag, diag, C, rlo, rhi, clo, chi, d, h, lo, hi, varpi, gamma, dt, steps,
-                     x, eta, D_amp, D_freq, D_sin, S_amp, S_freq, S_sin):
+def _perturbed_relax(
+    W,
+    w_diag,
+    diag,
+    C,
+    rlo,
+    rhi,
+    clo,
+    chi,
+    d,
+    h,
+    lo,
+    hi,
+    varpi,
+    gamma,
+    dt,
+    steps,
+    x,
+    eta,
+    D_amp,
+    D_freq,
+    D_sin,
+    S_amp,
+    S_freq,
+    S_sin,
+):
     n = x.shape[0]
     m = eta.shape[0]
     e_x = np.empty(n)
@@ -154,10 +230,10 @@ def _perturbed_relax(W, w_diag, diag, C, rlo, rhi, clo, chi, d, h, lo, hi, varpi
     sines = np.empty(6)
     cosines = np.empty(6)
     for k in range(steps):
-        network_field(x, eta, W, w_diag, diag, C, rlo, rhi, clo, chi, d, h, lo, hi, varpi, gamma,
-                      e_x, e_eta, dx, deta)
-        perturbation_field(k * dt, gamma, e_x, e_eta, D_amp, D_freq, D_sin, S_amp, S_freq, S_sin,
-                           sines, cosines, dx, deta)
+        network_field(x, eta, W, w_diag, diag, C, rlo, rhi, clo, chi, d, h, lo, hi, varpi, gamma, e_x, e_eta, dx, deta)
+        perturbation_field(
+            k * dt, gamma, e_x, e_eta, D_amp, D_freq, D_sin, S_amp, S_freq, S_sin, sines, cosines, dx, deta
+        )
         for i in range(n):
             x[i] += dt * dx[i]
         for r in range(m):

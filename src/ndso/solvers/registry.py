@@ -6,6 +6,7 @@ import qpsolvers
 
 from ..exceptions import ConfigError
 from .base import Solver
+from .dual_newton import DualNewtonSolver
 from .exact import ExactQPSolver
 from .lvi_pdnn import LVIPDNNSolver, PerturbedLVIPDNNSolver
 from .pinv import PseudoInverseSolver
@@ -17,6 +18,7 @@ _NAMED = {
     "lvi-pdnn-perturbed": PerturbedLVIPDNNSolver,
     "pinv": PseudoInverseSolver,
     "exact": ExactQPSolver,
+    "dual-newton": DualNewtonSolver,
 }
 
 
@@ -27,7 +29,8 @@ def available_solvers() -> list[str]:
 
 def get_solver(name: str | Solver, **options: object) -> Solver:
     """A solver by name: ``lvi-pdnn`` (default of the paper), ``lvi-pdnn-perturbed``, ``pinv``,
-    ``exact`` (DAQP) or ``exact:<backend>`` for any installed qpsolvers backend."""
+    ``exact`` (DAQP), ``exact:<backend>`` for any installed qpsolvers backend, or ``dual-newton``
+    (compiled, exact, for W diagonal; falls back to DAQP)."""
     if isinstance(name, Solver):
         if options:
             raise ConfigError("options cannot be given together with a solver instance")

@@ -1,0 +1,256 @@
+"""Speed and memory of ndso against baselines measured in the same process.
+
+Run:  python benchmarks/bench_speed.py [--repeat 5] [--skip-reproduce]
+
+Prints one table (median, min, max, ratio to the baseline). Not part of the test suite:
+machines here are shared and noisy, so read medians and ratios, not single numbers.
+
+Baselines:
+  (a) the coupled state [θ; θ̇; u] of (61) integrated by SciPy's solve_ivp (LSODA, rtol 1e-6,
+      atol 1e-8, as the authors' ode15s) with NumPy kinematics. It is far too slow for a 4 s
+      run, so it runs over a short horizon and its time is scaled to 4 s (stated in the table).
+  (b) one controller step built from NumPy kinematics and qpsolvers with DAQP.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import sys
+import tempfile
+import time
+import tracemalloc
+
+import numpy as np
+import qpsolvers
+from scipy.integrate import solve_ivp
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
+
+from ndso.controller import Controller  # noqa: E402
+from ndso.paths import MirroredPath, pentagram  # noqa: E402
+from ndso.robot import dual_arm, paper_initial_state, paper_limits  # noqa: E402
+from ndso.scheme import SchemeSettings  # noqa: E402
+from ndso.simulate import SimulationOptions, simulate  # noqa: E402
+from ndso.task import Task  # noqa: E402
+
+FAST = SimulationOptions(network_dt=5e-6, kin_every=10)
+FINE = SimulationOptions(network_dt=1e-6, kin_every=1)
+
+
+def pentagram_task() -> Task:
+    arms = dual_arm()
+    q0 = paper_initial_state("s4.1")
+    f0 = arms.positions(np.concatenate([q0["L"], q0["R"]]))
+    left = pentagram(f0[:3])
+    return Task(arms, {"L": left, "R": MirroredPath(left, f0[3:])}, paper_limits("table1"), q0)
+
+
+# ---------------------------------------------------------------- NumPy baseline kinematics
+def np_kinematics(task: Task, q: np.ndarray, dq: np.ndarray):
+    """f, J, J̇ of all arms with plain NumPy (the baseline's kinematics)."""
+    sys_ = task.system
+    m, n = sys_.n_task, sys_.n_joints
+    f, J, Jd = np.zeros(m), np.zeros((m, n)), np.zeros((m, n))
+    for k, arm in enumerate(sys_.arms):
+        s = sys_.arm_slice(k)
+        qq, dd = q[s], dq[s]
+        T = arm.transform_base_to_world.copy()
+        zs, os_ = [], []
+        for i in range(arm.n_joints):
+            zs.append(T[:3, 2].copy())
+            os_.append(T[:3, 3].copy())
+            th = qq[i] + arm.dh.offset[i]
+            ct, st = np.cos(th), np.sin(th)
+            ca, sa = np.cos(arm.dh.alpha[i]), np.sin(arm.dh.alpha[i])
+            A = np.array(
+                [
+                    [ct, -st * ca, st * sa, arm.dh.a[i] * ct],
+                    [st, ct * ca, -ct * sa, arm.dh.a[i] * st],
+                    [0, sa, ca, arm.dh.d[i]],
+                    [0, 0, 0, 1.0],
+                ]
+            )
+            T = T @ A
+        p = T[:3, 3]
+        Z, O = np.array(zs), np.array(os_)
+        Jk = np.cross(Z, p - O).T
+        w = np.cumsum(dd[:, None] * Z, axis=0) - dd[:, None] * Z  # ω_i = Σ_{j<i}
+        Zd = np.cross(w, Z)
+        Od = np.array(
+            [
+                sum(dd[j] * np.cross(Z[j], O[i] - O[j]) for j in range(i)) if i else np.zeros(3)
+                for i in range(arm.n_joints)
+            ]
+        )
+        pd = Jk @ dd
+        Jdk = (np.cross(Zd, p - O) + np.cross(Z, pd - Od)).T
+        f[3 * k : 3 * k + 3], J[3 * k : 3 * k + 3, s], Jd[3 * k : 3 * k + 3, s] = p, Jk, Jdk
+    return f, J, Jd
+
+
+def np_qp(task: Task, s: SchemeSettings, t: float, q: np.ndarray, dq: np.ndarray):
+    f, J, Jd = np_kinematics(task, q, dq)
+    rd, drd, ddrd = (a[0] for a in task.sample_paths(np.array([t])))
+    b = (s.alpha + s.beta) * dq + s.alpha * s.beta * (q - task.q0)
+    h = ddrd - Jd @ dq + s.rho_v * (drd - J @ dq) + s.rho_p * (rd - f)
+    L = task.stacked_limits
+    lo = np.maximum.reduce(
+        [L.acceleration_lower, s.lambda_v * (L.velocity_lower - dq), s.lambda_p * (L.angle_lower + s.vartheta - q)]
+    )
+    hi = np.minimum.reduce(
+        [L.acceleration_upper, s.lambda_v * (L.velocity_upper - dq), s.lambda_p * (L.angle_upper - s.vartheta - q)]
+    )
+    return b, J, h, lo, hi
+
+
+def baseline_solve_ivp(task: Task, horizon: float) -> float:
+    """Wall time [s] of solve_ivp (LSODA) on [θ; θ̇; u] over ``horizon`` seconds."""
+    s = SchemeSettings()
+    n, m = task.system.n_joints, task.system.n_task
+    gamma, varpi = 1e5, 1e10
+
+    def rhs(t, y):
+        q, dq, u = y[:n], y[n : 2 * n], y[2 * n :]
+        b, J, h, lo, hi = np_qp(task, s, t, q, dq)
+        M = np.block([[np.eye(n), -J.T], [J, np.zeros((m, m))]])
+        qv = np.concatenate([b, -h])
+        ulo = np.concatenate([lo, -varpi * np.ones(m)])
+        uhi = np.concatenate([hi, varpi * np.ones(m)])
+        e = np.clip(u - (M @ u + qv), ulo, uhi) - u
+        acc = np.clip(u[:n], lo, hi)
+        return np.concatenate([dq, acc, gamma * (np.eye(n + m) + M.T) @ e])
+
+    y0 = np.concatenate([task.q0, np.zeros(n), np.zeros(n + m)])
+    t0 = time.perf_counter()
+    solve_ivp(rhs, (0.0, horizon), y0, method="LSODA", rtol=1e-6, atol=1e-8)
+    return time.perf_counter() - t0
+
+
+def baseline_step(task: Task, t: float, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+    b, J, h, lo, hi = np_qp(task, SchemeSettings(), t, q, dq)
+    return qpsolvers.solve_qp(np.eye(len(q)), b, None, None, J, h, lo, hi, solver="daqp")
+
+
+def timed(fn, repeat: int) -> list[float]:
+    out = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        out.append(time.perf_counter() - t0)
+    return out
+
+
+def row(name: str, times: list[float], unit: str, base: float | None, note: str = "") -> str:
+    scale = {"s": 1.0, "µs": 1e6, "MB": 1.0}[unit]
+    med = statistics.median(times)
+    ratio = f"{base / med:,.0f}×" if base else "—"
+    return (
+        f"| {name} | {med * scale:,.3g} {unit} | {min(times) * scale:,.3g} | {max(times) * scale:,.3g} | "
+        f"{ratio} | {note} |"
+    )
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--horizon", type=float, default=0.02, help="solve_ivp baseline horizon [s]")
+    ap.add_argument("--skip-reproduce", action="store_true")
+    args = ap.parse_args()
+    task = pentagram_task()
+    T = task.duration
+    rows = ["| what | median | min | max | ratio to baseline | notes |", "|---|---|---|---|---|---|"]
+
+    t_c0 = time.perf_counter()
+    simulate(task, None, "lvi-pdnn", SimulationOptions(duration=0.01, network_dt=5e-6, kin_every=10))
+    compile_s = time.perf_counter() - t_c0
+
+    base_a = baseline_solve_ivp(task, args.horizon) * T / args.horizon
+    rows.append(
+        row(
+            "(a) solve_ivp LSODA, NumPy kinematics, 4 s pentagram",
+            [base_a],
+            "s",
+            None,
+            f"measured over {args.horizon} s, scaled ×{T / args.horizon:.0f}",
+        )
+    )
+    fine = simulate(task, None, "lvi-pdnn", FINE)
+    rows.append(row("LVI-PDNN fine reference (Euler 1 µs, kinematics every step)", [fine.wall_time_s], "s", base_a))
+    res = {}
+
+    def fast_run():
+        res["r"] = simulate(task, None, "lvi-pdnn", FAST)
+
+    ts = timed(fast_run, args.repeat)
+    err = float(np.max(np.abs(res["r"].q[-1] - fine.q[-1])))
+    rows.append(
+        row(
+            "LVI-PDNN fast (Euler 5 µs, kinematics every 10 steps, Taylor hold)",
+            ts,
+            "s",
+            base_a,
+            f"|θ(T) − θ_ref(T)|∞ = {err:.1e} rad",
+        )
+    )
+    tp = timed(lambda: simulate(task, None, "lvi-pdnn-perturbed", FAST, seed=2018), args.repeat)
+    rows.append(row("perturbed LVI-PDNN (62), fast settings", tp, "s", base_a))
+
+    # controller step as in a 1 kHz control loop: the states of a real trajectory, in order
+    ref = simulate(task, None, "exact", SimulationOptions(duration=T))
+    states = [(float(ref.t[i]), ref.q[i].copy(), ref.dq[i].copy()) for i in range(len(ref.t))]
+    ctl_times, base_times, fallbacks = [], [], 0
+    for rep in range(args.repeat + 1):
+        ctl = Controller(task)
+        for t, q, dq in states:
+            t0 = time.perf_counter()
+            ctl.step(t, q, dq)
+            if rep:  # the first pass compiles and warms up
+                ctl_times.append(time.perf_counter() - t0)
+                fallbacks += ctl.last_status != "ok"
+    for t, q, dq in states[::20]:
+        t0 = time.perf_counter()
+        baseline_step(task, t, q, dq)
+        base_times.append(time.perf_counter() - t0)
+    bmed = statistics.median(base_times)
+    rows.append(row("(b) controller step: NumPy kinematics + qpsolvers/DAQP", base_times, "µs", None))
+    rows.append(
+        row(
+            "controller step: ndso.Controller (compiled dual Newton)",
+            ctl_times,
+            "µs",
+            bmed,
+            f"14 joints, {len(states)} steps in order; {fallbacks} fell back to DAQP",
+        )
+    )
+
+    tracemalloc.start()
+    simulate(task, None, "lvi-pdnn", FAST)
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    rows.append(
+        row(
+            "peak traced memory of a 4 s run recorded at 1 kHz",
+            [peak / 2**20],
+            "MB",
+            None,
+            "tracemalloc, above the interpreter baseline",
+        )
+    )
+
+    if not args.skip_reproduce:
+        from ndso.reproduce import reproduce
+
+        with tempfile.TemporaryDirectory() as d:
+            t0 = time.perf_counter()
+            reproduce(d)
+            rows.append(
+                row("`ndso reproduce`, all 8 experiments with figures (warm)", [time.perf_counter() - t0], "s", None)
+            )
+    rows.append(row("first-call compilation (Numba, cached on disk afterwards)", [compile_s], "s", None))
+    print("\n".join(rows))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,186 @@
+"""A compiled exact solver for the scheme's QP when W is diagonal: semismooth Newton on the dual.
+
+With W = diag(w) > 0, a box and C block-diagonal (one 3-row block per arm), the QP (56)–(58)
+separates into one small QP per arm::
+
+    min ½ Σ w_i x_i² + d_i x_i   s.t.  C_k x_k = h_k,  lo ≤ x ≤ hi.
+
+Its dual in the multipliers η_k (3 per arm) is concave and smooth:
+x(η) = clip(W⁻¹(Cᵀη − d), lo, hi), ∇q(η) = h − C x(η). Newton steps with the generalised
+Hessian −C_F W_F⁻¹ C_Fᵀ (F: the joints not at a bound), a small Levenberg term and an Armijo
+line search converge to ∇q = 0, i.e. C x = h with x in the box — the QP's KKT point. Warm-started
+from the previous η this takes one or two iterations per control step. If ∇q does not vanish
+(the QP is infeasible), the iteration stops at its cap and the caller falls back.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from ..scheme import QP
+from .base import QPSolution, Solver
+
+__all__ = ["DualNewtonSolver", "dual_newton_solve"]
+
+
+@njit(cache=True)
+def _x_of_eta(w, d, C, lo, hi, s, e, rows, y, x):
+    for j in range(s, e):
+        v = (C[rows, j] * y[0] + C[rows + 1, j] * y[1] + C[rows + 2, j] * y[2] - d[j]) / w[j]
+        x[j] = min(max(v, lo[j]), hi[j])
+
+
+@njit(cache=True)
+def _dual_value(w, d, C, h, s, e, rows, y, x):
+    q = 0.0
+    for j in range(s, e):
+        q += 0.5 * w[j] * x[j] * x[j] + d[j] * x[j]
+    for a in range(3):
+        cx = 0.0
+        for j in range(s, e):
+            cx += C[rows + a, j] * x[j]
+        q -= y[a] * (cx - h[rows + a])
+    return q
+
+
+@njit(cache=True)
+def dual_newton_solve(w, d, C, h, lo, hi, starts, x, eta, tol, max_iter):
+    """Solve the separable QP in place (``eta`` is the warm start, then the multipliers).
+
+    Returns the largest iteration count over the arms, or −1 if some arm did not reach
+    ‖C_k x_k − h_k‖∞ ≤ tol·(1 + ‖h_k‖∞) within ``max_iter`` (infeasible or degenerate QP).
+    """
+    K = starts.shape[0] - 1
+    G = np.empty((3, 3))
+    g = np.empty(3)
+    step = np.empty(3)
+    y = np.empty(3)
+    y_try = np.empty(3)
+    worst = 0
+    for k in range(K):
+        s = starts[k]
+        e = starts[k + 1]
+        rows = 3 * k
+        hn = 1.0 + max(abs(h[rows]), max(abs(h[rows + 1]), abs(h[rows + 2])))
+        lip = 0.0
+        for j in range(s, e):
+            lip += (C[rows, j] ** 2 + C[rows + 1, j] ** 2 + C[rows + 2, j] ** 2) / w[j]
+        lip = max(lip, 1e-300)
+        for a in range(3):
+            y[a] = eta[rows + a]
+        _x_of_eta(w, d, C, lo, hi, s, e, rows, y, x)
+        ok = False
+        it = 0
+        while it < max_iter:
+            gmax = 0.0
+            for a in range(3):
+                cx = 0.0
+                for j in range(s, e):
+                    cx += C[rows + a, j] * x[j]
+                g[a] = h[rows + a] - cx
+                gmax = max(gmax, abs(g[a]))
+            if gmax <= tol * hn:
+                ok = True
+                break
+            it += 1
+            # generalised Hessian on the free set, plus a Levenberg term
+            for a in range(3):
+                for b in range(3):
+                    G[a, b] = 0.0
+            trace = 0.0
+            for j in range(s, e):
+                v = (C[rows, j] * y[0] + C[rows + 1, j] * y[1] + C[rows + 2, j] * y[2] - d[j]) / w[j]
+                if lo[j] < v < hi[j]:
+                    inv = 1.0 / w[j]
+                    for a in range(3):
+                        for b in range(3):
+                            G[a, b] += C[rows + a, j] * C[rows + b, j] * inv
+            for a in range(3):
+                trace += G[a, a]
+            # Levenberg–Marquardt term ∝ the residual: bounded steps when the free set is
+            # rank-deficient, full Newton (quadratic convergence) as the residual vanishes
+            mu = 1e-12 * trace + 1e-2 * lip * min(1.0, gmax / hn) + 1e-300
+            for a in range(3):
+                G[a, a] += mu
+            step[:] = np.linalg.solve(G, g)
+            # Armijo line search on the concave dual
+            q0 = _dual_value(w, d, C, h, s, e, rows, y, x)
+            slope = g[0] * step[0] + g[1] * step[1] + g[2] * step[2]
+            t = 1.0
+            accepted = False
+            for _ls in range(30):
+                for a in range(3):
+                    y_try[a] = y[a] + t * step[a]
+                _x_of_eta(w, d, C, lo, hi, s, e, rows, y_try, x)
+                # Armijo on the dual, or (near the solution, where round-off hides the change
+                # of q) a halving of the residual ‖h − Cx‖∞
+                if _dual_value(w, d, C, h, s, e, rows, y_try, x) >= q0 + 1e-4 * t * slope:
+                    accepted = True
+                    break
+                gnew = 0.0
+                for a in range(3):
+                    cx = 0.0
+                    for j in range(s, e):
+                        cx += C[rows + a, j] * x[j]
+                    gnew = max(gnew, abs(h[rows + a] - cx))
+                if gnew <= 0.5 * gmax:
+                    accepted = True
+                    break
+                t *= 0.5
+            if not accepted:
+                # a kink or a rank-deficient free set stalled Newton: take a gradient step of
+                # length 1/L (L ≥ λ_max(C W⁻¹ Cᵀ) bounds the Lipschitz constant of ∇q): it always ascends
+                for a in range(3):
+                    y_try[a] = y[a] + g[a] / lip
+                _x_of_eta(w, d, C, lo, hi, s, e, rows, y_try, x)
+            for a in range(3):
+                y[a] = y_try[a]
+        for a in range(3):
+            eta[rows + a] = y[a]
+        if not ok:
+            return -1
+        worst = max(worst, it)
+    return worst
+
+
+class DualNewtonSolver(Solver):
+    """Exact solutions of the scheme's QP by :func:`dual_newton_solve` (W diagonal, C block-diagonal).
+
+    ``starts`` gives the arms' first joint indices (default: equal arms, one per 3 task rows).
+    Falls back to the exact qpsolvers solver (``fallback``) when the QP is not of that form or
+    the dual iteration does not settle (infeasible QP); ``status`` says which path answered.
+    Warm-starts from the multipliers of its previous call.
+    """
+
+    name = "dual-newton"
+    continuous = False
+
+    def __init__(self, starts: object | None = None, tol: float = 1e-12, max_iter: int = 60, fallback: str = "daqp"):
+        from .exact import ExactQPSolver
+
+        self.starts = None if starts is None else np.asarray(starts, dtype=np.int64)
+        self.tol = float(tol)
+        self.max_iter = int(max_iter)
+        self._fallback = ExactQPSolver(fallback)
+        self._eta: np.ndarray | None = None
+
+    def options(self) -> dict:
+        return {"tol": self.tol, "max_iter": self.max_iter}
+
+    def solve(self, qp: QP, warm_start: np.ndarray | None = None) -> QPSolution:
+        n, m = qp.n_vars, qp.n_eq
+        per = n // max(m // 3, 1)
+        starts = self.starts if self.starts is not None else np.arange(0, n + 1, per, dtype=np.int64)
+        w = np.diag(qp.W).copy()
+        if m % 3 or starts[-1] != n or np.any(qp.W - np.diag(w)) or np.any(w <= 0) or np.any(qp.lower > qp.upper):
+            return self._fallback.solve(qp)
+        if self._eta is None or self._eta.shape[0] != m:
+            self._eta = np.zeros(m)
+        x = np.empty(n)
+        it = dual_newton_solve(w, qp.d, qp.C, qp.h, qp.lower, qp.upper, starts, x, self._eta, self.tol, self.max_iter)
+        if it < 0:
+            self._eta[:] = 0.0
+            sol = self._fallback.solve(qp)
+            return QPSolution(sol.x, sol.eta, sol.iterations, sol.infeasible, sol.kkt, f"fallback: {sol.status}")
+        return QPSolution(x, self._eta.copy(), it, False, qp.kkt_residual(x, self._eta), "ok")

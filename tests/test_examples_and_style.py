@@ -1,0 +1,35 @@
+"""The examples run and the code passes the linter, so neither can rot."""
+
+import os
+import subprocess
+import sys
+
+import pytest
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+@pytest.mark.parametrize("script", ["single_arm_circle.py", "controller_loop.py"])
+def test_example_runs(script):
+    out = subprocess.run(
+        [sys.executable, os.path.join(ROOT, "examples", script)], capture_output=True, text=True, timeout=600
+    )
+    assert out.returncode == 0, out.stderr
+    assert "rad" in out.stdout
+
+
+def test_example_experiment_file_runs(tmp_path):
+    from ndso.cli import main
+
+    assert main(["run", os.path.join(ROOT, "examples", "my_square.yaml"), "--out", str(tmp_path), "--quiet"]) == 0
+    assert (tmp_path / "summary.json").exists()
+
+
+def test_ruff_is_clean():
+    out = subprocess.run(
+        [sys.executable, "-m", "ruff", "check", "src", "tests", "benchmarks", "examples"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+    )
+    assert out.returncode == 0, out.stdout
