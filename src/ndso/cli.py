@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+from pathlib import Path
 
 from . import __version__
 from .exceptions import NDSOError
@@ -32,6 +33,14 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--quiet", action="store_true")
 
     sub.add_parser("experiments", help="list the shipped experiments")
+
+    sw = sub.add_parser("sweep", help="parameter sweeps and Monte Carlo runs on Dask (resumable)")
+    sw.add_argument("spec", nargs="?", help="sweep file (YAML)")
+    sw.add_argument("--out", default=None, help="output folder (default: results/sweeps/<name>)")
+    sw.add_argument("--scheduler", default=None, metavar="ADDRESS", help="an existing Dask scheduler, tcp://host:port")
+    sw.add_argument("--workers", type=int, default=None, help="local cluster size (default 2)")
+    sw.add_argument("--report", default=None, metavar="DIR", help="redraw the summary and figures from stored rows")
+    sw.add_argument("--quiet", action="store_true")
 
     a = sub.add_parser("animate", help="animate both arms drawing their paths")
     a.add_argument("experiment", help="a shipped experiment id or an experiment file")
@@ -75,6 +84,35 @@ def _cmd_experiments(args) -> int:
     return 0
 
 
+def _cmd_sweep(args) -> int:
+    from .exceptions import ConfigError
+    from .reproduce import ProgressLine
+    from .sweep import load_sweep, run_sweep, write_sweep_report
+
+    if args.report:
+        if args.spec:
+            raise ConfigError("give either a sweep file or --report DIR, not both")
+        out = write_sweep_report(args.report)
+        print((Path(args.report) / "summary.md").read_text(encoding="utf-8"), end="")
+        print(f"wrote {', '.join(out.values())} in {args.report}")
+        return 0
+    if not args.spec:
+        raise ConfigError("give a sweep file (or --report DIR to redraw stored results)")
+    spec = load_sweep(args.spec)
+    out = args.out or os.path.join("results", "sweeps", spec.name)
+    line = ProgressLine(quiet=args.quiet)
+
+    def progress(done: int, total: int, row: dict) -> None:
+        line(f"sweep {spec.name}: {done}/{total} runs", done / total, done=done == total)
+
+    stats = run_sweep(spec, out, args.scheduler, args.workers, progress)
+    write_sweep_report(out)
+    print((Path(out) / "summary.md").read_text(encoding="utf-8"), end="")
+    print(f"{stats['computed']} runs computed now, {stats['already_done']} were already stored, "
+          f"{stats['errors']} failed; rows in {os.path.join(out, 'rows.sqlite')}")  # fmt: skip
+    return 0
+
+
 def _cmd_animate(args) -> int:
     from .animate import animate
     from .config import load_experiment
@@ -92,9 +130,13 @@ def _cmd_animate(args) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
-    handler = {"reproduce": _cmd_reproduce, "run": _cmd_run, "experiments": _cmd_experiments, "animate": _cmd_animate}[
-        args.command
-    ]
+    handler = {
+        "reproduce": _cmd_reproduce,
+        "run": _cmd_run,
+        "experiments": _cmd_experiments,
+        "animate": _cmd_animate,
+        "sweep": _cmd_sweep,
+    }[args.command]
     try:
         return handler(args)
     except NDSOError as exc:

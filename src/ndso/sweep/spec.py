@@ -1,0 +1,171 @@
+"""Sweep files: a base experiment and what varies (seeds, a grid, a random sample)."""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import itertools
+import json
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..config.build import shipped_path
+from ..config.loader import Located, load_yaml, located_error
+from ..config.schema import validate_experiment
+from ..exceptions import ConfigError
+
+__all__ = ["SweepSpec", "load_sweep", "PARAMS", "apply_params", "run_id"]
+
+#: parameter → (where it goes, kind); "scheme.*" and "solver.*" set those keys of the experiment
+PARAMS = {
+    "alpha": ("scheme", float), "beta": ("scheme", float), "rho_p": ("scheme", float),
+    "rho_v": ("scheme", float), "lambda_v": ("scheme", float), "lambda_p": ("scheme", float),
+    "gamma": ("solver", float), "solver": ("solver", str),
+    "path_scale": ("path", float), "duration": ("path", float),
+}  # fmt: skip
+SWEEP_KEYS = ("sweep", "base", "description", "seeds", "grid", "random")
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """A validated sweep: its name, the base experiment document and the list of runs."""
+
+    name: str
+    base: dict
+    runs: tuple[tuple[dict, int | None], ...]  # (params, seed) per run
+    hash: str
+    source: str
+
+    def tasks(self) -> list[tuple[str, dict, int | None]]:
+        return [(run_id(p, s), p, s) for p, s in self.runs]
+
+
+def run_id(params: dict, seed: int | None) -> str:
+    """A stable id of one run: the hash of its parameters and seed (so reruns find it)."""
+    text = json.dumps({"params": params, "seed": seed}, sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def _values(node: Located, name: str) -> list:
+    kind = PARAMS[name][1]
+    if not isinstance(node.value, list) or not node.value:
+        raise located_error(node, f"grid.{name} must be a non-empty list of values")
+    out = []
+    for v in node.value:
+        if kind is float and (isinstance(v.value, bool) or not isinstance(v.value, int | float)):
+            raise located_error(v, f"grid.{name} values must be numbers, got {v.value!r}")
+        if kind is str and not isinstance(v.value, str):
+            raise located_error(v, f"grid.{name} values must be names, got {v.value!r}")
+        out.append(kind(v.value))
+    return out
+
+
+def _check_param(node: Located, name: str, where: str) -> None:
+    if name not in PARAMS:
+        raise located_error(node, f"unknown parameter {name!r} in {where}; valid: {', '.join(PARAMS)}")
+
+
+def load_sweep(path: str | os.PathLike) -> SweepSpec:
+    """Read and validate a sweep file; the base experiment is a shipped id or a path next to it."""
+    root = load_yaml(path)
+    if not isinstance(root.value, dict):
+        raise located_error(root, "a sweep file must be a mapping")
+    top = root.value
+    for k, v in top.items():
+        if k not in SWEEP_KEYS:
+            raise located_error(v, f"unknown key {k!r} in the sweep; valid: {', '.join(SWEEP_KEYS)}")
+    for k in ("sweep", "base"):
+        if k not in top or not isinstance(top[k].value, str):
+            raise located_error(root, f"the sweep needs {k!r} (a name)")
+    base_ref = top["base"].value
+    candidate = os.path.join(os.path.dirname(os.fspath(path)), base_ref)
+    try:
+        base_file = candidate if os.path.exists(candidate) else shipped_path(base_ref)
+    except ConfigError as exc:
+        raise located_error(top["base"], str(exc)) from None
+    base = validate_experiment(load_yaml(base_file))
+    seeds: list[int | None] = [None]
+    if "seeds" in top:
+        sd = top["seeds"].value
+        if not isinstance(sd, dict) or set(sd) - {"start", "count"} or "count" not in sd:
+            raise located_error(top["seeds"], "seeds must be {start: N, count: M}")
+        start, count = sd.get("start", Located(0, "", 0)).value, sd["count"].value
+        if not all(isinstance(v, int) and not isinstance(v, bool) and v >= 0 for v in (start, count)) or count < 1:
+            raise located_error(top["seeds"], "seeds.start must be >= 0 and seeds.count >= 1 (integers)")
+        seeds = list(range(start, start + count))
+    combos: list[dict] = [{}]
+    if "grid" in top:
+        g = top["grid"]
+        if not isinstance(g.value, dict) or not g.value:
+            raise located_error(
+                g, f"grid must map parameters to lists of values; valid parameters: {', '.join(PARAMS)}"
+            )
+        names = list(g.value)
+        for n in names:
+            _check_param(g.value[n], n, "grid")
+        lists = [_values(g.value[n], n) for n in names]
+        combos = [dict(zip(names, vals, strict=True)) for vals in itertools.product(*lists)]
+    if "random" in top:
+        r = top["random"]
+        if not isinstance(r.value, dict) or "count" not in r.value or "params" not in r.value:
+            raise located_error(r, "random needs count, params: {name: [low, high]} and optionally seed")
+        count = r.value["count"].value
+        if not isinstance(count, int) or isinstance(count, bool) or count < 1:
+            raise located_error(r.value["count"], "random.count must be a positive integer")
+        rng = np.random.default_rng(r.value["seed"].value if "seed" in r.value else 0)
+        ranges = {}
+        for n, node in r.value["params"].value.items():
+            _check_param(node, n, "random.params")
+            lohi = [v.value for v in node.value] if isinstance(node.value, list) else None
+            if PARAMS[n][1] is not float or not lohi or len(lohi) != 2 or not lohi[0] < lohi[1]:
+                raise located_error(node, f"random.params.{n} must be [low, high] with low < high (numbers)")
+            ranges[n] = lohi
+        sample = [{n: float(rng.uniform(lo, hi)) for n, (lo, hi) in ranges.items()} for _ in range(count)]
+        combos = [{**c, **s} for c in combos for s in sample]
+    if "grid" not in top and "random" not in top and "seeds" not in top:
+        raise located_error(root, "the sweep varies nothing: give seeds, a grid or a random sample")
+    runs = tuple((c, s) for c in combos for s in seeds)
+    h = hashlib.sha256(json.dumps({"base": _plain(base), "runs": runs}, sort_keys=True).encode()).hexdigest()[:16]
+    return SweepSpec(top["sweep"].value, base, runs, h, os.fspath(path))
+
+
+def _plain(spec: dict) -> dict:
+    return {k: v for k, v in spec.items() if not k.startswith("_")}
+
+
+def apply_params(base: dict, params: dict, seed: int | None) -> dict:
+    """The base experiment document with the run's parameters and seed applied."""
+    spec = copy.deepcopy(base)
+    spec.setdefault("scheme", {})
+    spec.setdefault("solver", {})
+    spec.setdefault("simulation", {})
+    for name, value in params.items():
+        where = PARAMS[name][0]
+        if where == "scheme":
+            spec["scheme"][name] = value
+        elif name == "solver":
+            spec["solver"]["name"] = value
+        elif where == "solver":
+            spec["solver"][name] = value
+        elif name == "path_scale":
+            for p in spec["paths"].values():
+                for key in ("radius", "height"):
+                    if key in p:
+                        p[key] *= value
+                if "waypoints" in p:
+                    p["waypoints"] = [[value * c for c in pt] for pt in p["waypoints"]]
+                if "shape" in p and not any(k in p for k in ("radius", "height")):
+                    raise ConfigError("path_scale needs the base path's radius or height given explicitly")
+        elif name == "duration":
+            for p in spec["paths"].values():
+                if "duration" in p:
+                    p["duration"] = value
+                if "durations" in p:
+                    total = sum(p["durations"])
+                    p["durations"] = [v * value / total for v in p["durations"]]
+            spec["simulation"]["duration"] = value
+    if seed is not None:
+        spec["seed"] = seed  # used by the perturbed network (62); other solvers are deterministic
+    return spec
