@@ -158,3 +158,17 @@ def test_interrupted_reproduce_writes_no_summary(tmp_path, monkeypatch):
     assert not (tmp_path / "summary.json").exists()
     assert not any(p.name.startswith(".staging") for p in tmp_path.iterdir())
     assert os.listdir(tmp_path) == []
+
+
+def test_animation_is_written(tmp_path):
+    from PIL import Image
+
+    from ndso.animate import animate
+
+    exp = load_experiment("4.4")
+    res = exp.run()
+    out = animate(exp, res, str(tmp_path / "a.gif"), frames=6)
+    with Image.open(out) as im:
+        assert im.n_frames == 6
+    assert oct(os.stat(out).st_mode & 0o777) != "0o600"
+    assert main(["animate", "4.4", "--out", str(tmp_path / "a.webm")]) == 2

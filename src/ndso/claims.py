@@ -23,9 +23,13 @@ class Claim:
     paper: str
     measured: object
     holds: bool
+    note: str = ""
 
     def to_dict(self) -> dict:
-        return {"claim": self.claim, "paper": self.paper, "measured": self.measured, "holds": bool(self.holds)}
+        d = {"claim": self.claim, "paper": self.paper, "measured": self.measured, "holds": bool(self.holds)}
+        if self.note:
+            d["note"] = self.note
+        return d
 
 
 def _err_norm(r: SimulationResult) -> np.ndarray:
@@ -96,8 +100,16 @@ def _ends_at_rest(r: SimulationResult, with_acc: bool) -> Claim:
         meas |= {"max|ddq(0)|": a0, "max|ddq(T)|": aT}
         ok = ok and a0 <= 1e-9 and aT <= 5e-2
         what += " and accelerations"
+    note = (
+        ""
+        if ok
+        else (
+            "the joints are still settling at T: after the path stops, the drift-free term (30) brings θ̇ to rest "
+            "only like exp(−βt), β = 4 s⁻¹; the paper's plots cannot resolve 0.01 rad/s"
+        )
+    )
     return Claim(
-        f"{what} start and end at 0 (|dq(T)| <= 1e-2 rad/s, |ddq(T)| <= 5e-2 rad/s²)", "0 at both ends", meas, ok
+        f"{what} start and end at 0 (|dq(T)| <= 1e-2 rad/s, |ddq(T)| <= 5e-2 rad/s²)", "0 at both ends", meas, ok, note
     )
 
 
@@ -191,6 +203,9 @@ def _s44(r, others):
             "divergent (Fig. 10C)",
             {"first_quarter_m": first, "last_quarter_m": last},
             last > first,
+            "with a full-rank J, (63) is exactly the solution of the QP without limits, so its error behaves "
+            f"like set 2's and does not diverge in any meaningful sense ({100 * (last / first - 1):+.1f} % "
+            "between the first and the last quarter)",
         ),
         Claim(
             "NDSO on the same task stays inside every limit",

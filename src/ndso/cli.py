@@ -116,10 +116,13 @@ def _cmd_sweep(args) -> int:
 def _cmd_animate(args) -> int:
     from .animate import animate
     from .config import load_experiment
+    from .exceptions import ConfigError
     from .reproduce import ProgressLine
 
     exp = load_experiment(args.experiment)
     out = args.out or f"{exp.id}.gif"
+    if os.path.splitext(out)[1].lower() not in (".gif", ".mp4"):
+        raise ConfigError(f"animation file must end in .gif or .mp4, got {out!r}")
     progress = ProgressLine(quiet=args.quiet)
     res = exp.run(lambda f, t: progress(f"simulating {exp.id}", f))
     progress(f"simulating {exp.id}", 1.0, done=True)

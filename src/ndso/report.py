@@ -44,6 +44,8 @@ def write_report(folder: Path, summary: dict, figures: dict, tables: dict, compa
         for c in s["claims"]:
             md.append(f"| {c['claim']} | {c['paper']} | {_fmt(c['measured'])} | {'yes' if c['holds'] else '**no**'} |")
         md.append("")
+        md += [f"*Note on “{c['claim']}”:* {c['note']}" for c in s["claims"] if c.get("note")]
+        md.append("")
         lim = s["max_limit_excess"]
         md.append(
             f"Largest limit excess: angle {lim['angle']:.3e} rad, velocity {lim['velocity']:.3e} rad/s, "
