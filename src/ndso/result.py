@@ -17,7 +17,10 @@ from .metrics import compute_metrics
 
 __all__ = ["SimulationResult", "atomic_write"]
 
-SERIES = ("t", "q", "dq", "ddq", "rd", "r", "lower", "upper", "residual", "solver_error", "crossed", "infeasible")
+SERIES = (
+    "t", "q", "dq", "ddq", "rd", "r", "lower", "upper", "residual", "solver_error", "iterations", "crossed",
+    "infeasible",
+)  # fmt: skip
 
 
 def atomic_write(path: str | os.PathLike, write) -> None:
@@ -44,7 +47,8 @@ class SimulationResult:
     [rad], [rad/s], [rad/s²]; ``rd``, ``r`` (k, M) desired and actual end-effector positions
     in the world frame [m]; ``lower``, ``upper`` (k, N) the box ζ± [rad/s²]; ``residual`` (k,)
     ‖Cθ̈ − h‖ [m/s²]; ``solver_error`` (k,) the network's ‖e‖∞ or the exact solver's KKT
-    residual; ``crossed`` (k,) joints whose converted bounds crossed; ``infeasible`` (k,).
+    residual; ``iterations`` (k,) the solver's iterations at that step (for the networks: micro-steps
+    since the previous sample); ``crossed`` (k,) joints whose converted bounds crossed; ``infeasible`` (k,).
     """
 
     def __init__(

@@ -17,10 +17,11 @@ import numpy as np
 
 from ._validate import finite_array, non_negative, positive
 from .exceptions import ConfigError, ShapeError
+from .limits import JointLimits
 from .scheme_kernels import qp_terms, structure
 from .task import Task
 
-__all__ = ["SchemeSettings", "QP", "build_qp", "TABLE2_SETS"]
+__all__ = ["SchemeSettings", "QP", "build_qp", "scheme_args", "TABLE2_SETS"]
 
 #: λ_v [1/s]: the velocity-derived bound λ_v(θ̇± − θ̇) stays outside ±6 rad/s² while
 #: |θ̇| ≤ 1.2 rad/s (80 % of the ±1.5 rad/s limit), and a joint approaches its velocity limit
@@ -162,6 +163,19 @@ class QP:
         return float(np.linalg.norm(self.C @ x - self.h))
 
 
+def scheme_args(settings: SchemeSettings, limits: JointLimits) -> tuple:
+    """The scheme's scalars and limit vectors in the order the compiled kernels take them.
+
+    ``(α, β, ρ_p, ρ_v, repetitive, limits, λ_v, λ_p, ϑ, a_b, ϖ, θ⁻, θ⁺, θ̇⁻, θ̇⁺, θ̈⁻, θ̈⁺)`` — see
+    :func:`ndso.scheme_kernels.qp_terms`.
+    """
+    rho_p, rho_v = settings.effective_rho
+    s = settings
+    return (s.alpha, s.beta, rho_p, rho_v, s.repetitive, s.limits, s.lambda_v, s.lambda_p, s.vartheta,
+            s.braking_deceleration, s.varpi, limits.angle_lower, limits.angle_upper, limits.velocity_lower,
+            limits.velocity_upper, limits.acceleration_lower, limits.acceleration_upper)  # fmt: skip
+
+
 def build_qp(task: Task, settings: SchemeSettings, t: float, q: object, dq: object, q_ref: object | None = None) -> QP:
     """The QP of the scheme at time t [s] and stacked state (q [rad], dq [rad/s]).
 
@@ -179,7 +193,6 @@ def build_qp(task: Task, settings: SchemeSettings, t: float, q: object, dq: obje
     lo = np.empty(n)
     hi = np.empty(n)
     lim = task.stacked_limits
-    rho_p, rho_v = settings.effective_rho
     W = settings.weight_matrix(n)
     _, _, rlo, rhi, _, _ = structure(W, J, sys.starts)
     crossed = qp_terms(
@@ -192,23 +205,7 @@ def build_qp(task: Task, settings: SchemeSettings, t: float, q: object, dq: obje
         rd,
         drd,
         ddrd,
-        settings.alpha,
-        settings.beta,
-        rho_p,
-        rho_v,
-        settings.repetitive,
-        settings.limits,
-        settings.lambda_v,
-        settings.lambda_p,
-        settings.vartheta,
-        settings.braking_deceleration,
-        settings.varpi,
-        lim.angle_lower,
-        lim.angle_upper,
-        lim.velocity_lower,
-        lim.velocity_upper,
-        lim.acceleration_lower,
-        lim.acceleration_upper,
+        *scheme_args(settings, lim),
         d,
         h,
         lo,

@@ -13,7 +13,7 @@ from ._validate import positive
 from .exceptions import ConfigError
 from .result import SimulationResult
 from .robot.kernels import multi_kinematics
-from .scheme import QP, SchemeSettings
+from .scheme import QP, SchemeSettings, scheme_args
 from .scheme_kernels import qp_terms, structure
 from .simulate_kernels import network_run
 from .solvers import Solver, get_solver, least_violation
@@ -140,6 +140,7 @@ def _alloc(k: int, n: int, m: int) -> dict[str, np.ndarray]:
         "upper": np.empty((k, n)),
         "residual": np.empty(k),
         "solver_error": np.empty(k),
+        "iterations": np.zeros(k, dtype=np.int64),
         "crossed": np.zeros(k, dtype=np.int64),
         "infeasible": np.zeros(k, dtype=bool),
     }
@@ -160,7 +161,6 @@ def _run_network(
     n_nodes = int(np.ceil(T / node_dt)) + 2
     R, dR, ddR = task.sample_paths(np.arange(n_nodes) * node_dt)
     lim = task.stacked_limits
-    rho_p, rho_v = settings.effective_rho
     pert = slv.perturbation(n + m)  # type: ignore[attr-defined]
     if pert is None:
         arrs = (
@@ -205,23 +205,7 @@ def _run_network(
             R,
             dR,
             ddR,
-            settings.alpha,
-            settings.beta,
-            rho_p,
-            rho_v,
-            settings.repetitive,
-            settings.limits,
-            settings.lambda_v,
-            settings.lambda_p,
-            settings.vartheta,
-            settings.braking_deceleration,
-            settings.varpi,
-            lim.angle_lower,
-            lim.angle_upper,
-            lim.velocity_lower,
-            lim.velocity_upper,
-            lim.acceleration_lower,
-            lim.acceleration_upper,
+            *scheme_args(settings, lim),
             W,
             *struct,
             slv.gamma,  # type: ignore[attr-defined]
@@ -248,6 +232,7 @@ def _run_network(
             progress(i1 / n_steps, i1 * dt)
     if ri != n_rec:
         raise AssertionError(f"internal: recorded {ri} of {n_rec} samples")
+    rec["iterations"][1:] = rec_every
     rec["_certified"] = certified
     return rec
 
@@ -265,7 +250,6 @@ def _run_sampled(
     n_rec = n_steps // rec_every + 1
     R, dR, ddR = task.sample_paths(np.arange(n_steps + 1) * dt)
     lim = task.stacked_limits
-    rho_p, rho_v = settings.effective_rho
     W = settings.weight_matrix(n)
     q, dq = task.q0.copy(), task.dq0.copy()
     f, J, Jd = np.empty(m), np.empty((m, n)), np.empty((m, n))
@@ -287,23 +271,7 @@ def _run_sampled(
             R[k],
             dR[k],
             ddR[k],
-            settings.alpha,
-            settings.beta,
-            rho_p,
-            rho_v,
-            settings.repetitive,
-            settings.limits,
-            settings.lambda_v,
-            settings.lambda_p,
-            settings.vartheta,
-            settings.braking_deceleration,
-            settings.varpi,
-            lim.angle_lower,
-            lim.angle_upper,
-            lim.velocity_lower,
-            lim.velocity_upper,
-            lim.acceleration_lower,
-            lim.acceleration_upper,
+            *scheme_args(settings, lim),
             d,
             h,
             lo,
@@ -324,6 +292,7 @@ def _run_sampled(
             rec["residual"][ri] = np.linalg.norm(J @ acc - h)
             rec["solver_error"][ri] = sol.kkt
             rec["crossed"][ri] = crossed
+            rec["iterations"][ri] = sol.iterations
             rec["infeasible"][ri] = sol.infeasible
             ri += 1
         if k == n_steps:
