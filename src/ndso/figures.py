@@ -88,12 +88,15 @@ def figure_joints(res: SimulationResult, title: str):
         for r_i, (key, lab, level) in enumerate(labels):
             ax = axes[r_i, c]
             data = getattr(res, key)[:, s]
-            for j in range(data.shape[1]):
-                ax.plot(res.t, data[:, j], lw=1, label=f"{name}{j + 1}")
             lo, hi = getattr(lim, f"{level}_lower"), getattr(lim, f"{level}_upper")
-            if level != "angle" or np.ptp(data) > 0:
-                lo_vis = lo if level != "angle" else lo[np.argmax(np.any(data <= lo + 0.2, axis=0))] * 0 + lo
-                for v in np.unique(np.concatenate([lo_vis, hi])) if level != "angle" else []:
+            for j in range(data.shape[1]):
+                (line,) = ax.plot(res.t, data[:, j], lw=1, label=f"{name}{j + 1}")
+                if level == "angle":  # per-joint limits, drawn where a joint comes within 0.3 rad
+                    for v in (lo[j], hi[j]):
+                        if np.min(np.abs(data[:, j] - v)) < 0.3:
+                            ax.axhline(v, color=line.get_color(), ls="--", lw=0.7)
+            if level != "angle":
+                for v in np.unique(np.concatenate([lo, hi])):
                     ax.axhline(v, color="k", ls="--", lw=0.6)
             ax.set_ylabel(lab)
             ax.grid(alpha=0.3)
