@@ -35,7 +35,7 @@ from ndso.scheme import SchemeSettings  # noqa: E402
 from ndso.simulate import SimulationOptions, simulate  # noqa: E402
 from ndso.task import Task  # noqa: E402
 
-FAST = SimulationOptions(network_dt=5e-6, kin_every=10)
+FAST = SimulationOptions(network_dt=5e-6, kin_every=20)
 FINE = SimulationOptions(network_dt=1e-6, kin_every=1)
 
 
@@ -163,7 +163,7 @@ def main() -> None:
     rows = ["| what | median | min | max | ratio to baseline | notes |", "|---|---|---|---|---|---|"]
 
     t_c0 = time.perf_counter()
-    simulate(task, None, "lvi-pdnn", SimulationOptions(duration=0.01, network_dt=5e-6, kin_every=10))
+    simulate(task, None, "lvi-pdnn", SimulationOptions(duration=0.01, network_dt=5e-6, kin_every=20))
     compile_s = time.perf_counter() - t_c0
 
     base_a = baseline_solve_ivp(task, args.horizon) * T / args.horizon
@@ -187,7 +187,7 @@ def main() -> None:
     err = float(np.max(np.abs(res["r"].q[-1] - fine.q[-1])))
     rows.append(
         row(
-            "LVI-PDNN fast (Euler 5 µs, kinematics every 10 steps, Taylor hold)",
+            "LVI-PDNN fast (Euler 5 µs, kinematics every 20 steps, Taylor hold)",
             ts,
             "s",
             base_a,

@@ -38,7 +38,7 @@ def ddr(t):
 
 
 task = Task(arm, [FunctionPath(r, dr, ddr, T)], [paper_limits("table1")["L"]], q0)
-res = simulate(task, SchemeSettings(), "lvi-pdnn", SimulationOptions(network_dt=5e-6, kin_every=10))
+res = simulate(task, SchemeSettings(), "lvi-pdnn", SimulationOptions(network_dt=5e-6, kin_every=20))
 m = res.metrics
 print(
     f"max |drift| {m['max_abs_drift_rad']:.2e} rad, max error {m['max_position_error_m']['L']:.2e} m, "

@@ -93,8 +93,8 @@ def test_bad_input_is_rejected():
 
 
 def test_fast_network_integration_matches_the_fine_step_reference(network_run):
-    """network_dt = 5 µs with kinematics every 10 micro-steps vs 1 µs with kinematics every step."""
-    fast = simulate(TASK, None, "lvi-pdnn", SimulationOptions(network_dt=5e-6, kin_every=10))
+    """network_dt = 5 µs with kinematics every 20 micro-steps vs 1 µs with kinematics every step."""
+    fast = simulate(TASK, None, "lvi-pdnn", SimulationOptions(network_dt=5e-6, kin_every=20))
     assert np.max(np.abs(fast.q[-1] - network_run.q[-1])) < 1e-6
     assert np.max(np.abs(fast.q - network_run.q)) < 1e-5
     assert np.max(np.abs(fast.ddq - network_run.ddq)) < 1e-2

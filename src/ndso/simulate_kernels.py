@@ -30,35 +30,41 @@ def certify_feasible(x, J, h, lo, hi, starts):
     """True if projecting x onto {J x = h} (per arm, x + J_kᵀ(J_k J_kᵀ)⁻¹(h_k − J_k x)) lands in the box.
 
     A cheap sufficient test that the QP is feasible; False means "not certified", not infeasible.
+    Allocation-free: the 3×3 system is solved by cofactors.
     """
     K = starts.shape[0] - 1
     for k in range(K):
         s = starts[k]
         e = starts[k + 1]
-        r = np.empty(3)
-        G = np.zeros((3, 3))
-        for a in range(3):
-            ra = h[3 * k + a]
-            for j in range(s, e):
-                ra -= J[3 * k + a, j] * x[j]
-            r[a] = ra
-            for b in range(3):
-                g = 0.0
-                for j in range(s, e):
-                    g += J[3 * k + a, j] * J[3 * k + b, j]
-                G[a, b] = g
-        det = (
-            G[0, 0] * (G[1, 1] * G[2, 2] - G[1, 2] * G[2, 1])
-            - G[0, 1] * (G[1, 0] * G[2, 2] - G[1, 2] * G[2, 0])
-            + G[0, 2] * (G[1, 0] * G[2, 1] - G[1, 1] * G[2, 0])
-        )
-        if abs(det) < 1e-14:
-            return False
-        y = np.linalg.solve(G, r)
+        R = 3 * k
+        r0 = h[R]
+        r1 = h[R + 1]
+        r2 = h[R + 2]
+        g00 = g01 = g02 = g11 = g12 = g22 = 0.0
         for j in range(s, e):
-            xc = x[j]
-            for a in range(3):
-                xc += J[3 * k + a, j] * y[a]
+            c0 = J[R, j]
+            c1 = J[R + 1, j]
+            c2 = J[R + 2, j]
+            r0 -= c0 * x[j]
+            r1 -= c1 * x[j]
+            r2 -= c2 * x[j]
+            g00 += c0 * c0
+            g01 += c0 * c1
+            g02 += c0 * c2
+            g11 += c1 * c1
+            g12 += c1 * c2
+            g22 += c2 * c2
+        A = g11 * g22 - g12 * g12
+        B = g02 * g12 - g01 * g22
+        Cc = g01 * g12 - g02 * g11
+        det = g00 * A + g01 * B + g02 * Cc
+        if abs(det) <= 1e-14 * (abs(g00 * g11 * g22) + 1e-300):
+            return False
+        y0 = (A * r0 + B * r1 + Cc * r2) / det
+        y1 = (B * r0 + (g00 * g22 - g02 * g02) * r1 + (g01 * g02 - g00 * g12) * r2) / det
+        y2 = (Cc * r0 + (g01 * g02 - g00 * g12) * r1 + (g00 * g11 - g01 * g01) * r2) / det
+        for j in range(s, e):
+            xc = x[j] + J[R, j] * y0 + J[R + 1, j] * y1 + J[R + 2, j] * y2
             if xc < lo[j] - 1e-12 or xc > hi[j] + 1e-12:
                 return False
     return True
