@@ -178,31 +178,26 @@ def structure(W: np.ndarray, C: np.ndarray, starts: np.ndarray | None = None) ->
 
 
 @njit(cache=True)
-def perturbation_field(
-    t, gamma, e_x, e_eta, D_amp, D_freq, D_sin, S_amp, S_freq, S_sin, sines, cosines, dx_out, deta_out
-):
+def perturbation_field(t, gamma, e_x, e_eta, D_amp, D_idx, S_amp, S_idx, waves, dx_out, deta_out):
     """Add the perturbation of (62): γ ΔD(t) e + ΔS(t), entries from (64).
 
-    Each entry is 0.1·v_a·(v_c sin(v_b t) + (1 − v_c) cos(v_b t)) with ``D_amp``/``S_amp`` = v_a,
-    ``D_freq``/``S_freq`` = v_b (integers 1..5) and ``D_sin``/``S_sin`` = v_c ∈ {0, 1}.
-    ``sines``/``cosines`` are scratch arrays of length 6.
+    Each entry is 0.1·v_a·(v_c sin(v_b t) + (1 − v_c) cos(v_b t)); ``D_amp``/``S_amp`` hold 0.1·v_a and
+    ``D_idx``/``S_idx`` the index of the entry's wave in ``waves`` (12,), which this function fills
+    with sin(k t) at k and cos(k t) at 6 + k, k = 1..5 (see ``Perturbation.arrays``).
     """
     n = e_x.shape[0]
     m = e_eta.shape[0]
     L = n + m
     for k in range(1, 6):
-        sines[k] = np.sin(k * t)
-        cosines[k] = np.cos(k * t)
+        waves[k] = np.sin(k * t)
+        waves[6 + k] = np.cos(k * t)
     for a in range(L):
         s = 0.0
-        for b in range(L):
-            fb = D_freq[a, b]
-            wave = sines[fb] if D_sin[a, b] == 1 else cosines[fb]
-            eb = e_x[b] if b < n else e_eta[b - n]
-            s += 0.1 * D_amp[a, b] * wave * eb
-        fa = S_freq[a]
-        wave_s = sines[fa] if S_sin[a] == 1 else cosines[fa]
-        add = gamma * s + 0.1 * S_amp[a] * wave_s
+        for b in range(n):
+            s += D_amp[a, b] * waves[D_idx[a, b]] * e_x[b]
+        for b in range(m):
+            s += D_amp[a, n + b] * waves[D_idx[a, n + b]] * e_eta[b]
+        add = gamma * s + S_amp[a] * waves[S_idx[a]]
         if a < n:
             dx_out[a] += add
         else:

@@ -163,14 +163,7 @@ def _run_network(
     lim = task.stacked_limits
     pert = slv.perturbation(n + m)  # type: ignore[attr-defined]
     if pert is None:
-        arrs = (
-            np.zeros((1, 1)),
-            np.ones((1, 1), np.int64),
-            np.zeros((1, 1), np.int64),
-            np.zeros(1),
-            np.ones(1, np.int64),
-            np.zeros(1, np.int64),
-        )
+        arrs = (np.zeros((1, 1)), np.ones((1, 1), np.int64), np.zeros(1), np.ones(1, np.int64))  # unused
     else:
         arrs = pert.arrays()
     q, dq = task.q0.copy(), task.dq0.copy()

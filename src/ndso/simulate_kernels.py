@@ -124,11 +124,9 @@ def network_run(
     gamma,
     perturbed,
     D_amp,
-    D_freq,
-    D_sin,
+    D_idx,
     S_amp,
-    S_freq,
-    S_sin,
+    S_idx,
     record_every,
     rec_t,
     rec_q,
@@ -164,8 +162,7 @@ def network_run(
     dx = np.empty(n)
     deta = np.empty(m)
     acc = np.empty(n)
-    sines = np.empty(6)
-    cosines = np.empty(6)
+    waves = np.empty(12)
     f_exact = np.empty(m)
     J_tmp = np.zeros((m, n))
     Jd_tmp = np.zeros((m, n))
@@ -244,9 +241,7 @@ def network_run(
             x, eta, W, w_diag, diag, J, rlo, rhi, clo, chi, dvec, h, lo, hi, varpi, gamma, e_x, e_eta, dx, deta
         )
         if perturbed:
-            perturbation_field(
-                t, gamma, e_x, e_eta, D_amp, D_freq, D_sin, S_amp, S_freq, S_sin, sines, cosines, dx, deta
-            )
+            perturbation_field(t, gamma, e_x, e_eta, D_amp, D_idx, S_amp, S_idx, waves, dx, deta)
         for j in range(n):
             acc[j] = min(max(x[j], lo[j]), hi[j])
         if i % record_every == 0:

@@ -140,7 +140,10 @@ class Perturbation:
         return 0.1 * self.D_amp * wave_D, 0.1 * self.S_amp * wave_S
 
     def arrays(self) -> tuple[np.ndarray, ...]:
-        return self.D_amp, self.D_freq, self.D_sin, self.S_amp, self.S_freq, self.S_sin
+        """``(D_amp, D_idx, S_amp, S_idx)`` as ``perturbation_field`` takes them: 0.1·v_a and the index
+        of each entry's wave, v_b for sin(v_b t) (v_c = 1) or 6 + v_b for cos(v_b t) (v_c = 0)."""
+        return (0.1 * self.D_amp, self.D_freq + 6 * (1 - self.D_sin), 0.1 * self.S_amp,
+                self.S_freq + 6 * (1 - self.S_sin))  # fmt: skip
 
 
 class PerturbedLVIPDNNSolver(LVIPDNNSolver):
@@ -215,11 +218,9 @@ def _perturbed_relax(
     x,
     eta,
     D_amp,
-    D_freq,
-    D_sin,
+    D_idx,
     S_amp,
-    S_freq,
-    S_sin,
+    S_idx,
 ):
     n = x.shape[0]
     m = eta.shape[0]
@@ -227,13 +228,10 @@ def _perturbed_relax(
     e_eta = np.empty(m)
     dx = np.empty(n)
     deta = np.empty(m)
-    sines = np.empty(6)
-    cosines = np.empty(6)
+    waves = np.empty(12)
     for k in range(steps):
         network_field(x, eta, W, w_diag, diag, C, rlo, rhi, clo, chi, d, h, lo, hi, varpi, gamma, e_x, e_eta, dx, deta)
-        perturbation_field(
-            k * dt, gamma, e_x, e_eta, D_amp, D_freq, D_sin, S_amp, S_freq, S_sin, sines, cosines, dx, deta
-        )
+        perturbation_field(k * dt, gamma, e_x, e_eta, D_amp, D_idx, S_amp, S_idx, waves, dx, deta)
         for i in range(n):
             x[i] += dt * dx[i]
         for r in range(m):
