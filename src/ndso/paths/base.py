@@ -74,7 +74,3 @@ class Path(ABC):
                 f"end-effector is at {np.round(p, 6).tolist()} m ({gap:.3e} m apart, at most {tol:g}); "
                 f"build the path from the arm's initial position"
             )
-
-
-def _as_times(t: np.ndarray) -> np.ndarray:
-    return np.asarray(t, dtype=float).reshape(-1)
