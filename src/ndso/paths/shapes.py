@@ -1,6 +1,6 @@
 """The paper's task paths, each built relative to the arm's start point.
 
-Choices (the paper gives no formulas; see SPEC §5 and docs/paths.md):
+Choices (the paper gives no formulas; see SPEC §5 and the README's "Choices the paper leaves open"):
 
 * **Pentagram** — a regular five-pointed star drawn as 5 straight cycloidal strokes
   (vertex order 0 → 2 → 4 → 1 → 3 → 0), T = 4 s (0.8 s per stroke). The start point is the
@@ -10,8 +10,8 @@ Choices (the paper gives no formulas; see SPEC §5 and docs/paths.md):
   measured (x–z, y–z, x–y, three tilted ones) it leaves the widest window in which the scheme
   without limits (set 2) exceeds ±6 rad/s² while full NDSO (set 4) stays feasible, and it has
   the smallest drift. The default circumradius (``PENTAGRAM_RADIUS_M`` = 0.182 m) sits inside
-  that window, which is narrow (≈0.178–0.185 m with the LVI-PDNN, λ_v = 20, λ_p = 400);
-  ``benchmarks/pentagram_window.py`` measures it.
+  that window, which is narrow (≈0.180–0.185 m with the LVI-PDNN, λ_v = 20, λ_p = 400);
+  ``examples/sweeps/pentagram_feasibility.yaml`` (``ndso sweep``) maps it over scale and duration.
 * **Number "47"** — the strokes of a 4 and a 7 and a closing stroke back to the start,
   T = 2 s, stroke times ∝ √length (equal peak acceleration on every stroke).
 * **Circle** — φ(t) = 2π sin²(πt/(2T)); its acceleration is not zero at t = 0 and T.
