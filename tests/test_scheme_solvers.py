@@ -128,3 +128,28 @@ def test_bad_solver_and_settings_are_rejected():
             SchemeSettings(**bad)
     with pytest.raises(ConfigError, match="unknown scheme settings"):
         SchemeSettings().replace(alfa=1)
+
+
+def test_dual_newton_uses_the_qps_own_blocks_for_unequal_arms():
+    """Arms of 7 and 5 joints: the compiled solver must follow the QP's blocks, not guess them."""
+    from ndso.limits import JointLimits
+    from ndso.paths import WaypointPath
+    from ndso.robot import MultiArm, pa10_chain
+    from ndso.task import Task
+    from tests.conftest import random_chain
+
+    rng = np.random.default_rng(9)
+    arms = MultiArm([pa10_chain("A"), random_chain(rng, 5, "B")])
+    q0 = np.concatenate([TASK.q0[:7], rng.uniform(-0.5, 0.5, 5)])
+    f0 = arms.positions(q0)
+    paths = [WaypointPath(np.tile(f0[3 * k : 3 * k + 3], (2, 1)), 1.0) for k in range(2)]
+    lims = [JointLimits.uniform(-3 * np.ones(n), 3 * np.ones(n), 1.5, 6.0, name=a) for n, a in ((7, "A"), (5, "B"))]
+    task = Task(arms, paths, lims, q0)
+    qp = build_qp(task, SchemeSettings(), 0.2, q0, rng.uniform(-0.2, 0.2, 12))
+    assert qp.blocks == (0, 7, 12)
+    qp = replace(qp, h=qp.C @ rng.uniform(qp.lower, qp.upper))
+    sol = get_solver("dual-newton").solve(qp)
+    assert sol.status == "ok"
+    np.testing.assert_allclose(sol.x, get_solver("exact").solve(qp).x, atol=1e-8)
+    unblocked = replace(qp, blocks=None)
+    assert get_solver("dual-newton").solve(unblocked).status == "fallback: ok"

@@ -118,6 +118,8 @@ class QP:
     """The standard QP (56)–(58): min ½xᵀWx + dᵀx s.t. Cx = h, lower ≤ x ≤ upper.
 
     ``crossed`` counts joints whose converted bounds crossed and were collapsed to a point.
+    ``blocks`` (optional): the first variable of each arm and the total, when C is block-diagonal
+    with 3 rows per arm (the scheme's QP always is); solvers may exploit it.
     """
 
     W: np.ndarray
@@ -127,6 +129,19 @@ class QP:
     lower: np.ndarray
     upper: np.ndarray
     crossed: int = 0
+    blocks: tuple[int, ...] | None = None
+
+    def __post_init__(self) -> None:
+        if self.blocks is not None:
+            b = tuple(int(v) for v in self.blocks)
+            if (
+                b[0] != 0
+                or b[-1] != self.d.shape[0]
+                or len(b) - 1 != self.h.shape[0] // 3
+                or any(x >= y for x, y in zip(b, b[1:], strict=False))
+            ):
+                raise ShapeError(f"QP blocks {b} must split the {self.d.shape[0]} variables into one block per 3 rows")
+            object.__setattr__(self, "blocks", b)
 
     @property
     def n_vars(self) -> int:
@@ -213,4 +228,4 @@ def build_qp(task: Task, settings: SchemeSettings, t: float, q: object, dq: obje
         rlo,
         rhi,
     )
-    return QP(W, d, J, h, lo, hi, int(crossed))
+    return QP(W, d, J, h, lo, hi, int(crossed), tuple(sys.starts.tolist()))

@@ -248,6 +248,7 @@ def _run_sampled(
     f, J, Jd = np.empty(m), np.empty((m, n)), np.empty((m, n))
     d, h, lo, hi = np.empty(n), np.empty(m), np.empty(n), np.empty(n)
     _, _, rlo, rhi, _, _ = structure(W, J, sys.starts)
+    blocks = tuple(sys.starts.tolist())
     rec = _alloc(n_rec, n, m)
     ri = 0
     report_every = max(1, n_steps // 50)
@@ -272,7 +273,7 @@ def _run_sampled(
             rlo,
             rhi,
         )
-        sol = slv.solve(QP(W, d, J, h, lo, hi, int(crossed)), warm)
+        sol = slv.solve(QP(W, d, J, h, lo, hi, int(crossed), blocks), warm)
         acc = sol.x
         warm = acc
         if not np.all(np.isfinite(acc)):

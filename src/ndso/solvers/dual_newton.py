@@ -147,7 +147,8 @@ def dual_newton_solve(w, d, C, h, lo, hi, starts, x, eta, tol, max_iter):
 class DualNewtonSolver(Solver):
     """Exact solutions of the scheme's QP by :func:`dual_newton_solve` (W diagonal, C block-diagonal).
 
-    ``starts`` gives the arms' first joint indices (default: equal arms, one per 3 task rows).
+    ``starts`` gives the arms' first joint indices; by default the QP's own ``blocks`` are used
+    (the scheme's QPs carry them), and a QP without them goes to the fallback.
     Falls back to the exact qpsolvers solver (``fallback``) when the QP is not of that form or
     the dual iteration does not settle (infeasible QP); ``status`` says which path answered.
     Warm-starts from the multipliers of its previous call.
@@ -170,17 +171,24 @@ class DualNewtonSolver(Solver):
 
     def solve(self, qp: QP, warm_start: np.ndarray | None = None) -> QPSolution:
         n, m = qp.n_vars, qp.n_eq
-        per = n // max(m // 3, 1)
-        starts = self.starts if self.starts is not None else np.arange(0, n + 1, per, dtype=np.int64)
+        blocks = self.starts if self.starts is not None else qp.blocks
         w = np.diag(qp.W).copy()
-        if m % 3 or starts[-1] != n or np.any(qp.W - np.diag(w)) or np.any(w <= 0) or np.any(qp.lower > qp.upper):
-            return self._fallback.solve(qp)
+        starts = None if blocks is None else np.asarray(blocks, dtype=np.int64)
+        separable = (
+            starts is not None and starts[-1] == n and len(starts) - 1 == m // 3 and m % 3 == 0
+            and not np.any(qp.W - np.diag(w)) and np.all(w > 0) and np.all(qp.lower <= qp.upper)
+        )  # fmt: skip
+        if not separable:
+            return self._fall_back(qp)
         if self._eta is None or self._eta.shape[0] != m:
             self._eta = np.zeros(m)
         x = np.empty(n)
         it = dual_newton_solve(w, qp.d, qp.C, qp.h, qp.lower, qp.upper, starts, x, self._eta, self.tol, self.max_iter)
         if it < 0:
             self._eta[:] = 0.0
-            sol = self._fallback.solve(qp)
-            return QPSolution(sol.x, sol.eta, sol.iterations, sol.infeasible, sol.kkt, f"fallback: {sol.status}")
+            return self._fall_back(qp)
         return QPSolution(x, self._eta.copy(), it, False, qp.kkt_residual(x, self._eta), "ok")
+
+    def _fall_back(self, qp: QP) -> QPSolution:
+        sol = self._fallback.solve(qp)
+        return QPSolution(sol.x, sol.eta, sol.iterations, sol.infeasible, sol.kkt, f"fallback: {sol.status}")
