@@ -90,6 +90,8 @@ def test_bad_input_is_rejected():
         build_qp(TASK, SchemeSettings(), 0.0, q_nan, np.zeros(14))
     with pytest.raises(ConfigError, match="unknown solver"):
         simulate(TASK, None, "lvi")
+    with pytest.raises(ConfigError, match=r"network_dt = 2e-05 s is too long for explicit Euler"):
+        simulate(TASK, None, "lvi-pdnn", SimulationOptions(network_dt=2e-5, duration=0.1))
 
 
 def test_fast_network_integration_matches_the_fine_step_reference(network_run):

@@ -173,6 +173,7 @@ def _run_network(
     W = settings.weight_matrix(n)
     struct = structure(W, J, sys.starts)
     certified = np.zeros(n_rec, dtype=np.bool_)
+    stiffness = np.zeros(1)
     chunk = max(rec_every, (int(0.05 / dt) // rec_every) * rec_every)
     ri = 0
     for i0 in range(0, n_steps, chunk):
@@ -217,8 +218,14 @@ def _run_network(
             rec["solver_error"],
             rec["crossed"],
             certified,
+            stiffness,
             ri,
         )
+        if dt * stiffness[0] >= 2.0:
+            raise ConfigError(
+                f"network_dt = {dt:g} s is too long for explicit Euler at t = {i1 * dt:.4f} s: the network's "
+                f"fastest rate may reach {stiffness[0]:.3g} 1/s here; use network_dt < {2.0 / stiffness[0]:.2g} s"
+            )
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(x))):
             raise ConfigError(f"the network diverged at t = {i1 * dt:.4f} s; reduce network_dt")
         if progress is not None:

@@ -140,11 +140,14 @@ def network_run(
     rec_err,
     rec_crossed,
     rec_cert,
+    stiffness,
     rec_idx,
 ):
     """Advance micro-steps i0 … i1−1 (time i·dt); record every ``record_every`` steps.
 
     Returns the next free record index. On the last chunk the state at i1 is recorded too.
+    ``stiffness[0]`` is raised to the largest γ(2 + ‖J_k‖_F²) seen, an upper bound of the
+    network's fastest rate; explicit Euler is stable while dt times it stays below 2.
     J_k, Jd and J must be zero outside their diagonal blocks (rows r, columns rlo[r]:rhi[r]).
     """
     n = q.shape[0]
@@ -179,6 +182,12 @@ def network_run(
             multi_kinematics_into(a, alpha, d_dh, offset, bases, starts, q, dq, f_k, J_k, Jd, zs, os_, Ts, tmps)
             for j in range(n):
                 q_kin[j] = q[j]
+            for arm in range(starts.shape[0] - 1):
+                fro = 0.0
+                for r in range(3 * arm, 3 * arm + 3):
+                    for j in range(rlo[r], rhi[r]):
+                        fro += J_k[r, j] * J_k[r, j]
+                stiffness[0] = max(stiffness[0], gamma * (2.0 + fro))
             for r in range(m):
                 f[r] = f_k[r]
                 for j in range(rlo[r], rhi[r]):
