@@ -33,3 +33,11 @@ def test_ruff_is_clean():
         text=True,
     )
     assert out.returncode == 0, out.stdout
+
+
+def test_readme_python_example_runs(tmp_path, monkeypatch):
+    text = open(os.path.join(ROOT, "README.md"), encoding="utf-8").read()
+    code = text.split("## Using it from Python")[1].split("```python")[1].split("```")[0]
+    monkeypatch.chdir(tmp_path)
+    exec(compile(code, "README.md", "exec"), {})
+    assert (tmp_path / "run.npz").exists() and (tmp_path / "run.csv").exists()
