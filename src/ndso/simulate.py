@@ -66,6 +66,15 @@ def _ratio(name: str, big: float, small: float, small_name: str) -> int:
     return kr
 
 
+def _time_grid(T: float, dt: float, dt_name: str, record_dt: float) -> tuple[int, int, int]:
+    """(steps over [0, T], steps between records, records) for a step ``dt`` and ``record_dt``."""
+    n_steps = _ratio("duration", T, dt, dt_name)
+    rec_every = _ratio("record_dt", record_dt, dt, dt_name)
+    if n_steps % rec_every:
+        raise ConfigError(f"duration ({T:g} s) must be a whole multiple of record_dt ({record_dt:g} s)")
+    return n_steps, rec_every, n_steps // rec_every + 1
+
+
 def simulate(
     task: Task,
     settings: SchemeSettings | None = None,
@@ -152,11 +161,7 @@ def _run_network(
     sys = task.system
     n, m = sys.n_joints, sys.n_task
     dt = opt.network_dt
-    n_steps = _ratio("duration", T, dt, "network_dt")
-    rec_every = _ratio("record_dt", opt.record_dt, dt, "network_dt")
-    if n_steps % rec_every:
-        raise ConfigError(f"duration ({T:g} s) must be a whole multiple of record_dt ({opt.record_dt:g} s)")
-    n_rec = n_steps // rec_every + 1
+    n_steps, rec_every, n_rec = _time_grid(T, dt, "network_dt", opt.record_dt)
     node_dt = opt.path_node_dt
     n_nodes = int(np.ceil(T / node_dt)) + 2
     R, dR, ddR = task.sample_paths(np.arange(n_nodes) * node_dt)
@@ -243,11 +248,7 @@ def _run_sampled(
     sys = task.system
     n, m = sys.n_joints, sys.n_task
     dt = opt.control_dt
-    n_steps = _ratio("duration", T, dt, "control_dt")
-    rec_every = _ratio("record_dt", opt.record_dt, dt, "control_dt")
-    if n_steps % rec_every:
-        raise ConfigError(f"duration ({T:g} s) must be a whole multiple of record_dt ({opt.record_dt:g} s)")
-    n_rec = n_steps // rec_every + 1
+    n_steps, rec_every, n_rec = _time_grid(T, dt, "control_dt", opt.record_dt)
     R, dR, ddR = task.sample_paths(np.arange(n_steps + 1) * dt)
     lim = task.stacked_limits
     W = settings.weight_matrix(n)
