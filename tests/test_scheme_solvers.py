@@ -100,6 +100,7 @@ def test_infeasible_qp_keeps_the_box_and_minimises_violation():
     assert qp.task_residual(sol.x) <= best * (1 + 1e-9) + 1e-12
     net = get_solver("lvi-pdnn", max_steps=20000).solve(qp)
     assert np.all(net.x >= qp.lower) and np.all(net.x <= qp.upper) and np.all(np.isfinite(net.x))
+    assert net.infeasible and net.status.startswith("not converged")
 
 
 def test_perturbation_is_seeded_and_bounded():

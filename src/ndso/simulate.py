@@ -13,10 +13,10 @@ from ._validate import positive
 from .exceptions import ConfigError
 from .result import SimulationResult
 from .robot.kernels import multi_kinematics
-from .scheme import QP, SchemeSettings, scheme_args
+from .scheme import QP, SchemeSettings, build_qp, scheme_args
 from .scheme_kernels import qp_terms, structure
 from .simulate_kernels import network_run
-from .solvers import Solver, get_solver, least_violation
+from .solvers import Solver, get_solver, is_infeasible
 from .task import Task
 
 __all__ = ["simulate", "SimulationOptions", "Progress"]
@@ -102,7 +102,6 @@ def simulate(
     else:
         series = _run_sampled(task, settings, slv, options, T, progress)
     _flag_infeasible(task, settings, series)
-    series.pop("_certified", None)
     wall = time.perf_counter() - wall0
     config = {
         "ndso_version": __version__,
@@ -312,14 +311,10 @@ _SUSPECT_RESIDUAL = 1e-6
 
 def _flag_infeasible(task: Task, settings: SchemeSettings, rec: dict[str, np.ndarray]) -> None:
     """Mark recorded instants whose QP has no feasible point (checked where the residual is large)."""
+    certified = rec.pop("_certified", np.zeros(len(rec["t"]), dtype=bool))
     if not settings.limits:
         return  # the box is ±ϖ: every QP with full-rank J is feasible
-    from .scheme import build_qp
-
-    certified = rec.pop("_certified", np.zeros(len(rec["t"]), dtype=bool))
     for i in np.flatnonzero(rec["residual"] > _SUSPECT_RESIDUAL):
-        if rec["infeasible"][i] or certified[i]:
-            continue
-        qp: QP = build_qp(task, settings, rec["t"][i], rec["q"][i], rec["dq"][i])
-        best = qp.task_residual(least_violation(qp))
-        rec["infeasible"][i] = best > 1e-9 * (1.0 + np.linalg.norm(qp.h))
+        if not (rec["infeasible"][i] or certified[i]):
+            qp = build_qp(task, settings, rec["t"][i], rec["q"][i], rec["dq"][i])
+            rec["infeasible"][i] = is_infeasible(qp)

@@ -2,7 +2,7 @@
 
 from .base import QPSolution, Solver
 from .dual_newton import DualNewtonSolver, dual_newton_solve
-from .exact import ExactQPSolver, least_violation
+from .exact import INFEASIBLE_TOL, ExactQPSolver, is_infeasible, least_violation
 from .lvi_pdnn import LVIPDNNSolver, Perturbation, PerturbedLVIPDNNSolver, network_step_size
 from .pinv import PseudoInverseSolver
 from .registry import available_solvers, get_solver
@@ -14,6 +14,8 @@ __all__ = [
     "Solver",
     "ExactQPSolver",
     "least_violation",
+    "is_infeasible",
+    "INFEASIBLE_TOL",
     "LVIPDNNSolver",
     "Perturbation",
     "PerturbedLVIPDNNSolver",

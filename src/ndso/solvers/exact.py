@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import qpsolvers
 from scipy.optimize import lsq_linear
@@ -10,7 +12,11 @@ from ..exceptions import ConfigError, SolverError
 from ..scheme import QP
 from .base import QPSolution, Solver
 
-__all__ = ["ExactQPSolver", "least_violation"]
+__all__ = ["ExactQPSolver", "least_violation", "is_infeasible", "INFEASIBLE_TOL"]
+
+#: A QP counts as infeasible when even the best x in the box leaves ‖Cx − h‖ above
+#: INFEASIBLE_TOL·(1 + ‖h‖) [m/s²].
+INFEASIBLE_TOL = 1e-9
 
 
 def least_violation(qp: QP) -> np.ndarray:
@@ -29,6 +35,15 @@ def least_violation(qp: QP) -> np.ndarray:
     return np.clip(x, qp.lower, qp.upper)
 
 
+def _violates(qp: QP, x: np.ndarray, tol: float) -> bool:
+    return qp.task_residual(x) > tol * (1.0 + np.linalg.norm(qp.h))
+
+
+def is_infeasible(qp: QP, tol: float = INFEASIBLE_TOL) -> bool:
+    """True when no x in the box satisfies Cx = h (to ``tol``, relative to ‖h‖)."""
+    return _violates(qp, least_violation(qp), tol)
+
+
 class ExactQPSolver(Solver):
     """Solves (56)–(58) to solver precision with a qpsolvers ``backend``.
 
@@ -39,7 +54,7 @@ class ExactQPSolver(Solver):
 
     continuous = False
 
-    def __init__(self, backend: str = "daqp", infeasible_tol: float = 1e-9):
+    def __init__(self, backend: str = "daqp", infeasible_tol: float = INFEASIBLE_TOL):
         if backend not in qpsolvers.available_solvers:
             raise ConfigError(
                 f"unknown qpsolvers backend {backend!r}; installed: {', '.join(sorted(qpsolvers.available_solvers))}"
@@ -66,17 +81,17 @@ class ExactQPSolver(Solver):
         infeasible = False
         if sol is not None:
             x = np.clip(sol.x, qp.lower, qp.upper)
-            if qp.task_residual(x) > self.infeasible_tol * (1.0 + np.linalg.norm(qp.h)):
+            if _violates(qp, x, self.infeasible_tol):
                 sol = None
         if sol is None:
             x_ls = least_violation(qp)
-            infeasible = qp.task_residual(x_ls) > self.infeasible_tol * (1.0 + np.linalg.norm(qp.h))
+            infeasible = _violates(qp, x_ls, self.infeasible_tol)
             sol = self._solve(qp, qp.C @ x_ls)
             x = x_ls if sol is None else np.clip(sol.x, qp.lower, qp.upper)
             if sol is None:
                 return QPSolution(x, np.full(qp.n_eq, np.nan), 0, infeasible, float("nan"), "least-violation")
         eta = -np.asarray(sol.y, dtype=float)  # qpsolvers: Px + q + Aᵀy + z_box = 0
         h_used = qp.h if not infeasible else qp.C @ x
-        kkt = QP(qp.W, qp.d, qp.C, h_used, qp.lower, qp.upper).kkt_residual(x, eta)
+        kkt = replace(qp, h=h_used).kkt_residual(x, eta)
         status = "infeasible" if infeasible else "ok"
         return QPSolution(x, eta, int(getattr(sol, "iter", 0) or 0), infeasible, kkt, status)

@@ -10,6 +10,10 @@ from ..exceptions import ConfigError
 from ..scheme import QP
 from ..scheme_kernels import network_field, perturbation_field, structure
 from .base import QPSolution, Solver
+from .exact import is_infeasible
+
+#: ϖ, the stand-in for an infinite bound on the multipliers η (the paper's 1e10).
+VARPI = 1e10
 
 __all__ = ["LVIPDNNSolver", "PerturbedLVIPDNNSolver", "Perturbation", "network_step_size"]
 
@@ -61,9 +65,10 @@ class LVIPDNNSolver(Solver):
     """The paper's network (61): u̇ = γ (I + Mᵀ)(P_Ω(u − (Mu + q)) − u), γ = 1e5 by default.
 
     In a simulation the network state u = [x; η] is integrated in continuous time together
-    with the robot, starting from u(0) = ``u0`` (zero by default, i.e. the network at rest).
-    :meth:`solve` runs the network on one frozen QP until the projection error ‖e‖∞ falls
-    below ``tol`` (its equilibrium is the QP's solution).
+    with the robot, starting from u(0) = 0 (the network at rest). :meth:`solve` runs the network
+    on one frozen QP from ``warm_start`` (or 0) until the projection error ‖e‖∞ falls below
+    ``tol``·(1 + ‖u‖∞) (its equilibrium is the QP's solution); a run that stops at ``max_steps``
+    says so in its status and is flagged infeasible when the QP has no feasible point.
     """
 
     name = "lvi-pdnn"
@@ -82,37 +87,25 @@ class LVIPDNNSolver(Solver):
     def perturbation(self, n_state: int) -> Perturbation | None:
         return None
 
-    def solve(self, qp: QP, warm_start: np.ndarray | None = None) -> QPSolution:
+    def _start(self, qp: QP, warm_start: np.ndarray | None) -> tuple:
+        """(x, η, Euler step, sparsity structure) to integrate the network on ``qp``."""
         n, m = qp.n_vars, qp.n_eq
-        x = np.zeros(n) if warm_start is None else np.array(warm_start[:n], dtype=float)
-        eta = np.zeros(m) if warm_start is None or len(warm_start) < n + m else np.array(warm_start[n:], float)
-        varpi = max(float(np.max(np.abs(np.concatenate([qp.lower, qp.upper])))), 1e10)
-        dt = network_step_size(self.gamma, qp.W, qp.C)
-        wd, dg, rlo, rhi, clo, chi = structure(qp.W, qp.C)
+        u = np.zeros(n + m)
+        if warm_start is not None:
+            w = np.asarray(warm_start, dtype=float)
+            u[: min(len(w), n + m)] = w[: n + m]
+        return u[:n].copy(), u[n:].copy(), network_step_size(self.gamma, qp.W, qp.C), structure(qp.W, qp.C)
+
+    def solve(self, qp: QP, warm_start: np.ndarray | None = None) -> QPSolution:
+        x, eta, dt, (wd, dg, rlo, rhi, clo, chi) = self._start(qp, warm_start)
         steps, err = network_relax(
-            qp.W,
-            wd,
-            dg,
-            qp.C,
-            rlo,
-            rhi,
-            clo,
-            chi,
-            qp.d,
-            qp.h,
-            qp.lower,
-            qp.upper,
-            varpi,
-            self.gamma,
-            dt,
-            self.tol,
-            self.max_steps,
-            x,
-            eta,
-        )
+            qp.W, wd, dg, qp.C, rlo, rhi, clo, chi, qp.d, qp.h, qp.lower, qp.upper, VARPI, self.gamma, dt, self.tol,
+            self.max_steps, x, eta,
+        )  # fmt: skip
         x_box = np.clip(x, qp.lower, qp.upper)
-        status = "ok" if err <= self.tol else f"not converged (relative |e| = {err:.2e})"
-        infeasible = bool(np.max(np.abs(eta)) >= 0.5 * varpi)
+        converged = err <= self.tol
+        status = "ok" if converged else f"not converged (relative |e| = {err:.2e})"
+        infeasible = not converged and is_infeasible(qp)
         return QPSolution(x_box, eta, int(steps), infeasible, qp.kkt_residual(x_box, eta), status)
 
 
@@ -165,34 +158,12 @@ class PerturbedLVIPDNNSolver(LVIPDNNSolver):
 
     def solve(self, qp: QP, warm_start: np.ndarray | None = None) -> QPSolution:
         """Integrate (62) over 1 ms of network time on a frozen QP and report the end state."""
-        n, m = qp.n_vars, qp.n_eq
-        x = np.zeros(n) if warm_start is None else np.array(warm_start[:n], dtype=float)
-        eta = np.zeros(m)
-        p = self.perturbation(n + m)
-        dt = network_step_size(self.gamma, qp.W, qp.C)
+        x, eta, dt, (wd, dg, rlo, rhi, clo, chi) = self._start(qp, warm_start)
         steps = int(np.ceil(1e-3 / dt))
-        wd, dg, rlo, rhi, clo, chi = structure(qp.W, qp.C)
         _perturbed_relax(
-            qp.W,
-            wd,
-            dg,
-            qp.C,
-            rlo,
-            rhi,
-            clo,
-            chi,
-            qp.d,
-            qp.h,
-            qp.lower,
-            qp.upper,
-            1e10,
-            self.gamma,
-            dt,
-            steps,
-            x,
-            eta,
-            *p.arrays(),
-        )
+            qp.W, wd, dg, qp.C, rlo, rhi, clo, chi, qp.d, qp.h, qp.lower, qp.upper, VARPI, self.gamma, dt, steps,
+            x, eta, *self.perturbation(qp.n_vars + qp.n_eq).arrays(),
+        )  # fmt: skip
         x_box = np.clip(x, qp.lower, qp.upper)
         return QPSolution(x_box, eta, steps, False, qp.kkt_residual(x_box, eta), "ok")
 
