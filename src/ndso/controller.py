@@ -14,7 +14,7 @@ from numba import njit
 from ._validate import finite_array, positive
 from .exceptions import ConfigError, ShapeError
 from .robot.kernels import multi_kinematics_into
-from .scheme import QP, SchemeSettings
+from .scheme import QP, SchemeSettings, scheme_args
 from .scheme_kernels import qp_terms, structure
 from .solvers.dual_newton import dual_newton_solve
 from .solvers.exact import ExactQPSolver
@@ -55,7 +55,7 @@ def _core(q, dq, rd, drd, ddrd, consts, bases, ints, par, Jpack, vecs, zo, Ttmp,
     )
     qp_terms(
         q, dq, consts[10], f, J, Jd, rd, drd, ddrd, par[0], par[1], par[2], par[3], par[4] != 0.0, par[5] != 0.0,
-        par[6], par[7], par[8], par[10], par[9], consts[4], consts[5], consts[6], consts[7], consts[8], consts[9],
+        par[6], par[7], par[8], par[9], par[10], consts[4], consts[5], consts[6], consts[7], consts[8], consts[9],
         dvec, h, lo, hi, rlo, rhi,
     )  # fmt: skip
     return dual_newton_solve(consts[11], dvec, J, h, lo, hi, starts, x, eta, 1e-12, 60)
@@ -92,17 +92,10 @@ class Controller:
         self._W = W
         a_, alpha_, d_, off_, self._bases, starts = sys.kernel_arrays()
         _, _, rlo, rhi, _, _ = structure(W, np.zeros((m, n)), sys.starts)
-        s = self.settings
-        rho_p, rho_v = s.effective_rho
-        self._par = np.array(
-            [s.alpha, s.beta, rho_p, rho_v, float(s.repetitive), float(s.limits), s.lambda_v, s.lambda_p,
-             s.vartheta, s.varpi, s.braking_deceleration]
-        )  # fmt: skip
-        L = task.stacked_limits
-        self._consts = np.ascontiguousarray(
-            np.vstack([a_, alpha_, d_, off_, L.angle_lower, L.angle_upper, L.velocity_lower, L.velocity_upper,
-                       L.acceleration_lower, L.acceleration_upper, task.q0, np.diag(W)])
-        )  # fmt: skip
+        # the scheme's 11 scalars and 6 limit vectors, in the order of scheme_args (and of qp_terms)
+        args = scheme_args(self.settings, task.stacked_limits)
+        self._par = np.array(args[:11], dtype=float)
+        self._consts = np.ascontiguousarray(np.vstack([a_, alpha_, d_, off_, *args[11:], task.q0, np.diag(W)]))
         self._ints = np.concatenate([starts, rlo, rhi]).astype(np.int64)
         self.path_node_dt = positive("path_node_dt", path_node_dt)
         nodes = np.arange(int(np.ceil(task.duration / self.path_node_dt)) + 2) * self.path_node_dt
