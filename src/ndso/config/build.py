@@ -71,6 +71,16 @@ def _build_path(spec: dict, arm: str, start: np.ndarray, built: dict[str, Path])
     return ScaledPath(built[ref], p.get("scale", [1.0, 1.0, 1.0]), start)
 
 
+def _named_or_given(spec: dict, key: str, shipped, per_arm) -> dict:
+    """A shipped table by name (``shipped(name)``) or the file's own per-arm values (``per_arm``)."""
+    if isinstance(spec[key], str):
+        try:
+            return shipped(spec[key])
+        except ConfigError as exc:
+            raise ConfigError(f"{_where(spec, key)}: {exc}") from None
+    return {a: per_arm(a, v) for a, v in spec[key].items()}
+
+
 def build_experiment(spec: dict) -> Experiment:
     """Build an :class:`Experiment` from a document checked by ``validate_experiment``."""
     try:
@@ -95,20 +105,8 @@ def _build(spec: dict) -> Experiment:
                 f"{_where(spec, key)}: {key} must name each arm of the layout "
                 f"({', '.join(names)}); unknown {unknown}, missing {missing}"
             )
-    if isinstance(spec["initial_state"], str):
-        try:
-            q0 = paper_initial_state(spec["initial_state"])
-        except ConfigError as exc:
-            raise ConfigError(f"{_where(spec, 'initial_state')}: {exc}") from None
-    else:
-        q0 = {a: np.asarray(v, dtype=float) for a, v in spec["initial_state"].items()}
-    if isinstance(spec["limits"], str):
-        try:
-            limits = paper_limits(spec["limits"])
-        except ConfigError as exc:
-            raise ConfigError(f"{_where(spec, 'limits')}: {exc}") from None
-    else:
-        limits = {a: JointLimits.from_dict(d, name=a) for a, d in spec["limits"].items()}
+    q0 = _named_or_given(spec, "initial_state", paper_initial_state, lambda a, v: np.asarray(v, dtype=float))
+    limits = _named_or_given(spec, "limits", paper_limits, lambda a, v: JointLimits.from_dict(v, name=a))
     for a in names:
         n = system.arms[system.index(a)].n_joints
         if len(q0[a]) != n:

@@ -37,13 +37,10 @@ class Solver(ABC):
     ``continuous`` solvers (the neural networks) are integrated in continuous time together
     with the robot by the simulator; their :meth:`solve` runs the network to equilibrium on a
     frozen QP. Others are used in a sampled-data loop, one :meth:`solve` per control period.
-    ``solves_qp`` is False for methods (pseudo-inverse) that ignore the box and do not minimise
-    the QP's objective.
     """
 
     name: str = "solver"
     continuous: bool = False
-    solves_qp: bool = True
 
     @abstractmethod
     def solve(self, qp: QP, warm_start: np.ndarray | None = None) -> QPSolution:

@@ -19,7 +19,6 @@ class PseudoInverseSolver(Solver):
 
     name = "pinv"
     continuous = False
-    solves_qp = False
 
     def __init__(self, rcond: float = 1e-12):
         self.rcond = float(rcond)
