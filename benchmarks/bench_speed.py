@@ -35,8 +35,9 @@ from ndso.scheme import SchemeSettings  # noqa: E402
 from ndso.simulate import SimulationOptions, simulate  # noqa: E402
 from ndso.task import Task  # noqa: E402
 
-FAST = SimulationOptions(network_dt=5e-6, kin_every=20)
-FINE = SimulationOptions(network_dt=1e-6, kin_every=1)
+FAST = SimulationOptions()  # BDF2 on the network's piecewise-linear field, 200 µs steps
+EULER_5US = SimulationOptions(network_integrator="euler", network_dt=5e-6, kin_every=20)
+FINE = SimulationOptions(network_integrator="euler", network_dt=1e-6, kin_every=1)
 
 
 def pentagram_task() -> Task:
@@ -163,7 +164,8 @@ def main() -> None:
     rows = ["| what | median | min | max | ratio to baseline | notes |", "|---|---|---|---|---|---|"]
 
     t_c0 = time.perf_counter()
-    simulate(task, None, "lvi-pdnn", SimulationOptions(duration=0.01, network_dt=5e-6, kin_every=20))
+    for opt in (FAST, EULER_5US):
+        simulate(task, None, "lvi-pdnn", SimulationOptions(**{**opt.to_dict(), "duration": 0.01}))
     compile_s = time.perf_counter() - t_c0
 
     base_a = baseline_solve_ivp(task, args.horizon) * T / args.horizon
@@ -178,24 +180,30 @@ def main() -> None:
     )
     fine = simulate(task, None, "lvi-pdnn", FINE)
     rows.append(row("LVI-PDNN fine reference (Euler 1 µs, kinematics every step)", [fine.wall_time_s], "s", base_a))
+    for label, opt in (
+        ("LVI-PDNN, Euler 5 µs, kinematics every 20 steps (ndso 0.1's fast path)", EULER_5US),
+        ("**LVI-PDNN, BDF2 200 µs on the active set (default)**", FAST),
+    ):
+        res = {}
+        ts = timed(lambda opt=opt, res=res: res.update(r=simulate(task, None, "lvi-pdnn", opt)), args.repeat)
+        err = float(np.max(np.abs(res["r"].q[-1] - fine.q[-1])))
+        err_all = float(np.max(np.abs(res["r"].q - fine.q)))
+        rows.append(row(label, ts, "s", base_a, f"θ(T) within {err:.1e} rad of the reference, all along {err_all:.1e}"))
+    fine_p = simulate(task, None, "lvi-pdnn-perturbed", FINE, seed=2018)
+    rows.append(row("perturbed LVI-PDNN (62) fine reference (Euler 1 µs)", [fine_p.wall_time_s], "s", base_a))
     res = {}
-
-    def fast_run():
-        res["r"] = simulate(task, None, "lvi-pdnn", FAST)
-
-    ts = timed(fast_run, args.repeat)
-    err = float(np.max(np.abs(res["r"].q[-1] - fine.q[-1])))
+    tp = timed(lambda: res.update(r=simulate(task, None, "lvi-pdnn-perturbed", FAST, seed=2018)), args.repeat)
+    err = float(np.max(np.abs(res["r"].q[-1] - fine_p.q[-1])))
+    err_all = float(np.max(np.abs(res["r"].q - fine_p.q)))
     rows.append(
         row(
-            "LVI-PDNN fast (Euler 5 µs, kinematics every 20 steps, Taylor hold)",
-            ts,
+            "**perturbed LVI-PDNN (62), BDF2 200 µs (default)**",
+            tp,
             "s",
             base_a,
-            f"|θ(T) − θ_ref(T)|∞ = {err:.1e} rad",
+            f"θ(T) within {err:.1e} rad of its reference, all along {err_all:.1e}",
         )
     )
-    tp = timed(lambda: simulate(task, None, "lvi-pdnn-perturbed", FAST, seed=2018), args.repeat)
-    rows.append(row("perturbed LVI-PDNN (62), fast settings", tp, "s", base_a))
 
     # controller step as in a 1 kHz control loop: the states of a real trajectory, in order
     ref = simulate(task, None, "exact", SimulationOptions(duration=T))

@@ -9,11 +9,13 @@ from ndso.task import Task
 from tests.helpers import pentagram_task
 
 TASK = pentagram_task()
+#: the fine-step reference of the network: explicit Euler at 1 µs, kinematics every step
+FINE = SimulationOptions(network_integrator="euler", network_dt=1e-6, kin_every=1)
 
 
 @pytest.fixture(scope="module")
 def network_run():
-    return simulate(TASK, None, "lvi-pdnn", SimulationOptions(kin_every=1))
+    return simulate(TASK, None, "lvi-pdnn", FINE)
 
 
 def test_network_and_exact_solver_agree_on_final_state(network_run):
@@ -91,15 +93,45 @@ def test_bad_input_is_rejected():
     with pytest.raises(ConfigError, match="unknown solver"):
         simulate(TASK, None, "lvi")
     with pytest.raises(ConfigError, match=r"network_dt = 2e-05 s is too long for explicit Euler"):
-        simulate(TASK, None, "lvi-pdnn", SimulationOptions(network_dt=2e-5, duration=0.1))
+        simulate(TASK, None, "lvi-pdnn", SimulationOptions(network_integrator="euler", network_dt=2e-5, duration=0.1))
+    with pytest.raises(ConfigError, match="unknown network_integrator 'rk4'; use one of euler, backward-euler, bdf2"):
+        SimulationOptions(network_integrator="rk4")
 
 
 def test_fast_network_integration_matches_the_fine_step_reference(network_run):
-    """network_dt = 5 µs with kinematics every 20 micro-steps vs 1 µs with kinematics every step."""
-    fast = simulate(TASK, None, "lvi-pdnn", SimulationOptions(network_dt=5e-6, kin_every=20))
+    """Euler at 5 µs with kinematics every 20 steps vs Euler at 1 µs with kinematics every step."""
+    euler_5us = SimulationOptions(network_integrator="euler", network_dt=5e-6, kin_every=20)
+    fast = simulate(TASK, None, "lvi-pdnn", euler_5us)
     assert np.max(np.abs(fast.q[-1] - network_run.q[-1])) < 1e-6
     assert np.max(np.abs(fast.q - network_run.q)) < 1e-5
     assert np.max(np.abs(fast.ddq - network_run.ddq)) < 1e-2
+
+
+@pytest.mark.parametrize(
+    "options",
+    [SimulationOptions(), SimulationOptions(network_integrator="backward-euler", network_dt=1e-4)],
+    ids=["bdf2-200us", "backward-euler-100us"],
+)
+def test_implicit_network_integration_matches_the_fine_step_reference(network_run, options):
+    """The implicit integrators, at steps 100–200× the reference's, stay within 1e-6 rad of it all along."""
+    fast = simulate(TASK, None, "lvi-pdnn", options)
+    assert np.max(np.abs(fast.q[-1] - network_run.q[-1])) < 1e-6
+    assert np.max(np.abs(fast.q - network_run.q)) < 1e-6
+    assert np.max(np.abs(fast.ddq - network_run.ddq)) < 1e-2
+    assert np.max(np.abs(fast.dq - network_run.dq)) < 1e-4
+    stats = fast.config["network_integration"]
+    assert stats["unsettled_steps"] == 0 and stats["linear_solves"] >= 2 * 4.0 / options.network_dt
+
+
+def test_implicit_perturbed_network_matches_the_fine_step_reference():
+    """(62) couples the arms through ΔD: one 20 × 20 block per step, same agreement over 1 s."""
+    ref = simulate(
+        TASK, None, "lvi-pdnn-perturbed", SimulationOptions(duration=1.0, network_integrator="euler", network_dt=1e-6),
+        seed=7,
+    )  # fmt: skip
+    fast = simulate(TASK, None, "lvi-pdnn-perturbed", SimulationOptions(duration=1.0), seed=7)
+    assert np.max(np.abs(fast.q - ref.q)) < 1e-6
+    assert np.max(np.abs(fast.ddq - ref.ddq)) < 1e-2
 
 
 def test_block_structured_kernels_match_dense_algebra():

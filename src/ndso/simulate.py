@@ -11,6 +11,7 @@ import numpy as np
 from . import __version__
 from ._validate import positive
 from .exceptions import ConfigError
+from .implicit_kernels import network_run_implicit
 from .result import SimulationResult
 from .robot.kernels import multi_kinematics
 from .scheme import QP, SchemeSettings, build_qp, scheme_args
@@ -20,6 +21,9 @@ from .solvers import Solver, get_solver, is_infeasible
 from .task import Task
 
 __all__ = ["simulate", "SimulationOptions", "Progress"]
+
+#: integrators of the network's continuous-time field (SimulationOptions.network_integrator)
+NETWORK_INTEGRATORS = ("euler", "backward-euler", "bdf2")
 
 #: progress(fraction_done in [0, 1], simulated time [s])
 Progress = Callable[[float, float], None]
@@ -31,18 +35,28 @@ class SimulationOptions:
 
     duration [s]: simulated horizon (None: the task's T). record_dt [s]: spacing of the
     recorded time series. control_dt [s]: control period of the sampled-data loop (exact and
-    pinv solvers; θ̈ held over each period). network_dt [s]: micro-step of the network
-    integration (continuous solvers); 1e-6 s resolves the network's fastest mode (≈3e5 s⁻¹).
-    kin_every: micro-steps between kinematics evaluations (1 = every micro-step).
+    pinv solvers; θ̈ held over each period). network_dt [s]: step of the network integration
+    (continuous solvers). kin_every: steps between kinematics evaluations (1 = every step).
     path_node_dt [s]: spacing of the path samples the network interpolates between.
+    network_integrator: how the network's continuous-time field (61)/(62) is integrated —
+
+    * ``"bdf2"`` (default): BDF2 on the field's piecewise-linear form, each step solved exactly
+      on the projection's active set (:mod:`ndso.implicit_kernels`). A-stable, so the step is
+      set by accuracy, not by γ: at 2e-4 s the 4 s pentagram stays within 3e-7 rad of the
+      1 µs Euler reference all along.
+    * ``"backward-euler"``: the same, first order (about 1e-6 rad at 2e-4 s).
+    * ``"euler"``: explicit Euler, the fine-step reference at network_dt = 1e-6 s; it is stable
+      only while network_dt · γ(2 + ‖J‖_F²) < 2 (about 7 µs at γ = 1e5) and stops with an
+      error naming a safe step otherwise.
     """
 
     duration: float | None = None
     record_dt: float = 1e-3
     control_dt: float = 1e-3
-    network_dt: float = 1e-6
+    network_dt: float = 2e-4
     kin_every: int = 1
     path_node_dt: float = 1e-4
+    network_integrator: str = "bdf2"
 
     def __post_init__(self) -> None:
         if self.duration is not None:
@@ -51,6 +65,10 @@ class SimulationOptions:
             object.__setattr__(self, name, positive(name, getattr(self, name)))
         if isinstance(self.kin_every, bool) or int(self.kin_every) != self.kin_every or self.kin_every < 1:
             raise ConfigError(f"kin_every must be a positive integer, got {self.kin_every!r}")
+        if self.network_integrator not in NETWORK_INTEGRATORS:
+            raise ConfigError(
+                f"unknown network_integrator {self.network_integrator!r}; use one of {', '.join(NETWORK_INTEGRATORS)}"
+            )
 
     def to_dict(self) -> dict:
         from dataclasses import asdict
@@ -102,6 +120,7 @@ def simulate(
     else:
         series = _run_sampled(task, settings, slv, options, T, progress)
     _flag_infeasible(task, settings, series)
+    stats = series.pop("_stats", None)
     wall = time.perf_counter() - wall0
     config = {
         "ndso_version": __version__,
@@ -110,6 +129,8 @@ def simulate(
         "options": {**options.to_dict(), "duration": T},
         "system": _system_dict(task),
     }
+    if stats is not None:
+        config["network_integration"] = stats
     return SimulationResult(
         series=series,
         arm_names=task.system.names,
@@ -172,64 +193,47 @@ def _run_network(
         arrs = pert.arrays()
     q, dq = task.q0.copy(), task.dq0.copy()
     x, eta = np.zeros(n), np.zeros(m)
-    f_k, J_k, Jd, q_kin, J = np.empty(m), np.zeros((m, n)), np.zeros((m, n)), q.copy(), np.zeros((m, n))
+    held = (np.empty(m), np.zeros((m, n)), np.zeros((m, n)), q.copy(), np.zeros((m, n)))  # f_k, J_k, J̇, q_kin, J
     rec = _alloc(n_rec, n, m)
     W = settings.weight_matrix(n)
-    struct = structure(W, J, sys.starts)
+    struct = structure(W, held[4], sys.starts)
     certified = np.zeros(n_rec, dtype=np.bool_)
     stiffness = np.zeros(1)
+    recs = (
+        rec["t"], rec["q"], rec["dq"], rec["ddq"], rec["rd"], rec["r"], rec["lower"], rec["upper"],
+        rec["residual"], rec["solver_error"], rec["crossed"], certified,
+    )  # fmt: skip
+    implicit = opt.network_integrator != "euler"
+    if implicit:
+        u = np.zeros(n + m)
+        u_prev = np.full(n + m, np.nan)
+        acc_prev = np.full(n, np.nan)
+        act = np.zeros(n + m, np.int64)
+        counts = np.zeros(2, np.int64)
+        bidx, bstart = _network_blocks(sys.starts, W, pert is not None)
     chunk = max(rec_every, (int(0.05 / dt) // rec_every) * rec_every)
     ri = 0
     for i0 in range(0, n_steps, chunk):
         i1 = min(i0 + chunk, n_steps)
-        ri = network_run(
-            *sys.kernel_arrays(),
-            q,
-            dq,
-            x,
-            eta,
-            task.q0,
-            f_k,
-            J_k,
-            Jd,
-            q_kin,
-            J,
-            i0,
-            i1,
-            i1 == n_steps,
-            dt,
-            int(opt.kin_every),
-            node_dt,
-            R,
-            dR,
-            ddR,
-            *scheme_args(settings, lim),
-            W,
-            *struct,
-            slv.gamma,  # type: ignore[attr-defined]
-            pert is not None,
-            *arrs,
-            rec_every,
-            rec["t"],
-            rec["q"],
-            rec["dq"],
-            rec["ddq"],
-            rec["rd"],
-            rec["r"],
-            rec["lower"],
-            rec["upper"],
-            rec["residual"],
-            rec["solver_error"],
-            rec["crossed"],
-            certified,
-            stiffness,
-            ri,
-        )
-        if dt * stiffness[0] >= 2.0:
-            raise ConfigError(
-                f"network_dt = {dt:g} s is too long for explicit Euler at t = {i1 * dt:.4f} s: the network's "
-                f"fastest rate may reach {stiffness[0]:.3g} 1/s here; use network_dt < {2.0 / stiffness[0]:.2g} s"
-            )
+        common = (i0, i1, i1 == n_steps, dt, int(opt.kin_every), node_dt, R, dR, ddR, *scheme_args(settings, lim))
+        if implicit:
+            ri = network_run_implicit(
+                *sys.kernel_arrays(), q, dq, u, u_prev, acc_prev, act, task.q0, *held, *common, W, struct[2],
+                struct[3], bidx, bstart, slv.gamma, _MAX_ACTIVE_SETS, opt.network_integrator == "bdf2",
+                pert is not None, *arrs, rec_every, *recs, stiffness, counts, ri,
+            )  # fmt: skip
+            x = u[:n]
+        else:
+            ri = network_run(
+                *sys.kernel_arrays(), q, dq, x, eta, task.q0, *held, *common, W, *struct, slv.gamma,  # type: ignore[attr-defined]
+                pert is not None, *arrs, rec_every, *recs, stiffness, ri,
+            )  # fmt: skip
+            if dt * stiffness[0] >= 2.0:
+                raise ConfigError(
+                    f"network_dt = {dt:g} s is too long for explicit Euler at t = {i1 * dt:.4f} s: the network's "
+                    f"fastest rate may reach {stiffness[0]:.3g} 1/s here; use network_dt < {2.0 / stiffness[0]:.2g} s"
+                    " or network_integrator 'implicit'"
+                )
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(x))):
             raise ConfigError(f"the network diverged at t = {i1 * dt:.4f} s; reduce network_dt")
         if progress is not None:
@@ -237,8 +241,31 @@ def _run_network(
     if ri != n_rec:
         raise AssertionError(f"internal: recorded {ri} of {n_rec} samples")
     rec["iterations"][1:] = rec_every
+    if implicit:
+        rec["_stats"] = {"linear_solves": int(counts[0]), "unsettled_steps": int(counts[1])}
     rec["_certified"] = certified
     return rec
+
+
+#: Linear solves per implicit step before the active-set search gives up (keeps the last solve).
+_MAX_ACTIVE_SETS = 8
+
+
+def _network_blocks(starts: np.ndarray, W: np.ndarray, perturbed: bool) -> tuple[np.ndarray, np.ndarray]:
+    """Blocks of u = [x; η] that the implicit step may solve apart: one per arm, unless coupled.
+
+    The arms' networks are coupled by a perturbation ΔD (dense) or by entries of W between arms.
+    Returns (bidx, bstart): block b is u[bidx[bstart[b]:bstart[b + 1]]].
+    """
+    n = int(starts[-1])
+    K = len(starts) - 1
+    mask = np.zeros_like(W, dtype=bool)
+    for k in range(K):
+        mask[starts[k] : starts[k + 1], starts[k] : starts[k + 1]] = True
+    if perturbed or np.any(W[~mask] != 0.0):
+        return np.arange(n + 3 * K, dtype=np.int64), np.array([0, n + 3 * K], np.int64)
+    idx = [np.r_[np.arange(starts[k], starts[k + 1]), n + 3 * k + np.arange(3)] for k in range(K)]
+    return np.concatenate(idx).astype(np.int64), np.cumsum([0] + [len(i) for i in idx]).astype(np.int64)
 
 
 def _run_sampled(

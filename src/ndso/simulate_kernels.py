@@ -22,7 +22,7 @@ from numba import njit
 from .robot.kernels import multi_kinematics_into
 from .scheme_kernels import network_field, perturbation_field, qp_terms
 
-__all__ = ["network_run", "certify_feasible"]
+__all__ = ["network_run", "certify_feasible", "held_kinematics", "path_at", "record_sample"]
 
 
 @njit(cache=True)
@@ -68,6 +68,90 @@ def certify_feasible(x, J, h, lo, hi, starts):
             if xc < lo[j] - 1e-12 or xc > hi[j] + 1e-12:
                 return False
     return True
+
+
+@njit(cache=True)
+def held_kinematics(
+    a, alpha, d_dh, offset, bases, starts, q, dq, phase, tau, f_k, J_k, Jd, q_kin, J, f, rlo, rhi, gamma, stiffness,
+    zs, os_, Ts, tmps
+):  # fmt: skip
+    """f and J at (q, dq) into ``f``, ``J``: exact when ``phase`` = 0, else expanded from the last exact ones.
+
+    At ``phase`` = 0 the exact f, J, J̇ go to f_k, J_k, Jd, q is kept in q_kin and ``stiffness[0]``
+    is raised to γ(2 + ‖J_k‖_F²) (per arm). Otherwise, ``tau`` [s] after that evaluation,
+    J ≈ J_k + τ J̇_k and f ≈ f_k + (J_k + ½τ J̇_k)(q − q_kin), J̇ held.
+    """
+    m = f.shape[0]
+    n = q.shape[0]
+    if phase == 0:
+        multi_kinematics_into(a, alpha, d_dh, offset, bases, starts, q, dq, f_k, J_k, Jd, zs, os_, Ts, tmps)
+        for j in range(n):
+            q_kin[j] = q[j]
+        for arm in range(starts.shape[0] - 1):
+            fro = 0.0
+            for r in range(3 * arm, 3 * arm + 3):
+                for j in range(rlo[r], rhi[r]):
+                    fro += J_k[r, j] * J_k[r, j]
+            stiffness[0] = max(stiffness[0], gamma * (2.0 + fro))
+        for r in range(m):
+            f[r] = f_k[r]
+            for j in range(rlo[r], rhi[r]):
+                J[r, j] = J_k[r, j]
+    else:
+        for r in range(m):
+            s = f_k[r]
+            for j in range(rlo[r], rhi[r]):
+                J[r, j] = J_k[r, j] + tau * Jd[r, j]
+                s += (J_k[r, j] + 0.5 * tau * Jd[r, j]) * (q[j] - q_kin[j])
+            f[r] = s
+
+
+@njit(cache=True)
+def path_at(t, node_dt, R, dR, ddR, rd, drd, ddrd):
+    """r_d, ṙ_d, r̈_d at t [s], linearly interpolated between the path nodes (spacing node_dt)."""
+    n_nodes = R.shape[0]
+    u_node = t / node_dt
+    k = int(u_node)
+    if k > n_nodes - 2:
+        k = n_nodes - 2
+    w = u_node - k
+    if w > 1.0:
+        w = 1.0
+    for r in range(R.shape[1]):
+        rd[r] = (1.0 - w) * R[k, r] + w * R[k + 1, r]
+        drd[r] = (1.0 - w) * dR[k, r] + w * dR[k + 1, r]
+        ddrd[r] = (1.0 - w) * ddR[k, r] + w * ddR[k + 1, r]
+
+
+@njit(cache=True)
+def record_sample(
+    ri, t, q, dq, acc, rd, J, h, lo, hi, err, crossed, starts, rlo, rhi, a, alpha, d_dh, offset, bases,
+    f_exact, J_tmp, Jd_tmp, zs, os_, Ts, tmps,
+    rec_t, rec_q, rec_dq, rec_ddq, rec_rd, rec_r, rec_lo, rec_hi, rec_res, rec_err, rec_crossed, rec_cert,
+):  # fmt: skip
+    """Write record ``ri``: state, θ̈, bounds, exact f(θ), task residual ‖J θ̈ − h‖, certificate."""
+    n = q.shape[0]
+    m = h.shape[0]
+    rec_t[ri] = t
+    multi_kinematics_into(a, alpha, d_dh, offset, bases, starts, q, dq, f_exact, J_tmp, Jd_tmp, zs, os_, Ts, tmps)
+    res = 0.0
+    for r in range(m):
+        cx = 0.0
+        for j in range(rlo[r], rhi[r]):
+            cx += J[r, j] * acc[j]
+        res += (cx - h[r]) ** 2
+        rec_rd[ri, r] = rd[r]
+        rec_r[ri, r] = f_exact[r]
+    rec_res[ri] = np.sqrt(res)
+    rec_cert[ri] = certify_feasible(acc, J, h, lo, hi, starts)
+    rec_err[ri] = err
+    rec_crossed[ri] = crossed
+    for j in range(n):
+        rec_q[ri, j] = q[j]
+        rec_dq[ri, j] = dq[j]
+        rec_ddq[ri, j] = acc[j]
+        rec_lo[ri, j] = lo[j]
+        rec_hi[ri, j] = hi[j]
 
 
 @njit(cache=True)
@@ -173,45 +257,15 @@ def network_run(
     os_ = np.empty((n, 3))
     Ts = np.empty((4, 4))
     tmps = np.empty((4, 4))
-    n_nodes = R.shape[0]
     end = i1 + 1 if last_chunk else i1
     for i in range(i0, end):
         t = i * dt
         phase = i % kin_every
-        if phase == 0:
-            multi_kinematics_into(a, alpha, d_dh, offset, bases, starts, q, dq, f_k, J_k, Jd, zs, os_, Ts, tmps)
-            for j in range(n):
-                q_kin[j] = q[j]
-            for arm in range(starts.shape[0] - 1):
-                fro = 0.0
-                for r in range(3 * arm, 3 * arm + 3):
-                    for j in range(rlo[r], rhi[r]):
-                        fro += J_k[r, j] * J_k[r, j]
-                stiffness[0] = max(stiffness[0], gamma * (2.0 + fro))
-            for r in range(m):
-                f[r] = f_k[r]
-                for j in range(rlo[r], rhi[r]):
-                    J[r, j] = J_k[r, j]
-        else:
-            tau = phase * dt
-            for r in range(m):
-                s = f_k[r]
-                for j in range(rlo[r], rhi[r]):
-                    J[r, j] = J_k[r, j] + tau * Jd[r, j]
-                    s += (J_k[r, j] + 0.5 * tau * Jd[r, j]) * (q[j] - q_kin[j])
-                f[r] = s
-        # path sample (linear interpolation between nodes)
-        u_node = t / node_dt
-        k = int(u_node)
-        if k > n_nodes - 2:
-            k = n_nodes - 2
-        w = u_node - k
-        if w > 1.0:
-            w = 1.0
-        for r in range(m):
-            rd[r] = (1.0 - w) * R[k, r] + w * R[k + 1, r]
-            drd[r] = (1.0 - w) * dR[k, r] + w * dR[k + 1, r]
-            ddrd[r] = (1.0 - w) * ddR[k, r] + w * ddR[k + 1, r]
+        held_kinematics(
+            a, alpha, d_dh, offset, bases, starts, q, dq, phase, phase * dt, f_k, J_k, Jd, q_kin, J, f, rlo, rhi,
+            gamma, stiffness, zs, os_, Ts, tmps,
+        )  # fmt: skip
+        path_at(t, node_dt, R, dR, ddR, rd, drd, ddrd)
         crossed = qp_terms(
             q,
             dq,
@@ -254,29 +308,11 @@ def network_run(
         for j in range(n):
             acc[j] = min(max(x[j], lo[j]), hi[j])
         if i % record_every == 0:
-            ri = rec_idx
-            rec_t[ri] = t
-            multi_kinematics_into(
-                a, alpha, d_dh, offset, bases, starts, q, dq, f_exact, J_tmp, Jd_tmp, zs, os_, Ts, tmps
-            )
-            res = 0.0
-            for r in range(m):
-                cx = 0.0
-                for j in range(rlo[r], rhi[r]):
-                    cx += J[r, j] * acc[j]
-                res += (cx - h[r]) ** 2
-                rec_rd[ri, r] = rd[r]
-                rec_r[ri, r] = f_exact[r]
-            rec_res[ri] = np.sqrt(res)
-            rec_cert[ri] = certify_feasible(acc, J, h, lo, hi, starts)
-            rec_err[ri] = err
-            rec_crossed[ri] = crossed
-            for j in range(n):
-                rec_q[ri, j] = q[j]
-                rec_dq[ri, j] = dq[j]
-                rec_ddq[ri, j] = acc[j]
-                rec_lo[ri, j] = lo[j]
-                rec_hi[ri, j] = hi[j]
+            record_sample(
+                rec_idx, t, q, dq, acc, rd, J, h, lo, hi, err, crossed, starts, rlo, rhi, a, alpha, d_dh, offset,
+                bases, f_exact, J_tmp, Jd_tmp, zs, os_, Ts, tmps, rec_t, rec_q, rec_dq, rec_ddq, rec_rd, rec_r,
+                rec_lo, rec_hi, rec_res, rec_err, rec_crossed, rec_cert,
+            )  # fmt: skip
             rec_idx += 1
         if i == i1:
             break

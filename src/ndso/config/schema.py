@@ -47,6 +47,7 @@ SIMULATION_KEYS = {
     "control_dt": "pos",
     "network_dt": "pos",
     "kin_every": "posint",
+    "network_integrator": "str",
     "path_node_dt": "pos",
 }
 SOLVER_KEYS = {"name": "str", "gamma": "pos", "backend": "str", "rcond": "pos", "seed": "nonnegint"}

@@ -11,4 +11,4 @@ paths:
   R: {mirror_of: L}
 scheme: {rho_p: 1, rho_v: 100}
 solver: {name: lvi-pdnn, gamma: 1.0e5}
-simulation: {duration: 2.0, record_dt: 0.001, network_dt: 5.0e-6, kin_every: 20, control_dt: 0.001}
+simulation: {duration: 2.0, record_dt: 0.001, network_integrator: bdf2, network_dt: 2.0e-4, control_dt: 0.001}

@@ -11,5 +11,5 @@ paths:
   R: {scaled_from: L, scale: [1, 0.5, 0.5]}
 scheme: {rho_p: 1, rho_v: 200}
 solver: {name: pinv}
-simulation: {duration: 4.0, record_dt: 0.001, network_dt: 5.0e-6, kin_every: 20, control_dt: 0.001}
+simulation: {duration: 4.0, record_dt: 0.001, network_integrator: bdf2, network_dt: 2.0e-4, control_dt: 0.001}
 compare_with: "4.3"

@@ -1,0 +1,345 @@
+"""Compiled implicit integration of the coupled robot + LVI-PDNN network (61)/(62).
+
+The network is piecewise linear in u = [x; η]: on a fixed active set S of the projection P_Ω
+(which entries of z = u − (Mu + q) are clamped to a bound), the projection error is affine,
+e = c_S − A_S u, with A_S's row i the row i of M where i is free and the unit row where i is
+clamped, and c_S = −q on free rows, the bound on clamped ones. The field (62) is then
+u̇ = γ G(t) (c_S − A_S u) + ΔS(t) with G = I + Mᵀ + ΔD(t) (ΔD = ΔS = 0 for (61)).
+
+Each step of length h is one backward-Euler step of that field with the QP data at t + h:
+
+    (I + hγ G A_S) u⁺ = u + hγ G c_S + h ΔS,
+
+where S is the active set *at u⁺* (found by re-solving until the set no longer changes, a
+semismooth Newton iteration on the piecewise-linear step equation; it almost always stops
+after the first solve). Backward Euler is L-stable, so the step is not tied to the network's
+fastest rate γ(2 + σ²) ≈ 3e5 s⁻¹, and it keeps the network's lag behind a moving equilibrium
+exact when the equilibrium moves linearly in time. The robot moves with θ̈ = P_[ζ⁻, ζ⁺](x)
+interpolated linearly over the step (trapezoidal θ̇, exact θ for linear θ̈); the QP data at
+t + h are taken at the robot state predicted with θ̈ extrapolated linearly from the last two
+steps. Blocks of u that do not interact (one per arm, without ΔD and with block-diagonal W)
+are solved separately.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from .scheme_kernels import qp_terms
+from .simulate_kernels import held_kinematics, path_at, record_sample
+
+__all__ = ["lu_solve_inplace", "implicit_network_step", "lvi_data", "network_run_implicit"]
+
+
+@njit(cache=True)
+def lu_solve_inplace(K, b, L, piv):
+    """Solve K[:L, :L] y = b[:L] by LU with partial pivoting, overwriting K and b (y in b).
+
+    Returns False if a pivot is zero (singular K).
+    """
+    for c in range(L):
+        p = c
+        big = abs(K[c, c])
+        for r in range(c + 1, L):
+            v = abs(K[r, c])
+            if v > big:
+                big = v
+                p = r
+        if big == 0.0:
+            return False
+        piv[c] = p
+        if p != c:
+            for j in range(L):
+                tmp = K[c, j]
+                K[c, j] = K[p, j]
+                K[p, j] = tmp
+            tmp = b[c]
+            b[c] = b[p]
+            b[p] = tmp
+        inv = 1.0 / K[c, c]
+        for r in range(c + 1, L):
+            f = K[r, c] * inv
+            if f != 0.0:
+                K[r, c] = f
+                for j in range(c + 1, L):
+                    K[r, j] -= f * K[c, j]
+                b[r] -= f * b[c]
+    for r in range(L - 1, -1, -1):
+        s = b[r]
+        for j in range(r + 1, L):
+            s -= K[r, j] * b[j]
+        b[r] = s / K[r, r]
+    return True
+
+
+@njit(cache=True)
+def _active_set(u, M, qv, ulo, uhi, idx, L, act):
+    """Fill act[:L] with −1/0/+1 (clamped low / free / clamped high) at u; return ‖e‖∞ on the block."""
+    err = 0.0
+    for a in range(L):
+        i = idx[a]
+        s = 0.0
+        for b in range(L):
+            s += M[i, idx[b]] * u[idx[b]]
+        z = u[i] - s - qv[i]
+        if z < ulo[i]:
+            act[a] = -1
+            e = ulo[i] - u[i]
+        elif z > uhi[i]:
+            act[a] = 1
+            e = uhi[i] - u[i]
+        else:
+            act[a] = 0
+            e = z - u[i]
+        err = max(err, abs(e))
+    return err
+
+
+@njit(cache=True)
+def implicit_network_step(
+    u, u_hist, M, G, qv, ulo, uhi, dS, h, gamma, idx, L, act, act_new, K, Ml, Gl, c, rhs, u_old, piv, max_sets
+):
+    """Solve u⁺ = u_hist + h (γ G e(u⁺) + ΔS) on the block ``idx[:L]`` of u (u⁺ into u).
+
+    Backward Euler is u_hist = u, h the step; BDF2 is u_hist = (4u − u⁻)/3 and ⅔ of the step.
+
+    ``M`` (N, N) is the LVI matrix, ``G`` (N, N) the field's gain I + Mᵀ + ΔD, ``qv`` the LVI
+    vector, ``ulo``/``uhi`` the bounds of Ω and ``dS`` the additive perturbation, all at t + h;
+    ``act`` holds the active-set guess on entry and the set at u⁺ on return. Scratch: act_new,
+    c, rhs, u_old (L,), K, Ml, Gl (L, L), piv (L,). Returns (‖e(u⁺)‖∞ on the block, number of
+    linear solves); solves = max_sets + 1 means the active set did not settle (the last solve
+    is kept).
+    """
+    hg = h * gamma
+    for a in range(L):
+        i = idx[a]
+        u_old[a] = u_hist[i]
+        for b in range(L):
+            Ml[a, b] = M[i, idx[b]]
+            Gl[a, b] = hg * G[i, idx[b]]
+    solves = 0
+    err = 0.0
+    for _ in range(max_sets):
+        # K = I + hγ G A_S: column k of hγG times row k of A_S (row k of M if free, else e_k)
+        for a in range(L):
+            for b in range(L):
+                K[a, b] = 0.0
+            K[a, a] = 1.0
+        for k in range(L):
+            i = idx[k]
+            if act[k] == 0:
+                c[k] = -qv[i]
+                for a in range(L):
+                    g = Gl[a, k]
+                    if g != 0.0:
+                        for b in range(L):
+                            K[a, b] += g * Ml[k, b]
+            else:
+                c[k] = ulo[i] if act[k] < 0 else uhi[i]
+                for a in range(L):
+                    K[a, k] += Gl[a, k]
+        for a in range(L):
+            s = 0.0
+            for k in range(L):
+                s += Gl[a, k] * c[k]
+            rhs[a] = u_old[a] + s + h * dS[idx[a]]
+        solves += 1
+        if not lu_solve_inplace(K, rhs, L, piv):
+            return np.inf, solves
+        for a in range(L):
+            u[idx[a]] = rhs[a]
+        err = _active_set(u, M, qv, ulo, uhi, idx, L, act_new)
+        same = True
+        for a in range(L):
+            if act_new[a] != act[a]:
+                same = False
+            act[a] = act_new[a]
+        if same:
+            return err, solves
+    return err, solves + 1
+
+
+@njit(cache=True)
+def lvi_data(W, J, d, h, lo, hi, varpi, rlo, rhi, M, qv, ulo, uhi):
+    """M = [[W, −Jᵀ], [J, 0]], q = [d; −h] and Ω = [lo, hi] × [−ϖ, ϖ] of the LVI, into M, qv, ulo, uhi."""
+    n = d.shape[0]
+    m = h.shape[0]
+    for i in range(n + m):
+        for j in range(n + m):
+            M[i, j] = 0.0
+    for i in range(n):
+        for j in range(n):
+            M[i, j] = W[i, j]
+        qv[i] = d[i]
+        ulo[i] = lo[i]
+        uhi[i] = hi[i]
+    for r in range(m):
+        for j in range(rlo[r], rhi[r]):
+            M[n + r, j] = J[r, j]
+            M[j, n + r] = -J[r, j]
+        qv[n + r] = -h[r]
+        ulo[n + r] = -varpi
+        uhi[n + r] = varpi
+
+
+@njit(cache=True)
+def network_run_implicit(
+    a, alpha, d_dh, offset, bases, starts,  # kinematics
+    q, dq, u, u_prev, acc_prev, act, q_ref,  # state (updated in place)
+    f_k, J_k, Jd, q_kin, J,  # held kinematics (updated in place)
+    i0, i1, last_chunk, dt, kin_every,  # steps [i0, i1)
+    node_dt, R, dR, ddR,  # path nodes
+    alpha_s, beta_s, rho_p, rho_v, repetitive, limits, lam_v, lam_p, vartheta, brake, varpi,
+    qmin, qmax, dqmin, dqmax, ddqmin, ddqmax,  # scheme (see scheme_args)
+    W, rlo, rhi, bidx, bstart, gamma, max_sets, bdf2,
+    perturbed, D_amp, D_idx, S_amp, S_idx,
+    record_every, rec_t, rec_q, rec_dq, rec_ddq, rec_rd, rec_r, rec_lo, rec_hi, rec_res, rec_err, rec_crossed,
+    rec_cert, stiffness, counts, rec_idx,
+):  # fmt: skip
+    """Advance steps i0 … i1−1 (time i·dt) by backward Euler; record every ``record_every`` steps.
+
+    u = [x; η] (N = n + m,), ``act`` (N,) the active set carried between steps, ``acc_prev`` (n,)
+    θ̈ one step back (NaN at the start: no extrapolation). The blocks of u solved separately
+    are ``bidx[bstart[b]:bstart[b+1]]``. ``counts`` += (linear solves, steps whose active set
+    did not settle within ``max_sets`` solves). Returns the next free record index; on the last
+    chunk the state at i1 is recorded too.
+    """
+    n = q.shape[0]
+    m = R.shape[1]
+    N = n + m
+    f = np.empty(m)
+    rd = np.empty(m)
+    drd = np.empty(m)
+    ddrd = np.empty(m)
+    dvec = np.empty(n)
+    h = np.empty(m)
+    lo = np.empty(n)
+    hi = np.empty(n)
+    acc = np.empty(n)
+    acc_new = np.empty(n)
+    qp = np.empty(n)
+    dqp = np.empty(n)
+    M = np.empty((N, N))
+    G = np.empty((N, N))
+    qv = np.empty(N)
+    ulo = np.empty(N)
+    uhi = np.empty(N)
+    dS = np.zeros(N)
+    u_hist = np.empty(N)
+    waves = np.empty(12)
+    Lmax = 0
+    for b in range(bstart.shape[0] - 1):
+        Lmax = max(Lmax, bstart[b + 1] - bstart[b])
+    K = np.empty((Lmax, Lmax))
+    Ml = np.empty((Lmax, Lmax))
+    Gl = np.empty((Lmax, Lmax))
+    c = np.empty(Lmax)
+    rhs = np.empty(Lmax)
+    u_old = np.empty(Lmax)
+    act_new = np.empty(Lmax, np.int64)
+    act_b = np.empty(Lmax, np.int64)
+    piv = np.empty(Lmax, np.int64)
+    f_exact = np.empty(m)
+    J_tmp = np.zeros((m, n))
+    Jd_tmp = np.zeros((m, n))
+    zs = np.empty((n, 3))
+    os_ = np.empty((n, 3))
+    Ts = np.empty((4, 4))
+    tmps = np.empty((4, 4))
+    # the QP data at t_i0 and the state, for the first record and the first active-set guess
+    t = i0 * dt
+    phase = i0 % kin_every
+    held_kinematics(
+        a, alpha, d_dh, offset, bases, starts, q, dq, phase, phase * dt, f_k, J_k, Jd, q_kin, J, f, rlo, rhi,
+        gamma, stiffness, zs, os_, Ts, tmps,
+    )  # fmt: skip
+    path_at(t, node_dt, R, dR, ddR, rd, drd, ddrd)
+    crossed = qp_terms(
+        q, dq, q_ref, f, J, Jd, rd, drd, ddrd, alpha_s, beta_s, rho_p, rho_v, repetitive, limits, lam_v, lam_p,
+        vartheta, brake, varpi, qmin, qmax, dqmin, dqmax, ddqmin, ddqmax, dvec, h, lo, hi, rlo, rhi,
+    )  # fmt: skip
+    lvi_data(W, J, dvec, h, lo, hi, varpi, rlo, rhi, M, qv, ulo, uhi)
+    err = 0.0
+    for b in range(bstart.shape[0] - 1):
+        idx = bidx[bstart[b] : bstart[b + 1]]
+        L = idx.shape[0]
+        err = max(err, _active_set(u, M, qv, ulo, uhi, idx, L, act_b))
+    for j in range(n):
+        acc[j] = min(max(u[j], lo[j]), hi[j])
+        if np.isnan(acc_prev[j]):
+            acc_prev[j] = acc[j]
+    end = i1 + 1 if last_chunk else i1
+    for i in range(i0, end):
+        t = i * dt
+        if i % record_every == 0:
+            record_sample(
+                rec_idx, t, q, dq, acc, rd, J, h, lo, hi, err, crossed, starts, rlo, rhi, a, alpha, d_dh, offset,
+                bases, f_exact, J_tmp, Jd_tmp, zs, os_, Ts, tmps, rec_t, rec_q, rec_dq, rec_ddq, rec_rd, rec_r,
+                rec_lo, rec_hi, rec_res, rec_err, rec_crossed, rec_cert,
+            )  # fmt: skip
+            rec_idx += 1
+        if i == i1:
+            break
+        # robot state at t + dt predicted with θ̈ extrapolated linearly, and the QP data there
+        for j in range(n):
+            a_pred = 2.0 * acc[j] - acc_prev[j]
+            qp[j] = q[j] + dt * dq[j] + dt * dt / 6.0 * (2.0 * acc[j] + a_pred)
+            dqp[j] = dq[j] + 0.5 * dt * (acc[j] + a_pred)
+        tn = t + dt
+        phase = (i + 1) % kin_every
+        held_kinematics(
+            a, alpha, d_dh, offset, bases, starts, qp, dqp, phase, phase * dt, f_k, J_k, Jd, q_kin, J, f, rlo, rhi,
+            gamma, stiffness, zs, os_, Ts, tmps,
+        )  # fmt: skip
+        path_at(tn, node_dt, R, dR, ddR, rd, drd, ddrd)
+        crossed = qp_terms(
+            qp, dqp, q_ref, f, J, Jd, rd, drd, ddrd, alpha_s, beta_s, rho_p, rho_v, repetitive, limits, lam_v, lam_p,
+            vartheta, brake, varpi, qmin, qmax, dqmin, dqmax, ddqmin, ddqmax, dvec, h, lo, hi, rlo, rhi,
+        )  # fmt: skip
+        lvi_data(W, J, dvec, h, lo, hi, varpi, rlo, rhi, M, qv, ulo, uhi)
+        for r in range(N):
+            for s in range(N):
+                G[r, s] = M[s, r]
+            G[r, r] += 1.0
+        if perturbed:
+            for k in range(1, 6):
+                waves[k] = np.sin(k * tn)
+                waves[6 + k] = np.cos(k * tn)
+            for r in range(N):
+                for s in range(N):
+                    G[r, s] += D_amp[r, s] * waves[D_idx[r, s]]
+                dS[r] = S_amp[r] * waves[S_idx[r]]
+        # BDF2 once a step back is known (u_prev finite), backward Euler before
+        heff = dt
+        for r in range(N):
+            u_hist[r] = u[r]
+        if bdf2 and not np.isnan(u_prev[0]):
+            heff = 2.0 * dt / 3.0
+            for r in range(N):
+                u_hist[r] = (4.0 * u[r] - u_prev[r]) / 3.0
+        for r in range(N):
+            u_prev[r] = u[r]
+        err = 0.0
+        for b in range(bstart.shape[0] - 1):
+            idx = bidx[bstart[b] : bstart[b + 1]]
+            L = idx.shape[0]
+            for k in range(L):
+                act_b[k] = act[idx[k]]
+            e_b, solves = implicit_network_step(
+                u, u_hist, M, G, qv, ulo, uhi, dS, heff, gamma, idx, L, act_b, act_new, K, Ml, Gl, c, rhs, u_old, piv,
+                max_sets,
+            )  # fmt: skip
+            for k in range(L):
+                act[idx[k]] = act_b[k]
+            err = max(err, e_b)
+            counts[0] += min(solves, max_sets)
+            if solves > max_sets:
+                counts[1] += 1
+        for j in range(n):
+            acc_new[j] = min(max(u[j], lo[j]), hi[j])
+            q[j] += dt * dq[j] + dt * dt / 6.0 * (2.0 * acc[j] + acc_new[j])
+            dq[j] += 0.5 * dt * (acc[j] + acc_new[j])
+            acc_prev[j] = acc[j]
+            acc[j] = acc_new[j]
+    return rec_idx
