@@ -36,11 +36,20 @@ def _frames(a, alpha, d, offset, base, q, z_out, o_out):
 @njit(cache=True)
 def _frames_into(a, alpha, d, offset, base, q, z_out, o_out, T, tmp, p):
     """As :func:`_frames`, with scratch T, tmp (4,4) and the end-effector position into p (3,)."""
-    n = q.shape[0]
+    _frames_block(a, alpha, d, offset, base, q, 0, q.shape[0], z_out, o_out, T, tmp, p, 0)
+
+
+@njit(cache=True)
+def _frames_block(a, alpha, d, offset, base, q, s, e, z_out, o_out, T, tmp, f_out, row):
+    """Frames of the chain owning entries s:e of the stacked arrays; its f into f_out[row:row+3].
+
+    Indexes the stacked arrays directly (no sliced views: Numba's strided 2-D views cost more
+    than the arithmetic here).
+    """
     for r in range(4):
         for c in range(4):
             T[r, c] = base[r, c]
-    for i in range(n):
+    for i in range(s, e):
         for k in range(3):
             z_out[i, k] = T[k, 2]
             o_out[i, k] = T[k, 3]
@@ -49,6 +58,8 @@ def _frames_into(a, alpha, d, offset, base, q, z_out, o_out, T, tmp, p):
         st = np.sin(th)
         ca = np.cos(alpha[i])
         sa = np.sin(alpha[i])
+        ai = a[i]
+        di = d[i]
         # A = [[ct, -st*ca, st*sa, a*ct], [st, ct*ca, -ct*sa, a*st], [0, sa, ca, d], [0,0,0,1]]
         for r in range(3):
             t0 = T[r, 0]
@@ -57,12 +68,12 @@ def _frames_into(a, alpha, d, offset, base, q, z_out, o_out, T, tmp, p):
             tmp[r, 0] = t0 * ct + t1 * st
             tmp[r, 1] = -t0 * st * ca + t1 * ct * ca + t2 * sa
             tmp[r, 2] = t0 * st * sa - t1 * ct * sa + t2 * ca
-            tmp[r, 3] = t0 * a[i] * ct + t1 * a[i] * st + t2 * d[i] + T[r, 3]
+            tmp[r, 3] = t0 * ai * ct + t1 * ai * st + t2 * di + T[r, 3]
         for r in range(3):
             for c in range(4):
                 T[r, c] = tmp[r, c]
     for k in range(3):
-        p[k] = T[k, 3]
+        f_out[row + k] = T[k, 3]
 
 
 @njit(cache=True)
@@ -101,28 +112,36 @@ def chain_kinematics(a, alpha, d, offset, base, q, dq, p_out, J_out, Jd_out):
 @njit(cache=True)
 def chain_kinematics_into(a, alpha, d, offset, base, q, dq, p, J_out, Jd_out, z, o, T, tmp):
     """As :func:`chain_kinematics` with caller-owned scratch z, o (n,3) and T, tmp (4,4)."""
-    n = q.shape[0]
-    _frames_into(a, alpha, d, offset, base, q, z, o, T, tmp, p)
+    _chain_block(a, alpha, d, offset, base, q, dq, 0, q.shape[0], 0, p, J_out, Jd_out, z, o, T, tmp)
+
+
+@njit(cache=True)
+def _chain_block(a, alpha, d, offset, base, q, dq, s, e, row, f_out, J_out, Jd_out, z, o, T, tmp):
+    """f, J, J̇ of the chain owning joints s:e of the stacked arrays, into rows row:row+3."""
+    _frames_block(a, alpha, d, offset, base, q, s, e, z, o, T, tmp, f_out, row)
+    p0 = f_out[row]
+    p1 = f_out[row + 1]
+    p2 = f_out[row + 2]
     # Jacobian columns
-    for i in range(n):
-        rx = p[0] - o[i, 0]
-        ry = p[1] - o[i, 1]
-        rz = p[2] - o[i, 2]
-        J_out[0, i] = z[i, 1] * rz - z[i, 2] * ry
-        J_out[1, i] = z[i, 2] * rx - z[i, 0] * rz
-        J_out[2, i] = z[i, 0] * ry - z[i, 1] * rx
+    for i in range(s, e):
+        rx = p0 - o[i, 0]
+        ry = p1 - o[i, 1]
+        rz = p2 - o[i, 2]
+        J_out[row, i] = z[i, 1] * rz - z[i, 2] * ry
+        J_out[row + 1, i] = z[i, 2] * rx - z[i, 0] * rz
+        J_out[row + 2, i] = z[i, 0] * ry - z[i, 1] * rx
     # end-effector velocity ḟ = J q̇
     fd0 = 0.0
     fd1 = 0.0
     fd2 = 0.0
-    for i in range(n):
-        fd0 += J_out[0, i] * dq[i]
-        fd1 += J_out[1, i] * dq[i]
-        fd2 += J_out[2, i] * dq[i]
+    for i in range(s, e):
+        fd0 += J_out[row, i] * dq[i]
+        fd1 += J_out[row + 1, i] * dq[i]
+        fd2 += J_out[row + 2, i] * dq[i]
     w0 = w1 = w2 = 0.0  # angular velocity of frame i (sum over joints before i)
     od0 = od1 = od2 = 0.0  # velocity of origin o_i
-    for i in range(n):
-        if i > 0:
+    for i in range(s, e):
+        if i > s:
             # ȯ_i = ȯ_{i-1} + ω_{i} × (o_i − o_{i-1}) where ω_i includes joint i-1
             dx = o[i, 0] - o[i - 1, 0]
             dy = o[i, 1] - o[i - 1, 1]
@@ -140,15 +159,15 @@ def chain_kinematics_into(a, alpha, d, offset, base, q, dq, p, J_out, Jd_out, z,
         zdx = w1 * zz - w2 * zy
         zdy = w2 * zx - w0 * zz
         zdz = w0 * zy - w1 * zx
-        rx = p[0] - o[i, 0]
-        ry = p[1] - o[i, 1]
-        rz = p[2] - o[i, 2]
+        rx = p0 - o[i, 0]
+        ry = p1 - o[i, 1]
+        rz = p2 - o[i, 2]
         vx = fd0 - od0
         vy = fd1 - od1
         vz = fd2 - od2
-        Jd_out[0, i] = (zdy * rz - zdz * ry) + (zy * vz - zz * vy)
-        Jd_out[1, i] = (zdz * rx - zdx * rz) + (zz * vx - zx * vz)
-        Jd_out[2, i] = (zdx * ry - zdy * rx) + (zx * vy - zy * vx)
+        Jd_out[row, i] = (zdy * rz - zdz * ry) + (zy * vz - zz * vy)
+        Jd_out[row + 1, i] = (zdz * rx - zdx * rz) + (zz * vx - zx * vz)
+        Jd_out[row + 2, i] = (zdx * ry - zdy * rx) + (zx * vy - zy * vx)
         # add joint i's rotation for the next frame
         w0 += dq[i] * zx
         w1 += dq[i] * zy
@@ -191,23 +210,7 @@ def multi_kinematics_into(a, alpha, d, offset, bases, starts, q, dq, f_out, J_ou
 
     Writes only the diagonal blocks of J_out and Jd_out: the caller keeps the rest at zero.
     """
-    K = bases.shape[0]
-    for k in range(K):
-        s = starts[k]
-        e = starts[k + 1]
-        chain_kinematics_into(
-            a[s:e],
-            alpha[s:e],
-            d[s:e],
-            offset[s:e],
-            bases[k],
-            q[s:e],
-            dq[s:e],
-            f_out[3 * k : 3 * k + 3],
-            J_out[3 * k : 3 * k + 3, s:e],
-            Jd_out[3 * k : 3 * k + 3, s:e],
-            z[s:e],
-            o[s:e],
-            T,
-            tmp,
+    for k in range(bases.shape[0]):
+        _chain_block(
+            a, alpha, d, offset, bases[k], q, dq, starts[k], starts[k + 1], 3 * k, f_out, J_out, Jd_out, z, o, T, tmp
         )
