@@ -32,6 +32,23 @@ def _x_of_eta(w, d, C, lo, hi, s, e, rows, y, x):
 
 
 @njit(cache=True)
+def _solve_spd3(G, g, out):
+    """out = G⁻¹ g for a symmetric positive definite 3 × 3 G, by Cholesky (no allocation)."""
+    l00 = np.sqrt(G[0, 0])
+    l10 = G[1, 0] / l00
+    l20 = G[2, 0] / l00
+    l11 = np.sqrt(G[1, 1] - l10 * l10)
+    l21 = (G[2, 1] - l20 * l10) / l11
+    l22 = np.sqrt(G[2, 2] - l20 * l20 - l21 * l21)
+    z0 = g[0] / l00
+    z1 = (g[1] - l10 * z0) / l11
+    z2 = (g[2] - l20 * z0 - l21 * z1) / l22
+    out[2] = z2 / l22
+    out[1] = (z1 - l21 * out[2]) / l11
+    out[0] = (z0 - l10 * out[1] - l20 * out[2]) / l00
+
+
+@njit(cache=True)
 def _dual_value(w, d, C, h, s, e, rows, y, x):
     q = 0.0
     for j in range(s, e):
@@ -100,10 +117,10 @@ def dual_newton_solve(w, d, C, h, lo, hi, starts, x, eta, tol, max_iter):
                 trace += G[a, a]
             # Levenberg–Marquardt term ∝ the residual: bounded steps when the free set is
             # rank-deficient, full Newton (quadratic convergence) as the residual vanishes
-            mu = 1e-12 * trace + 1e-2 * lip * min(1.0, gmax / hn) + 1e-300
+            mu = 1e-12 * trace + 1e-2 * lip * min(1.0, gmax / hn) ** 2 + 1e-300
             for a in range(3):
                 G[a, a] += mu
-            step[:] = np.linalg.solve(G, g)
+            _solve_spd3(G, g, step)
             # Armijo line search on the concave dual
             q0 = _dual_value(w, d, C, h, s, e, rows, y, x)
             slope = g[0] * step[0] + g[1] * step[1] + g[2] * step[2]
