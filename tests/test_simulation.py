@@ -168,6 +168,13 @@ def test_controller_step_matches_the_exact_solver_along_a_trajectory():
         x = ctl.step(ref.t[i], ref.q[i].copy(), ref.dq[i].copy()).copy()
         qp = build_qp(TASK, SchemeSettings(), ref.t[i], ref.q[i], ref.dq[i])
         np.testing.assert_allclose(x, exact.solve(qp).x, atol=1e-9)
+    # every 1 ms in order (η extrapolated from the last two steps), then backwards and repeated
+    ctl = Controller(TASK)
+    for i in [*range(200, 400), 300, 300, 150, 151, 153]:
+        x = ctl.step(ref.t[i], ref.q[i].copy(), ref.dq[i].copy())
+        qp = build_qp(TASK, SchemeSettings(), ref.t[i], ref.q[i], ref.dq[i])
+        np.testing.assert_allclose(x, exact.solve(qp).x, atol=1e-9)
+        assert ctl.last_status == "ok"
     rd, drd, ddrd = (a[0] for a in TASK.sample_paths(np.array([0.5])))
     x = ctl.step_reference(ref.q[500].copy(), ref.dq[500].copy(), rd, drd, ddrd)
     qp = build_qp(TASK, SchemeSettings(), 0.5, ref.q[500], ref.dq[500])

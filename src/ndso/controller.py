@@ -24,12 +24,15 @@ __all__ = ["Controller"]
 
 
 @njit(cache=True)
-def _core(q, dq, rd, drd, ddrd, consts, bases, ints, par, Jpack, vecs, zo, Ttmp, x, eta):
+def _core(q, dq, rd, drd, ddrd, rows, flat, zo, Ttmp, bases, ints):
     """One step on packed arrays (few arguments: Numba's dispatch costs ~0.1 µs per argument).
 
-    consts rows: a, alpha, d, offset, 6 limit rows, q_ref, w; ints: starts (K+1), rlo (m), rhi (m);
-    Jpack: J over J̇ (2m, n); vecs: f (m), d (n), h (m), lo (n), hi (n); zo: z over o (2n, 3);
-    Ttmp: T over tmp (8, 4).
+    rows (12 + 2m, n): a, alpha, d, offset, 6 limit rows, q_ref, w, then J and J̇ (scratch).
+    flat: path node spacing, the scheme's 11 scalars (order of :func:`ndso.scheme.scheme_args`),
+    then f (m), d (n), h (m), ζ⁻ (n), ζ⁺ (n), x (n), η (m), η one step back (m), the times of
+    the last two steps (2); η is the warm start (see :func:`_step_at`).
+    ints: starts (K+1), rlo (m), rhi (m). zo: z over o (2n, 3); Ttmp: T over tmp (8, 4).
+    Packing by shape, not by reshaping one buffer: Numba's reshape costs more than it saves.
     """
     n = q.shape[0]
     m = rd.shape[0]
@@ -43,34 +46,55 @@ def _core(q, dq, rd, drd, ddrd, consts, bases, ints, par, Jpack, vecs, zo, Ttmp,
     starts = ints[: K + 1]
     rlo = ints[K + 1 : K + 1 + m]
     rhi = ints[K + 1 + m : K + 1 + 2 * m]
-    J = Jpack[:m]
-    Jd = Jpack[m:]
-    f = vecs[:m]
-    dvec = vecs[m : m + n]
-    h = vecs[m + n : 2 * m + n]
-    lo = vecs[2 * m + n : 2 * m + 2 * n]
-    hi = vecs[2 * m + 2 * n : 2 * m + 3 * n]
+    J = rows[12 : 12 + m]
+    Jd = rows[12 + m : 12 + 2 * m]
+    o = 12
+    f = flat[o : o + m]
+    dvec = flat[o + m : o + m + n]
+    h = flat[o + m + n : o + 2 * m + n]
+    lo = flat[o + 2 * m + n : o + 2 * m + 2 * n]
+    hi = flat[o + 2 * m + 2 * n : o + 2 * m + 3 * n]
+    x = flat[o + 2 * m + 3 * n : o + 2 * m + 4 * n]
+    eta = flat[o + 2 * m + 4 * n : o + 3 * m + 4 * n]
     multi_kinematics_into(
-        consts[0], consts[1], consts[2], consts[3], bases, starts, q, dq, f, J, Jd, zo[:n], zo[n:], Ttmp[:4], Ttmp[4:]
+        rows[0], rows[1], rows[2], rows[3], bases, starts, q, dq, f, J, Jd, zo[:n], zo[n:], Ttmp[:4], Ttmp[4:]
     )
     qp_terms(
-        q, dq, consts[10], f, J, Jd, rd, drd, ddrd, par[0], par[1], par[2], par[3], par[4] != 0.0, par[5] != 0.0,
-        par[6], par[7], par[8], par[9], par[10], consts[4], consts[5], consts[6], consts[7], consts[8], consts[9],
+        q, dq, rows[10], f, J, Jd, rd, drd, ddrd, flat[1], flat[2], flat[3], flat[4], flat[5] != 0.0, flat[6] != 0.0,
+        flat[7], flat[8], flat[9], flat[10], flat[11], rows[4], rows[5], rows[6], rows[7], rows[8], rows[9],
         dvec, h, lo, hi, rlo, rhi,
     )  # fmt: skip
-    return dual_newton_solve(consts[11], dvec, J, h, lo, hi, starts, x, eta, 1e-12, 60)
+    return dual_newton_solve(rows[11], dvec, J, h, lo, hi, starts, x, eta, 1e-12, 60)
 
 
 @njit(cache=True)
-def _step_at(t, nodes_dt, paths, ref, q, dq, consts, bases, ints, par, Jpack, vecs, zo, Ttmp, x, eta):
-    """Interpolate the sampled path at t (into ref: rd, ṙd, r̈d rows), then :func:`_core`."""
-    u = max(t / nodes_dt, 0.0)
+def _step_at(t, q, dq, paths, ref, rows, flat, zo, Ttmp, bases, ints):
+    """Interpolate the sampled path (3, nodes, m) at t into ref (3, m), then :func:`_core`.
+
+    The warm start η is extrapolated linearly from the last two steps' multipliers (at most
+    twice their spacing ahead), which saves about one Newton iteration per arm at 1 kHz.
+    """
+    m = ref.shape[1]
+    n = q.shape[0]
+    o = 12 + 2 * m + 4 * n  # η, then η one step back, then t_last, t_prev
+    t_last = flat[o + 2 * m]
+    t_prev = flat[o + 2 * m + 1]
+    ratio = 0.0
+    if t > t_last > t_prev:
+        ratio = min((t - t_last) / (t_last - t_prev), 2.0)
+    for r in range(m):
+        e = flat[o + r]
+        flat[o + r] = e + ratio * (e - flat[o + m + r])
+        flat[o + m + r] = e
+    flat[o + 2 * m + 1] = t_last
+    flat[o + 2 * m] = t
+    u = max(t / flat[0], 0.0)
     k = min(int(u), paths.shape[1] - 2)
     wgt = min(u - k, 1.0)
     for i in range(3):
         for r in range(paths.shape[2]):
             ref[i, r] = (1.0 - wgt) * paths[i, k, r] + wgt * paths[i, k + 1, r]
-    return _core(q, dq, ref[0], ref[1], ref[2], consts, bases, ints, par, Jpack, vecs, zo, Ttmp, x, eta)
+    return _core(q, dq, ref[0], ref[1], ref[2], rows, flat, zo, Ttmp, bases, ints)
 
 
 class Controller:
@@ -92,20 +116,26 @@ class Controller:
         self._W = W
         a_, alpha_, d_, off_, self._bases, starts = sys.kernel_arrays()
         _, _, rlo, rhi, _, _ = structure(W, np.zeros((m, n)), sys.starts)
+        self.path_node_dt = positive("path_node_dt", path_node_dt)
         # the scheme's 11 scalars and 6 limit vectors, in the order of scheme_args (and of qp_terms)
         args = scheme_args(self.settings, task.stacked_limits)
-        self._par = np.array(args[:11], dtype=float)
-        self._consts = np.ascontiguousarray(np.vstack([a_, alpha_, d_, off_, *args[11:], task.q0, np.diag(W)]))
+        consts = np.vstack([a_, alpha_, d_, off_, *args[11:], task.q0, np.diag(W)])
+        self._rows = np.ascontiguousarray(np.vstack([consts, np.zeros((2 * m, n))]))  # + J, J̇
+        self._flat = np.concatenate(
+            [[self.path_node_dt], np.array(args[:11], float), np.zeros(4 * m + 4 * n), [-np.inf, -np.inf]]
+        )
         self._ints = np.concatenate([starts, rlo, rhi]).astype(np.int64)
-        self.path_node_dt = positive("path_node_dt", path_node_dt)
         nodes = np.arange(int(np.ceil(task.duration / self.path_node_dt)) + 2) * self.path_node_dt
         self._paths = np.ascontiguousarray(np.stack(task.sample_paths(nodes)))
         self._ref = np.empty((3, m))
-        self._Jpack = np.zeros((2 * m, n))
-        self._vecs = np.empty(2 * m + 3 * n)
         self._zo = np.empty((2 * n, 3))
         self._Ttmp = np.empty((8, 4))
-        self._x, self._eta = np.zeros(n), np.zeros(m)
+        v = self._flat[12:]  # views of the kernel's outputs, for the fallback and the caller
+        self._J = self._rows[12 : 12 + m]
+        self._d, self._h = v[m : m + n], v[m + n : 2 * m + n]
+        self._lo, self._hi = v[2 * m + n : 2 * m + 2 * n], v[2 * m + 2 * n : 2 * m + 3 * n]
+        self._x, self._eta = v[2 * m + 3 * n : 2 * m + 4 * n], v[2 * m + 4 * n : 3 * m + 4 * n]
+        self._history = v[3 * m + 4 * n :]  # η one step back, t_last, t_prev
         self._fallback = ExactQPSolver()
         self.last_status = "ok"
         self.n, self.m = n, m
@@ -115,9 +145,8 @@ class Controller:
         """θ̈ [rad/s²] (N,) at time t [s] and stacked state q [rad], dq [rad/s] (float64, shape (N,))."""
         if q.shape != self._shape or dq.shape != self._shape:
             raise ShapeError(f"q and dq must have shape {self._shape}, got {q.shape} and {dq.shape}")
-        it = _step_at(float(t), self.path_node_dt, self._paths, self._ref, q, dq, self._consts,
-                      self._bases, self._ints, self._par, self._Jpack, self._vecs, self._zo, self._Ttmp,
-                      self._x, self._eta)  # fmt: skip
+        it = _step_at(float(t), q, dq, self._paths, self._ref, self._rows, self._flat, self._zo, self._Ttmp,
+                      self._bases, self._ints)  # fmt: skip
         return self._finish(it, q, dq, self._ref)
 
     def step_reference(self, q: np.ndarray, dq: np.ndarray, rd: np.ndarray, drd: np.ndarray,
@@ -127,8 +156,8 @@ class Controller:
             raise ShapeError(f"q, dq must have shape {self._shape} and r_d, ṙ_d, r̈_d shape ({self.m},)")
         if rd.shape != (self.m,):
             raise ShapeError(f"r_d, ṙ_d, r̈_d must have shape ({self.m},), got {rd.shape}")
-        it = _core(q, dq, rd, drd, ddrd, self._consts, self._bases, self._ints, self._par, self._Jpack,
-                   self._vecs, self._zo, self._Ttmp, self._x, self._eta)  # fmt: skip
+        self._history[-2:] = -np.inf  # no time here: the next step() does not extrapolate η
+        it = _core(q, dq, rd, drd, ddrd, self._rows, self._flat, self._zo, self._Ttmp, self._bases, self._ints)
         return self._finish(it, q, dq, np.stack([rd, drd, ddrd]) if it < 0 else None)
 
     def _finish(self, it: int, q: np.ndarray, dq: np.ndarray, ref: np.ndarray | None) -> np.ndarray:
@@ -141,13 +170,11 @@ class Controller:
         finite_array("q", q, (self.n,))
         finite_array("dq", dq, (self.n,))
         finite_array("reference r_d, ṙ_d, r̈_d", ref, (3, self.m))
-        m, n = self.m, self.n
-        v = self._vecs
         sol = self._fallback.solve(
-            QP(self._W, v[m : m + n].copy(), self._Jpack[:m].copy(), v[m + n : 2 * m + n].copy(),
-               v[2 * m + n : 2 * m + 2 * n].copy(), v[2 * m + 2 * n :].copy())
-        )  # fmt: skip
-        self._eta[:] = 0.0  # the next step starts the dual iteration afresh
+            QP(self._W, self._d.copy(), self._J.copy(), self._h.copy(), self._lo.copy(), self._hi.copy())
+        )
+        self._eta[:] = 0.0  # the next step starts the dual iteration afresh, without extrapolation
+        self._history[-2:] = -np.inf
         self._x[:] = sol.x
         self.last_status = f"fallback: {sol.status}"
         return self._x
