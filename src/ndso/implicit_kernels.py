@@ -201,8 +201,9 @@ def network_run_implicit(
 
     u = [x; η] (N = n + m,), ``act`` (N,) the active set carried between steps, ``acc_prev`` (n,)
     θ̈ one step back (NaN at the start: no extrapolation). The blocks of u solved separately
-    are ``bidx[bstart[b]:bstart[b+1]]``. ``counts`` += (linear solves, steps whose active set
-    did not settle within ``max_sets`` solves). Returns the next free record index; on the last
+    are ``bidx[bstart[b]:bstart[b+1]]``. ``counts`` += (linear solves, block steps whose active
+    set did not settle within ``max_sets`` solves or whose matrix was singular — the block then
+    keeps its last solve, or its old u). Returns the next free record index; on the last
     chunk the state at i1 is recorded too.
     """
     n = q.shape[0]
@@ -334,7 +335,7 @@ def network_run_implicit(
                 act[idx[k]] = act_b[k]
             err = max(err, e_b)
             counts[0] += min(solves, max_sets)
-            if solves > max_sets:
+            if solves > max_sets or not np.isfinite(e_b):  # unsettled, or a singular step matrix
                 counts[1] += 1
         for j in range(n):
             acc_new[j] = min(max(u[j], lo[j]), hi[j])
