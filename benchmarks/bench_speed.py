@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import os
 import statistics
+import subprocess
 import sys
 import tempfile
 import time
@@ -248,15 +249,19 @@ def main() -> None:
     )
 
     if not args.skip_reproduce:
-        from ndso.reproduce import reproduce
-
+        # whole commands, as a user runs them: once with an empty Numba cache, then again
         with tempfile.TemporaryDirectory() as d:
-            t0 = time.perf_counter()
-            reproduce(d)
-            rows.append(
-                row("`ndso reproduce`, all 8 experiments with figures (warm)", [time.perf_counter() - t0], "s", None)
-            )
-    rows.append(row("first-call compilation (Numba, cached on disk afterwards)", [compile_s], "s", None))
+            env = {**os.environ, "NUMBA_CACHE_DIR": os.path.join(d, "numba-cache")}
+            cmd = [sys.executable, "-m", "ndso", "reproduce", "--out", os.path.join(d, "results")]
+            for label in ("first run, empty Numba cache (compiles)", "second run, cache warm"):
+                t0 = time.perf_counter()
+                subprocess.run(cmd, env=env, check=True, capture_output=True)
+                rows.append(
+                    row(
+                        f"`python -m ndso reproduce`, all 8 experiments, {label}", [time.perf_counter() - t0], "s", None
+                    )
+                )
+    rows.append(row("first call in this process (Numba cache already on disk)", [compile_s], "s", None))
     print("\n".join(rows))
 
 

@@ -8,7 +8,7 @@ import numpy as np
 from ndso.paths import FunctionPath
 from ndso.robot import MultiArm, pa10_chain, paper_initial_state, paper_limits
 from ndso.scheme import SchemeSettings
-from ndso.simulate import SimulationOptions, simulate
+from ndso.simulate import simulate
 from ndso.task import Task
 
 arm = MultiArm([pa10_chain("L")])  # one arm is a valid use
@@ -38,7 +38,7 @@ def ddr(t):
 
 
 task = Task(arm, [FunctionPath(r, dr, ddr, T)], [paper_limits("table1")["L"]], q0)
-res = simulate(task, SchemeSettings(), "lvi-pdnn", SimulationOptions(network_dt=5e-6, kin_every=20))
+res = simulate(task, SchemeSettings(), "lvi-pdnn")
 m = res.metrics
 print(
     f"max |drift| {m['max_abs_drift_rad']:.2e} rad, max error {m['max_position_error_m']['L']:.2e} m, "

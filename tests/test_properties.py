@@ -132,7 +132,7 @@ def test_joint_heading_for_its_limit_stops_inside(joint, room, speed, side):
     dq0[joint] = side * speed
     task = _one_arm_hold(q0, dq0, 0.6)
     for solver in ("exact", "lvi-pdnn"):
-        res = simulate(task, None, solver, SimulationOptions(network_dt=5e-6, kin_every=20))
+        res = simulate(task, None, solver)
         assert res.metrics["max_limit_excess"]["angle"] <= 1e-9, solver
         assert res.metrics["max_limit_excess"]["acceleration"] <= 1e-9, solver
 

@@ -232,7 +232,7 @@ def _run_network(
                 raise ConfigError(
                     f"network_dt = {dt:g} s is too long for explicit Euler at t = {i1 * dt:.4f} s: the network's "
                     f"fastest rate may reach {stiffness[0]:.3g} 1/s here; use network_dt < {2.0 / stiffness[0]:.2g} s"
-                    " or network_integrator 'implicit'"
+                    " or network_integrator 'bdf2'"
                 )
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(x))):
             raise ConfigError(f"the network diverged at t = {i1 * dt:.4f} s; reduce network_dt")
