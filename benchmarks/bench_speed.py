@@ -27,7 +27,7 @@ import numpy as np
 import qpsolvers
 from scipy.integrate import solve_ivp
 
-sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "src"))
 
 from ndso.controller import Controller  # noqa: E402
 from ndso.paths import MirroredPath, pentagram  # noqa: E402
@@ -251,7 +251,9 @@ def main() -> None:
     if not args.skip_reproduce:
         # whole commands, as a user runs them: once with an empty Numba cache, then again
         with tempfile.TemporaryDirectory() as d:
-            env = {**os.environ, "NUMBA_CACHE_DIR": os.path.join(d, "numba-cache")}
+            src = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "src")
+            path = os.pathsep.join(p for p in (src, os.environ.get("PYTHONPATH", "")) if p)
+            env = {**os.environ, "NUMBA_CACHE_DIR": os.path.join(d, "numba-cache"), "PYTHONPATH": path}
             cmd = [sys.executable, "-m", "ndso", "reproduce", "--out", os.path.join(d, "results")]
             for label in ("first run, empty Numba cache (compiles)", "second run, cache warm"):
                 t0 = time.perf_counter()

@@ -6,19 +6,22 @@ e = c_S − A_S u, with A_S's row i the row i of M where i is free and the unit 
 clamped, and c_S = −q on free rows, the bound on clamped ones. The field (62) is then
 u̇ = γ G(t) (c_S − A_S u) + ΔS(t) with G = I + Mᵀ + ΔD(t) (ΔD = ΔS = 0 for (61)).
 
-Each step of length h is one backward-Euler step of that field with the QP data at t + h:
+Each step of length h is one implicit step of that field with the QP data at t + h,
 
-    (I + hγ G A_S) u⁺ = u + hγ G c_S + h ΔS,
+    (I + h'γ G A_S) u⁺ = u_hist + h'γ G c_S + h' ΔS,
 
-where S is the active set *at u⁺* (found by re-solving until the set no longer changes, a
-semismooth Newton iteration on the piecewise-linear step equation; it almost always stops
-after the first solve). Backward Euler is L-stable, so the step is not tied to the network's
-fastest rate γ(2 + σ²) ≈ 3e5 s⁻¹, and it keeps the network's lag behind a moving equilibrium
-exact when the equilibrium moves linearly in time. The robot moves with θ̈ = P_[ζ⁻, ζ⁺](x)
-interpolated linearly over the step (trapezoidal θ̇, exact θ for linear θ̈); the QP data at
-t + h are taken at the robot state predicted with θ̈ extrapolated linearly from the last two
-steps. Blocks of u that do not interact (one per arm, without ΔD and with block-diagonal W)
-are solved separately.
+backward Euler with u_hist = u, h' = h, or BDF2 with u_hist = (4u − u⁻)/3, h' = 2h/3 (its
+first step is backward Euler). S is the active set *at u⁺*, found by re-solving until the set
+no longer changes — a semismooth Newton iteration on the piecewise-linear step equation; it
+almost always stops after the first solve. Both methods are A-stable, so the step is not tied
+to the network's fastest rate γ(2 + σ²) ≈ 3e5 s⁻¹, and both keep the network's lag behind a
+moving equilibrium exact when the equilibrium moves linearly in time; BDF2 is second order
+elsewhere. Where the active set changes inside a step, the switch is taken at the step's end
+(the largest θ̈ differences from the fine reference sit at those instants, ≈5e-3 rad/s² at
+200 µs). The robot moves with θ̈ = P_[ζ⁻, ζ⁺](x) interpolated linearly over the step
+(trapezoidal θ̇, exact θ for linear θ̈); the QP data at t + h are taken at the robot state
+predicted with θ̈ extrapolated linearly from the last two steps. Blocks of u that do not
+interact (one per arm, without ΔD and with block-diagonal W) are solved separately.
 """
 
 from __future__ import annotations
