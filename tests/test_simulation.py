@@ -181,6 +181,9 @@ def test_controller_step_matches_the_exact_solver_along_a_trajectory():
     np.testing.assert_allclose(x, exact.solve(qp).x, atol=1e-9)
     with pytest.raises(ShapeError, match="shape"):
         ctl.step(0.0, np.zeros(7), np.zeros(7))
+    for bad_t in (np.nan, np.inf):
+        with pytest.raises(ShapeError, match="t must be a finite time"):
+            ctl.step(bad_t, ref.q[3].copy(), ref.dq[3].copy())
     q_nan = ref.q[3].copy()
     q_nan[0] = np.nan
     with pytest.raises(ShapeError, match="finite"):

@@ -8,6 +8,8 @@ simulation; :meth:`Controller.step_reference` takes r_d, ṙ_d, r̈_d from the c
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit
 
@@ -74,6 +76,8 @@ def _step_at(t, q, dq, paths, ref, rows, flat, zo, Ttmp, bases, ints):
     The warm start η is extrapolated linearly from the last two steps' multipliers (at most
     twice their spacing ahead), which saves about one Newton iteration per arm at 1 kHz.
     """
+    if not np.isfinite(t):
+        return -1  # the caller raises
     m = ref.shape[1]
     n = q.shape[0]
     o = 12 + 2 * m + 4 * n  # η, then η one step back, then t_last, t_prev
@@ -145,8 +149,11 @@ class Controller:
         """θ̈ [rad/s²] (N,) at time t [s] and stacked state q [rad], dq [rad/s] (float64, shape (N,))."""
         if q.shape != self._shape or dq.shape != self._shape:
             raise ShapeError(f"q and dq must have shape {self._shape}, got {q.shape} and {dq.shape}")
-        it = _step_at(float(t), q, dq, self._paths, self._ref, self._rows, self._flat, self._zo, self._Ttmp,
+        t = float(t)
+        it = _step_at(t, q, dq, self._paths, self._ref, self._rows, self._flat, self._zo, self._Ttmp,
                       self._bases, self._ints)  # fmt: skip
+        if it < 0 and not math.isfinite(t):
+            raise ShapeError(f"t must be a finite time [s], got {t!r}")
         return self._finish(it, q, dq, self._ref)
 
     def step_reference(self, q: np.ndarray, dq: np.ndarray, rd: np.ndarray, drd: np.ndarray,
