@@ -123,6 +123,20 @@ def test_implicit_network_integration_matches_the_fine_step_reference(network_ru
     assert stats["unsettled_steps"] == 0 and stats["linear_solves"] >= 2 * 4.0 / options.network_dt
 
 
+def test_implicit_integration_refines_where_the_qp_is_infeasible():
+    """A pentagram too large for the limits: hundreds of infeasible instants, η runs away.
+
+    There the 200 µs steps are split (measured: 4e-4 rad off without the split, 5e-5 with it).
+    """
+    task = pentagram_task(radius=0.22)
+    ref = simulate(task, None, "lvi-pdnn", SimulationOptions(duration=1.6, network_integrator="euler", network_dt=2e-6))
+    fast = simulate(task, None, "lvi-pdnn", SimulationOptions(duration=1.6))
+    assert ref.series["infeasible"].sum() > 300
+    assert fast.config["network_integration"]["refined_steps"] > 1000
+    assert np.max(np.abs(fast.q - ref.q)) < 1e-4
+    assert max(fast.metrics["max_limit_excess"].values()) <= 1e-9
+
+
 def test_implicit_perturbed_network_matches_the_fine_step_reference():
     """(62) couples the arms through ΔD: one 20 × 20 block per step, same agreement over 1 s."""
     ref = simulate(

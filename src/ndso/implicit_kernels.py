@@ -29,6 +29,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .robot.kernels import multi_kinematics_into
 from .scheme_kernels import qp_terms
 from .simulate_kernels import held_kinematics, path_at, record_sample
 
@@ -189,13 +190,13 @@ def lvi_data(W, J, d, h, lo, hi, varpi, rlo, rhi, M, qv, ulo, uhi):
 @njit(cache=True)
 def network_run_implicit(
     a, alpha, d_dh, offset, bases, starts,  # kinematics
-    q, dq, u, u_prev, acc_prev, act, q_ref,  # state (updated in place)
+    q, dq, u, u_prev, acc_prev, act, h_last, q_ref,  # state (updated in place)
     f_k, J_k, Jd, q_kin, J,  # held kinematics (updated in place)
     i0, i1, last_chunk, dt, kin_every,  # steps [i0, i1)
     node_dt, R, dR, ddR,  # path nodes
     alpha_s, beta_s, rho_p, rho_v, repetitive, limits, lam_v, lam_p, vartheta, brake, varpi,
     qmin, qmax, dqmin, dqmax, ddqmin, ddqmax,  # scheme (see scheme_args)
-    W, rlo, rhi, bidx, bstart, gamma, max_sets, bdf2,
+    W, rlo, rhi, bidx, bstart, gamma, max_sets, bdf2, refine, refine_error,
     perturbed, D_amp, D_idx, S_amp, S_idx,
     record_every, rec_t, rec_q, rec_dq, rec_ddq, rec_rd, rec_r, rec_lo, rec_hi, rec_res, rec_err, rec_crossed,
     rec_cert, stiffness, counts, rec_idx,
@@ -203,11 +204,13 @@ def network_run_implicit(
     """Advance steps i0 … i1−1 (time i·dt) by backward Euler; record every ``record_every`` steps.
 
     u = [x; η] (N = n + m,), ``act`` (N,) the active set carried between steps, ``acc_prev`` (n,)
-    θ̈ one step back (NaN at the start: no extrapolation). The blocks of u solved separately
-    are ``bidx[bstart[b]:bstart[b+1]]``. ``counts`` += (linear solves, block steps whose active
-    set did not settle within ``max_sets`` solves or whose matrix was singular — the block then
-    keeps its last solve, or its old u). Returns the next free record index; on the last
-    chunk the state at i1 is recorded too.
+    θ̈ one step back (NaN at the start: no extrapolation), ``h_last`` (1,) the last (sub)step
+    [s]. A step that starts with the network's error ‖e‖∞ above ``refine_error`` is taken as
+    ``refine`` substeps (variable-step BDF2). The blocks of u solved separately are
+    ``bidx[bstart[b]:bstart[b+1]]``. ``counts`` += (linear solves, block steps whose active set
+    did not settle within ``max_sets`` solves or whose matrix was singular — the block then
+    keeps its last solve, or its old u —, refined steps). Returns the next free record index;
+    on the last chunk the state at i1 is recorded too.
     """
     n = q.shape[0]
     m = R.shape[1]
@@ -247,6 +250,7 @@ def network_run_implicit(
     f_exact = np.empty(m)
     J_tmp = np.zeros((m, n))
     Jd_tmp = np.zeros((m, n))
+    Jd_sub = np.zeros((m, n))
     zs = np.empty((n, 3))
     os_ = np.empty((n, 3))
     Ts = np.empty((4, 4))
@@ -285,65 +289,83 @@ def network_run_implicit(
             rec_idx += 1
         if i == i1:
             break
-        # robot state at t + dt predicted with θ̈ extrapolated linearly, and the QP data there
-        for j in range(n):
-            a_pred = 2.0 * acc[j] - acc_prev[j]
-            qp[j] = q[j] + dt * dq[j] + dt * dt / 6.0 * (2.0 * acc[j] + a_pred)
-            dqp[j] = dq[j] + 0.5 * dt * (acc[j] + a_pred)
-        tn = t + dt
-        phase = (i + 1) % kin_every
-        held_kinematics(
-            a, alpha, d_dh, offset, bases, starts, qp, dqp, phase, phase * dt, f_k, J_k, Jd, q_kin, J, f, rlo, rhi,
-            gamma, stiffness, zs, os_, Ts, tmps,
-        )  # fmt: skip
-        path_at(tn, node_dt, R, dR, ddR, rd, drd, ddrd)
-        crossed = qp_terms(
-            qp, dqp, q_ref, f, J, Jd, rd, drd, ddrd, alpha_s, beta_s, rho_p, rho_v, repetitive, limits, lam_v, lam_p,
-            vartheta, brake, varpi, qmin, qmax, dqmin, dqmax, ddqmin, ddqmax, dvec, h, lo, hi, rlo, rhi,
-        )  # fmt: skip
-        lvi_data(W, J, dvec, h, lo, hi, varpi, rlo, rhi, M, qv, ulo, uhi)
-        for r in range(N):
-            for s in range(N):
-                G[r, s] = M[s, r]
-            G[r, r] += 1.0
-        if perturbed:
-            for k in range(1, 6):
-                waves[k] = np.sin(k * tn)
-                waves[6 + k] = np.cos(k * tn)
+        # where the network is far from equilibrium (mostly where the QP is infeasible, so that
+        # η runs away) its trajectory is sensitive to the step: take ``refine`` substeps there
+        k_sub = refine if err > refine_error else 1
+        hs = dt / k_sub
+        for sub in range(k_sub):
+            tn = t + (sub + 1) * hs
+            omega = hs / h_last[0]  # step ratio for the extrapolations and BDF2
+            # robot state at tn predicted with θ̈ extrapolated linearly, and the QP data there
+            for j in range(n):
+                a_pred = acc[j] + omega * (acc[j] - acc_prev[j])
+                qp[j] = q[j] + hs * dq[j] + hs * hs / 6.0 * (2.0 * acc[j] + a_pred)
+                dqp[j] = dq[j] + 0.5 * hs * (acc[j] + a_pred)
+            if sub == k_sub - 1:  # at the step's end: the held kinematics' own schedule
+                phase = (i + 1) % kin_every
+                held_kinematics(
+                    a, alpha, d_dh, offset, bases, starts, qp, dqp, phase, phase * dt, f_k, J_k, Jd, q_kin, J, f,
+                    rlo, rhi, gamma, stiffness, zs, os_, Ts, tmps,
+                )  # fmt: skip
+                Jd_use = Jd
+            else:  # inside a refined step: exact kinematics, the held ones untouched
+                multi_kinematics_into(a, alpha, d_dh, offset, bases, starts, qp, dqp, f, J, Jd_sub, zs, os_, Ts, tmps)
+                Jd_use = Jd_sub
+            path_at(tn, node_dt, R, dR, ddR, rd, drd, ddrd)
+            crossed = qp_terms(
+                qp, dqp, q_ref, f, J, Jd_use, rd, drd, ddrd, alpha_s, beta_s, rho_p, rho_v, repetitive, limits,
+                lam_v, lam_p, vartheta, brake, varpi, qmin, qmax, dqmin, dqmax, ddqmin, ddqmax, dvec, h, lo, hi,
+                rlo, rhi,
+            )  # fmt: skip
+            lvi_data(W, J, dvec, h, lo, hi, varpi, rlo, rhi, M, qv, ulo, uhi)
             for r in range(N):
                 for s in range(N):
-                    G[r, s] += D_amp[r, s] * waves[D_idx[r, s]]
-                dS[r] = S_amp[r] * waves[S_idx[r]]
-        # BDF2 once a step back is known (u_prev finite), backward Euler before
-        heff = dt
-        for r in range(N):
-            u_hist[r] = u[r]
-        if bdf2 and not np.isnan(u_prev[0]):
-            heff = 2.0 * dt / 3.0
+                    G[r, s] = M[s, r]
+                G[r, r] += 1.0
+            if perturbed:
+                for kw in range(1, 6):
+                    waves[kw] = np.sin(kw * tn)
+                    waves[6 + kw] = np.cos(kw * tn)
+                for r in range(N):
+                    for s in range(N):
+                        G[r, s] += D_amp[r, s] * waves[D_idx[r, s]]
+                    dS[r] = S_amp[r] * waves[S_idx[r]]
+            # variable-step BDF2 once a step back is known and the step grows at most 2× (its
+            # zero-stability bound is 1 + √2), backward Euler otherwise
+            heff = hs
             for r in range(N):
-                u_hist[r] = (4.0 * u[r] - u_prev[r]) / 3.0
-        for r in range(N):
-            u_prev[r] = u[r]
-        err = 0.0
-        for b in range(bstart.shape[0] - 1):
-            idx = bidx[bstart[b] : bstart[b + 1]]
-            L = idx.shape[0]
-            for k in range(L):
-                act_b[k] = act[idx[k]]
-            e_b, solves = implicit_network_step(
-                u, u_hist, M, G, qv, ulo, uhi, dS, heff, gamma, idx, L, act_b, act_new, K, Ml, Gl, c, rhs, u_old, piv,
-                max_sets,
-            )  # fmt: skip
-            for k in range(L):
-                act[idx[k]] = act_b[k]
-            err = max(err, e_b)
-            counts[0] += min(solves, max_sets)
-            if solves > max_sets or not np.isfinite(e_b):  # unsettled, or a singular step matrix
-                counts[1] += 1
-        for j in range(n):
-            acc_new[j] = min(max(u[j], lo[j]), hi[j])
-            q[j] += dt * dq[j] + dt * dt / 6.0 * (2.0 * acc[j] + acc_new[j])
-            dq[j] += 0.5 * dt * (acc[j] + acc_new[j])
-            acc_prev[j] = acc[j]
-            acc[j] = acc_new[j]
+                u_hist[r] = u[r]
+            if bdf2 and not np.isnan(u_prev[0]) and omega <= 2.0:
+                heff = hs * (1.0 + omega) / (1.0 + 2.0 * omega)
+                c1 = (1.0 + omega) ** 2 / (1.0 + 2.0 * omega)
+                c2 = omega * omega / (1.0 + 2.0 * omega)
+                for r in range(N):
+                    u_hist[r] = c1 * u[r] - c2 * u_prev[r]
+            for r in range(N):
+                u_prev[r] = u[r]
+            err = 0.0
+            for b in range(bstart.shape[0] - 1):
+                idx = bidx[bstart[b] : bstart[b + 1]]
+                L = idx.shape[0]
+                for kk in range(L):
+                    act_b[kk] = act[idx[kk]]
+                e_b, solves = implicit_network_step(
+                    u, u_hist, M, G, qv, ulo, uhi, dS, heff, gamma, idx, L, act_b, act_new, K, Ml, Gl, c, rhs,
+                    u_old, piv, max_sets,
+                )  # fmt: skip
+                for kk in range(L):
+                    act[idx[kk]] = act_b[kk]
+                err = max(err, e_b)
+                counts[0] += min(solves, max_sets)
+                if solves > max_sets or not np.isfinite(e_b):  # unsettled, or a singular step matrix
+                    counts[1] += 1
+            for j in range(n):
+                acc_new[j] = min(max(u[j], lo[j]), hi[j])
+                q[j] += hs * dq[j] + hs * hs / 6.0 * (2.0 * acc[j] + acc_new[j])
+                dq[j] += 0.5 * hs * (acc[j] + acc_new[j])
+                acc_prev[j] = acc[j]
+                acc[j] = acc_new[j]
+            h_last[0] = hs
+        if k_sub > 1:
+            counts[2] += 1
     return rec_idx

@@ -43,7 +43,8 @@ class SimulationOptions:
     * ``"bdf2"`` (default): BDF2 on the field's piecewise-linear form, each step solved exactly
       on the projection's active set (:mod:`ndso.implicit_kernels`). A-stable, so the step is
       set by accuracy, not by γ: at 2e-4 s the 4 s pentagram stays within 3e-7 rad of the
-      1 µs Euler reference all along.
+      1 µs Euler reference all along. A step that starts with the network far from
+      equilibrium (‖e‖∞ > 0.05, in practice where the QP is infeasible) is split into 4.
     * ``"backward-euler"``: the same, first order (about 1e-6 rad at 2e-4 s).
     * ``"euler"``: explicit Euler, the fine-step reference at network_dt = 1e-6 s; it is stable
       only while network_dt · γ(2 + ‖J‖_F²) < 2 (about 7 µs at γ = 1e5) and stops with an
@@ -209,7 +210,8 @@ def _run_network(
         u_prev = np.full(n + m, np.nan)
         acc_prev = np.full(n, np.nan)
         act = np.zeros(n + m, np.int64)
-        counts = np.zeros(2, np.int64)
+        h_last = np.array([dt])
+        counts = np.zeros(3, np.int64)
         bidx, bstart = _network_blocks(sys.starts, W, pert is not None)
     chunk = max(rec_every, (int(0.05 / dt) // rec_every) * rec_every)
     ri = 0
@@ -218,9 +220,9 @@ def _run_network(
         common = (i0, i1, i1 == n_steps, dt, int(opt.kin_every), node_dt, R, dR, ddR, *scheme_args(settings, lim))
         if implicit:
             ri = network_run_implicit(
-                *sys.kernel_arrays(), q, dq, u, u_prev, acc_prev, act, task.q0, *held, *common, W, struct[2],
-                struct[3], bidx, bstart, slv.gamma, _MAX_ACTIVE_SETS, opt.network_integrator == "bdf2",
-                pert is not None, *arrs, rec_every, *recs, stiffness, counts, ri,
+                *sys.kernel_arrays(), q, dq, u, u_prev, acc_prev, act, h_last, task.q0, *held, *common, W,
+                struct[2], struct[3], bidx, bstart, slv.gamma, _MAX_ACTIVE_SETS, opt.network_integrator == "bdf2",
+                _REFINE, _REFINE_ERROR, pert is not None, *arrs, rec_every, *recs, stiffness, counts, ri,
             )  # fmt: skip
             x = u[:n]
         else:
@@ -242,13 +244,23 @@ def _run_network(
         raise AssertionError(f"internal: recorded {ri} of {n_rec} samples")
     rec["iterations"][1:] = rec_every
     if implicit:
-        rec["_stats"] = {"linear_solves": int(counts[0]), "unsettled_steps": int(counts[1])}
+        rec["_stats"] = {
+            "linear_solves": int(counts[0]),
+            "unsettled_steps": int(counts[1]),
+            "refined_steps": int(counts[2]),
+        }
     rec["_certified"] = certified
     return rec
 
 
 #: Linear solves per implicit step before the active-set search gives up (keeps the last solve).
 _MAX_ACTIVE_SETS = 8
+#: An implicit step that starts with the network's error ‖e‖∞ above _REFINE_ERROR is split into
+#: _REFINE substeps. Tracking a feasible QP keeps ‖e‖∞ near 1e-3 (at most 0.03 on the pentagram);
+#: where the QP is infeasible η runs away, ‖e‖∞ reaches 0.1–30, and the trajectory depends on
+#: the step far more (200 µs steps were 7e-2 rad off a 2 µs run there, 50 µs ones 1e-3).
+_REFINE = 4
+_REFINE_ERROR = 0.05
 
 
 def _network_blocks(starts: np.ndarray, W: np.ndarray, perturbed: bool) -> tuple[np.ndarray, np.ndarray]:
