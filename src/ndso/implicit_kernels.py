@@ -201,7 +201,7 @@ def network_run_implicit(
     record_every, rec_t, rec_q, rec_dq, rec_ddq, rec_rd, rec_r, rec_lo, rec_hi, rec_res, rec_err, rec_crossed,
     rec_cert, stiffness, counts, rec_idx,
 ):  # fmt: skip
-    """Advance steps i0 … i1−1 (time i·dt) by backward Euler; record every ``record_every`` steps.
+    """Advance steps i0 … i1−1 (time i·dt) by BDF2 (``bdf2``) or backward Euler; record every ``record_every`` steps.
 
     u = [x; η] (N = n + m,), ``act`` (N,) the active set carried between steps, ``acc_prev`` (n,)
     θ̈ one step back (NaN at the start: no extrapolation), ``h_last`` (1,) the last (sub)step
