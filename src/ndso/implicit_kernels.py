@@ -29,7 +29,6 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .robot.kernels import multi_kinematics_into
 from .scheme_kernels import qp_terms
 from .simulate_kernels import held_kinematics, path_at, record_sample
 
@@ -191,7 +190,7 @@ def lvi_data(W, J, d, h, lo, hi, varpi, rlo, rhi, M, qv, ulo, uhi):
 def network_run_implicit(
     a, alpha, d_dh, offset, bases, starts,  # kinematics
     q, dq, u, u_prev, acc_prev, act, h_last, q_ref,  # state (updated in place)
-    f_k, J_k, Jd, q_kin, J,  # held kinematics (updated in place)
+    f_k, J_k, Jd, q_kin, t_kin, J,  # held kinematics (updated in place)
     i0, i1, last_chunk, dt, kin_every,  # steps [i0, i1)
     node_dt, R, dR, ddR,  # path nodes
     alpha_s, beta_s, rho_p, rho_v, repetitive, limits, lam_v, lam_p, vartheta, brake, varpi,
@@ -199,7 +198,7 @@ def network_run_implicit(
     W, rlo, rhi, bidx, bstart, gamma, max_sets, bdf2, refine, refine_error,
     perturbed, D_amp, D_idx, S_amp, S_idx,
     record_every, rec_t, rec_q, rec_dq, rec_ddq, rec_rd, rec_r, rec_lo, rec_hi, rec_res, rec_err, rec_crossed,
-    rec_cert, stiffness, counts, rec_idx,
+    rec_cert, counts, rec_idx,
 ):  # fmt: skip
     """Advance steps i0 … i1−1 (time i·dt) by BDF2 (``bdf2``) or backward Euler; record every ``record_every`` steps.
 
@@ -250,17 +249,15 @@ def network_run_implicit(
     f_exact = np.empty(m)
     J_tmp = np.zeros((m, n))
     Jd_tmp = np.zeros((m, n))
-    Jd_sub = np.zeros((m, n))
     zs = np.empty((n, 3))
     os_ = np.empty((n, 3))
     Ts = np.empty((4, 4))
     tmps = np.empty((4, 4))
     # the QP data at t_i0 and the state, for the first record and the first active-set guess
     t = i0 * dt
-    phase = i0 % kin_every
     held_kinematics(
-        a, alpha, d_dh, offset, bases, starts, q, dq, phase, phase * dt, f_k, J_k, Jd, q_kin, J, f, rlo, rhi,
-        gamma, stiffness, zs, os_, Ts, tmps,
+        a, alpha, d_dh, offset, bases, starts, q, dq, t, i0 % kin_every == 0, f_k, J_k, Jd, q_kin, t_kin, J, f, rlo,
+        rhi, zs, os_, Ts, tmps,
     )  # fmt: skip
     path_at(t, node_dt, R, dR, ddR, rd, drd, ddrd)
     crossed = qp_terms(
@@ -301,19 +298,14 @@ def network_run_implicit(
                 a_pred = acc[j] + omega * (acc[j] - acc_prev[j])
                 qp[j] = q[j] + hs * dq[j] + hs * hs / 6.0 * (2.0 * acc[j] + a_pred)
                 dqp[j] = dq[j] + 0.5 * hs * (acc[j] + a_pred)
-            if sub == k_sub - 1:  # at the step's end: the held kinematics' own schedule
-                phase = (i + 1) % kin_every
-                held_kinematics(
-                    a, alpha, d_dh, offset, bases, starts, qp, dqp, phase, phase * dt, f_k, J_k, Jd, q_kin, J, f,
-                    rlo, rhi, gamma, stiffness, zs, os_, Ts, tmps,
-                )  # fmt: skip
-                Jd_use = Jd
-            else:  # inside a refined step: exact kinematics, the held ones untouched
-                multi_kinematics_into(a, alpha, d_dh, offset, bases, starts, qp, dqp, f, J, Jd_sub, zs, os_, Ts, tmps)
-                Jd_use = Jd_sub
+            # exact kinematics on the held schedule, and at every substep of a refined step
+            held_kinematics(
+                a, alpha, d_dh, offset, bases, starts, qp, dqp, tn, k_sub > 1 or (i + 1) % kin_every == 0, f_k, J_k,
+                Jd, q_kin, t_kin, J, f, rlo, rhi, zs, os_, Ts, tmps,
+            )  # fmt: skip
             path_at(tn, node_dt, R, dR, ddR, rd, drd, ddrd)
             crossed = qp_terms(
-                qp, dqp, q_ref, f, J, Jd_use, rd, drd, ddrd, alpha_s, beta_s, rho_p, rho_v, repetitive, limits,
+                qp, dqp, q_ref, f, J, Jd, rd, drd, ddrd, alpha_s, beta_s, rho_p, rho_v, repetitive, limits,
                 lam_v, lam_p, vartheta, brake, varpi, qmin, qmax, dqmin, dqmax, ddqmin, ddqmax, dvec, h, lo, hi,
                 rlo, rhi,
             )  # fmt: skip

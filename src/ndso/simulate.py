@@ -194,10 +194,11 @@ def _run_network(
         arrs = pert.arrays()
     q, dq = task.q0.copy(), task.dq0.copy()
     x, eta = np.zeros(n), np.zeros(m)
-    held = (np.empty(m), np.zeros((m, n)), np.zeros((m, n)), q.copy(), np.zeros((m, n)))  # f_k, J_k, J̇, q_kin, J
+    # held kinematics: f_k, J_k, J̇ at (q_kin, t_kin), and the current J
+    held = (np.empty(m), np.zeros((m, n)), np.zeros((m, n)), q.copy(), np.zeros(1), np.zeros((m, n)))
     rec = _alloc(n_rec, n, m)
     W = settings.weight_matrix(n)
-    struct = structure(W, held[4], sys.starts)
+    struct = structure(W, held[-1], sys.starts)
     certified = np.zeros(n_rec, dtype=np.bool_)
     stiffness = np.zeros(1)
     recs = (
@@ -222,7 +223,7 @@ def _run_network(
             ri = network_run_implicit(
                 *sys.kernel_arrays(), q, dq, u, u_prev, acc_prev, act, h_last, task.q0, *held, *common, W,
                 struct[2], struct[3], bidx, bstart, slv.gamma, _MAX_ACTIVE_SETS, opt.network_integrator == "bdf2",
-                _REFINE, _REFINE_ERROR, pert is not None, *arrs, rec_every, *recs, stiffness, counts, ri,
+                _REFINE, _REFINE_ERROR, pert is not None, *arrs, rec_every, *recs, counts, ri,
             )  # fmt: skip
             x = u[:n]
         else:

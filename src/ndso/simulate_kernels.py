@@ -22,7 +22,7 @@ from numba import njit
 from .robot.kernels import multi_kinematics_into
 from .scheme_kernels import network_field, perturbation_field, qp_terms
 
-__all__ = ["network_run", "certify_feasible", "held_kinematics", "path_at", "record_sample"]
+__all__ = ["network_run", "certify_feasible", "held_kinematics", "raise_stiffness", "path_at", "record_sample"]
 
 
 @njit(cache=True)
@@ -72,38 +72,45 @@ def certify_feasible(x, J, h, lo, hi, starts):
 
 @njit(cache=True)
 def held_kinematics(
-    a, alpha, d_dh, offset, bases, starts, q, dq, phase, tau, f_k, J_k, Jd, q_kin, J, f, rlo, rhi, gamma, stiffness,
-    zs, os_, Ts, tmps
+    a, alpha, d_dh, offset, bases, starts, q, dq, t, exact, f_k, J_k, Jd, q_kin, t_kin, J, f, rlo, rhi, zs, os_, Ts,
+    tmps,
 ):  # fmt: skip
-    """f and J at (q, dq) into ``f``, ``J``: exact when ``phase`` = 0, else expanded from the last exact ones.
+    """f and J at (q, dq) and time t [s] into ``f``, ``J``: exact, or expanded from the last exact ones.
 
-    At ``phase`` = 0 the exact f, J, J̇ go to f_k, J_k, Jd, q is kept in q_kin and ``stiffness[0]``
-    is raised to γ(2 + ‖J_k‖_F²) (per arm). Otherwise, ``tau`` [s] after that evaluation,
-    J ≈ J_k + τ J̇_k and f ≈ f_k + (J_k + ½τ J̇_k)(q − q_kin), J̇ held.
+    With ``exact`` the exact f, J, J̇ go to f_k, J_k, Jd, and (q, t) to q_kin, t_kin[0].
+    Otherwise, τ = t − t_kin[0] after that evaluation, J ≈ J_k + τ J̇_k and
+    f ≈ f_k + (J_k + ½τ J̇_k)(q − q_kin), J̇ held.
     """
     m = f.shape[0]
     n = q.shape[0]
-    if phase == 0:
+    if exact:
         multi_kinematics_into(a, alpha, d_dh, offset, bases, starts, q, dq, f_k, J_k, Jd, zs, os_, Ts, tmps)
         for j in range(n):
             q_kin[j] = q[j]
-        for arm in range(starts.shape[0] - 1):
-            fro = 0.0
-            for r in range(3 * arm, 3 * arm + 3):
-                for j in range(rlo[r], rhi[r]):
-                    fro += J_k[r, j] * J_k[r, j]
-            stiffness[0] = max(stiffness[0], gamma * (2.0 + fro))
+        t_kin[0] = t
         for r in range(m):
             f[r] = f_k[r]
             for j in range(rlo[r], rhi[r]):
                 J[r, j] = J_k[r, j]
     else:
+        tau = t - t_kin[0]
         for r in range(m):
             s = f_k[r]
             for j in range(rlo[r], rhi[r]):
                 J[r, j] = J_k[r, j] + tau * Jd[r, j]
                 s += (J_k[r, j] + 0.5 * tau * Jd[r, j]) * (q[j] - q_kin[j])
             f[r] = s
+
+
+@njit(cache=True)
+def raise_stiffness(J, starts, rlo, rhi, gamma, stiffness):
+    """Raise ``stiffness[0]`` to γ(2 + ‖J_k‖_F²) over the arms k: a bound of the network's fastest rate."""
+    for arm in range(starts.shape[0] - 1):
+        fro = 0.0
+        for r in range(3 * arm, 3 * arm + 3):
+            for j in range(rlo[r], rhi[r]):
+                fro += J[r, j] * J[r, j]
+        stiffness[0] = max(stiffness[0], gamma * (2.0 + fro))
 
 
 @njit(cache=True)
@@ -171,6 +178,7 @@ def network_run(
     J_k,
     Jd,
     q_kin,
+    t_kin,
     J,  # held kinematics (updated in place)
     i0,
     i1,
@@ -260,11 +268,13 @@ def network_run(
     end = i1 + 1 if last_chunk else i1
     for i in range(i0, end):
         t = i * dt
-        phase = i % kin_every
+        exact = i % kin_every == 0
         held_kinematics(
-            a, alpha, d_dh, offset, bases, starts, q, dq, phase, phase * dt, f_k, J_k, Jd, q_kin, J, f, rlo, rhi,
-            gamma, stiffness, zs, os_, Ts, tmps,
+            a, alpha, d_dh, offset, bases, starts, q, dq, t, exact, f_k, J_k, Jd, q_kin, t_kin, J, f, rlo, rhi, zs,
+            os_, Ts, tmps,
         )  # fmt: skip
+        if exact:
+            raise_stiffness(J_k, starts, rlo, rhi, gamma, stiffness)
         path_at(t, node_dt, R, dR, ddR, rd, drd, ddrd)
         crossed = qp_terms(
             q,
