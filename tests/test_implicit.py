@@ -37,7 +37,7 @@ def _tight_qp(seed):
     return type(qp)(qp.W, qp.d, qp.C, qp.h, lo, hi, 0, qp.blocks)
 
 
-def _step(u, u_hist, M, G, qv, ulo, uhi, dS, h, idx, act=None):
+def _step(u, u_hist, M, dD, qv, ulo, uhi, dS, h, idx, act=None):
     L = idx.shape[0]
     act = np.zeros(L, np.int64) if act is None else act
     scratch = (np.empty(L, np.int64), np.empty((L, L)), np.empty((L, L)), np.empty((L, L)))
@@ -45,7 +45,7 @@ def _step(u, u_hist, M, G, qv, ulo, uhi, dS, h, idx, act=None):
     a_new, K, Ml, Gl = scratch
     c, rhs, u_old, piv = vecs
     return implicit_network_step(
-        u, u_hist, M, G, qv, ulo, uhi, dS, h, GAMMA, idx, L, act, a_new, K, Ml, Gl, c, rhs, u_old, piv, 8
+        u, u_hist, M, dD, qv, ulo, uhi, dS, h, GAMMA, idx, L, act, a_new, K, Ml, Gl, c, rhs, u_old, piv, 8
     ), act
 
 
@@ -67,12 +67,13 @@ def test_step_solves_the_piecewise_linear_step_equation(seed):
     qp = _tight_qp(seed)
     M, qv, ulo, uhi = _lvi(qp)
     N = M.shape[0]
-    G = np.eye(N) + M.T + 0.1 * rng.uniform(-0.5, 0.5, (N, N))  # a perturbed gain, dense
+    dD = 0.1 * rng.uniform(-0.5, 0.5, (N, N))  # a perturbation ΔD: the gain is dense
+    G = np.eye(N) + M.T + dD
     dS = 0.1 * rng.uniform(-0.5, 0.5, N)
     u = rng.normal(size=N)
     u0 = u.copy()
     h = 2e-4
-    (err, solves), act = _step(u, u0, M, G, qv, ulo, uhi, dS, h, np.arange(N, dtype=np.int64))
+    (err, solves), act = _step(u, u0, M, dD, qv, ulo, uhi, dS, h, np.arange(N, dtype=np.int64))
     e = np.clip(u - (M @ u + qv), ulo, uhi) - u
     np.testing.assert_allclose(u, u0 + h * (GAMMA * G @ e + dS), rtol=0, atol=1e-9 * np.abs(u).max())
     assert err == pytest.approx(np.abs(e).max(), rel=1e-9)
@@ -88,11 +89,11 @@ def test_fixed_point_of_the_step_is_the_qp_solution():
     qp = _tight_qp(4)
     M, qv, ulo, uhi = _lvi(qp)
     N = M.shape[0]
-    G = np.eye(N) + M.T
+    no_dD = np.zeros((N, N))
     u = np.zeros(N)
     act = None
     for _ in range(100):
-        (err, _), act = _step(u, u.copy(), M, G, qv, ulo, uhi, np.zeros(N), 1.0, np.arange(N, dtype=np.int64), act)
+        (err, _), act = _step(u, u.copy(), M, no_dD, qv, ulo, uhi, np.zeros(N), 1.0, np.arange(N, dtype=np.int64), act)
     assert err < 1e-10
     x = get_solver("exact").solve(qp).x
     np.testing.assert_allclose(u[:14], x, atol=1e-8)
@@ -105,11 +106,11 @@ def test_arm_blocks_give_the_same_step_as_the_whole():
     qp = _tight_qp(9)
     M, qv, ulo, uhi = _lvi(qp)
     N = M.shape[0]
-    G = np.eye(N) + M.T
+    no_dD = np.zeros((N, N))
     u0 = rng.normal(size=N)
     whole = u0.copy()
-    _step(whole, u0, M, G, qv, ulo, uhi, np.zeros(N), 2e-4, np.arange(N, dtype=np.int64))
+    _step(whole, u0, M, no_dD, qv, ulo, uhi, np.zeros(N), 2e-4, np.arange(N, dtype=np.int64))
     parts = u0.copy()
     for idx in (np.r_[0:7, 14:17], np.r_[7:14, 17:20]):
-        _step(parts, u0, M, G, qv, ulo, uhi, np.zeros(N), 2e-4, idx.astype(np.int64))
+        _step(parts, u0, M, no_dD, qv, ulo, uhi, np.zeros(N), 2e-4, idx.astype(np.int64))
     np.testing.assert_allclose(parts, whole, rtol=1e-10, atol=1e-10)

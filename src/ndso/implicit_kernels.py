@@ -101,14 +101,15 @@ def _active_set(u, M, qv, ulo, uhi, idx, L, act):
 
 @njit(cache=True)
 def implicit_network_step(
-    u, u_hist, M, G, qv, ulo, uhi, dS, h, gamma, idx, L, act, act_new, K, Ml, Gl, c, rhs, u_old, piv, max_sets
+    u, u_hist, M, dD, qv, ulo, uhi, dS, h, gamma, idx, L, act, act_new, K, Ml, Gl, c, rhs, u_old, piv, max_sets
 ):
     """Solve u⁺ = u_hist + h (γ G e(u⁺) + ΔS) on the block ``idx[:L]`` of u (u⁺ into u).
 
     Backward Euler is u_hist = u, h the step; BDF2 is u_hist = (4u − u⁻)/3 and ⅔ of the step.
 
-    ``M`` (N, N) is the LVI matrix, ``G`` (N, N) the field's gain I + Mᵀ + ΔD, ``qv`` the LVI
-    vector, ``ulo``/``uhi`` the bounds of Ω and ``dS`` the additive perturbation, all at t + h;
+    ``M`` (N, N) is the LVI matrix, ``dD`` (N, N) the perturbation ΔD of the gain G = I + Mᵀ + ΔD,
+    ``qv`` the LVI vector, ``ulo``/``uhi`` the bounds of Ω and ``dS`` the additive perturbation,
+    all at t + h;
     ``act`` holds the active-set guess on entry and the set at u⁺ on return. Scratch: act_new,
     c, rhs, u_old (L,), K, Ml, Gl (L, L), piv (L,). Returns (‖e(u⁺)‖∞ on the block, number of
     linear solves); solves = max_sets + 1 means the active set did not settle (the last solve
@@ -120,7 +121,8 @@ def implicit_network_step(
         u_old[a] = u_hist[i]
         for b in range(L):
             Ml[a, b] = M[i, idx[b]]
-            Gl[a, b] = hg * G[i, idx[b]]
+            Gl[a, b] = hg * (M[idx[b], i] + dD[i, idx[b]])
+        Gl[a, a] += hg
     solves = 0
     err = 0.0
     for _ in range(max_sets):
@@ -227,7 +229,7 @@ def network_run_implicit(
     qp = np.empty(n)
     dqp = np.empty(n)
     M = np.empty((N, N))
-    G = np.empty((N, N))
+    dD = np.zeros((N, N))  # ΔD(t) of (62); stays zero for (61)
     qv = np.empty(N)
     ulo = np.empty(N)
     uhi = np.empty(N)
@@ -310,17 +312,13 @@ def network_run_implicit(
                 rlo, rhi,
             )  # fmt: skip
             lvi_data(W, J, dvec, h, lo, hi, varpi, rlo, rhi, M, qv, ulo, uhi)
-            for r in range(N):
-                for s in range(N):
-                    G[r, s] = M[s, r]
-                G[r, r] += 1.0
             if perturbed:
                 for kw in range(1, 6):
                     waves[kw] = np.sin(kw * tn)
                     waves[6 + kw] = np.cos(kw * tn)
                 for r in range(N):
                     for s in range(N):
-                        G[r, s] += D_amp[r, s] * waves[D_idx[r, s]]
+                        dD[r, s] = D_amp[r, s] * waves[D_idx[r, s]]
                     dS[r] = S_amp[r] * waves[S_idx[r]]
             # variable-step BDF2 once a step back is known and the step grows at most 2× (its
             # zero-stability bound is 1 + √2), backward Euler otherwise
@@ -342,7 +340,7 @@ def network_run_implicit(
                 for kk in range(L):
                     act_b[kk] = act[idx[kk]]
                 e_b, solves = implicit_network_step(
-                    u, u_hist, M, G, qv, ulo, uhi, dS, heff, gamma, idx, L, act_b, act_new, K, Ml, Gl, c, rhs,
+                    u, u_hist, M, dD, qv, ulo, uhi, dS, heff, gamma, idx, L, act_b, act_new, K, Ml, Gl, c, rhs,
                     u_old, piv, max_sets,
                 )  # fmt: skip
                 for kk in range(L):
