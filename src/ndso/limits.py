@@ -10,9 +10,10 @@ import numpy as np
 from ._validate import finite_array
 from .exceptions import LimitError
 
-__all__ = ["JointLimits"]
+__all__ = ["JointLimits", "LIMIT_FIELDS"]
 
-_FIELDS = (
+#: the six bound vectors of a JointLimits, in constructor order (also the keys of its files)
+LIMIT_FIELDS = (
     "angle_lower",
     "angle_upper",
     "velocity_lower",
@@ -41,7 +42,7 @@ class JointLimits:
 
     def __post_init__(self) -> None:
         n = None
-        for f in _FIELDS:
+        for f in LIMIT_FIELDS:
             arr = finite_array(f"{f} of arm {self.name!r}", getattr(self, f))
             if arr.ndim != 1:
                 raise LimitError(f"{f} of arm {self.name!r} must be a vector, got shape {arr.shape}")
@@ -93,16 +94,16 @@ class JointLimits:
     @classmethod
     def from_dict(cls, data: dict, name: str = "arm") -> JointLimits:
         """From a mapping with the six field names as keys (lists of numbers)."""
-        missing = [f for f in _FIELDS if f not in data]
+        missing = [f for f in LIMIT_FIELDS if f not in data]
         if missing:
             raise LimitError(f"limits of arm {name!r} miss {', '.join(missing)}")
-        unknown = sorted(set(data) - set(_FIELDS))
+        unknown = sorted(set(data) - set(LIMIT_FIELDS))
         if unknown:
-            raise LimitError(f"limits of arm {name!r}: unknown keys {unknown}; valid: {', '.join(_FIELDS)}")
-        return cls(*(data[f] for f in _FIELDS), name=name)
+            raise LimitError(f"limits of arm {name!r}: unknown keys {unknown}; valid: {', '.join(LIMIT_FIELDS)}")
+        return cls(*(data[f] for f in LIMIT_FIELDS), name=name)
 
     def to_dict(self) -> dict[str, list[float]]:
-        return {f: getattr(self, f).tolist() for f in _FIELDS}
+        return {f: getattr(self, f).tolist() for f in LIMIT_FIELDS}
 
     @property
     def n_joints(self) -> int:
@@ -111,7 +112,7 @@ class JointLimits:
     @staticmethod
     def concatenate(parts: Sequence[JointLimits], name: str = "stacked") -> JointLimits:
         """Stack the limits of several arms in order (the NDSO combined limits (50)–(52))."""
-        return JointLimits(*(np.concatenate([getattr(p, f) for p in parts]) for f in _FIELDS), name=name)
+        return JointLimits(*(np.concatenate([getattr(p, f) for p in parts]) for f in LIMIT_FIELDS), name=name)
 
     def check_state(self, q: object, dq: object | None = None, margin: float = 0.0) -> None:
         """Raise :class:`LimitError` naming the arm and joint if ``q`` (or ``dq``) is outside.

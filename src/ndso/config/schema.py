@@ -6,6 +6,7 @@ import math
 
 from .._expr import number
 from ..exceptions import ConfigError
+from ..limits import LIMIT_FIELDS
 from .loader import Located, located_error
 
 __all__ = ["validate_experiment", "TOP_KEYS", "PATH_SHAPES"]
@@ -51,14 +52,6 @@ SIMULATION_KEYS = {
     "path_node_dt": "pos",
 }
 SOLVER_KEYS = {"name": "str", "gamma": "pos", "backend": "str", "rcond": "pos", "seed": "nonnegint"}
-LIMIT_KEYS = (
-    "angle_lower",
-    "angle_upper",
-    "velocity_lower",
-    "velocity_upper",
-    "acceleration_lower",
-    "acceleration_upper",
-)
 PATH_SHAPES = {
     "pentagram": {"radius": "pos", "duration": "pos", "u_axis": "vec3", "v_axis": "vec3"},
     "number47": {"height": "pos", "duration": "pos", "u_axis": "vec3", "v_axis": "vec3"},
@@ -198,9 +191,9 @@ def validate_experiment(root: Located) -> dict:
     else:
 
         def one(v: Located, arm: str) -> dict:
-            spec = dict.fromkeys(LIMIT_KEYS, "numvec")
+            spec = dict.fromkeys(LIMIT_FIELDS, "numvec")
             d = _typed_mapping(v, spec, f"limits.{arm}")
-            miss = [k for k in LIMIT_KEYS if k not in d]
+            miss = [k for k in LIMIT_FIELDS if k not in d]
             if miss:
                 raise located_error(v, f"limits.{arm} misses {', '.join(miss)}")
             return d
