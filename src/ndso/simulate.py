@@ -18,6 +18,7 @@ from .scheme import QP, SchemeSettings, build_qp, scheme_args
 from .scheme_kernels import qp_terms, structure
 from .simulate_kernels import network_run
 from .solvers import Solver, get_solver, is_infeasible
+from .solvers.lvi_pdnn import perturbation_arrays
 from .task import Task
 
 __all__ = ["simulate", "SimulationOptions", "Progress"]
@@ -188,10 +189,7 @@ def _run_network(
     R, dR, ddR = task.sample_paths(np.arange(n_nodes) * node_dt)
     lim = task.stacked_limits
     pert = slv.perturbation(n + m)  # type: ignore[attr-defined]
-    if pert is None:
-        arrs = (np.zeros((1, 1)), np.ones((1, 1), np.int64), np.zeros(1), np.ones(1, np.int64))  # unused
-    else:
-        arrs = pert.arrays()
+    parr = perturbation_arrays(pert)  # (perturbed, ΔD and ΔS tables)
     q, dq = task.q0.copy(), task.dq0.copy()
     x, eta = np.zeros(n), np.zeros(m)
     # held kinematics: f_k, J_k, J̇ at (q_kin, t_kin), and the current J
@@ -223,13 +221,13 @@ def _run_network(
             ri = network_run_implicit(
                 *sys.kernel_arrays(), q, dq, u, u_prev, acc_prev, act, h_last, task.q0, *held, *common, W,
                 struct[2], struct[3], bidx, bstart, slv.gamma, _MAX_ACTIVE_SETS, opt.network_integrator == "bdf2",
-                _REFINE, _REFINE_ERROR, pert is not None, *arrs, rec_every, *recs, counts, ri,
+                _REFINE, _REFINE_ERROR, *parr, rec_every, *recs, counts, ri,
             )  # fmt: skip
             x = u[:n]
         else:
             ri = network_run(
                 *sys.kernel_arrays(), q, dq, x, eta, task.q0, *held, *common, W, *struct, slv.gamma,  # type: ignore[attr-defined]
-                pert is not None, *arrs, rec_every, *recs, stiffness, ri,
+                *parr, rec_every, *recs, stiffness, ri,
             )  # fmt: skip
             if dt * stiffness[0] >= 2.0:
                 raise ConfigError(

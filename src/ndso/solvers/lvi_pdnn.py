@@ -25,10 +25,26 @@ def network_step_size(gamma: float, W: np.ndarray, C: np.ndarray, safety: float 
 
 
 @njit(cache=True)
-def network_relax(W, w_diag, diag, C, rlo, rhi, clo, chi, d, h, lo, hi, varpi, gamma, dt, tol, max_steps, x, eta):
-    """Integrate (61) on a frozen QP from (x, eta) until ‖e‖∞ ≤ tol·(1 + ‖u‖∞); returns (steps, ‖e‖∞).
+def _state_scale(x, eta):
+    """max(1, ‖u‖∞) for u = [x; η]."""
+    scale = 1.0
+    for i in range(x.shape[0]):
+        scale = max(scale, abs(x[i]))
+    for r in range(eta.shape[0]):
+        scale = max(scale, abs(eta[r]))
+    return scale
 
-    The tolerance is relative to the state because round-off alone leaves ‖e‖ ≈ 1e-16·‖u‖.
+
+@njit(cache=True)
+def network_relax(
+    W, w_diag, diag, C, rlo, rhi, clo, chi, d, h, lo, hi, varpi, gamma, dt, tol, max_steps, x, eta, perturbed, D_amp,
+    D_idx, S_amp, S_idx,
+):  # fmt: skip
+    """Integrate (61), or (62) if ``perturbed``, on a frozen QP from (x, eta) by explicit Euler.
+
+    Returns (steps, ‖e‖∞ / max(1, ‖u‖∞)). (61) stops once ‖e‖∞ ≤ tol·max(1, ‖u‖∞): the tolerance
+    is relative to the state because round-off alone leaves ‖e‖ ≈ 1e-16·‖u‖. (62) never settles
+    (ΔS keeps pushing it), so it runs all ``max_steps``; network time starts at 0.
     """
     n = x.shape[0]
     m = eta.shape[0]
@@ -36,29 +52,33 @@ def network_relax(W, w_diag, diag, C, rlo, rhi, clo, chi, d, h, lo, hi, varpi, g
     e_eta = np.empty(m)
     dx = np.empty(n)
     deta = np.empty(m)
+    waves = np.empty(12)
     err = 0.0
     for k in range(max_steps):
         err = network_field(
             x, eta, W, w_diag, diag, C, rlo, rhi, clo, chi, d, h, lo, hi, varpi, gamma, e_x, e_eta, dx, deta
         )
-        if k % 64 == 0 or err <= tol:
-            scale = 1.0
-            for i in range(n):
-                scale = max(scale, abs(x[i]))
-            for r in range(m):
-                scale = max(scale, abs(eta[r]))
+        if perturbed:
+            perturbation_field(k * dt, gamma, e_x, e_eta, D_amp, D_idx, S_amp, S_idx, waves, dx, deta)
+        elif k % 64 == 0 or err <= tol:
+            scale = _state_scale(x, eta)
             if err <= tol * scale:
                 return k, err / scale
         for i in range(n):
             x[i] += dt * dx[i]
         for r in range(m):
             eta[r] += dt * deta[r]
-    scale = 1.0
-    for i in range(n):
-        scale = max(scale, abs(x[i]))
-    for r in range(m):
-        scale = max(scale, abs(eta[r]))
-    return max_steps, err / scale
+    return max_steps, err / _state_scale(x, eta)
+
+
+def perturbation_arrays(pert: Perturbation | None) -> tuple:
+    """``(perturbed, D_amp, D_idx, S_amp, S_idx)`` as the compiled kernels take them.
+
+    Without a perturbation the arrays are small placeholders the kernels never read.
+    """
+    if pert is None:
+        return False, np.zeros((1, 1)), np.ones((1, 1), np.int64), np.zeros(1), np.ones(1, np.int64)
+    return (True, *pert.arrays())
 
 
 class LVIPDNNSolver(Solver):
@@ -100,7 +120,7 @@ class LVIPDNNSolver(Solver):
         x, eta, dt, (wd, dg, rlo, rhi, clo, chi) = self._start(qp, warm_start)
         steps, err = network_relax(
             qp.W, wd, dg, qp.C, rlo, rhi, clo, chi, qp.d, qp.h, qp.lower, qp.upper, VARPI, self.gamma, dt, self.tol,
-            self.max_steps, x, eta,
+            self.max_steps, x, eta, *perturbation_arrays(None),
         )  # fmt: skip
         x_box = np.clip(x, qp.lower, qp.upper)
         converged = err <= self.tol
@@ -160,50 +180,9 @@ class PerturbedLVIPDNNSolver(LVIPDNNSolver):
         """Integrate (62) over 1 ms of network time on a frozen QP and report the end state."""
         x, eta, dt, (wd, dg, rlo, rhi, clo, chi) = self._start(qp, warm_start)
         steps = int(np.ceil(1e-3 / dt))
-        _perturbed_relax(
-            qp.W, wd, dg, qp.C, rlo, rhi, clo, chi, qp.d, qp.h, qp.lower, qp.upper, VARPI, self.gamma, dt, steps,
-            x, eta, *self.perturbation(qp.n_vars + qp.n_eq).arrays(),
+        network_relax(
+            qp.W, wd, dg, qp.C, rlo, rhi, clo, chi, qp.d, qp.h, qp.lower, qp.upper, VARPI, self.gamma, dt, 0.0, steps,
+            x, eta, *perturbation_arrays(self.perturbation(qp.n_vars + qp.n_eq)),
         )  # fmt: skip
         x_box = np.clip(x, qp.lower, qp.upper)
         return QPSolution(x_box, eta, steps, False, qp.kkt_residual(x_box, eta), "ok")
-
-
-@njit(cache=True)
-def _perturbed_relax(
-    W,
-    w_diag,
-    diag,
-    C,
-    rlo,
-    rhi,
-    clo,
-    chi,
-    d,
-    h,
-    lo,
-    hi,
-    varpi,
-    gamma,
-    dt,
-    steps,
-    x,
-    eta,
-    D_amp,
-    D_idx,
-    S_amp,
-    S_idx,
-):
-    n = x.shape[0]
-    m = eta.shape[0]
-    e_x = np.empty(n)
-    e_eta = np.empty(m)
-    dx = np.empty(n)
-    deta = np.empty(m)
-    waves = np.empty(12)
-    for k in range(steps):
-        network_field(x, eta, W, w_diag, diag, C, rlo, rhi, clo, chi, d, h, lo, hi, varpi, gamma, e_x, e_eta, dx, deta)
-        perturbation_field(k * dt, gamma, e_x, e_eta, D_amp, D_idx, S_amp, S_idx, waves, dx, deta)
-        for i in range(n):
-            x[i] += dt * dx[i]
-        for r in range(m):
-            eta[r] += dt * deta[r]
