@@ -120,7 +120,7 @@ def test_implicit_network_integration_matches_the_fine_step_reference(network_ru
     assert np.max(np.abs(fast.ddq - network_run.ddq)) < 1e-2
     assert np.max(np.abs(fast.dq - network_run.dq)) < 1e-4
     stats = fast.config["network_integration"]
-    assert stats["unsettled_steps"] == 0 and stats["linear_solves"] >= 2 * 4.0 / options.network_dt
+    assert stats["unsettled_steps"] == 0 and stats["linear_solves"] >= 2 * TASK.duration / options.network_dt
 
 
 def test_implicit_integration_refines_where_the_qp_is_infeasible():

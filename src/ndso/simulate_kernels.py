@@ -163,78 +163,18 @@ def record_sample(
 
 @njit(cache=True)
 def network_run(
-    a,
-    alpha,
-    d_dh,
-    offset,
-    bases,
-    starts,  # kinematics
-    q,
-    dq,
-    x,
-    eta,
-    q_ref,  # state (updated in place)
-    f_k,
-    J_k,
-    Jd,
-    q_kin,
-    t_kin,
-    J,  # held kinematics (updated in place)
-    i0,
-    i1,
-    last_chunk,
-    dt,
-    kin_every,  # micro-steps [i0, i1)
-    node_dt,
-    R,
-    dR,
-    ddR,  # path nodes
-    alpha_s,
-    beta_s,
-    rho_p,
-    rho_v,
-    repetitive,
-    limits,
-    lam_v,
-    lam_p,
-    vartheta,
-    brake,
-    varpi,
-    qmin,
-    qmax,
-    dqmin,
-    dqmax,
-    ddqmin,
-    ddqmax,
-    W,
-    w_diag,
-    diag,
-    rlo,
-    rhi,
-    clo,
-    chi,
-    gamma,
-    perturbed,
-    D_amp,
-    D_idx,
-    S_amp,
-    S_idx,
-    record_every,
-    rec_t,
-    rec_q,
-    rec_dq,
-    rec_ddq,
-    rec_rd,
-    rec_r,
-    rec_lo,
-    rec_hi,
-    rec_res,
-    rec_err,
-    rec_crossed,
-    rec_cert,
-    stiffness,
-    rec_idx,
-):
+    a, alpha, d_dh, offset, bases, starts,  # kinematics
+    q, dq, x, eta, q_ref,  # state (updated in place)
+    f_k, J_k, Jd, q_kin, t_kin, J,  # held kinematics (updated in place)
+    i0, i1, last_chunk, dt, kin_every,  # micro-steps [i0, i1)
+    node_dt, R, dR, ddR,  # path nodes
+    alpha_s, beta_s, rho_p, rho_v, repetitive, limits, lam_v, lam_p, vartheta, brake, varpi,
+    qmin, qmax, dqmin, dqmax, ddqmin, ddqmax,  # scheme (see scheme_args)
+    W, w_diag, diag, rlo, rhi, clo, chi, gamma,
+    perturbed, D_amp, D_idx, S_amp, S_idx,
+    record_every, rec_t, rec_q, rec_dq, rec_ddq, rec_rd, rec_r, rec_lo, rec_hi, rec_res, rec_err, rec_crossed,
+    rec_cert, stiffness, rec_idx,
+):  # fmt: skip
     """Advance micro-steps i0 … i1−1 (time i·dt); record every ``record_every`` steps.
 
     Returns the next free record index. On the last chunk the state at i1 is recorded too.
@@ -277,39 +217,9 @@ def network_run(
             raise_stiffness(J_k, starts, rlo, rhi, gamma, stiffness)
         path_at(t, node_dt, R, dR, ddR, rd, drd, ddrd)
         crossed = qp_terms(
-            q,
-            dq,
-            q_ref,
-            f,
-            J,
-            Jd,
-            rd,
-            drd,
-            ddrd,
-            alpha_s,
-            beta_s,
-            rho_p,
-            rho_v,
-            repetitive,
-            limits,
-            lam_v,
-            lam_p,
-            vartheta,
-            brake,
-            varpi,
-            qmin,
-            qmax,
-            dqmin,
-            dqmax,
-            ddqmin,
-            ddqmax,
-            dvec,
-            h,
-            lo,
-            hi,
-            rlo,
-            rhi,
-        )
+            q, dq, q_ref, f, J, Jd, rd, drd, ddrd, alpha_s, beta_s, rho_p, rho_v, repetitive, limits, lam_v, lam_p,
+            vartheta, brake, varpi, qmin, qmax, dqmin, dqmax, ddqmin, ddqmax, dvec, h, lo, hi, rlo, rhi,
+        )  # fmt: skip
         err = network_field(
             x, eta, W, w_diag, diag, J, rlo, rhi, clo, chi, dvec, h, lo, hi, varpi, gamma, e_x, e_eta, dx, deta
         )

@@ -24,6 +24,12 @@ __all__ = ["chain_kinematics", "chain_kinematics_into", "chain_position", "multi
 
 
 @njit(cache=True)
+def _scratch(n):
+    """Scratch for n joints: joint axes z and origins o (n, 3), transforms T and tmp (4, 4)."""
+    return np.empty((n, 3)), np.empty((n, 3)), np.empty((4, 4)), np.empty((4, 4))
+
+
+@njit(cache=True)
 def _frames(a, alpha, d, offset, base, q, z_out, o_out):
     """Fill z_out (n,3), o_out (n,3) with joint axes/origins; return end-effector position."""
     T = base.copy()
@@ -90,23 +96,8 @@ def chain_position(a, alpha, d, offset, base, q, p_out):
 @njit(cache=True)
 def chain_kinematics(a, alpha, d, offset, base, q, dq, p_out, J_out, Jd_out):
     """f(q) into p_out (3,), J(q) into J_out (3,n), J̇(q, q̇) into Jd_out (3,n)."""
-    n = q.shape[0]
-    chain_kinematics_into(
-        a,
-        alpha,
-        d,
-        offset,
-        base,
-        q,
-        dq,
-        p_out,
-        J_out,
-        Jd_out,
-        np.empty((n, 3)),
-        np.empty((n, 3)),
-        np.empty((4, 4)),
-        np.empty((4, 4)),
-    )
+    z, o, T, tmp = _scratch(q.shape[0])
+    chain_kinematics_into(a, alpha, d, offset, base, q, dq, p_out, J_out, Jd_out, z, o, T, tmp)
 
 
 @njit(cache=True)
@@ -182,26 +173,10 @@ def multi_kinematics(a, alpha, d, offset, bases, starts, q, dq, f_out, J_out, Jd
     q[starts[k]:starts[k+1]] and rows 3k:3k+3 of f_out (3K,), J_out and Jd_out (3K, N).
     J_out and Jd_out are block-diagonal; entries outside the blocks are set to zero.
     """
-    n = q.shape[0]
     J_out[:, :] = 0.0
     Jd_out[:, :] = 0.0
-    multi_kinematics_into(
-        a,
-        alpha,
-        d,
-        offset,
-        bases,
-        starts,
-        q,
-        dq,
-        f_out,
-        J_out,
-        Jd_out,
-        np.empty((n, 3)),
-        np.empty((n, 3)),
-        np.empty((4, 4)),
-        np.empty((4, 4)),
-    )
+    z, o, T, tmp = _scratch(q.shape[0])
+    multi_kinematics_into(a, alpha, d, offset, bases, starts, q, dq, f_out, J_out, Jd_out, z, o, T, tmp)
 
 
 @njit(cache=True)
