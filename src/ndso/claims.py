@@ -47,10 +47,6 @@ def _max_err(r: SimulationResult) -> float:
     return max(r.metrics["max_position_error_m"].values())
 
 
-def _final_err(r: SimulationResult) -> float:
-    return max(r.metrics["final_position_error_m"].values())
-
-
 def _inside(r: SimulationResult) -> Claim:
     ex = r.metrics["max_limit_excess"]
     worst = max(ex.values())
