@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from ndso.implicit_kernels import implicit_network_step, lu_solve_inplace, lvi_data
+from ndso.network.implicit import implicit_network_step, lu_solve_inplace, lvi_data
 from ndso.scheme import SchemeSettings, build_qp
 from ndso.solvers import get_solver
 from tests.helpers import pentagram_task

@@ -9,7 +9,7 @@ import pytest
 
 from ndso.cli import main
 from ndso.config import load_experiment, shipped_ids
-from ndso.reproduce import reproduce
+from ndso.report.reproduce import reproduce
 
 IDS = ["4.1-set1", "4.1-set2", "4.1-set3", "4.1-set4", "4.2", "4.3", "4.4", "4.5"]
 
@@ -147,7 +147,7 @@ simulation: {duration: 1.0}
 
 
 def test_interrupted_reproduce_writes_no_summary(tmp_path, monkeypatch):
-    import ndso.reproduce as rp
+    import ndso.report.reproduce as rp
 
     def boom(*a, **k):
         raise KeyboardInterrupt
@@ -163,7 +163,7 @@ def test_interrupted_reproduce_writes_no_summary(tmp_path, monkeypatch):
 def test_animation_is_written(tmp_path):
     from PIL import Image
 
-    from ndso.animate import animate
+    from ndso.report.animate import animate
 
     exp = load_experiment("4.4")
     res = exp.run()

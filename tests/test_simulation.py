@@ -151,7 +151,7 @@ def test_implicit_perturbed_network_matches_the_fine_step_reference():
 def test_block_structured_kernels_match_dense_algebra():
     """The compiled field (61) with block-diagonal structure equals the dense matrix formula."""
     from ndso.scheme import SchemeSettings, build_qp
-    from ndso.scheme_kernels import network_field, structure
+    from ndso.scheme.terms import network_field, structure
 
     rng = np.random.default_rng(5)
     qp = build_qp(TASK, SchemeSettings(), 0.7, TASK.q0 + rng.uniform(-0.1, 0.1, 14), rng.uniform(-1, 1, 14))

@@ -50,7 +50,7 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _cmd_reproduce(args) -> int:
-    from .reproduce import ProgressLine, reproduce
+    from .report.reproduce import ProgressLine, reproduce
 
     summary = reproduce(args.out, args.only, args.format, ProgressLine(quiet=args.quiet))
     n = sum(len(s["claims"]) for s in summary.values())
@@ -61,7 +61,7 @@ def _cmd_reproduce(args) -> int:
 
 def _cmd_run(args) -> int:
     from .config import load_experiment
-    from .reproduce import ProgressLine, reproduce
+    from .report.reproduce import ProgressLine, reproduce
 
     exp = load_experiment(args.file)
     out = args.out or os.path.join("results", exp.id)
@@ -86,7 +86,7 @@ def _cmd_experiments(args) -> int:
 
 def _cmd_sweep(args) -> int:
     from .exceptions import ConfigError
-    from .reproduce import ProgressLine
+    from .report.reproduce import ProgressLine
     from .sweep import load_sweep, run_sweep, write_sweep_report
 
     if args.report:
@@ -114,10 +114,10 @@ def _cmd_sweep(args) -> int:
 
 
 def _cmd_animate(args) -> int:
-    from .animate import animate
     from .config import load_experiment
     from .exceptions import ConfigError
-    from .reproduce import ProgressLine
+    from .report.animate import animate
+    from .report.reproduce import ProgressLine
 
     exp = load_experiment(args.experiment)
     out = args.out or f"{exp.id}.gif"

@@ -17,7 +17,7 @@ from ._validate import finite_array, positive
 from .exceptions import ConfigError, ShapeError
 from .robot.kernels import multi_kinematics_into
 from .scheme import QP, SchemeSettings, scheme_args
-from .scheme_kernels import qp_terms, structure
+from .scheme.terms import qp_terms, structure
 from .solvers.dual_newton import dual_newton_solve
 from .solvers.exact import ExactQPSolver
 from .task import Task

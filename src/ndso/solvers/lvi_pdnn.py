@@ -8,7 +8,7 @@ from numba import njit
 from .._validate import positive
 from ..exceptions import ConfigError
 from ..scheme import QP
-from ..scheme_kernels import network_field, perturbation_field, structure
+from ..scheme.terms import network_field, perturbation_field, structure
 from .base import QPSolution, Solver
 from .exact import is_infeasible
 

@@ -13,7 +13,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from ..figures import save  # noqa: E402
+from ..report.figures import save  # noqa: E402
 from .store import METRIC_COLUMNS, RowStore  # noqa: E402
 
 __all__ = ["summarise", "write_sweep_report", "QUANTILES"]

@@ -19,8 +19,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .robot.kernels import multi_kinematics_into
-from .scheme_kernels import network_field, perturbation_field, qp_terms
+from ..robot.kernels import multi_kinematics_into
+from ..scheme.terms import network_field, perturbation_field, qp_terms
 
 __all__ = ["network_run", "certify_feasible", "held_kinematics", "raise_stiffness", "path_at", "record_sample"]
 

@@ -10,8 +10,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from .result import SimulationResult, atomic_write  # noqa: E402
-from .robot import MultiArm  # noqa: E402
+from ..result import SimulationResult, atomic_write  # noqa: E402
+from ..robot import MultiArm  # noqa: E402
 
 __all__ = ["figure_3d", "figure_joints", "figure_error", "figure_compare", "save", "draw_arms"]
 

@@ -12,10 +12,10 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib import animation  # noqa: E402
 
-from .config import Experiment  # noqa: E402
-from .exceptions import ConfigError  # noqa: E402
+from ..config import Experiment  # noqa: E402
+from ..exceptions import ConfigError  # noqa: E402
+from ..result import SimulationResult, atomic_write  # noqa: E402
 from .figures import ARM_COLOURS, _equal_box  # noqa: E402
-from .result import SimulationResult, atomic_write  # noqa: E402
 
 __all__ = ["animate"]
 

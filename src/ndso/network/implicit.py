@@ -29,8 +29,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .scheme_kernels import qp_terms
-from .simulate_kernels import held_kinematics, path_at, record_sample
+from ..scheme.terms import qp_terms
+from .explicit import held_kinematics, path_at, record_sample
 
 __all__ = ["lu_solve_inplace", "implicit_network_step", "lvi_data", "network_run_implicit"]
 

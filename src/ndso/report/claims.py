@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .result import SimulationResult
+from ..result import SimulationResult
 
 __all__ = ["Claim", "judge", "CLAIMS", "EXCESS_TOL", "DRIFT_CEILING_RAD"]
 

@@ -8,18 +8,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import __version__
-from ._validate import positive
-from .exceptions import ConfigError
-from .implicit_kernels import network_run_implicit
-from .result import SimulationResult
-from .robot.kernels import multi_kinematics
-from .scheme import QP, SchemeSettings, build_qp, scheme_args
-from .scheme_kernels import qp_terms, structure
-from .simulate_kernels import network_run
-from .solvers import Solver, get_solver, is_infeasible
-from .solvers.lvi_pdnn import perturbation_arrays
-from .task import Task
+from .. import __version__
+from .._validate import positive
+from ..exceptions import ConfigError
+from ..network.explicit import network_run
+from ..network.implicit import network_run_implicit
+from ..result import SimulationResult
+from ..robot.kernels import multi_kinematics
+from ..scheme import QP, SchemeSettings, build_qp, scheme_args
+from ..scheme.terms import qp_terms, structure
+from ..solvers import Solver, get_solver, is_infeasible
+from ..solvers.lvi_pdnn import perturbation_arrays
+from ..task import Task
 
 __all__ = ["simulate", "SimulationOptions", "Progress"]
 
@@ -42,7 +42,7 @@ class SimulationOptions:
     network_integrator: how the network's continuous-time field (61)/(62) is integrated —
 
     * ``"bdf2"`` (default): BDF2 on the field's piecewise-linear form, each step solved exactly
-      on the projection's active set (:mod:`ndso.implicit_kernels`). A-stable, so the step is
+      on the projection's active set (:mod:`ndso.network.implicit`). A-stable, so the step is
       set by accuracy, not by γ: at 2e-4 s the 4 s pentagram stays within 3e-7 rad of the
       1 µs Euler reference all along. A step that starts with the network far from
       equilibrium (‖e‖∞ > 0.05, in practice where the QP is infeasible) is split into 4.

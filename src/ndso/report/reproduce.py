@@ -11,11 +11,11 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
+from ..config import Experiment, load_experiment, shipped_ids
+from ..exceptions import ConfigError
+from ..result import SimulationResult, atomic_write
 from .claims import judge
-from .config import Experiment, load_experiment, shipped_ids
-from .exceptions import ConfigError
 from .figures import figure_3d, figure_compare, figure_error, figure_joints, save
-from .result import SimulationResult, atomic_write
 from .tables import PAPER_TABLE_OF, drift_table
 
 __all__ = ["reproduce", "run_experiments", "summary_entry", "ProgressLine", "COMPARISONS"]
@@ -139,7 +139,7 @@ def reproduce(
     last: an interrupted run leaves the previous results untouched and no partial summary.
     Returns the summary dictionary.
     """
-    from .report import write_report
+    from .html import write_report
 
     if fmt not in ("png", "svg", "pdf"):
         raise ConfigError(f"unknown figure format {fmt!r}; valid: png, svg, pdf")

@@ -15,11 +15,11 @@ from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
-from ._validate import finite_array, non_negative, positive
-from .exceptions import ConfigError, ShapeError
-from .limits import JointLimits
-from .scheme_kernels import qp_terms, structure
-from .task import Task
+from .._validate import finite_array, non_negative, positive
+from ..exceptions import ConfigError, ShapeError
+from ..limits import JointLimits
+from ..task import Task
+from .terms import qp_terms, structure
 
 __all__ = ["SchemeSettings", "QP", "build_qp", "scheme_args", "TABLE2_SETS"]
 
@@ -47,7 +47,7 @@ class SchemeSettings:
     alpha, beta [1/s]: the neural-dynamic gains of (30). rho_p [1/s²], rho_v [1/s]: feedback.
     lambda_v [1/s], lambda_p [1/s²], vartheta [rad]: the limit conversion of §3.1.
     braking_deceleration [rad/s²]: ndso's extension of §3.1, a braking bound that keeps a fast
-    joint from overshooting its angle limit (see ``scheme_kernels.qp_terms``); 0 gives the
+    joint from overshooting its angle limit (see ``scheme.terms.qp_terms``); 0 gives the
     paper's conversion exactly.
     varpi: the stand-in for infinity (ϖ). weight: diagonal of W (None means W = I).
     """
@@ -182,7 +182,7 @@ def scheme_args(settings: SchemeSettings, limits: JointLimits) -> tuple:
     """The scheme's scalars and limit vectors in the order the compiled kernels take them.
 
     ``(α, β, ρ_p, ρ_v, repetitive, limits, λ_v, λ_p, ϑ, a_b, ϖ, θ⁻, θ⁺, θ̇⁻, θ̇⁺, θ̈⁻, θ̈⁺)`` — see
-    :func:`ndso.scheme_kernels.qp_terms`.
+    :func:`ndso.scheme.terms.qp_terms`.
     """
     rho_p, rho_v = settings.effective_rho
     s = settings

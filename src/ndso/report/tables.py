@@ -7,8 +7,8 @@ import io
 
 import numpy as np
 
-from .result import SimulationResult
-from .robot.presets import _data
+from ..result import SimulationResult
+from ..robot.presets import _data
 
 __all__ = ["drift_table", "PAPER_TABLE_OF"]
 

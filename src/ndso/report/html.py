@@ -8,7 +8,7 @@ import json
 import re
 from pathlib import Path
 
-from . import __version__
+from .. import __version__
 
 __all__ = ["write_report"]
 
