@@ -15,7 +15,7 @@ from numba import njit
 
 from ._validate import finite_array, positive
 from .exceptions import ConfigError, ShapeError
-from .robot.kernels import multi_kinematics_into
+from .robot.kernels import Chains, KinematicsScratch, multi_kinematics_into
 from .scheme import QP, SchemeSettings, scheme_args
 from .scheme.terms import qp_terms, structure
 from .solvers.dual_newton import dual_newton_solve
@@ -59,8 +59,9 @@ def _core(q, dq, rd, drd, ddrd, rows, flat, zo, Ttmp, bases, ints):
     x = flat[o + 2 * m + 3 * n : o + 2 * m + 4 * n]
     eta = flat[o + 2 * m + 4 * n : o + 3 * m + 4 * n]
     multi_kinematics_into(
-        rows[0], rows[1], rows[2], rows[3], bases, starts, q, dq, f, J, Jd, zo[:n], zo[n:], Ttmp[:4], Ttmp[4:]
-    )
+        Chains(rows[0], rows[1], rows[2], rows[3], bases, starts), q, dq, f, J, Jd,
+        KinematicsScratch(zo[:n], zo[n:], Ttmp[:4], Ttmp[4:]),
+    )  # fmt: skip
     qp_terms(
         q, dq, rows[10], f, J, Jd, rd, drd, ddrd, flat[1], flat[2], flat[3], flat[4], flat[5] != 0.0, flat[6] != 0.0,
         flat[7], flat[8], flat[9], flat[10], flat[11], rows[4], rows[5], rows[6], rows[7], rows[8], rows[9],
@@ -118,7 +119,7 @@ class Controller:
         if np.any(W - np.diag(np.diag(W))):
             raise ConfigError("the controller needs a diagonal weight W")
         self._W = W
-        a_, alpha_, d_, off_, self._bases, starts = sys.kernel_arrays()
+        a_, alpha_, d_, off_, self._bases, starts = sys.chains
         _, _, rlo, rhi, _, _ = structure(W, np.zeros((m, n)), sys.starts)
         self.path_node_dt = positive("path_node_dt", path_node_dt)
         # the scheme's 11 scalars and 6 limit vectors, in the order of scheme_args (and of qp_terms)

@@ -14,6 +14,7 @@ __all__ = [
     "LimitError",
     "PathError",
     "SolverError",
+    "IntegrationError",
 ]
 
 
@@ -39,3 +40,7 @@ class PathError(ConfigError):
 
 class SolverError(NDSOError, RuntimeError):
     """A solver backend failed in a way ndso could not recover from."""
+
+
+class IntegrationError(SolverError):
+    """A simulation diverged or its integration became unstable (non-finite state, stiff step)."""

@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ..robot.kernels import multi_kinematics_into
+from ..robot.kernels import Chains, KinematicsScratch, multi_kinematics_into
 from ..scheme.terms import network_field, perturbation_field, qp_terms
 
 __all__ = ["network_run", "certify_feasible", "held_kinematics", "raise_stiffness", "path_at", "record_sample"]
@@ -84,7 +84,9 @@ def held_kinematics(
     m = f.shape[0]
     n = q.shape[0]
     if exact:
-        multi_kinematics_into(a, alpha, d_dh, offset, bases, starts, q, dq, f_k, J_k, Jd, zs, os_, Ts, tmps)
+        multi_kinematics_into(
+            Chains(a, alpha, d_dh, offset, bases, starts), q, dq, f_k, J_k, Jd, KinematicsScratch(zs, os_, Ts, tmps)
+        )
         for j in range(n):
             q_kin[j] = q[j]
         t_kin[0] = t
@@ -140,7 +142,10 @@ def record_sample(
     n = q.shape[0]
     m = h.shape[0]
     rec_t[ri] = t
-    multi_kinematics_into(a, alpha, d_dh, offset, bases, starts, q, dq, f_exact, J_tmp, Jd_tmp, zs, os_, Ts, tmps)
+    multi_kinematics_into(
+        Chains(a, alpha, d_dh, offset, bases, starts), q, dq, f_exact, J_tmp, Jd_tmp,
+        KinematicsScratch(zs, os_, Ts, tmps),
+    )  # fmt: skip
     res = 0.0
     for r in range(m):
         cx = 0.0

@@ -9,7 +9,7 @@ import numpy as np
 
 from .._validate import finite_array
 from ..exceptions import ConfigError, ShapeError
-from .kernels import chain_kinematics, chain_position, multi_kinematics
+from .kernels import Chains, chain_kinematics, chain_position, multi_kinematics
 
 __all__ = ["DHTable", "SerialChain", "MultiArm", "transform_from_xyz_rpy"]
 
@@ -174,19 +174,19 @@ class MultiArm:
         self.starts = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
         self.n_joints = int(self.starts[-1])
         self.n_task = 3 * len(arms)
-        self._a = np.concatenate([a.dh.a for a in arms])
-        self._alpha = np.concatenate([a.dh.alpha for a in arms])
-        self._d = np.concatenate([a.dh.d for a in arms])
-        self._offset = np.concatenate([a.dh.offset for a in arms])
-        self._bases = np.stack([a.transform_base_to_world for a in arms])
+        self.chains = Chains(
+            np.concatenate([a.dh.a for a in arms]),
+            np.concatenate([a.dh.alpha for a in arms]),
+            np.concatenate([a.dh.d for a in arms]),
+            np.concatenate([a.dh.offset for a in arms]),
+            np.stack([a.transform_base_to_world for a in arms]),
+            self.starts,
+        )
+        """The arms' constant data as the compiled kernels take it (:class:`ndso.robot.kernels.Chains`)."""
 
     @property
     def n_arms(self) -> int:
         return len(self.arms)
-
-    def kernel_arrays(self) -> tuple[np.ndarray, ...]:
-        """``(a, alpha, d, offset, bases, starts)``: the arrays the compiled kernels take."""
-        return self._a, self._alpha, self._d, self._offset, self._bases, self.starts
 
     def arm_slice(self, k: int) -> slice:
         """Slice of the stacked joint vector owned by arm ``k``."""
@@ -205,7 +205,7 @@ class MultiArm:
         f = np.empty(self.n_task)
         J = np.empty((self.n_task, self.n_joints))
         Jd = np.empty((self.n_task, self.n_joints))
-        multi_kinematics(*self.kernel_arrays(), qv, dqv, f, J, Jd)
+        multi_kinematics(self.chains, qv, dqv, f, J, Jd)
         return f, J, Jd
 
     def positions(self, q: object) -> np.ndarray:

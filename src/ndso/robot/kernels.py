@@ -17,10 +17,52 @@ with z_i, o_i the z axis and origin of frame i (i = 0 … n−1) in the world fr
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from numba import njit
 
-__all__ = ["chain_kinematics", "chain_kinematics_into", "chain_position", "multi_kinematics", "multi_kinematics_into"]
+__all__ = [
+    "Chains",
+    "KinematicsScratch",
+    "kinematics_scratch",
+    "chain_kinematics",
+    "chain_kinematics_into",
+    "chain_position",
+    "multi_kinematics",
+    "multi_kinematics_into",
+]
+
+
+class Chains(NamedTuple):
+    """The constant data of K stacked serial chains, as the compiled kernels take them.
+
+    a, alpha, d, offset (N,): the DH parameters of every joint, the chains one after another
+    ([m], [rad], [m], [rad]); bases (K, 4, 4): transform_base_to_world of each chain;
+    starts (K+1,): chain k owns joints starts[k]:starts[k+1] and task rows 3k:3k+3.
+    """
+
+    a: np.ndarray
+    alpha: np.ndarray
+    d: np.ndarray
+    offset: np.ndarray
+    bases: np.ndarray
+    starts: np.ndarray
+
+
+class KinematicsScratch(NamedTuple):
+    """Caller-owned scratch of the kinematics: joint axes z and origins o (N, 3), T and tmp (4, 4)."""
+
+    z: np.ndarray
+    o: np.ndarray
+    T: np.ndarray
+    tmp: np.ndarray
+
+
+@njit(cache=True)
+def kinematics_scratch(n):
+    """A :class:`KinematicsScratch` for n joints."""
+    return KinematicsScratch(np.empty((n, 3)), np.empty((n, 3)), np.empty((4, 4)), np.empty((4, 4)))
 
 
 @njit(cache=True)
@@ -166,26 +208,27 @@ def _chain_block(a, alpha, d, offset, base, q, dq, s, e, row, f_out, J_out, Jd_o
 
 
 @njit(cache=True)
-def multi_kinematics(a, alpha, d, offset, bases, starts, q, dq, f_out, J_out, Jd_out):
-    """Stacked kinematics of K chains.
+def multi_kinematics(chains, q, dq, f_out, J_out, Jd_out):
+    """Stacked kinematics of the K :class:`Chains`.
 
-    ``starts`` (K+1,) are the first joint index of each chain in the stacked q; chain k owns
-    q[starts[k]:starts[k+1]] and rows 3k:3k+3 of f_out (3K,), J_out and Jd_out (3K, N).
-    J_out and Jd_out are block-diagonal; entries outside the blocks are set to zero.
+    Chain k owns q[starts[k]:starts[k+1]] and rows 3k:3k+3 of f_out (3K,), J_out and Jd_out
+    (3K, N). J_out and Jd_out are block-diagonal; entries outside the blocks are set to zero.
     """
     J_out[:, :] = 0.0
     Jd_out[:, :] = 0.0
-    z, o, T, tmp = _scratch(q.shape[0])
-    multi_kinematics_into(a, alpha, d, offset, bases, starts, q, dq, f_out, J_out, Jd_out, z, o, T, tmp)
+    multi_kinematics_into(chains, q, dq, f_out, J_out, Jd_out, kinematics_scratch(q.shape[0]))
 
 
 @njit(cache=True)
-def multi_kinematics_into(a, alpha, d, offset, bases, starts, q, dq, f_out, J_out, Jd_out, z, o, T, tmp):
-    """As :func:`multi_kinematics` with caller-owned scratch (z, o (N,3); T, tmp (4,4)).
+def multi_kinematics_into(chains, q, dq, f_out, J_out, Jd_out, scratch):
+    """As :func:`multi_kinematics` with a caller-owned :class:`KinematicsScratch`.
 
     Writes only the diagonal blocks of J_out and Jd_out: the caller keeps the rest at zero.
     """
-    for k in range(bases.shape[0]):
+    c = chains
+    s = scratch
+    for k in range(c.bases.shape[0]):
         _chain_block(
-            a, alpha, d, offset, bases[k], q, dq, starts[k], starts[k + 1], 3 * k, f_out, J_out, Jd_out, z, o, T, tmp
-        )
+            c.a, c.alpha, c.d, c.offset, c.bases[k], q, dq, c.starts[k], c.starts[k + 1], 3 * k, f_out, J_out,
+            Jd_out, s.z, s.o, s.T, s.tmp,
+        )  # fmt: skip

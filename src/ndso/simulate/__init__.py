@@ -219,14 +219,14 @@ def _run_network(
         common = (i0, i1, i1 == n_steps, dt, int(opt.kin_every), node_dt, R, dR, ddR, *scheme_args(settings, lim))
         if implicit:
             ri = network_run_implicit(
-                *sys.kernel_arrays(), q, dq, u, u_prev, acc_prev, act, h_last, task.q0, *held, *common, W,
+                *sys.chains, q, dq, u, u_prev, acc_prev, act, h_last, task.q0, *held, *common, W,
                 struct[2], struct[3], bidx, bstart, slv.gamma, _MAX_ACTIVE_SETS, opt.network_integrator == "bdf2",
                 _REFINE, _REFINE_ERROR, *parr, rec_every, *recs, counts, ri,
             )  # fmt: skip
             x = u[:n]
         else:
             ri = network_run(
-                *sys.kernel_arrays(), q, dq, x, eta, task.q0, *held, *common, W, *struct, slv.gamma,  # type: ignore[attr-defined]
+                *sys.chains, q, dq, x, eta, task.q0, *held, *common, W, *struct, slv.gamma,  # type: ignore[attr-defined]
                 *parr, rec_every, *recs, stiffness, ri,
             )  # fmt: skip
             if dt * stiffness[0] >= 2.0:
@@ -299,7 +299,7 @@ def _run_sampled(
     report_every = max(1, n_steps // 50)
     warm = None
     for k in range(n_steps + 1):
-        multi_kinematics(*sys.kernel_arrays(), q, dq, f, J, Jd)
+        multi_kinematics(sys.chains, q, dq, f, J, Jd)
         crossed = qp_terms(
             q,
             dq,
