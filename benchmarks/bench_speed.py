@@ -29,24 +29,13 @@ from scipy.integrate import solve_ivp
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "src"))
 
-from ndso.controller import Controller  # noqa: E402
-from ndso.paths import MirroredPath, pentagram  # noqa: E402
-from ndso.robot import dual_arm, paper_initial_state, paper_limits  # noqa: E402
-from ndso.scheme import SchemeSettings  # noqa: E402
-from ndso.simulate import SimulationOptions, simulate  # noqa: E402
-from ndso.task import Task  # noqa: E402
+from ndso import Controller, SchemeSettings, SimulationOptions, Task, simulate  # noqa: E402
+from ndso.tasks import paper_pentagram  # noqa: E402
 
-FAST = SimulationOptions()  # BDF2 on the network's piecewise-linear field, 200 µs steps
-EULER_5US = SimulationOptions(network_integrator="euler", network_dt=5e-6, kin_every=20)
-FINE = SimulationOptions(network_integrator="euler", network_dt=1e-6, kin_every=1)
-
-
-def pentagram_task() -> Task:
-    arms = dual_arm()
-    q0 = paper_initial_state("s4.1")
-    f0 = arms.positions(np.concatenate([q0["L"], q0["R"]]))
-    left = pentagram(f0[:3])
-    return Task(arms, {"L": left, "R": MirroredPath(left, f0[3:])}, paper_limits("table1"), q0)
+# the network solvers' integration options
+FAST: dict = {}  # BDF2 on the network's piecewise-linear field, 200 µs steps (the default)
+EULER_5US = {"network_integrator": "euler", "network_dt": 5e-6, "kin_every": 20}
+FINE = {"network_integrator": "euler", "network_dt": 1e-6, "kin_every": 1}
 
 
 # ---------------------------------------------------------------- NumPy baseline kinematics
@@ -160,13 +149,13 @@ def main() -> None:
     ap.add_argument("--horizon", type=float, default=0.02, help="solve_ivp baseline horizon [s]")
     ap.add_argument("--skip-reproduce", action="store_true")
     args = ap.parse_args()
-    task = pentagram_task()
+    task = paper_pentagram()
     T = task.duration
     rows = ["| what | median | min | max | ratio to baseline | notes |", "|---|---|---|---|---|---|"]
 
     t_c0 = time.perf_counter()
     for opt in (FAST, EULER_5US):
-        simulate(task, None, "lvi-pdnn", SimulationOptions(**{**opt.to_dict(), "duration": 0.01}))
+        simulate(task, None, "lvi-pdnn", SimulationOptions(duration=0.01), **opt)
     compile_s = time.perf_counter() - t_c0
 
     base_a = baseline_solve_ivp(task, args.horizon) * T / args.horizon
@@ -179,21 +168,21 @@ def main() -> None:
             f"measured over {args.horizon} s, scaled ×{T / args.horizon:.0f}",
         )
     )
-    fine = simulate(task, None, "lvi-pdnn", FINE)
+    fine = simulate(task, None, "lvi-pdnn", **FINE)
     rows.append(row("LVI-PDNN fine reference (Euler 1 µs, kinematics every step)", [fine.wall_time_s], "s", base_a))
     for label, opt in (
         ("LVI-PDNN, Euler 5 µs, kinematics every 20 steps (ndso 0.1's fast path)", EULER_5US),
         ("**LVI-PDNN, BDF2 200 µs on the active set (default)**", FAST),
     ):
         res = {}
-        ts = timed(lambda opt=opt, res=res: res.update(r=simulate(task, None, "lvi-pdnn", opt)), args.repeat)
+        ts = timed(lambda opt=opt, res=res: res.update(r=simulate(task, None, "lvi-pdnn", **opt)), args.repeat)
         err = float(np.max(np.abs(res["r"].q[-1] - fine.q[-1])))
         err_all = float(np.max(np.abs(res["r"].q - fine.q)))
         rows.append(row(label, ts, "s", base_a, f"θ(T) within {err:.1e} rad of the reference, all along {err_all:.1e}"))
-    fine_p = simulate(task, None, "lvi-pdnn-perturbed", FINE, seed=2018)
+    fine_p = simulate(task, None, "lvi-pdnn-perturbed", **FINE, seed=2018)
     rows.append(row("perturbed LVI-PDNN (62) fine reference (Euler 1 µs)", [fine_p.wall_time_s], "s", base_a))
     res = {}
-    tp = timed(lambda: res.update(r=simulate(task, None, "lvi-pdnn-perturbed", FAST, seed=2018)), args.repeat)
+    tp = timed(lambda: res.update(r=simulate(task, None, "lvi-pdnn-perturbed", **FAST, seed=2018)), args.repeat)
     err = float(np.max(np.abs(res["r"].q[-1] - fine_p.q[-1])))
     err_all = float(np.max(np.abs(res["r"].q - fine_p.q)))
     rows.append(

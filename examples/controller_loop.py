@@ -7,17 +7,10 @@ import time
 
 import numpy as np
 
-from ndso.controller import Controller
-from ndso.paths import MirroredPath, pentagram
-from ndso.robot import dual_arm, paper_initial_state, paper_limits
-from ndso.task import Task
+import ndso
 
-arms = dual_arm()
-q0 = paper_initial_state("s4.1")
-start = arms.positions(np.concatenate([q0["L"], q0["R"]]))
-left = pentagram(start[:3])
-task = Task(arms, {"L": left, "R": MirroredPath(left, start[3:])}, paper_limits("table1"), q0)
-ctl = Controller(task)
+task = ndso.tasks.paper_pentagram()  # the §4.1 dual-arm pentagram
+ctl = ndso.Controller(task)
 
 dt = 1e-3
 q, dq = task.q0.copy(), np.zeros(14)

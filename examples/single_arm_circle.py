@@ -8,7 +8,7 @@ import numpy as np
 from ndso.paths import FunctionPath
 from ndso.robot import MultiArm, pa10_chain, paper_initial_state, paper_limits
 from ndso.scheme import SchemeSettings
-from ndso.simulate import simulate
+from ndso.simulation import simulate
 from ndso.task import Task
 
 arm = MultiArm([pa10_chain("L")])  # one arm is a valid use

@@ -3,12 +3,13 @@
 import numpy as np
 import pytest
 
-from ndso.network.implicit import implicit_network_step, lu_solve_inplace, lvi_data
+from ndso.network.implicit import LVIData, StepScratch, implicit_network_step, lu_solve_inplace, lvi_data
 from ndso.scheme import SchemeSettings, build_qp
+from ndso.scheme.terms import QPTerms, structure
 from ndso.solvers import get_solver
-from tests.helpers import pentagram_task
+from ndso.tasks import paper_pentagram
 
-TASK = pentagram_task()
+TASK = paper_pentagram()
 GAMMA = 1e5
 VARPI = 1e10
 
@@ -16,8 +17,8 @@ VARPI = 1e10
 def _lvi(qp):
     n, m = qp.d.shape[0], qp.h.shape[0]
     M, qv, ulo, uhi = np.empty((n + m, n + m)), np.empty(n + m), np.empty(n + m), np.empty(n + m)
-    rlo, rhi = np.repeat(TASK.system.starts[:-1], 3), np.repeat(TASK.system.starts[1:], 3)
-    lvi_data(qp.W, qp.C, qp.d, qp.h, qp.lower, qp.upper, VARPI, rlo, rhi, M, qv, ulo, uhi)
+    rows = structure(qp.W, qp.C, TASK.system.starts)
+    lvi_data(qp.W, qp.C, QPTerms(qp.d, qp.h, qp.lower, qp.upper), VARPI, rows, LVIData(M, qv, ulo, uhi))
     return M, qv, ulo, uhi
 
 
@@ -40,13 +41,10 @@ def _tight_qp(seed):
 def _step(u, u_hist, M, dD, qv, ulo, uhi, dS, h, idx, act=None):
     L = idx.shape[0]
     act = np.zeros(L, np.int64) if act is None else act
-    scratch = (np.empty(L, np.int64), np.empty((L, L)), np.empty((L, L)), np.empty((L, L)))
-    vecs = (np.empty(L), np.empty(L), np.empty(L), np.empty(L, np.int64))
-    a_new, K, Ml, Gl = scratch
-    c, rhs, u_old, piv = vecs
-    return implicit_network_step(
-        u, u_hist, M, dD, qv, ulo, uhi, dS, h, GAMMA, idx, L, act, a_new, K, Ml, Gl, c, rhs, u_old, piv, 8
-    ), act
+    scratch = StepScratch(np.empty((L, L)), np.empty((L, L)), np.empty((L, L)), np.empty(L), np.empty(L), np.empty(L),
+                          np.empty(L, np.int64), np.empty(L, np.int64))  # fmt: skip
+    lvi = LVIData(M, qv, ulo, uhi)
+    return implicit_network_step(u, u_hist, lvi, dD, dS, h, GAMMA, idx, L, act, scratch, 8), act
 
 
 def test_lu_solve_matches_numpy():

@@ -1,6 +1,7 @@
 """Property-based and degenerate-state tests: limits, feasibility, determinism, hostile files."""
 
 from dataclasses import replace
+from importlib import resources
 
 import numpy as np
 import pytest
@@ -12,12 +13,12 @@ from ndso.config import build_experiment, load_yaml, validate_experiment
 from ndso.paths import WaypointPath
 from ndso.robot import MultiArm, pa10_chain, paper_limits
 from ndso.scheme import SchemeSettings, build_qp
-from ndso.simulate import SimulationOptions, simulate
-from ndso.solvers import get_solver, least_violation
+from ndso.simulation import SimulationOptions, simulate
+from ndso.solvers import SolveStatus, get_solver, least_violation
 from ndso.task import Task
-from tests.helpers import pentagram_task
+from ndso.tasks import paper_pentagram
 
-TASK = pentagram_task()
+TASK = paper_pentagram()
 LIM = TASK.stacked_limits
 QP_SOLVERS = ["exact", "dual-newton"]
 FAST = settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -87,8 +88,8 @@ def test_feasible_qps_kkt_and_agreement(seed):
         assert not sol.infeasible and sol.kkt < 1e-8, (name, sol.kkt)
     np.testing.assert_allclose(sols["dual-newton"].x, sols["exact"].x, atol=1e-7)
     net = get_solver("lvi-pdnn").solve(qp)
-    assert net.status == "ok" or net.status.startswith("not converged")
-    if net.status == "ok":
+    assert net.status in (SolveStatus.SOLVED, SolveStatus.NOT_CONVERGED)
+    if net.status is SolveStatus.SOLVED:
         np.testing.assert_allclose(net.x, sols["exact"].x, atol=1e-6)
     else:  # the status is truthful: a network that stopped early is not at the solution
         assert net.kkt > 1e-10
@@ -176,7 +177,7 @@ def test_runs_are_deterministic():
             assert np.array_equal(a.series[key], b.series[key]), (solver, key)
 
 
-GOOD = open(pentagram_task.__code__.co_filename.replace("tests/helpers.py", "src/ndso/experiments/4.2.yaml")).read()
+GOOD = resources.files("ndso.experiments").joinpath("4.2.yaml").read_text(encoding="utf-8")
 
 
 @settings(max_examples=200, deadline=None)

@@ -7,10 +7,10 @@ import pytest
 
 from ndso import ConfigError
 from ndso.scheme import TABLE2_SETS, SchemeSettings, build_qp
-from ndso.solvers import available_solvers, get_solver, least_violation
-from tests.helpers import pentagram_task
+from ndso.solvers import SolveStatus, available_solvers, get_solver, least_violation
+from ndso.tasks import paper_pentagram
 
-TASK = pentagram_task()
+TASK = paper_pentagram()
 QP_SOLVERS = [s for s in available_solvers() if s.startswith("exact")] + ["lvi-pdnn", "dual-newton"]
 
 
@@ -71,7 +71,7 @@ def test_solutions_satisfy_kkt(solver):
         sol = slv.solve(qp)
         assert not sol.infeasible
         assert sol.kkt < 1e-8, sol.kkt
-        assert sol.status == "ok", sol.status  # answered by the solver itself, not a fallback
+        assert sol.status is SolveStatus.SOLVED and not sol.fell_back, sol  # answered by the solver itself
         assert np.all(sol.x >= qp.lower) and np.all(sol.x <= qp.upper)
         n_active += int(np.sum((sol.x <= qp.lower + 1e-9) | (sol.x >= qp.upper - 1e-9)))
     assert n_active > 0  # the set exercises active bounds
@@ -100,7 +100,7 @@ def test_infeasible_qp_keeps_the_box_and_minimises_violation():
     assert qp.task_residual(sol.x) <= best * (1 + 1e-9) + 1e-12
     net = get_solver("lvi-pdnn", max_steps=20000).solve(qp)
     assert np.all(net.x >= qp.lower) and np.all(net.x <= qp.upper) and np.all(np.isfinite(net.x))
-    assert net.infeasible and net.status.startswith("not converged")
+    assert net.infeasible and net.status is SolveStatus.NOT_CONVERGED
 
 
 def test_perturbation_is_seeded_and_bounded():
@@ -150,7 +150,8 @@ def test_dual_newton_uses_the_qps_own_blocks_for_unequal_arms():
     assert qp.blocks == (0, 7, 12)
     qp = replace(qp, h=qp.C @ rng.uniform(qp.lower, qp.upper))
     sol = get_solver("dual-newton").solve(qp)
-    assert sol.status == "ok"
+    assert sol.status is SolveStatus.SOLVED and not sol.fell_back
     np.testing.assert_allclose(sol.x, get_solver("exact").solve(qp).x, atol=1e-8)
     unblocked = replace(qp, blocks=None)
-    assert get_solver("dual-newton").solve(unblocked).status == "fallback: ok"
+    fell = get_solver("dual-newton").solve(unblocked)
+    assert fell.fell_back and fell.status is SolveStatus.SOLVED

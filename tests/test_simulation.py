@@ -3,19 +3,19 @@
 import numpy as np
 import pytest
 
-from ndso import ConfigError, ShapeError
-from ndso.simulate import SimulationOptions, simulate
+from ndso import ConfigError, IntegrationError, ShapeError
+from ndso.simulation import SimulationOptions, simulate
 from ndso.task import Task
-from tests.helpers import pentagram_task
+from ndso.tasks import paper_pentagram
 
-TASK = pentagram_task()
+TASK = paper_pentagram()
 #: the fine-step reference of the network: explicit Euler at 1 µs, kinematics every step
-FINE = SimulationOptions(network_integrator="euler", network_dt=1e-6, kin_every=1)
+FINE = {"network_integrator": "euler", "network_dt": 1e-6, "kin_every": 1}
 
 
 @pytest.fixture(scope="module")
 def network_run():
-    return simulate(TASK, None, "lvi-pdnn", FINE)
+    return simulate(TASK, None, "lvi-pdnn", **FINE)
 
 
 def test_network_and_exact_solver_agree_on_final_state(network_run):
@@ -92,16 +92,15 @@ def test_bad_input_is_rejected():
         build_qp(TASK, SchemeSettings(), 0.0, q_nan, np.zeros(14))
     with pytest.raises(ConfigError, match="unknown solver"):
         simulate(TASK, None, "lvi")
-    with pytest.raises(ConfigError, match=r"network_dt = 2e-05 s is too long for explicit Euler"):
-        simulate(TASK, None, "lvi-pdnn", SimulationOptions(network_integrator="euler", network_dt=2e-5, duration=0.1))
+    with pytest.raises(IntegrationError, match=r"network_dt = 2e-05 s is too long for explicit Euler"):
+        simulate(TASK, None, "lvi-pdnn", SimulationOptions(duration=0.1), network_integrator="euler", network_dt=2e-5)
     with pytest.raises(ConfigError, match="unknown network_integrator 'rk4'; use one of euler, backward-euler, bdf2"):
-        SimulationOptions(network_integrator="rk4")
+        simulate(TASK, None, "lvi-pdnn", network_integrator="rk4")
 
 
 def test_fast_network_integration_matches_the_fine_step_reference(network_run):
     """Euler at 5 µs with kinematics every 20 steps vs Euler at 1 µs with kinematics every step."""
-    euler_5us = SimulationOptions(network_integrator="euler", network_dt=5e-6, kin_every=20)
-    fast = simulate(TASK, None, "lvi-pdnn", euler_5us)
+    fast = simulate(TASK, None, "lvi-pdnn", network_integrator="euler", network_dt=5e-6, kin_every=20)
     assert np.max(np.abs(fast.q[-1] - network_run.q[-1])) < 1e-6
     assert np.max(np.abs(fast.q - network_run.q)) < 1e-5
     assert np.max(np.abs(fast.ddq - network_run.ddq)) < 1e-2
@@ -109,18 +108,19 @@ def test_fast_network_integration_matches_the_fine_step_reference(network_run):
 
 @pytest.mark.parametrize(
     "options",
-    [SimulationOptions(), SimulationOptions(network_integrator="backward-euler", network_dt=1e-4)],
+    [{}, {"network_integrator": "backward-euler", "network_dt": 1e-4}],
     ids=["bdf2-200us", "backward-euler-100us"],
 )
 def test_implicit_network_integration_matches_the_fine_step_reference(network_run, options):
     """The implicit integrators, at steps 100–200× the reference's, stay within 1e-6 rad of it all along."""
-    fast = simulate(TASK, None, "lvi-pdnn", options)
+    fast = simulate(TASK, None, "lvi-pdnn", **options)
     assert np.max(np.abs(fast.q[-1] - network_run.q[-1])) < 1e-6
     assert np.max(np.abs(fast.q - network_run.q)) < 1e-6
     assert np.max(np.abs(fast.ddq - network_run.ddq)) < 1e-2
     assert np.max(np.abs(fast.dq - network_run.dq)) < 1e-4
     stats = fast.config["network_integration"]
-    assert stats["unsettled_steps"] == 0 and stats["linear_solves"] >= 2 * TASK.duration / options.network_dt
+    dt = options.get("network_dt", 2e-4)
+    assert stats["unsettled_steps"] == 0 and stats["linear_solves"] >= 2 * TASK.duration / dt
 
 
 def test_implicit_integration_refines_where_the_qp_is_infeasible():
@@ -128,8 +128,8 @@ def test_implicit_integration_refines_where_the_qp_is_infeasible():
 
     There the 200 µs steps are split (measured: 4e-4 rad off without the split, 5e-5 with it).
     """
-    task = pentagram_task(radius=0.22)
-    ref = simulate(task, None, "lvi-pdnn", SimulationOptions(duration=1.6, network_integrator="euler", network_dt=2e-6))
+    task = paper_pentagram(radius=0.22)
+    ref = simulate(task, None, "lvi-pdnn", SimulationOptions(duration=1.6), network_integrator="euler", network_dt=2e-6)
     fast = simulate(task, None, "lvi-pdnn", SimulationOptions(duration=1.6))
     assert ref.series["infeasible"].sum() > 300
     assert fast.config["network_integration"]["refined_steps"] > 1000
@@ -140,7 +140,7 @@ def test_implicit_integration_refines_where_the_qp_is_infeasible():
 def test_implicit_perturbed_network_matches_the_fine_step_reference():
     """(62) couples the arms through ΔD: one 20 × 20 block per step, same agreement over 1 s."""
     ref = simulate(
-        TASK, None, "lvi-pdnn-perturbed", SimulationOptions(duration=1.0, network_integrator="euler", network_dt=1e-6),
+        TASK, None, "lvi-pdnn-perturbed", SimulationOptions(duration=1.0), network_integrator="euler", network_dt=1e-6,
         seed=7,
     )  # fmt: skip
     fast = simulate(TASK, None, "lvi-pdnn-perturbed", SimulationOptions(duration=1.0), seed=7)
@@ -150,8 +150,9 @@ def test_implicit_perturbed_network_matches_the_fine_step_reference():
 
 def test_block_structured_kernels_match_dense_algebra():
     """The compiled field (61) with block-diagonal structure equals the dense matrix formula."""
+    from ndso.network.field import FieldWork, NetworkParams, network_field
     from ndso.scheme import SchemeSettings, build_qp
-    from ndso.scheme.terms import network_field, structure
+    from ndso.scheme.terms import QPTerms, structure
 
     rng = np.random.default_rng(5)
     qp = build_qp(TASK, SchemeSettings(), 0.7, TASK.q0 + rng.uniform(-0.1, 0.1, 14), rng.uniform(-1, 1, 14))
@@ -162,11 +163,10 @@ def test_block_structured_kernels_match_dense_algebra():
     e = np.clip(u - (M @ u + q), Om_lo, Om_hi) - u
     want = 1e5 * (np.eye(20) + M.T) @ e
     for starts in (TASK.system.starts, None):
-        wd, dg, rlo, rhi, clo, chi = structure(qp.W, qp.C, starts)
         out = [np.empty(14), np.empty(6), np.empty(14), np.empty(6)]
-        err = network_field(
-            u[:14].copy(), u[14:].copy(), qp.W, wd, dg, qp.C, rlo, rhi, clo, chi, qp.d, qp.h, lo, hi, 1e10, 1e5, *out
-        )
+        terms = QPTerms(qp.d, qp.h, lo, hi)
+        err = network_field(u[:14].copy(), u[14:].copy(), qp.C, NetworkParams(qp.W, 1e5, 1e10),
+                            structure(qp.W, qp.C, starts), terms, FieldWork(*out))  # fmt: skip
         np.testing.assert_allclose(np.concatenate(out[2:]), want, rtol=1e-12, atol=1e-6)
         assert err == pytest.approx(np.abs(e).max(), rel=1e-12)
 

@@ -9,6 +9,7 @@ simulation; :meth:`Controller.step_reference` takes r_d, ṙ_d, r̈_d from the c
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -16,8 +17,8 @@ from numba import njit
 from ._validate import finite_array, positive
 from .exceptions import ConfigError, ShapeError
 from .robot.kernels import Chains, KinematicsScratch, multi_kinematics_into
-from .scheme import QP, SchemeSettings, scheme_args
-from .scheme.terms import qp_terms, structure
+from .scheme import QP, SchemeSettings, scheme_params
+from .scheme.terms import QPTerms, Reference, SchemeParams, qp_terms, structure
 from .solvers.dual_newton import dual_newton_solve
 from .solvers.exact import ExactQPSolver
 from .task import Task
@@ -25,12 +26,23 @@ from .task import Task
 __all__ = ["Controller"]
 
 
+class _Rows(NamedTuple):
+    """The task rows' column ranges, the part of :class:`ndso.scheme.terms.Sparsity` qp_terms reads."""
+
+    rlo: np.ndarray
+    rhi: np.ndarray
+
+
 @njit(cache=True)
 def _core(q, dq, rd, drd, ddrd, rows, flat, zo, Ttmp, bases, ints):
-    """One step on packed arrays (few arguments: Numba's dispatch costs ~0.1 µs per argument).
+    """One step on packed arrays.
+
+    The controller is the one kernel called from Python at 1 kHz, so it keeps its arguments
+    flat: Numba's dispatch costs ~0.1 µs per array argument, and a NamedTuple argument from
+    Python ~2 µs more; inside, the arrays are unpacked into the bundles the shared kernels take.
 
     rows (12 + 2m, n): a, alpha, d, offset, 6 limit rows, q_ref, w, then J and J̇ (scratch).
-    flat: path node spacing, the scheme's 11 scalars (order of :func:`ndso.scheme.scheme_args`),
+    flat: path node spacing, the scheme's 11 scalars (the order of :class:`ndso.scheme.terms.SchemeParams`),
     then f (m), d (n), h (m), ζ⁻ (n), ζ⁺ (n), x (n), η (m), η one step back (m), the times of
     the last two steps (2); η is the warm start (see :func:`_step_at`).
     ints: starts (K+1), rlo (m), rhi (m). zo: z over o (2n, 3); Ttmp: T over tmp (8, 4).
@@ -62,11 +74,9 @@ def _core(q, dq, rd, drd, ddrd, rows, flat, zo, Ttmp, bases, ints):
         Chains(rows[0], rows[1], rows[2], rows[3], bases, starts), q, dq, f, J, Jd,
         KinematicsScratch(zo[:n], zo[n:], Ttmp[:4], Ttmp[4:]),
     )  # fmt: skip
-    qp_terms(
-        q, dq, rows[10], f, J, Jd, rd, drd, ddrd, flat[1], flat[2], flat[3], flat[4], flat[5] != 0.0, flat[6] != 0.0,
-        flat[7], flat[8], flat[9], flat[10], flat[11], rows[4], rows[5], rows[6], rows[7], rows[8], rows[9],
-        dvec, h, lo, hi, rlo, rhi,
-    )  # fmt: skip
+    scheme = SchemeParams(flat[1], flat[2], flat[3], flat[4], flat[5] != 0.0, flat[6] != 0.0, flat[7], flat[8],
+                          flat[9], flat[10], flat[11], rows[10], rows[4], rows[5], rows[6], rows[7], rows[8], rows[9])
+    qp_terms(q, dq, f, J, Jd, Reference(rd, drd, ddrd), scheme, _Rows(rlo, rhi), QPTerms(dvec, h, lo, hi))
     return dual_newton_solve(rows[11], dvec, J, h, lo, hi, starts, x, eta, 1e-12, 60)
 
 
@@ -120,16 +130,16 @@ class Controller:
             raise ConfigError("the controller needs a diagonal weight W")
         self._W = W
         a_, alpha_, d_, off_, self._bases, starts = sys.chains
-        _, _, rlo, rhi, _, _ = structure(W, np.zeros((m, n)), sys.starts)
+        sp = structure(W, np.zeros((m, n)), sys.starts)
         self.path_node_dt = positive("path_node_dt", path_node_dt)
-        # the scheme's 11 scalars and 6 limit vectors, in the order of scheme_args (and of qp_terms)
-        args = scheme_args(self.settings, task.stacked_limits)
-        consts = np.vstack([a_, alpha_, d_, off_, *args[11:], task.q0, np.diag(W)])
+        # the scheme's 11 scalars and 6 limit vectors, in the order of SchemeParams
+        args = scheme_params(self.settings, task.stacked_limits, task.q0)
+        consts = np.vstack([a_, alpha_, d_, off_, *args[12:], task.q0, np.diag(W)])
         self._rows = np.ascontiguousarray(np.vstack([consts, np.zeros((2 * m, n))]))  # + J, J̇
         self._flat = np.concatenate(
             [[self.path_node_dt], np.array(args[:11], float), np.zeros(4 * m + 4 * n), [-np.inf, -np.inf]]
         )
-        self._ints = np.concatenate([starts, rlo, rhi]).astype(np.int64)
+        self._ints = np.concatenate([starts, sp.rlo, sp.rhi]).astype(np.int64)
         nodes = np.arange(int(np.ceil(task.duration / self.path_node_dt)) + 2) * self.path_node_dt
         self._paths = np.ascontiguousarray(np.stack(task.sample_paths(nodes)))
         self._ref = np.empty((3, m))

@@ -1,4 +1,4 @@
-"""The SPEC §7 metrics, computed from recorded samples only (so a CSV reproduces them)."""
+"""The metrics of docs/equations.md#metrics, computed from recorded samples only (so a CSV reproduces them)."""
 
 from __future__ import annotations
 

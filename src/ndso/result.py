@@ -79,7 +79,7 @@ class SimulationResult:
 
     @property
     def metrics(self) -> dict:
-        """SPEC §7 metrics (see :func:`ndso.metrics.compute_metrics`)."""
+        """The run's metrics (see :func:`ndso.metrics.compute_metrics`)."""
         if self._metrics is None:
             s = self.series
             self._metrics = compute_metrics(

@@ -14,12 +14,15 @@ from ..paths import MirroredPath, Path, ScaledPath, WaypointPath, circle, number
 from ..result import SimulationResult
 from ..robot import ROBOTS, dual_arm, paper_initial_state, paper_limits
 from ..scheme import SchemeSettings
-from ..simulate import Progress, SimulationOptions, simulate
+from ..simulation import Progress, SimulationOptions, simulate
 from ..task import Task
 from .loader import load_yaml
 from .schema import validate_experiment
 
 __all__ = ["Experiment", "build_experiment", "load_experiment", "shipped_ids", "shipped_path"]
+
+#: keys of `simulation:` that are options of the network solvers (LVIPDNNSolver)
+NETWORK_KEYS = ("network_integrator", "network_dt", "kin_every", "path_node_dt")
 
 
 @dataclass
@@ -128,7 +131,14 @@ def _build(spec: dict) -> Experiment:
     solver = solver_spec.pop("name", "lvi-pdnn")
     if "seed" in spec and solver == "lvi-pdnn-perturbed":
         solver_spec.setdefault("seed", spec["seed"])
-    options = SimulationOptions(**spec.get("simulation", {}))
+    simulation = dict(spec.get("simulation", {}))
+    # how the network is integrated belongs to the network solvers; the file may say it under
+    # `simulation:` (as the shipped experiments do); other solvers have no use for it
+    network = {k: simulation.pop(k) for k in NETWORK_KEYS if k in simulation}
+    if solver.startswith("lvi-pdnn"):
+        for key, value in network.items():
+            solver_spec.setdefault(key, value)
+    options = SimulationOptions(**simulation)
     return Experiment(spec, task, settings, solver, solver_spec, options)
 
 

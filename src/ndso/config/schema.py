@@ -51,7 +51,17 @@ SIMULATION_KEYS = {
     "network_integrator": "str",
     "path_node_dt": "pos",
 }
-SOLVER_KEYS = {"name": "str", "gamma": "pos", "backend": "str", "rcond": "pos", "seed": "nonnegint"}
+SOLVER_KEYS = {
+    "name": "str",
+    "gamma": "pos",
+    "backend": "str",
+    "rcond": "pos",
+    "seed": "nonnegint",
+    "network_dt": "pos",
+    "kin_every": "posint",
+    "network_integrator": "str",
+    "path_node_dt": "pos",
+}
 PATH_SHAPES = {
     "pentagram": {"radius": "pos", "duration": "pos", "u_axis": "vec3", "v_axis": "vec3"},
     "number47": {"height": "pos", "duration": "pos", "u_axis": "vec3", "v_axis": "vec3"},

@@ -26,13 +26,87 @@ interact (one per arm, without ΔD and with block-diagonal W) are solved separat
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from numba import njit
 
-from ..scheme.terms import qp_terms
-from .explicit import held_kinematics, path_at, record_sample
+from ..robot.kernels import KinematicsScratch
+from ..scheme.terms import Reference, qp_terms, qp_terms_buffers
+from .coupled import held_kinematics, path_at, record_sample, record_scratch
+from .perturbation import N_WAVES, perturbation_matrices_into
 
-__all__ = ["lu_solve_inplace", "implicit_network_step", "lvi_data", "network_run_implicit"]
+__all__ = [
+    "ImplicitState",
+    "ImplicitOptions",
+    "LVIData",
+    "StepScratch",
+    "step_scratch",
+    "lu_solve_inplace",
+    "implicit_network_step",
+    "lvi_data",
+    "network_run_implicit",
+]
+
+
+class ImplicitState(NamedTuple):
+    """The state of the implicit integration, updated in place.
+
+    q, dq (N,); u = [x; η] (N + M,); u_prev: u one step back (NaN before the first step: no
+    BDF2 history); acc_prev (N,): θ̈ one step back (NaN at the start: no extrapolation);
+    act (N + M,) int: the projection's active set carried between steps; h_last (1,): the
+    last (sub)step [s].
+    """
+
+    q: np.ndarray
+    dq: np.ndarray
+    u: np.ndarray
+    u_prev: np.ndarray
+    acc_prev: np.ndarray
+    act: np.ndarray
+    h_last: np.ndarray
+
+
+class ImplicitOptions(NamedTuple):
+    """γ [1/s]; ``max_sets``: linear solves per step before the active-set search gives up;
+    ``bdf2`` (False: backward Euler); a step that starts with ‖e‖∞ above ``refine_error`` is
+    taken as ``refine`` substeps."""
+
+    gamma: float
+    max_sets: int
+    bdf2: bool
+    refine: int
+    refine_error: float
+
+
+class LVIData(NamedTuple):
+    """The LVI (59) at one instant: M (L, L), q_lvi (L,) and Ω = [lower, upper] (L,), L = N + M."""
+
+    M: np.ndarray
+    q_lvi: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+
+
+class StepScratch(NamedTuple):
+    """Scratch of one block's implicit step, for blocks of up to Lmax entries: K, Ml, Gl
+    (Lmax, Lmax); c, rhs, u_old (Lmax,); act_new, piv (Lmax,) int."""
+
+    K: np.ndarray
+    Ml: np.ndarray
+    Gl: np.ndarray
+    c: np.ndarray
+    rhs: np.ndarray
+    u_old: np.ndarray
+    act_new: np.ndarray
+    piv: np.ndarray
+
+
+@njit(cache=True)
+def step_scratch(Lmax):
+    """A :class:`StepScratch` for blocks of up to Lmax entries."""
+    return StepScratch(np.empty((Lmax, Lmax)), np.empty((Lmax, Lmax)), np.empty((Lmax, Lmax)), np.empty(Lmax),
+                       np.empty(Lmax), np.empty(Lmax), np.empty(Lmax, np.int64), np.empty(Lmax, np.int64))  # fmt: skip
 
 
 @njit(cache=True)
@@ -100,21 +174,19 @@ def _active_set(u, M, qv, ulo, uhi, idx, L, act):
 
 
 @njit(cache=True)
-def implicit_network_step(
-    u, u_hist, M, dD, qv, ulo, uhi, dS, h, gamma, idx, L, act, act_new, K, Ml, Gl, c, rhs, u_old, piv, max_sets
-):
+def implicit_network_step(u, u_hist, lvi, dD, dS, h_step, gamma, idx, L, act, scratch, max_sets):
     """Solve u⁺ = u_hist + h (γ G e(u⁺) + ΔS) on the block ``idx[:L]`` of u (u⁺ into u).
 
-    Backward Euler is u_hist = u, h the step; BDF2 is u_hist = (4u − u⁻)/3 and ⅔ of the step.
-
-    ``M`` (N, N) is the LVI matrix, ``dD`` (N, N) the perturbation ΔD of the gain G = I + Mᵀ + ΔD,
-    ``qv`` the LVI vector, ``ulo``/``uhi`` the bounds of Ω and ``dS`` the additive perturbation,
-    all at t + h;
-    ``act`` holds the active-set guess on entry and the set at u⁺ on return. Scratch: act_new,
-    c, rhs, u_old (L,), K, Ml, Gl (L, L), piv (L,). Returns (‖e(u⁺)‖∞ on the block, number of
-    linear solves); solves = max_sets + 1 means the active set did not settle (the last solve
-    is kept).
+    Backward Euler is u_hist = u, h the step; BDF2 is u_hist = (4u − u⁻)/3 and ⅔ of the step
+    (``h_step`` [s] is that h). ``lvi``: :class:`LVIData` at t + h; ``dD`` (N, N) the
+    perturbation ΔD of the gain G = I + Mᵀ + ΔD and ``dS`` (N,) the additive one, also at t + h;
+    ``act`` holds the active-set guess on entry and the set at u⁺ on return; ``scratch``:
+    :class:`StepScratch`. Returns (‖e(u⁺)‖∞ on the block, number of linear solves);
+    solves = max_sets + 1 means the active set did not settle (the last solve is kept).
     """
+    M, qv, ulo, uhi = lvi
+    K, Ml, Gl, c, rhs, u_old, act_new, piv = scratch
+    h = h_step
     hg = h * gamma
     for a in range(L):
         i = idx[a]
@@ -166,8 +238,14 @@ def implicit_network_step(
 
 
 @njit(cache=True)
-def lvi_data(W, J, d, h, lo, hi, varpi, rlo, rhi, M, qv, ulo, uhi):
-    """M = [[W, −Jᵀ], [J, 0]], q = [d; −h] and Ω = [lo, hi] × [−ϖ, ϖ] of the LVI, into M, qv, ulo, uhi."""
+def lvi_data(W, J, terms, varpi, rows, out):
+    """M = [[W, −Jᵀ], [J, 0]], q = [d; −h] and Ω = [ζ⁻, ζ⁺] × [−ϖ, ϖ] of the LVI into ``out`` (:class:`LVIData`).
+
+    ``terms``: :class:`ndso.scheme.terms.QPTerms`; ``rows``: :class:`ndso.scheme.terms.Sparsity`.
+    """
+    d, h, lo, hi = terms
+    rlo, rhi = rows.rlo, rows.rhi
+    M, qv, ulo, uhi = out
     n = d.shape[0]
     m = h.shape[0]
     for i in range(n + m):
@@ -188,109 +266,73 @@ def lvi_data(W, J, d, h, lo, hi, varpi, rlo, rhi, M, qv, ulo, uhi):
         uhi[n + r] = varpi
 
 
-@njit(cache=True)
-def network_run_implicit(
-    a, alpha, d_dh, offset, bases, starts,  # kinematics
-    q, dq, u, u_prev, acc_prev, act, h_last, q_ref,  # state (updated in place)
-    f_k, J_k, Jd, q_kin, t_kin, J,  # held kinematics (updated in place)
-    i0, i1, last_chunk, dt, kin_every,  # steps [i0, i1)
-    node_dt, R, dR, ddR,  # path nodes
-    alpha_s, beta_s, rho_p, rho_v, repetitive, limits, lam_v, lam_p, vartheta, brake, varpi,
-    qmin, qmax, dqmin, dqmax, ddqmin, ddqmax,  # scheme (see scheme_args)
-    W, rlo, rhi, bidx, bstart, gamma, max_sets, bdf2, refine, refine_error,
-    perturbed, D_amp, D_idx, S_amp, S_idx,
-    record_every, rec_t, rec_q, rec_dq, rec_ddq, rec_rd, rec_r, rec_lo, rec_hi, rec_res, rec_err, rec_crossed,
-    rec_cert, counts, rec_idx,
-):  # fmt: skip
-    """Advance steps i0 … i1−1 (time i·dt) by BDF2 (``bdf2``) or backward Euler; record every ``record_every`` steps.
 
-    u = [x; η] (N = n + m,), ``act`` (N,) the active set carried between steps, ``acc_prev`` (n,)
-    θ̈ one step back (NaN at the start: no extrapolation), ``h_last`` (1,) the last (sub)step
-    [s]. A step that starts with the network's error ‖e‖∞ above ``refine_error`` is taken as
-    ``refine`` substeps (variable-step BDF2). The blocks of u solved separately are
-    ``bidx[bstart[b]:bstart[b+1]]``. ``counts`` += (linear solves, block steps whose active set
-    did not settle within ``max_sets`` solves or whose matrix was singular — the block then
-    keeps its last solve, or its old u —, refined steps). Returns the next free record index;
-    on the last chunk the state at i1 is recorded too.
+@njit(cache=True)
+def network_run_implicit(chains, sp, state, held, steps, path, scheme, W, blocks, opts, pert, rec, counts, rec_idx):
+    """Advance ``steps`` by BDF2 (``opts.bdf2``) or backward Euler; record every ``rec.every`` steps.
+
+    ``state``: :class:`ImplicitState`; ``opts``: :class:`ImplicitOptions`; ``W`` (N, N);
+    ``blocks`` = (bidx, bstart): the blocks of u solved separately are
+    ``bidx[bstart[b]:bstart[b+1]]``; the other bundles as in
+    :func:`ndso.network.explicit.network_run`. A step that starts with the network's error
+    ‖e‖∞ above ``opts.refine_error`` is taken as ``opts.refine`` substeps (variable-step BDF2).
+    ``counts`` += (linear solves, block steps whose active set did not settle within
+    ``max_sets`` solves or whose matrix was singular — the block then keeps its last solve, or
+    its old u —, refined steps). Returns the next free record index; on the last chunk the state
+    at i1 is recorded too.
     """
+    q, dq, u, u_prev, acc_prev, act, h_last = state
+    bidx, bstart = blocks
+    gamma, max_sets = opts.gamma, opts.max_sets
     n = q.shape[0]
-    m = R.shape[1]
+    m = path.R.shape[1]
     N = n + m
-    f = np.empty(m)
-    rd = np.empty(m)
-    drd = np.empty(m)
-    ddrd = np.empty(m)
-    dvec = np.empty(n)
-    h = np.empty(m)
-    lo = np.empty(n)
-    hi = np.empty(n)
+    dt = steps.dt
+    varpi = scheme.varpi
+    ref = Reference(np.empty(m), np.empty(m), np.empty(m))
+    terms = qp_terms_buffers(n, m)
     acc = np.empty(n)
     acc_new = np.empty(n)
-    qp = np.empty(n)
-    dqp = np.empty(n)
-    M = np.empty((N, N))
+    q_pred = np.empty(n)
+    dq_pred = np.empty(n)
+    lvi = LVIData(np.empty((N, N)), np.empty(N), np.empty(N), np.empty(N))
     dD = np.zeros((N, N))  # ΔD(t) of (62); stays zero for (61)
-    qv = np.empty(N)
-    ulo = np.empty(N)
-    uhi = np.empty(N)
     dS = np.zeros(N)
     u_hist = np.empty(N)
-    waves = np.empty(12)
+    waves = np.empty(N_WAVES)
     Lmax = 0
     for b in range(bstart.shape[0] - 1):
         Lmax = max(Lmax, bstart[b + 1] - bstart[b])
-    K = np.empty((Lmax, Lmax))
-    Ml = np.empty((Lmax, Lmax))
-    Gl = np.empty((Lmax, Lmax))
-    c = np.empty(Lmax)
-    rhs = np.empty(Lmax)
-    u_old = np.empty(Lmax)
-    act_new = np.empty(Lmax, np.int64)
+    scratch = step_scratch(Lmax)
     act_b = np.empty(Lmax, np.int64)
-    piv = np.empty(Lmax, np.int64)
-    f_exact = np.empty(m)
-    J_tmp = np.zeros((m, n))
-    Jd_tmp = np.zeros((m, n))
-    zs = np.empty((n, 3))
-    os_ = np.empty((n, 3))
-    Ts = np.empty((4, 4))
-    tmps = np.empty((4, 4))
+    kin = KinematicsScratch(np.empty((n, 3)), np.empty((n, 3)), np.empty((4, 4)), np.empty((4, 4)))
+    rscratch = record_scratch(n, m)
     # the QP data at t_i0 and the state, for the first record and the first active-set guess
-    t = i0 * dt
-    held_kinematics(
-        a, alpha, d_dh, offset, bases, starts, q, dq, t, i0 % kin_every == 0, f_k, J_k, Jd, q_kin, t_kin, J, f, rlo,
-        rhi, zs, os_, Ts, tmps,
-    )  # fmt: skip
-    path_at(t, node_dt, R, dR, ddR, rd, drd, ddrd)
-    crossed = qp_terms(
-        q, dq, q_ref, f, J, Jd, rd, drd, ddrd, alpha_s, beta_s, rho_p, rho_v, repetitive, limits, lam_v, lam_p,
-        vartheta, brake, varpi, qmin, qmax, dqmin, dqmax, ddqmin, ddqmax, dvec, h, lo, hi, rlo, rhi,
-    )  # fmt: skip
-    lvi_data(W, J, dvec, h, lo, hi, varpi, rlo, rhi, M, qv, ulo, uhi)
+    t = steps.i0 * dt
+    held_kinematics(chains, q, dq, t, steps.i0 % steps.kin_every == 0, held, sp, kin)
+    path_at(t, path, ref)
+    crossed = qp_terms(q, dq, held.f, held.J, held.Jd, ref, scheme, sp, terms)
+    lvi_data(W, held.J, terms, varpi, sp, lvi)
     err = 0.0
     for b in range(bstart.shape[0] - 1):
         idx = bidx[bstart[b] : bstart[b + 1]]
-        L = idx.shape[0]
-        err = max(err, _active_set(u, M, qv, ulo, uhi, idx, L, act_b))
+        err = max(err, _active_set(u, lvi.M, lvi.q_lvi, lvi.lower, lvi.upper, idx, idx.shape[0], act_b))
     for j in range(n):
-        acc[j] = min(max(u[j], lo[j]), hi[j])
+        acc[j] = min(max(u[j], terms.lower[j]), terms.upper[j])
         if np.isnan(acc_prev[j]):
             acc_prev[j] = acc[j]
-    end = i1 + 1 if last_chunk else i1
-    for i in range(i0, end):
+    i1 = steps.i1
+    end = i1 + 1 if steps.last_chunk else i1
+    for i in range(steps.i0, end):
         t = i * dt
-        if i % record_every == 0:
-            record_sample(
-                rec_idx, t, q, dq, acc, rd, J, h, lo, hi, err, crossed, starts, rlo, rhi, a, alpha, d_dh, offset,
-                bases, f_exact, J_tmp, Jd_tmp, zs, os_, Ts, tmps, rec_t, rec_q, rec_dq, rec_ddq, rec_rd, rec_r,
-                rec_lo, rec_hi, rec_res, rec_err, rec_crossed, rec_cert,
-            )  # fmt: skip
+        if i % rec.every == 0:
+            record_sample(rec, rec_idx, t, q, dq, acc, ref, held.J, terms, err, crossed, chains, sp, rscratch)
             rec_idx += 1
         if i == i1:
             break
         # where the network is far from equilibrium (mostly where the QP is infeasible, so that
         # η runs away) its trajectory is sensitive to the step: take ``refine`` substeps there
-        k_sub = refine if err > refine_error else 1
+        k_sub = opts.refine if err > opts.refine_error else 1
         hs = dt / k_sub
         for sub in range(k_sub):
             tn = t + (sub + 1) * hs
@@ -298,34 +340,22 @@ def network_run_implicit(
             # robot state at tn predicted with θ̈ extrapolated linearly, and the QP data there
             for j in range(n):
                 a_pred = acc[j] + omega * (acc[j] - acc_prev[j])
-                qp[j] = q[j] + hs * dq[j] + hs * hs / 6.0 * (2.0 * acc[j] + a_pred)
-                dqp[j] = dq[j] + 0.5 * hs * (acc[j] + a_pred)
+                q_pred[j] = q[j] + hs * dq[j] + hs * hs / 6.0 * (2.0 * acc[j] + a_pred)
+                dq_pred[j] = dq[j] + 0.5 * hs * (acc[j] + a_pred)
             # exact kinematics on the held schedule, and at every substep of a refined step
-            held_kinematics(
-                a, alpha, d_dh, offset, bases, starts, qp, dqp, tn, k_sub > 1 or (i + 1) % kin_every == 0, f_k, J_k,
-                Jd, q_kin, t_kin, J, f, rlo, rhi, zs, os_, Ts, tmps,
-            )  # fmt: skip
-            path_at(tn, node_dt, R, dR, ddR, rd, drd, ddrd)
-            crossed = qp_terms(
-                qp, dqp, q_ref, f, J, Jd, rd, drd, ddrd, alpha_s, beta_s, rho_p, rho_v, repetitive, limits,
-                lam_v, lam_p, vartheta, brake, varpi, qmin, qmax, dqmin, dqmax, ddqmin, ddqmax, dvec, h, lo, hi,
-                rlo, rhi,
-            )  # fmt: skip
-            lvi_data(W, J, dvec, h, lo, hi, varpi, rlo, rhi, M, qv, ulo, uhi)
-            if perturbed:
-                for kw in range(1, 6):
-                    waves[kw] = np.sin(kw * tn)
-                    waves[6 + kw] = np.cos(kw * tn)
-                for r in range(N):
-                    for s in range(N):
-                        dD[r, s] = D_amp[r, s] * waves[D_idx[r, s]]
-                    dS[r] = S_amp[r] * waves[S_idx[r]]
+            exact = k_sub > 1 or (i + 1) % steps.kin_every == 0
+            held_kinematics(chains, q_pred, dq_pred, tn, exact, held, sp, kin)
+            path_at(tn, path, ref)
+            crossed = qp_terms(q_pred, dq_pred, held.f, held.J, held.Jd, ref, scheme, sp, terms)
+            lvi_data(W, held.J, terms, varpi, sp, lvi)
+            if pert.perturbed:
+                perturbation_matrices_into(tn, pert, waves, dD, dS)
             # variable-step BDF2 once a step back is known and the step grows at most 2× (its
             # zero-stability bound is 1 + √2), backward Euler otherwise
             heff = hs
             for r in range(N):
                 u_hist[r] = u[r]
-            if bdf2 and not np.isnan(u_prev[0]) and omega <= 2.0:
+            if opts.bdf2 and not np.isnan(u_prev[0]) and omega <= 2.0:
                 heff = hs * (1.0 + omega) / (1.0 + 2.0 * omega)
                 c1 = (1.0 + omega) ** 2 / (1.0 + 2.0 * omega)
                 c2 = omega * omega / (1.0 + 2.0 * omega)
@@ -339,10 +369,8 @@ def network_run_implicit(
                 L = idx.shape[0]
                 for kk in range(L):
                     act_b[kk] = act[idx[kk]]
-                e_b, solves = implicit_network_step(
-                    u, u_hist, M, dD, qv, ulo, uhi, dS, heff, gamma, idx, L, act_b, act_new, K, Ml, Gl, c, rhs,
-                    u_old, piv, max_sets,
-                )  # fmt: skip
+                e_b, solves = implicit_network_step(u, u_hist, lvi, dD, dS, heff, gamma, idx, L, act_b, scratch,
+                                                    max_sets)  # fmt: skip
                 for kk in range(L):
                     act[idx[kk]] = act_b[kk]
                 err = max(err, e_b)
@@ -350,7 +378,7 @@ def network_run_implicit(
                 if solves > max_sets or not np.isfinite(e_b):  # unsettled, or a singular step matrix
                     counts[1] += 1
             for j in range(n):
-                acc_new[j] = min(max(u[j], lo[j]), hi[j])
+                acc_new[j] = min(max(u[j], terms.lower[j]), terms.upper[j])
                 q[j] += hs * dq[j] + hs * hs / 6.0 * (2.0 * acc[j] + acc_new[j])
                 dq[j] += 0.5 * hs * (acc[j] + acc_new[j])
                 acc_prev[j] = acc[j]

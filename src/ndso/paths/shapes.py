@@ -1,6 +1,6 @@
 """The paper's task paths, each built relative to the arm's start point.
 
-Choices (the paper gives no formulas; see SPEC §5 and the README's "Choices the paper leaves open"):
+Choices (the paper gives no formulas; see the README's "Choices the paper leaves open"):
 
 * **Pentagram** — a regular five-pointed star drawn as 5 straight cycloidal strokes
   (vertex order 0 → 2 → 4 → 1 → 3 → 0), T = 4 s (0.8 s per stroke). The start point is the

@@ -1,4 +1,4 @@
-"""The paper's statements of SPEC §6, judged on our own measured runs."""
+"""The paper's statements about its experiments, judged on our own measured runs."""
 
 from __future__ import annotations
 

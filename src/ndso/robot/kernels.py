@@ -145,12 +145,18 @@ def chain_kinematics(a, alpha, d, offset, base, q, dq, p_out, J_out, Jd_out):
 @njit(cache=True)
 def chain_kinematics_into(a, alpha, d, offset, base, q, dq, p, J_out, Jd_out, z, o, T, tmp):
     """As :func:`chain_kinematics` with caller-owned scratch z, o (n,3) and T, tmp (4,4)."""
-    _chain_block(a, alpha, d, offset, base, q, dq, 0, q.shape[0], 0, p, J_out, Jd_out, z, o, T, tmp)
+    scratch = KinematicsScratch(z, o, T, tmp)
+    _chain_block(a, alpha, d, offset, base, q, dq, 0, q.shape[0], 0, (p, J_out, Jd_out), scratch)
 
 
 @njit(cache=True)
-def _chain_block(a, alpha, d, offset, base, q, dq, s, e, row, f_out, J_out, Jd_out, z, o, T, tmp):
-    """f, J, J̇ of the chain owning joints s:e of the stacked arrays, into rows row:row+3."""
+def _chain_block(a, alpha, d, offset, base, q, dq, s, e, row, out, scratch):
+    """f, J, J̇ of the chain owning joints s:e of the stacked arrays, into rows row:row+3 of ``out`` = (f, J, J̇).
+
+    ``scratch``: :class:`KinematicsScratch`.
+    """
+    f_out, J_out, Jd_out = out
+    z, o, T, tmp = scratch
     _frames_block(a, alpha, d, offset, base, q, s, e, z, o, T, tmp, f_out, row)
     p0 = f_out[row]
     p1 = f_out[row + 1]
@@ -226,9 +232,6 @@ def multi_kinematics_into(chains, q, dq, f_out, J_out, Jd_out, scratch):
     Writes only the diagonal blocks of J_out and Jd_out: the caller keeps the rest at zero.
     """
     c = chains
-    s = scratch
     for k in range(c.bases.shape[0]):
-        _chain_block(
-            c.a, c.alpha, c.d, c.offset, c.bases[k], q, dq, c.starts[k], c.starts[k + 1], 3 * k, f_out, J_out,
-            Jd_out, s.z, s.o, s.T, s.tmp,
-        )  # fmt: skip
+        _chain_block(c.a, c.alpha, c.d, c.offset, c.bases[k], q, dq, c.starts[k], c.starts[k + 1], 3 * k,
+                     (f_out, J_out, Jd_out), scratch)  # fmt: skip

@@ -19,9 +19,12 @@ from .._validate import finite_array, non_negative, positive
 from ..exceptions import ConfigError, ShapeError
 from ..limits import JointLimits
 from ..task import Task
-from .terms import qp_terms, structure
+from .terms import QPTerms, Reference, SchemeParams, qp_terms, structure
 
-__all__ = ["SchemeSettings", "QP", "build_qp", "scheme_args", "TABLE2_SETS"]
+__all__ = ["SchemeSettings", "QP", "build_qp", "scheme_params", "TABLE2_SETS", "VARPI"]
+
+#: ϖ, the stand-in for an infinite bound (the paper's 1e10): on the multipliers η, and on θ̈ without limits.
+VARPI = 1e10
 
 #: λ_v [1/s]: the velocity-derived bound λ_v(θ̇± − θ̇) stays outside ±6 rad/s² while
 #: |θ̇| ≤ 1.2 rad/s (80 % of the ±1.5 rad/s limit), and a joint approaches its velocity limit
@@ -63,7 +66,7 @@ class SchemeSettings:
     lambda_p: float = LAMBDA_P_DEFAULT
     vartheta: float = 0.01
     braking_deceleration: float = BRAKING_DEFAULT
-    varpi: float = 1e10
+    varpi: float = VARPI
     weight: tuple[float, ...] | None = field(default=None)
 
     def __post_init__(self) -> None:
@@ -178,17 +181,19 @@ class QP:
         return float(np.linalg.norm(self.C @ x - self.h))
 
 
-def scheme_args(settings: SchemeSettings, limits: JointLimits) -> tuple:
-    """The scheme's scalars and limit vectors in the order the compiled kernels take them.
+def scheme_params(settings: SchemeSettings, limits: JointLimits, q_ref: np.ndarray) -> SchemeParams:
+    """The scheme's constants as the compiled kernels take them (:class:`ndso.scheme.terms.SchemeParams`).
 
-    ``(α, β, ρ_p, ρ_v, repetitive, limits, λ_v, λ_p, ϑ, a_b, ϖ, θ⁻, θ⁺, θ̇⁻, θ̇⁺, θ̈⁻, θ̈⁺)`` — see
-    :func:`ndso.scheme.terms.qp_terms`.
+    ``limits``: the stacked limits of all arms; ``q_ref`` (N,): θ(0) [rad] of the repetitive
+    criterion.
     """
     rho_p, rho_v = settings.effective_rho
     s = settings
-    return (s.alpha, s.beta, rho_p, rho_v, s.repetitive, s.limits, s.lambda_v, s.lambda_p, s.vartheta,
-            s.braking_deceleration, s.varpi, limits.angle_lower, limits.angle_upper, limits.velocity_lower,
-            limits.velocity_upper, limits.acceleration_lower, limits.acceleration_upper)  # fmt: skip
+    return SchemeParams(float(s.alpha), float(s.beta), float(rho_p), float(rho_v), s.repetitive, s.limits,
+                        float(s.lambda_v), float(s.lambda_p), float(s.vartheta), float(s.braking_deceleration),
+                        float(s.varpi), np.ascontiguousarray(q_ref, dtype=float), limits.angle_lower,
+                        limits.angle_upper, limits.velocity_lower, limits.velocity_upper, limits.acceleration_lower,
+                        limits.acceleration_upper)  # fmt: skip
 
 
 def build_qp(task: Task, settings: SchemeSettings, t: float, q: object, dq: object, q_ref: object | None = None) -> QP:
@@ -202,30 +207,9 @@ def build_qp(task: Task, settings: SchemeSettings, t: float, q: object, dq: obje
     dqv = finite_array("dq", dq, (n,))
     qr = task.q0 if q_ref is None else finite_array("q_ref", q_ref, (n,))
     f, J, Jd = sys.kinematics(qv, dqv)
-    rd, drd, ddrd = (a[0] for a in task.sample_paths(np.array([float(t)])))
-    d = np.empty(n)
-    h = np.empty(sys.n_task)
-    lo = np.empty(n)
-    hi = np.empty(n)
-    lim = task.stacked_limits
+    ref = Reference(*(a[0] for a in task.sample_paths(np.array([float(t)]))))
+    terms = QPTerms(np.empty(n), np.empty(sys.n_task), np.empty(n), np.empty(n))
     W = settings.weight_matrix(n)
-    _, _, rlo, rhi, _, _ = structure(W, J, sys.starts)
-    crossed = qp_terms(
-        qv,
-        dqv,
-        qr,
-        f,
-        J,
-        Jd,
-        rd,
-        drd,
-        ddrd,
-        *scheme_args(settings, lim),
-        d,
-        h,
-        lo,
-        hi,
-        rlo,
-        rhi,
-    )
-    return QP(W, d, J, h, lo, hi, int(crossed), tuple(sys.starts.tolist()))
+    scheme = scheme_params(settings, task.stacked_limits, qr)
+    crossed = qp_terms(qv, dqv, f, J, Jd, ref, scheme, structure(W, J, sys.starts), terms)
+    return QP(W, terms.d, J, terms.h, terms.lower, terms.upper, int(crossed), tuple(sys.starts.tolist()))

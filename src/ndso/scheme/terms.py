@@ -1,53 +1,94 @@
-"""Compiled pieces of the NDSO scheme: the QP terms (56)–(58) and the LVI-PDNN field (61)/(62).
+"""Compiled terms of the NDSO scheme's QP (56)–(58) at one state: b (30), r̈_af (48)/(49), ζ± (§3.1).
 
-Arrays in, arrays out, no allocation of Python objects: these run at every micro-step of
-the network simulation and at every control step of the sampled-data loop.
+The compiled kernels take their inputs in named bundles (:class:`SchemeParams`,
+:class:`Reference`, :class:`Sparsity`, :class:`QPTerms`): Numba compiles NamedTuples of
+arrays and scalars like plain arguments, and a call reads like its maths. The equations are
+in ``docs/equations.md``.
 """
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from numba import njit
 
-__all__ = ["qp_terms", "network_field", "perturbation_field", "structure"]
+__all__ = ["SchemeParams", "Reference", "Sparsity", "QPTerms", "qp_terms", "qp_terms_buffers", "structure"]
+
+
+class SchemeParams(NamedTuple):
+    """The scheme's constants as the kernels take them (built by :func:`ndso.scheme.scheme_params`).
+
+    alpha, beta [1/s] (30); rho_p [1/s²], rho_v [1/s] (48) (zero when feedback is off);
+    repetitive, limits: Table 2's switches; lambda_v [1/s], lambda_p [1/s²], vartheta [rad],
+    brake [rad/s²]: the limit conversion (§3.1) and ndso's braking bound; varpi: ϖ;
+    q_ref (N,) θ(0) [rad]; the limit vectors (N,) θ± [rad], θ̇± [rad/s], θ̈± [rad/s²].
+    """
+
+    alpha: float
+    beta: float
+    rho_p: float
+    rho_v: float
+    repetitive: bool
+    limits: bool
+    lambda_v: float
+    lambda_p: float
+    vartheta: float
+    brake: float
+    varpi: float
+    q_ref: np.ndarray
+    angle_lower: np.ndarray
+    angle_upper: np.ndarray
+    velocity_lower: np.ndarray
+    velocity_upper: np.ndarray
+    acceleration_lower: np.ndarray
+    acceleration_upper: np.ndarray
+
+
+class Reference(NamedTuple):
+    """The desired path at one instant: r_d [m], ṙ_d [m/s], r̈_d [m/s²] (M,)."""
+
+    rd: np.ndarray
+    drd: np.ndarray
+    ddrd: np.ndarray
+
+
+class Sparsity(NamedTuple):
+    """Where C = blockdiag(J_k) and W are non-zero (built by :func:`structure`).
+
+    Row r of C is non-zero only in columns rlo[r]:rhi[r], column i only in rows clo[i]:chi[i];
+    if ``diag``, W = diag(w_diag) and W itself is not read.
+    """
+
+    w_diag: np.ndarray
+    diag: bool
+    rlo: np.ndarray
+    rhi: np.ndarray
+    clo: np.ndarray
+    chi: np.ndarray
+
+
+class QPTerms(NamedTuple):
+    """The state-dependent vectors of the QP: d = b (N,), h = r̈_af (M,), the box ζ⁻, ζ⁺ (N,)."""
+
+    d: np.ndarray
+    h: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
 
 
 @njit(cache=True)
-def qp_terms(
-    q,
-    dq,
-    q_ref,
-    f,
-    J,
-    Jd,
-    rd,
-    drd,
-    ddrd,
-    alpha,
-    beta,
-    rho_p,
-    rho_v,
-    repetitive,
-    limits,
-    lam_v,
-    lam_p,
-    vartheta,
-    brake,
-    varpi,
-    qmin,
-    qmax,
-    dqmin,
-    dqmax,
-    ddqmin,
-    ddqmax,
-    d_out,
-    h_out,
-    lo_out,
-    hi_out,
-    rlo,
-    rhi,
-):
-    """Fill the QP vectors of the NDSO scheme at state (q, dq) and path sample (rd, drd, ddrd).
+def qp_terms_buffers(n, m):
+    """An uninitialised :class:`QPTerms` for n joints and m task rows."""
+    return QPTerms(np.empty(n), np.empty(m), np.empty(n), np.empty(n))
+
+
+@njit(cache=True)
+def qp_terms(q, dq, f, J, Jd, ref, scheme, rows, out):
+    """Fill ``out`` (:class:`QPTerms`) at state (q [rad], dq [rad/s]) and path sample ``ref``.
+
+    f (M,), J, Jd (M, N): the kinematics at the state; ``scheme``: :class:`SchemeParams`;
+    ``rows``: :class:`Sparsity` (only rlo, rhi are read).
 
     d = (α+β) q̇ + αβ (q − q_ref) if ``repetitive`` else 0                     (30)
     h = r̈_d − J̇ q̇ + ρ_v (ṙ_d − J q̇) + ρ_p (r_d − f)                          (48)/(49)
@@ -58,14 +99,23 @@ def qp_terms(
     within the distance D to its critical area (negative D: move back out).
     Where the converted bounds cross (ζ⁻ > ζ⁺) both are set to
     their midpoint clipped to [θ̈⁻, θ̈⁺]; the return value counts such joints. Row r of J and
-    J̇ is read only in columns rlo[r]:rhi[r] (see :func:`structure`).
+    J̇ is read only in columns rlo[r]:rhi[r].
     """
     n = q.shape[0]
+    rd, drd, ddrd = ref.rd, ref.drd, ref.ddrd
     m = rd.shape[0]
+    s = scheme
+    alpha, beta, rho_p, rho_v, brake = s.alpha, s.beta, s.rho_p, s.rho_v, s.brake
+    lam_v, lam_p, vartheta, varpi = s.lambda_v, s.lambda_p, s.vartheta, s.varpi
+    q_ref = s.q_ref
+    qmin, qmax, dqmin, dqmax = s.angle_lower, s.angle_upper, s.velocity_lower, s.velocity_upper
+    ddqmin, ddqmax = s.acceleration_lower, s.acceleration_upper
+    rlo, rhi = rows.rlo, rows.rhi
+    d_out, h_out, lo_out, hi_out = out.d, out.h, out.lower, out.upper
     ab = alpha * beta
     apb = alpha + beta
     for i in range(n):
-        d_out[i] = apb * dq[i] + ab * (q[i] - q_ref[i]) if repetitive else 0.0
+        d_out[i] = apb * dq[i] + ab * (q[i] - q_ref[i]) if s.repetitive else 0.0
     for r in range(m):
         jdq = 0.0
         jddq = 0.0
@@ -75,7 +125,7 @@ def qp_terms(
         h_out[r] = ddrd[r] - jddq + rho_v * (drd[r] - jdq) + rho_p * (rd[r] - f[r])
     crossed = 0
     for i in range(n):
-        if limits:
+        if s.limits:
             lo = max(ddqmin[i], max(lam_v * (dqmin[i] - dq[i]), lam_p * (qmin[i] + vartheta - q[i])))
             hi = min(ddqmax[i], min(lam_v * (dqmax[i] - dq[i]), lam_p * (qmax[i] - vartheta - q[i])))
             if brake > 0.0:
@@ -103,64 +153,9 @@ def qp_terms(
     return crossed
 
 
-@njit(cache=True)
-def network_field(
-    x, eta, W, w_diag, diag, C, rlo, rhi, clo, chi, d, h, lo, hi, varpi, gamma, e_x, e_eta, dx_out, deta_out
-):
-    """LVI-PDNN vector field (61): u̇ = γ (I + Mᵀ)(P_Ω(u − (Mu + q)) − u).
 
-    With u = [x; η], M = [[W, −Cᵀ], [C, 0]], q = [d; −h], Ω = {lo ≤ x ≤ hi, |η| ≤ ϖ}.
-    Writes the projection error e = P_Ω(u − (Mu + q)) − u into (e_x, e_eta) and u̇ into
-    (dx_out, deta_out). Returns ‖e‖∞, the network's distance from equilibrium.
-
-    Sparsity: row r of C is non-zero only in columns rlo[r]:rhi[r] and column i only in rows
-    clo[i]:chi[i] (block-diagonal J); if ``diag``, W = diag(w_diag) and W is not read.
-    """
-    n = x.shape[0]
-    m = eta.shape[0]
-    err = 0.0
-    for i in range(n):
-        if diag:
-            mu = w_diag[i] * x[i]
-        else:
-            mu = 0.0
-            for j in range(n):
-                mu += W[i, j] * x[j]
-        for r in range(clo[i], chi[i]):
-            mu -= C[r, i] * eta[r]
-        v = x[i] - (mu + d[i])
-        v = min(max(v, lo[i]), hi[i])
-        e_x[i] = v - x[i]
-        err = max(err, abs(e_x[i]))
-    for r in range(m):
-        cx = 0.0
-        for i in range(rlo[r], rhi[r]):
-            cx += C[r, i] * x[i]
-        v = eta[r] - (cx - h[r])
-        v = min(max(v, -varpi), varpi)
-        e_eta[r] = v - eta[r]
-        err = max(err, abs(e_eta[r]))
-    # (I + Mᵀ) e with Mᵀ = [[Wᵀ, Cᵀ], [−C, 0]]
-    for i in range(n):
-        if diag:
-            s = e_x[i] * (1.0 + w_diag[i])
-        else:
-            s = e_x[i]
-            for j in range(n):
-                s += W[j, i] * e_x[j]
-        for r in range(clo[i], chi[i]):
-            s += C[r, i] * e_eta[r]
-        dx_out[i] = gamma * s
-    for r in range(m):
-        s = e_eta[r]
-        for i in range(rlo[r], rhi[r]):
-            s -= C[r, i] * e_x[i]
-        deta_out[r] = gamma * s
-    return err
-
-
-def structure(W: np.ndarray, C: np.ndarray, starts: np.ndarray | None = None) -> tuple:
-    """``(w_diag, diag, rlo, rhi, clo, chi)`` for :func:`network_field` and :func:`qp_terms`.
+def structure(W: np.ndarray, C: np.ndarray, starts: np.ndarray | None = None) -> Sparsity:
+    """The :class:`Sparsity` of W and C = blockdiag(J_k).
 
     With ``starts`` (K+1,), C is taken as block-diagonal with 3 rows per block; otherwise dense.
     """
@@ -174,31 +169,4 @@ def structure(W: np.ndarray, C: np.ndarray, starts: np.ndarray | None = None) ->
         rlo, rhi = np.repeat(st[:-1], 3), np.repeat(st[1:], 3)
         arm_of = np.repeat(np.arange(len(st) - 1), np.diff(st))
         clo, chi = 3 * arm_of, 3 * arm_of + 3
-    return np.diag(W).copy(), diag, rlo, rhi, clo.astype(np.int64), chi.astype(np.int64)
-
-
-@njit(cache=True)
-def perturbation_field(t, gamma, e_x, e_eta, D_amp, D_idx, S_amp, S_idx, waves, dx_out, deta_out):
-    """Add the perturbation of (62): γ ΔD(t) e + ΔS(t), entries from (64).
-
-    Each entry is 0.1·v_a·(v_c sin(v_b t) + (1 − v_c) cos(v_b t)); ``D_amp``/``S_amp`` hold 0.1·v_a and
-    ``D_idx``/``S_idx`` the index of the entry's wave in ``waves`` (12,), which this function fills
-    with sin(k t) at k and cos(k t) at 6 + k, k = 1..5 (see ``Perturbation.arrays``).
-    """
-    n = e_x.shape[0]
-    m = e_eta.shape[0]
-    L = n + m
-    for k in range(1, 6):
-        waves[k] = np.sin(k * t)
-        waves[6 + k] = np.cos(k * t)
-    for a in range(L):
-        s = 0.0
-        for b in range(n):
-            s += D_amp[a, b] * waves[D_idx[a, b]] * e_x[b]
-        for b in range(m):
-            s += D_amp[a, n + b] * waves[D_idx[a, n + b]] * e_eta[b]
-        add = gamma * s + S_amp[a] * waves[S_idx[a]]
-        if a < n:
-            dx_out[a] += add
-        else:
-            deta_out[a - n] += add
+    return Sparsity(np.diag(W).copy(), diag, rlo, rhi, clo.astype(np.int64), chi.astype(np.int64))

@@ -1,9 +1,10 @@
 """QP solvers behind one interface: LVI-PDNN (61), its perturbed form (62), exact QP, pseudo-inverse."""
 
-from .base import QPSolution, Solver
+from ..network.perturbation import Perturbation
+from .base import ContinuousSolver, QPSolution, Solver, SolveStatus
 from .dual_newton import DualNewtonSolver, dual_newton_solve
 from .exact import INFEASIBLE_TOL, ExactQPSolver, is_infeasible, least_violation
-from .lvi_pdnn import LVIPDNNSolver, Perturbation, PerturbedLVIPDNNSolver, network_step_size
+from .lvi_pdnn import LVIPDNNSolver, PerturbedLVIPDNNSolver
 from .pinv import PseudoInverseSolver
 from .registry import available_solvers, get_solver
 
@@ -12,6 +13,8 @@ __all__ = [
     "dual_newton_solve",
     "QPSolution",
     "Solver",
+    "ContinuousSolver",
+    "SolveStatus",
     "ExactQPSolver",
     "least_violation",
     "is_infeasible",
@@ -19,7 +22,6 @@ __all__ = [
     "LVIPDNNSolver",
     "Perturbation",
     "PerturbedLVIPDNNSolver",
-    "network_step_size",
     "PseudoInverseSolver",
     "available_solvers",
     "get_solver",

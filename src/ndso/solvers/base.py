@@ -3,13 +3,36 @@
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Callable
 from dataclasses import dataclass
+from enum import StrEnum
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..scheme import QP
 
-__all__ = ["Solver", "QPSolution"]
+if TYPE_CHECKING:
+    from ..scheme import SchemeSettings
+    from ..task import Task
+
+__all__ = ["Solver", "ContinuousSolver", "QPSolution", "SolveStatus"]
+
+
+class SolveStatus(StrEnum):
+    """How a solver's answer came about.
+
+    SOLVED: the solver's own criterion of a solution was met. NOT_CONVERGED: it stopped at its
+    iteration cap (see ``detail``). INFEASIBLE: no x satisfies both Cx = h and the box; x
+    minimises ‖Cx − h‖ over the box and is the QP's solution for that reachable h.
+    LEAST_VIOLATION: as INFEASIBLE, but the backend could not refine the least-violation
+    point, so there are no multipliers.
+    """
+
+    SOLVED = "solved"
+    NOT_CONVERGED = "not-converged"
+    INFEASIBLE = "infeasible"
+    LEAST_VIOLATION = "least-violation"
 
 
 @dataclass(frozen=True)
@@ -20,7 +43,8 @@ class QPSolution:
     Cx = h in the LVI sign convention (Wx + d − Cᵀη + box terms = 0), NaN where a solver has
     none; iterations: solver iterations or network steps; infeasible: True when no x satisfies
     both Cx = h and the box, in which case x minimises ‖Cx − h‖ over the box; kkt: the QP's
-    KKT residual at (x, eta) (NaN when eta is unknown).
+    KKT residual at (x, eta) (NaN when eta is unknown); status, detail: how the answer came
+    about; fell_back: answered by a fallback solver, not by the one asked.
     """
 
     x: np.ndarray
@@ -28,15 +52,26 @@ class QPSolution:
     iterations: int
     infeasible: bool
     kkt: float
-    status: str = "ok"
+    status: SolveStatus = SolveStatus.SOLVED
+    detail: str = ""
+    fell_back: bool = False
+
+    def primal_residual(self, qp: QP) -> float:
+        """max(‖Cx − h‖∞, box violation) of ``qp`` at x: zero for a feasible answer."""
+        eq = np.max(np.abs(qp.C @ self.x - qp.h), initial=0.0)
+        box = max(np.max(qp.lower - self.x, initial=0.0), np.max(self.x - qp.upper, initial=0.0), 0.0)
+        return float(max(eq, box))
+
+    def kkt_residual(self, qp: QP) -> float:
+        """``qp.kkt_residual(x, eta)``: primal feasibility and stationarity together (NaN without eta)."""
+        return qp.kkt_residual(self.x, self.eta)
 
 
 class Solver(ABC):
-    """A method that turns the scheme's QP into θ̈.
+    """A method that turns the scheme's QP into θ̈: one :meth:`solve` per control period.
 
-    ``continuous`` solvers (the neural networks) are integrated in continuous time together
-    with the robot by the simulator; their :meth:`solve` runs the network to equilibrium on a
-    frozen QP. Others are used in a sampled-data loop, one :meth:`solve` per control period.
+    A solver used in the sampled-data loop of the simulator answers each QP on its own (warm
+    started from the previous answer if it likes).
     """
 
     name: str = "solver"
@@ -49,3 +84,25 @@ class Solver(ABC):
     def options(self) -> dict:
         """The settings that, with :attr:`name`, rebuild this solver exactly."""
         return {}
+
+
+class ContinuousSolver(Solver):
+    """A solver that is a dynamical system (the neural networks): integrated together with the robot.
+
+    :meth:`integrate` runs the robot and the solver's own state over [0, T] and owns how that
+    integration is done (its integrator and step are among its :meth:`options`);
+    :meth:`solve` runs the solver on one frozen QP.
+    """
+
+    continuous = True
+
+    @abstractmethod
+    def integrate(
+        self,
+        task: Task,
+        settings: SchemeSettings,
+        duration: float,
+        record_dt: float,
+        progress: Callable[[float, float], None] | None = None,
+    ) -> dict[str, np.ndarray]:
+        """The recorded series of the coupled run over [0, duration] [s], sampled every record_dt [s]."""

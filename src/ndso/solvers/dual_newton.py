@@ -15,6 +15,8 @@ from the previous η this takes one or two iterations per control step. If ∇q 
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 from numba import njit
 
@@ -204,8 +206,8 @@ class DualNewtonSolver(Solver):
         if it < 0:
             self._eta[:] = 0.0
             return self._fall_back(qp)
-        return QPSolution(x, self._eta.copy(), it, False, qp.kkt_residual(x, self._eta), "ok")
+        return QPSolution(x, self._eta.copy(), it, False, qp.kkt_residual(x, self._eta))
 
     def _fall_back(self, qp: QP) -> QPSolution:
         sol = self._fallback.solve(qp)
-        return QPSolution(sol.x, sol.eta, sol.iterations, sol.infeasible, sol.kkt, f"fallback: {sol.status}")
+        return replace(sol, fell_back=True, detail=f"fell back to {self._fallback.name}")

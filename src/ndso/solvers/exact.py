@@ -10,7 +10,7 @@ from scipy.optimize import lsq_linear
 
 from ..exceptions import ConfigError, SolverError
 from ..scheme import QP
-from .base import QPSolution, Solver
+from .base import QPSolution, Solver, SolveStatus
 
 __all__ = ["ExactQPSolver", "least_violation", "is_infeasible", "INFEASIBLE_TOL"]
 
@@ -89,9 +89,9 @@ class ExactQPSolver(Solver):
             sol = self._solve(qp, qp.C @ x_ls)
             x = x_ls if sol is None else np.clip(sol.x, qp.lower, qp.upper)
             if sol is None:
-                return QPSolution(x, np.full(qp.n_eq, np.nan), 0, infeasible, float("nan"), "least-violation")
+                return QPSolution(x, np.full(qp.n_eq, np.nan), 0, infeasible, float("nan"), SolveStatus.LEAST_VIOLATION)
         eta = -np.asarray(sol.y, dtype=float)  # qpsolvers: Px + q + Aᵀy + z_box = 0
         h_used = qp.h if not infeasible else qp.C @ x
         kkt = replace(qp, h=h_used).kkt_residual(x, eta)
-        status = "infeasible" if infeasible else "ok"
+        status = SolveStatus.INFEASIBLE if infeasible else SolveStatus.SOLVED
         return QPSolution(x, eta, int(getattr(sol, "iter", 0) or 0), infeasible, kkt, status)

@@ -29,4 +29,4 @@ class PseudoInverseSolver(Solver):
     def solve(self, qp: QP, warm_start: np.ndarray | None = None) -> QPSolution:
         Jp = np.linalg.pinv(qp.C, rcond=self.rcond)
         x = Jp @ qp.h - (qp.d - Jp @ (qp.C @ qp.d))
-        return QPSolution(x, np.full(qp.n_eq, np.nan), 1, False, float("nan"), "ok")
+        return QPSolution(x, np.full(qp.n_eq, np.nan), 1, False, float("nan"))

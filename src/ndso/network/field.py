@@ -1,0 +1,94 @@
+"""The LVI-PDNN vector field (61): u̇ = γ (I + Mᵀ)(P_Ω(u − (Mu + q)) − u).
+
+u = [x; η] with x = θ̈ (N,) and η (M,) the multipliers of the task equality;
+M = [[W, −Cᵀ], [C, 0]], q = [d; −h], Ω = {ζ⁻ ≤ x ≤ ζ⁺, |η| ≤ ϖ} (docs/equations.md,
+"The LVI and the primal-dual network"). The perturbed field (62) adds
+:func:`ndso.network.perturbation.perturbation_field`.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+__all__ = ["NetworkParams", "FieldWork", "field_work", "network_field"]
+
+
+class NetworkParams(NamedTuple):
+    """The network's constants: W (N, N), the gain γ [1/s] and ϖ, the bound on |η|."""
+
+    W: np.ndarray
+    gamma: float
+    varpi: float
+
+
+class FieldWork(NamedTuple):
+    """The field's outputs: projection error e = (e_x (N,), e_eta (M,)) and u̇ = (dx, deta)."""
+
+    e_x: np.ndarray
+    e_eta: np.ndarray
+    dx: np.ndarray
+    deta: np.ndarray
+
+
+@njit(cache=True)
+def field_work(n, m):
+    """An uninitialised :class:`FieldWork` for N = n, M = m."""
+    return FieldWork(np.empty(n), np.empty(m), np.empty(n), np.empty(m))
+
+
+@njit(cache=True)
+def network_field(x, eta, C, net, sp, terms, work):
+    """Evaluate (61) at u = [x; η] for the QP with matrix C and vectors ``terms``; return ‖e‖∞.
+
+    ``net``: :class:`NetworkParams`; ``sp``: :class:`ndso.scheme.terms.Sparsity` of W and C;
+    ``terms``: :class:`ndso.scheme.terms.QPTerms` (d, h, ζ⁻, ζ⁺). Writes e and u̇ into ``work``;
+    ‖e‖∞ is the network's distance from equilibrium.
+    """
+    n = x.shape[0]
+    m = eta.shape[0]
+    W, gamma, varpi = net.W, net.gamma, net.varpi
+    w_diag, diag, rlo, rhi, clo, chi = sp.w_diag, sp.diag, sp.rlo, sp.rhi, sp.clo, sp.chi
+    d, h, lo, hi = terms.d, terms.h, terms.lower, terms.upper
+    e_x, e_eta, dx_out, deta_out = work.e_x, work.e_eta, work.dx, work.deta
+    err = 0.0
+    for i in range(n):
+        if diag:
+            mu = w_diag[i] * x[i]
+        else:
+            mu = 0.0
+            for j in range(n):
+                mu += W[i, j] * x[j]
+        for r in range(clo[i], chi[i]):
+            mu -= C[r, i] * eta[r]
+        v = x[i] - (mu + d[i])
+        v = min(max(v, lo[i]), hi[i])
+        e_x[i] = v - x[i]
+        err = max(err, abs(e_x[i]))
+    for r in range(m):
+        cx = 0.0
+        for i in range(rlo[r], rhi[r]):
+            cx += C[r, i] * x[i]
+        v = eta[r] - (cx - h[r])
+        v = min(max(v, -varpi), varpi)
+        e_eta[r] = v - eta[r]
+        err = max(err, abs(e_eta[r]))
+    # (I + Mᵀ) e with Mᵀ = [[Wᵀ, Cᵀ], [−C, 0]]
+    for i in range(n):
+        if diag:
+            s = e_x[i] * (1.0 + w_diag[i])
+        else:
+            s = e_x[i]
+            for j in range(n):
+                s += W[j, i] * e_x[j]
+        for r in range(clo[i], chi[i]):
+            s += C[r, i] * e_eta[r]
+        dx_out[i] = gamma * s
+    for r in range(m):
+        s = e_eta[r]
+        for i in range(rlo[r], rhi[r]):
+            s -= C[r, i] * e_x[i]
+        deta_out[r] = gamma * s
+    return err

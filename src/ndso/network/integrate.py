@@ -1,0 +1,175 @@
+"""The coupled robot + network run over [0, T]: chunks of compiled steps, progress, divergence checks."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from .._validate import positive
+from ..exceptions import ConfigError, IntegrationError
+from ..scheme import SchemeSettings, scheme_params
+from ..scheme.terms import structure
+from ..task import Task
+from ..timegrid import new_series, time_grid
+from .coupled import PathTable, Recorder, StepRange, held_kinematics_buffers
+from .explicit import EulerState, network_run
+from .field import NetworkParams
+from .implicit import ImplicitOptions, ImplicitState, network_run_implicit
+from .perturbation import Perturbation, perturbation_table
+
+__all__ = ["NetworkIntegration", "NETWORK_INTEGRATORS", "integrate_network"]
+
+#: integrators of the network's continuous-time field (NetworkIntegration.integrator)
+NETWORK_INTEGRATORS = ("euler", "backward-euler", "bdf2")
+
+#: Linear solves per implicit step before the active-set search gives up (keeps the last solve).
+MAX_ACTIVE_SETS = 8
+#: An implicit step that starts with the network's error ‖e‖∞ above REFINE_ERROR is split into
+#: REFINE substeps. Tracking a feasible QP keeps ‖e‖∞ near 1e-3 (at most 0.03 on the pentagram);
+#: where the QP is infeasible η runs away, ‖e‖∞ reaches 0.1–30, and the trajectory depends on
+#: the step far more (200 µs steps were 7e-2 rad off a 2 µs run there, 50 µs ones 1e-3).
+REFINE = 4
+REFINE_ERROR = 0.05
+
+
+@dataclass(frozen=True)
+class NetworkIntegration:
+    """How the network's continuous-time field (61)/(62) is integrated with the robot.
+
+    network_integrator:
+
+    * ``"bdf2"`` (default): BDF2 on the field's piecewise-linear form, each step solved exactly
+      on the projection's active set (:mod:`ndso.network.implicit`). A-stable, so the step is
+      set by accuracy, not by γ: at 2e-4 s the 4 s pentagram stays within 3e-7 rad of the
+      1 µs Euler reference all along. A step that starts with the network far from
+      equilibrium (‖e‖∞ > 0.05, in practice where the QP is infeasible) is split into 4.
+    * ``"backward-euler"``: the same, first order (about 1e-6 rad at 2e-4 s).
+    * ``"euler"``: explicit Euler, the fine-step reference at network_dt = 1e-6 s; it is stable
+      only while network_dt · γ(2 + ‖J‖_F²) < 2 (about 7 µs at γ = 1e5) and stops with an
+      error naming a safe step otherwise.
+
+    network_dt [s]: the integration step. kin_every: steps between exact kinematics
+    evaluations (1 = every step). path_node_dt [s]: spacing of the path samples the network
+    interpolates between.
+    """
+
+    network_integrator: str = "bdf2"
+    network_dt: float = 2e-4
+    kin_every: int = 1
+    path_node_dt: float = 1e-4
+
+    def __post_init__(self) -> None:
+        for name in ("network_dt", "path_node_dt"):
+            object.__setattr__(self, name, positive(name, getattr(self, name)))
+        if isinstance(self.kin_every, bool) or int(self.kin_every) != self.kin_every or self.kin_every < 1:
+            raise ConfigError(f"kin_every must be a positive integer, got {self.kin_every!r}")
+        object.__setattr__(self, "kin_every", int(self.kin_every))
+        if self.network_integrator not in NETWORK_INTEGRATORS:
+            raise ConfigError(
+                f"unknown network_integrator {self.network_integrator!r}; use one of {', '.join(NETWORK_INTEGRATORS)}"
+            )
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def integrate_network(
+    task: Task,
+    settings: SchemeSettings,
+    gamma: float,
+    perturbation: Perturbation | None,
+    integration: NetworkIntegration,
+    T: float,
+    record_dt: float,
+    progress: Callable[[float, float], None] | None = None,
+) -> dict[str, np.ndarray]:
+    """Run the robot and the network (61) — (62) with ``perturbation`` — over [0, T] [s].
+
+    The network starts at rest, u(0) = 0. Returns the recorded series (``SimulationResult``'s
+    names) plus ``_certified`` (instants certified feasible) and, for the implicit
+    integrators, ``_stats`` (linear solves, unsettled and refined steps). Raises
+    :class:`IntegrationError` when the state stops being finite or explicit Euler's step is too
+    long for the network's fastest rate.
+    """
+    sys = task.system
+    n, m = sys.n_joints, sys.n_task
+    dt = integration.network_dt
+    n_steps, rec_every, n_rec = time_grid(T, dt, "network_dt", record_dt)
+    node_dt = integration.path_node_dt
+    n_nodes = int(np.ceil(T / node_dt)) + 2
+    path = PathTable(node_dt, *task.sample_paths(np.arange(n_nodes) * node_dt))
+    scheme = scheme_params(settings, task.stacked_limits, task.q0)
+    pert = perturbation_table(perturbation)
+    q, dq = task.q0.copy(), task.dq0.copy()
+    held = held_kinematics_buffers(q, m)
+    series = new_series(n_rec, n, m)
+    certified = np.zeros(n_rec, dtype=np.bool_)
+    rec = Recorder(rec_every, series["t"], series["q"], series["dq"], series["ddq"], series["rd"], series["r"],
+                   series["lower"], series["upper"], series["residual"], series["solver_error"], series["crossed"],
+                   certified)  # fmt: skip
+    W = settings.weight_matrix(n)
+    sp = structure(W, held.J, sys.starts)
+    implicit = integration.network_integrator != "euler"
+    if implicit:
+        state = ImplicitState(q, dq, np.zeros(n + m), np.full(n + m, np.nan), np.full(n, np.nan),
+                              np.zeros(n + m, np.int64), np.array([dt]))  # fmt: skip
+        x = state.u[:n]
+        counts = np.zeros(3, np.int64)
+        blocks = network_blocks(sys.starts, W, perturbation is not None)
+        opts = ImplicitOptions(float(gamma), MAX_ACTIVE_SETS, integration.network_integrator == "bdf2", REFINE,
+                               REFINE_ERROR)  # fmt: skip
+    else:
+        euler = EulerState(q, dq, np.zeros(n), np.zeros(m))
+        x = euler.x
+        net = NetworkParams(W, float(gamma), settings.varpi)
+        stiffness = np.zeros(1)
+    chunk = max(rec_every, (int(0.05 / dt) // rec_every) * rec_every)
+    ri = 0
+    for i0 in range(0, n_steps, chunk):
+        i1 = min(i0 + chunk, n_steps)
+        steps = StepRange(i0, i1, i1 == n_steps, dt, integration.kin_every)
+        if implicit:
+            ri = network_run_implicit(sys.chains, sp, state, held, steps, path, scheme, W, blocks, opts, pert, rec,
+                                      counts, ri)  # fmt: skip
+        else:
+            ri = network_run(sys.chains, sp, euler, held, steps, path, scheme, net, pert, rec, stiffness, ri)
+            if dt * stiffness[0] >= 2.0:
+                raise IntegrationError(
+                    f"network_dt = {dt:g} s is too long for explicit Euler at t = {i1 * dt:.4f} s: the network's "
+                    f"fastest rate may reach {stiffness[0]:.3g} 1/s here; use network_dt < {2.0 / stiffness[0]:.2g} s"
+                    " or network_integrator 'bdf2'"
+                )
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(x))):
+            raise IntegrationError(f"the network diverged at t = {i1 * dt:.4f} s; reduce network_dt")
+        if progress is not None:
+            progress(i1 / n_steps, i1 * dt)
+    if ri != n_rec:
+        raise AssertionError(f"internal: recorded {ri} of {n_rec} samples")
+    series["iterations"][1:] = rec_every
+    if implicit:
+        series["_stats"] = {  # type: ignore[assignment]  # a dict of counts beside the arrays, popped by simulate
+            "linear_solves": int(counts[0]),
+            "unsettled_steps": int(counts[1]),
+            "refined_steps": int(counts[2]),
+        }
+    series["_certified"] = certified
+    return series
+
+
+def network_blocks(starts: np.ndarray, W: np.ndarray, perturbed: bool) -> tuple[np.ndarray, np.ndarray]:
+    """Blocks of u = [x; η] that the implicit step may solve apart: one per arm, unless coupled.
+
+    The arms' networks are coupled by a perturbation ΔD (dense) or by entries of W between arms.
+    Returns (bidx, bstart): block b is u[bidx[bstart[b]:bstart[b + 1]]].
+    """
+    n = int(starts[-1])
+    K = len(starts) - 1
+    mask = np.zeros_like(W, dtype=bool)
+    for k in range(K):
+        mask[starts[k] : starts[k + 1], starts[k] : starts[k + 1]] = True
+    if perturbed or np.any(W[~mask] != 0.0):
+        return np.arange(n + 3 * K, dtype=np.int64), np.array([0, n + 3 * K], np.int64)
+    idx = [np.r_[np.arange(starts[k], starts[k + 1]), n + 3 * k + np.arange(3)] for k in range(K)]
+    return np.concatenate(idx).astype(np.int64), np.cumsum([0] + [len(i) for i in idx]).astype(np.int64)

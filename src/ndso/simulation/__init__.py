@@ -1,0 +1,87 @@
+"""Run the scheme over [0, T]: continuous-time solvers integrate themselves with the robot,
+the others answer one QP per control period in a sampled-data loop."""
+
+from __future__ import annotations
+
+import time
+
+from .. import __version__
+from ..exceptions import ConfigError
+from ..result import SimulationResult
+from ..scheme import SchemeSettings
+from ..solvers import ContinuousSolver, Solver, get_solver
+from ..task import Task
+from .options import SimulationOptions
+from .sampled import Progress, flag_infeasible, run_sampled
+
+__all__ = ["simulate", "SimulationOptions", "Progress"]
+
+
+def simulate(
+    task: Task,
+    settings: SchemeSettings | None = None,
+    solver: str | Solver = "lvi-pdnn",
+    options: SimulationOptions | None = None,
+    progress: Progress | None = None,
+    **solver_options: object,
+) -> SimulationResult:
+    """Simulate the arms of ``task`` under the NDSO scheme solved by ``solver``.
+
+    ``solver``: a name (see :func:`ndso.solvers.get_solver`) with its ``solver_options`` (e.g.
+    ``network_integrator="euler", network_dt=1e-6`` for the networks' fine reference), or a
+    :class:`ndso.solvers.Solver`. ``progress(fraction, t)`` is called as the run advances.
+    Returns a :class:`SimulationResult` with the recorded series, the settings and metrics.
+    Raises :class:`ndso.IntegrationError` when the run diverges.
+    """
+    settings = SchemeSettings() if settings is None else settings
+    options = SimulationOptions() if options is None else options
+    if not isinstance(task, Task):
+        raise ConfigError(f"task must be a Task, got {type(task).__name__}")
+    if not isinstance(settings, SchemeSettings):
+        raise ConfigError(f"settings must be SchemeSettings, got {type(settings).__name__}")
+    if not isinstance(options, SimulationOptions):
+        raise ConfigError(f"options must be SimulationOptions, got {type(options).__name__}")
+    slv = get_solver(solver, **solver_options)
+    settings.weight_matrix(task.system.n_joints)  # checks the weight size
+    T = task.duration if options.duration is None else options.duration
+    wall0 = time.perf_counter()
+    if isinstance(slv, ContinuousSolver):
+        series = slv.integrate(task, settings, T, options.record_dt, progress)
+    else:
+        series = run_sampled(task, settings, slv, options, T, progress)
+    flag_infeasible(task, settings, series)
+    stats = series.pop("_stats", None)
+    wall = time.perf_counter() - wall0
+    config = {
+        "ndso_version": __version__,
+        "settings": settings.to_dict(),
+        "solver": {"name": slv.name, **slv.options()},
+        "options": {**options.to_dict(), "duration": T},
+        "system": _system_dict(task),
+    }
+    if stats is not None:
+        config["network_integration"] = stats
+    return SimulationResult(
+        series=series,
+        arm_names=task.system.names,
+        starts=task.system.starts.tolist(),
+        limits=task.limits,
+        config=config,
+        wall_time_s=wall,
+    )
+
+
+def _system_dict(task: Task) -> dict:
+    return {
+        "arms": [
+            {
+                "name": a.name,
+                "dh": a.dh.rows().tolist(),
+                "dh_source": a.dh.source,
+                "transform_base_to_world": a.transform_base_to_world.tolist(),
+            }
+            for a in task.system.arms
+        ],
+        "limits": {lim.name: lim.to_dict() for lim in task.limits},
+        "q0": task.q0.tolist(),
+    }

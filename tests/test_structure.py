@@ -1,0 +1,73 @@
+"""The code's shape: compiled kernels take named bundles, the front door exports the pipeline."""
+
+import ast
+import os
+import re
+import subprocess
+import sys
+
+import pytest
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+SRC = os.path.join(ROOT, "src", "ndso")
+#: the 1 kHz controller step keeps flat arguments on purpose (Numba's dispatch cost per argument)
+HOT_PATH = {("controller.py", "_core"), ("controller.py", "_step_at")}
+MAX_KERNEL_PARAMETERS = 15
+
+
+def _compiled_kernels():
+    for folder, _, files in os.walk(SRC):
+        for name in files:
+            if not name.endswith(".py"):
+                continue
+            path = os.path.join(folder, name)
+            tree = ast.parse(open(path, encoding="utf-8").read(), path)
+            for node in ast.walk(tree):
+                if isinstance(node, ast.FunctionDef) and any(
+                    "njit" in ast.unparse(d) or "jit" in ast.unparse(d) for d in node.decorator_list
+                ):
+                    yield os.path.relpath(path, SRC), node
+
+
+def test_compiled_kernels_take_few_parameters():
+    kernels = list(_compiled_kernels())
+    assert len(kernels) > 20  # the walk finds the kernels
+    wide = [
+        (path, node.name, len(node.args.args))
+        for path, node in kernels
+        if len(node.args.args) > MAX_KERNEL_PARAMETERS and (path, node.name) not in HOT_PATH
+    ]
+    assert not wide, wide
+
+
+def test_front_door_exports_the_pipeline():
+    import ndso
+
+    for name in ndso.__all__:
+        assert getattr(ndso, name) is not None, name
+    res = ndso.simulate(ndso.tasks.paper_pentagram(duration=4.0), ndso.SchemeSettings(),
+                        options=ndso.SimulationOptions(duration=0.2))  # fmt: skip
+    assert res.t[-1] == pytest.approx(0.2)
+    with pytest.raises(AttributeError, match="no attribute 'simulat'"):
+        ndso.simulat  # noqa: B018
+
+
+def test_import_ndso_is_light():
+    """`import ndso` loads neither Numba nor Matplotlib: the CLI's --help starts fast."""
+    code = "import sys, ndso; print('numba' in sys.modules, 'matplotlib' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["False", "False"]
+
+
+def test_no_reference_to_a_file_users_do_not_have():
+    hits = []
+    for folder in ("src", "docs", "examples", "benchmarks"):
+        for base, _, files in os.walk(os.path.join(ROOT, folder)):
+            for name in files:
+                if name.endswith((".py", ".md", ".yaml")):
+                    text = open(os.path.join(base, name), encoding="utf-8").read()
+                    if re.search(r"\bSPEC\b", text):
+                        hits.append(os.path.join(base, name))
+    text = open(os.path.join(ROOT, "README.md"), encoding="utf-8").read()
+    assert not re.search(r"\bSPEC\b", text)
+    assert not hits, hits
