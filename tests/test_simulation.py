@@ -71,8 +71,6 @@ def test_bad_input_is_rejected():
         SimulationOptions(duration=0)
     with pytest.raises(ConfigError, match="control_dt"):
         SimulationOptions(control_dt=-1e-3)
-    with pytest.raises(ConfigError, match="whole multiple"):
-        simulate(TASK, None, "exact", SimulationOptions(control_dt=3e-3, duration=0.01))
     with pytest.raises(ConfigError, match="one path per arm"):
         Task(TASK.system, TASK.paths[:1], TASK.limits, TASK.q0)
     with pytest.raises(ShapeError, match="cover 6 joints"):

@@ -115,9 +115,12 @@ def _step_at(t, q, dq, paths, ref, rows, flat, zo, Ttmp, bases, ints):
 class Controller:
     """θ̈ = NDSO(t, θ, θ̇) for the arms of ``task``, solved exactly; one call per control period.
 
-    ``step(t, q, dq)`` returns a view of an internal array (copy it to keep it). The scheme's
-    weight must be diagonal. Where the compiled solver cannot answer (an infeasible QP, a
-    singular free set), the exact qpsolvers solver does, and ``last_status`` says so.
+    ``step(t, q, dq)`` returns a new array the caller owns; ``step(t, q, dq, out=buf)`` writes
+    into the caller's ``buf`` (N,) instead and returns it (no allocation, for the tightest
+    loops). The controller takes any t, in any order and at any period: the path is
+    interpolated at t. The scheme's weight must be diagonal. Where the compiled solver cannot
+    answer (an infeasible QP, a singular free set), the exact qpsolvers solver does, and
+    ``last_status`` says so.
     """
 
     def __init__(self, task: Task, settings: SchemeSettings | None = None, path_node_dt: float = 1e-4):
@@ -156,8 +159,11 @@ class Controller:
         self.n, self.m = n, m
         self._shape = (n,)
 
-    def step(self, t: float, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
-        """θ̈ [rad/s²] (N,) at time t [s] and stacked state q [rad], dq [rad/s] (float64, shape (N,))."""
+    def step(self, t: float, q: np.ndarray, dq: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """θ̈ [rad/s²] (N,) at time t [s] and stacked state q [rad], dq [rad/s] (float64, shape (N,)).
+
+        Returns a new array, or ``out`` (float64, shape (N,)) filled with θ̈ when given.
+        """
         if q.shape != self._shape or dq.shape != self._shape:
             raise ShapeError(f"q and dq must have shape {self._shape}, got {q.shape} and {dq.shape}")
         t = float(t)
@@ -165,26 +171,33 @@ class Controller:
                       self._bases, self._ints)  # fmt: skip
         if it < 0 and not math.isfinite(t):
             raise ShapeError(f"t must be a finite time [s], got {t!r}")
-        return self._finish(it, q, dq, self._ref)
+        return self._finish(it, q, dq, self._ref, out)
 
-    def step_reference(self, q: np.ndarray, dq: np.ndarray, rd: np.ndarray, drd: np.ndarray,
-                       ddrd: np.ndarray) -> np.ndarray:  # fmt: skip
-        """θ̈ for a reference r_d [m], ṙ_d [m/s], r̈_d [m/s²] (3K,) supplied by the caller."""
+    def step_reference(self, q: np.ndarray, dq: np.ndarray, rd: np.ndarray, drd: np.ndarray, ddrd: np.ndarray,
+                       out: np.ndarray | None = None) -> np.ndarray:  # fmt: skip
+        """θ̈ for a reference r_d [m], ṙ_d [m/s], r̈_d [m/s²] (3K,) given by the caller; ``out`` as in :meth:`step`."""
         if q.shape != self._shape or dq.shape != self._shape or rd.shape != drd.shape or rd.shape != ddrd.shape:
             raise ShapeError(f"q, dq must have shape {self._shape} and r_d, ṙ_d, r̈_d shape ({self.m},)")
         if rd.shape != (self.m,):
             raise ShapeError(f"r_d, ṙ_d, r̈_d must have shape ({self.m},), got {rd.shape}")
         self._history[-2:] = -np.inf  # no time here: the next step() does not extrapolate η
         it = _core(q, dq, rd, drd, ddrd, self._rows, self._flat, self._zo, self._Ttmp, self._bases, self._ints)
-        return self._finish(it, q, dq, np.stack([rd, drd, ddrd]) if it < 0 else None)
+        return self._finish(it, q, dq, np.stack([rd, drd, ddrd]) if it < 0 else None, out)
 
-    def _finish(self, it: int, q: np.ndarray, dq: np.ndarray, ref: np.ndarray | None) -> np.ndarray:
-        if it < 0:
-            return self._fall_back(q, dq, ref)
-        self.last_status = "ok"
-        return self._x
+    def _finish(self, it: int, q: np.ndarray, dq: np.ndarray, ref: np.ndarray | None,
+                out: np.ndarray | None) -> np.ndarray:  # fmt: skip
+        if it < 0 and ref is not None:
+            self._fall_back(q, dq, ref)
+        else:
+            self.last_status = "ok"
+        if out is None:
+            return self._x.copy()
+        if out.shape != self._shape:
+            raise ShapeError(f"out must have shape {self._shape}, got {out.shape}")
+        out[:] = self._x
+        return out
 
-    def _fall_back(self, q: np.ndarray, dq: np.ndarray, ref: np.ndarray) -> np.ndarray:
+    def _fall_back(self, q: np.ndarray, dq: np.ndarray, ref: np.ndarray) -> None:
         finite_array("q", q, (self.n,))
         finite_array("dq", dq, (self.n,))
         finite_array("reference r_d, ṙ_d, r̈_d", ref, (3, self.m))
@@ -195,4 +208,3 @@ class Controller:
         self._history[-2:] = -np.inf
         self._x[:] = sol.x
         self.last_status = f"fallback: {sol.status}"
-        return self._x

@@ -95,8 +95,7 @@ def integrate_network(
     """
     sys = task.system
     n, m = sys.n_joints, sys.n_task
-    dt = integration.network_dt
-    n_steps, rec_every, n_rec = time_grid(T, dt, "network_dt", record_dt)
+    n_steps, rec_every, n_rec, dt = time_grid(T, integration.network_dt, record_dt)
     node_dt = integration.path_node_dt
     n_nodes = int(np.ceil(T / node_dt)) + 2
     path = PathTable(node_dt, *task.sample_paths(np.arange(n_nodes) * node_dt))

@@ -6,8 +6,10 @@ from __future__ import annotations
 import time
 
 from .. import __version__
+from ..disturbance import Disturbances
 from ..exceptions import ConfigError
 from ..result import SimulationResult
+from ..robot import MultiArm
 from ..scheme import SchemeSettings
 from ..solvers import ContinuousSolver, Solver, get_solver
 from ..task import Task
@@ -23,6 +25,8 @@ def simulate(
     solver: str | Solver = "lvi-pdnn",
     options: SimulationOptions | None = None,
     progress: Progress | None = None,
+    disturbances: Disturbances | None = None,
+    plant: MultiArm | None = None,
     **solver_options: object,
 ) -> SimulationResult:
     """Simulate the arms of ``task`` under the NDSO scheme solved by ``solver``.
@@ -30,6 +34,11 @@ def simulate(
     ``solver``: a name (see :func:`ndso.solvers.get_solver`) with its ``solver_options`` (e.g.
     ``network_integrator="euler", network_dt=1e-6`` for the networks' fine reference), or a
     :class:`ndso.solvers.Solver`. ``progress(fraction, t)`` is called as the run advances.
+    ``disturbances`` (:class:`ndso.disturbance.Disturbances`) and ``plant`` (the real robot, a
+    :class:`ndso.robot.MultiArm` like ``task.system``, e.g. from
+    :func:`ndso.disturbance.plant_with_errors`) make the sampled-data loop a realistic one; the
+    recorded positions, and so the errors, are then the real robot's. They need a solver that
+    answers one QP per control period (not the continuous-time networks).
     Returns a :class:`SimulationResult` with the recorded series, the settings and metrics.
     Raises :class:`ndso.IntegrationError` when the run diverges.
     """
@@ -45,10 +54,16 @@ def simulate(
     settings.weight_matrix(task.system.n_joints)  # checks the weight size
     T = task.duration if options.duration is None else options.duration
     wall0 = time.perf_counter()
+    disturbed = (disturbances is not None and disturbances.active) or plant is not None
     if isinstance(slv, ContinuousSolver):
+        if disturbed:
+            raise ConfigError(
+                f"disturbances and a plant act on the sampled-data loop; solver {slv.name!r} runs in continuous "
+                "time: use dual-newton, exact or pinv"
+            )
         series = slv.integrate(task, settings, T, options.record_dt, progress)
     else:
-        series = run_sampled(task, settings, slv, options, T, progress)
+        series = run_sampled(task, settings, slv, options, T, progress, disturbances, plant)
     flag_infeasible(task, settings, series)
     stats = series.pop("_stats", None)
     wall = time.perf_counter() - wall0
@@ -61,6 +76,10 @@ def simulate(
     }
     if stats is not None:
         config["network_integration"] = stats
+    if disturbances is not None:
+        config["disturbances"] = disturbances.to_dict()
+    if plant is not None:
+        config["plant"] = _system_dict(task, plant)["arms"]
     return SimulationResult(
         series=series,
         arm_names=task.system.names,
@@ -71,7 +90,7 @@ def simulate(
     )
 
 
-def _system_dict(task: Task) -> dict:
+def _system_dict(task: Task, arms: MultiArm | None = None) -> dict:
     return {
         "arms": [
             {
@@ -80,7 +99,7 @@ def _system_dict(task: Task) -> dict:
                 "dh_source": a.dh.source,
                 "transform_base_to_world": a.transform_base_to_world.tolist(),
             }
-            for a in task.system.arms
+            for a in (task.system if arms is None else arms).arms
         ],
         "limits": {lim.name: lim.to_dict() for lim in task.limits},
         "q0": task.q0.tolist(),

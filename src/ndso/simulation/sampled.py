@@ -6,13 +6,15 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ..exceptions import IntegrationError
+from ..disturbance import Disturbances, Measurement
+from ..exceptions import IntegrationError, ShapeError
+from ..robot import MultiArm
 from ..robot.kernels import multi_kinematics
 from ..scheme import QP, SchemeSettings, build_qp, scheme_params
 from ..scheme.terms import QPTerms, Reference, qp_terms, structure
 from ..solvers import Solver, is_infeasible
 from ..task import Task
-from ..timegrid import new_series, time_grid
+from ..timegrid import new_series
 from .options import SimulationOptions
 
 __all__ = ["run_sampled", "flag_infeasible"]
@@ -22,14 +24,30 @@ Progress = Callable[[float, float], None]
 
 
 def run_sampled(
-    task: Task, settings: SchemeSettings, slv: Solver, opt: SimulationOptions, T: float, progress: Progress | None
+    task: Task,
+    settings: SchemeSettings,
+    slv: Solver,
+    opt: SimulationOptions,
+    T: float,
+    progress: Progress | None,
+    disturbances: Disturbances | None = None,
+    plant: MultiArm | None = None,
 ) -> dict[str, np.ndarray]:
-    """The sampled-data loop: one ``slv.solve`` per control period, θ̈ held over the period."""
+    """The sampled-data loop: one ``slv.solve`` per control period, θ̈ held over the period.
+
+    The control period is ``opt.control_dt`` (the last one shortened when T is not a whole
+    multiple of it); a record is taken every round(record_dt / control_dt) periods and at T.
+    With ``disturbances`` the QP is built from the measured state and the command reaches the
+    robot as :class:`ndso.disturbance.Measurement` says; with ``plant`` the recorded
+    end-effector positions ``r`` are the real robot's f(θ), not the model's.
+    """
     sys = task.system
     n, m = sys.n_joints, sys.n_task
-    dt = opt.control_dt
-    n_steps, rec_every, n_rec = time_grid(T, dt, "control_dt", opt.record_dt)
-    R, dR, ddR = task.sample_paths(np.arange(n_steps + 1) * dt)
+    times = _control_instants(T, opt.control_dt)
+    n_steps = len(times) - 1
+    rec_every = max(1, int(round(opt.record_dt / opt.control_dt)))
+    recorded = [k for k in range(n_steps + 1) if k % rec_every == 0 or k == n_steps]
+    R, dR, ddR = task.sample_paths(times)
     scheme = scheme_params(settings, task.stacked_limits, task.q0)
     W = settings.weight_matrix(n)
     q, dq = task.q0.copy(), task.dq0.copy()
@@ -38,22 +56,26 @@ def run_sampled(
     blocks = tuple(sys.starts.tolist())
     terms = QPTerms(np.empty(n), np.empty(m), np.empty(n), np.empty(n))
     d, h, lo, hi = terms
-    rec = new_series(n_rec, n, m)
+    rec = new_series(len(recorded), n, m)
+    loop = Measurement(disturbances, n) if disturbances is not None and disturbances.active else None
+    if plant is not None and (plant.n_joints != n or plant.n_task != m):
+        raise ShapeError(f"the plant has {plant.n_joints} joints and {plant.n_task} task rows, the model {n} and {m}")
     ri = 0
     report_every = max(1, n_steps // 50)
     warm = None
     for k in range(n_steps + 1):
-        multi_kinematics(sys.chains, q, dq, f, J, Jd)
-        crossed = qp_terms(q, dq, f, J, Jd, Reference(R[k], dR[k], ddR[k]), scheme, sp, terms)
+        qm, dqm = (q, dq) if loop is None else loop.measure(q, dq)
+        multi_kinematics(sys.chains, qm, dqm, f, J, Jd)
+        crossed = qp_terms(qm, dqm, f, J, Jd, Reference(R[k], dR[k], ddR[k]), scheme, sp, terms)
         sol = slv.solve(QP(W, d, J, h, lo, hi, int(crossed), blocks), warm)
-        acc = sol.x
-        warm = acc
-        if not np.all(np.isfinite(acc)):
-            raise IntegrationError(f"solver {slv.name} returned a non-finite θ̈ at t = {k * dt:.4f} s")
-        if k % rec_every == 0:
-            rec["t"][ri] = k * dt
+        warm = sol.x
+        if not np.all(np.isfinite(sol.x)):
+            raise IntegrationError(f"solver {slv.name} returned a non-finite θ̈ at t = {times[k]:.4f} s")
+        acc = sol.x if loop is None else loop.apply(sol.x)
+        if ri < len(recorded) and k == recorded[ri]:
+            rec["t"][ri] = times[k]
             rec["q"][ri], rec["dq"][ri], rec["ddq"][ri] = q, dq, acc
-            rec["rd"][ri], rec["r"][ri] = R[k], f
+            rec["rd"][ri], rec["r"][ri] = R[k], (f if plant is None and loop is None else _true_position(sys, plant, q))
             rec["lower"][ri], rec["upper"][ri] = lo, hi
             rec["residual"][ri] = np.linalg.norm(J @ acc - h)
             rec["solver_error"][ri] = sol.kkt
@@ -63,11 +85,27 @@ def run_sampled(
             ri += 1
         if k == n_steps:
             break
+        # whole periods are exactly control_dt (bit-for-bit the grid k·dt); only a last, shorter one differs
+        dt = opt.control_dt if times[k + 1] - times[k] > opt.control_dt * (1.0 - 1e-9) else times[k + 1] - times[k]
         q = q + dt * dq + 0.5 * dt * dt * acc
         dq = dq + dt * acc
         if progress is not None and (k + 1) % report_every == 0:
-            progress((k + 1) / n_steps, (k + 1) * dt)
+            progress((k + 1) / n_steps, times[k + 1])
     return rec
+
+
+def _control_instants(T: float, dt: float) -> np.ndarray:
+    """0, dt, 2dt, … and T [s]: the last period shortened when T is not a whole multiple of dt."""
+    n_full = int(np.floor(T / dt * (1.0 + 1e-9)))
+    times = np.arange(n_full + 1) * dt
+    if T - times[-1] > 1e-9 * T:
+        times = np.append(times, T)
+    return times
+
+
+def _true_position(model: MultiArm, plant: MultiArm | None, q: np.ndarray) -> np.ndarray:
+    """The real end-effector positions [m] at the true state q: the plant's f(q), or the model's."""
+    return (model if plant is None else plant).positions(q)
 
 
 #: Task residual ‖Cx − h‖ [m/s²] above which a recorded instant is checked for feasibility.
