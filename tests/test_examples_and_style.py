@@ -9,7 +9,7 @@ import pytest
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
-@pytest.mark.parametrize("script", ["single_arm_circle.py", "controller_loop.py"])
+@pytest.mark.parametrize("script", ["single_arm_circle.py", "controller_loop.py", "noisy_loop.py"])
 def test_example_runs(script):
     out = subprocess.run(
         [sys.executable, os.path.join(ROOT, "examples", script)], capture_output=True, text=True, timeout=600
