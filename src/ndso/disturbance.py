@@ -1,5 +1,6 @@
-"""What a real control loop adds to the scheme: noisy, late, biased measurements, lost commands,
-and a robot that differs from its model.
+"""What a real control loop adds to the scheme.
+
+Noisy, late, biased measurements, lost commands, and a robot that differs from its model.
 
 :class:`Disturbances` acts on the sampled-data loop of :func:`ndso.simulate` (solvers that
 answer one QP per control period: ``dual-newton``, ``exact``, ``pinv``); the ``plant`` argument
@@ -64,6 +65,7 @@ class Disturbances:
                     or self.dropout)  # fmt: skip
 
     def to_dict(self) -> dict:
+        """The fields as a JSON-ready dict."""
         return asdict(self)
 
 

@@ -63,8 +63,11 @@ class PathTable(NamedTuple):
 
 
 class StepRange(NamedTuple):
-    """Steps i0 … i1−1 of length dt [s] (time i·dt); ``last_chunk``: also record the state at i1;
-    ``kin_every``: steps between exact kinematics evaluations."""
+    """A chunk of steps: i0 … i1−1 of length dt [s] (time i·dt).
+
+    ``last_chunk``: also record the state at i1; ``kin_every``: steps between exact kinematics
+    evaluations.
+    """
 
     i0: int
     i1: int
@@ -96,8 +99,10 @@ class Recorder(NamedTuple):
 
 
 class RecordScratch(NamedTuple):
-    """Scratch of :func:`record_sample`: exact f (M,), J, J̇ (M, N, zero off the blocks) and the
-    kinematics' own scratch."""
+    """Scratch of :func:`record_sample`.
+
+    Exact f (M,), J, J̇ (M, N, zero off the blocks) and the kinematics' own scratch.
+    """
 
     f: np.ndarray
     J: np.ndarray
@@ -146,8 +151,10 @@ def held_kinematics(chains, q, dq, t, exact, held, rows, scratch):
 
 @njit(cache=True)
 def path_at(t, path, ref):
-    """r_d, ṙ_d, r̈_d at t [s] into ``ref`` (:class:`ndso.scheme.terms.Reference`), linearly
-    interpolated between the nodes of ``path`` (:class:`PathTable`)."""
+    """Write r_d, ṙ_d, r̈_d at t [s] into ``ref`` (:class:`ndso.scheme.terms.Reference`).
+
+    Linearly interpolated between the nodes of ``path`` (:class:`PathTable`).
+    """
     R, dR, ddR = path.R, path.dR, path.ddR
     n_nodes = R.shape[0]
     u_node = t / path.node_dt
@@ -221,8 +228,10 @@ def raise_stiffness(J, starts, rows, gamma, stiffness):
 
 @njit(cache=True)
 def record_sample(rec, ri, t, q, dq, acc, ref, J, terms, err, crossed, chains, rows, scratch):
-    """Write sample ``ri`` of ``rec`` (:class:`Recorder`) at time t [s]: the state, θ̈ = acc, the
-    box, the exact f(θ), the task residual ‖J θ̈ − h‖ and the feasibility certificate.
+    """Write sample ``ri`` of ``rec`` (:class:`Recorder`) at time t [s].
+
+    The sample is the state, θ̈ = acc, the box, the exact f(θ), the task residual ‖J θ̈ − h‖ and
+    the feasibility certificate.
 
     ``ref``: the path sample (only r_d is recorded); ``terms``: the QP's
     :class:`ndso.scheme.terms.QPTerms`; ``err``: the network's ‖e‖∞; ``scratch``:

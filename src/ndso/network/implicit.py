@@ -68,9 +68,12 @@ class ImplicitState(NamedTuple):
 
 
 class ImplicitOptions(NamedTuple):
-    """γ [1/s]; ``max_sets``: linear solves per step before the active-set search gives up;
+    """Options of the implicit integration.
+
+    γ [1/s]; ``max_sets``: linear solves per step before the active-set search gives up;
     ``bdf2`` (False: backward Euler); a step that starts with ‖e‖∞ above ``refine_error`` is
-    taken as ``refine`` substeps."""
+    taken as ``refine`` substeps.
+    """
 
     gamma: float
     max_sets: int
@@ -89,8 +92,10 @@ class LVIData(NamedTuple):
 
 
 class StepScratch(NamedTuple):
-    """Scratch of one block's implicit step, for blocks of up to Lmax entries: K, Ml, Gl
-    (Lmax, Lmax); c, rhs, u_old (Lmax,); act_new, piv (Lmax,) int."""
+    """Scratch of one block's implicit step, for blocks of up to Lmax entries.
+
+    K, Ml, Gl (Lmax, Lmax); c, rhs, u_old (Lmax,); act_new, piv (Lmax,) int.
+    """
 
     K: np.ndarray
     Ml: np.ndarray

@@ -72,6 +72,7 @@ class NetworkIntegration:
             )
 
     def to_dict(self) -> dict:
+        """The fields as a JSON-ready dict."""
         return asdict(self)
 
 

@@ -51,9 +51,12 @@ class Perturbation:
 
 
 class PerturbationTable(NamedTuple):
-    """(64) as the kernels read it: ``perturbed`` (False: the plain network (61), arrays unread),
-    D_amp (L, L) and S_amp (L,) the amplitudes 0.1·v_a, D_idx and S_idx the index of each entry's
-    wave in the table of :func:`fill_waves` (v_b for sin(v_b t), 6 + v_b for cos(v_b t))."""
+    """The perturbation (64) as the kernels read it.
+
+    ``perturbed`` (False: the plain network (61), arrays unread); D_amp (L, L) and S_amp (L,)
+    the amplitudes 0.1·v_a; D_idx and S_idx the index of each entry's wave in the table of
+    :func:`fill_waves` (v_b for sin(v_b t), 6 + v_b for cos(v_b t)).
+    """
 
     perturbed: bool
     D_amp: np.ndarray

@@ -1,8 +1,8 @@
-"""The NDSO scheme: from the state of all arms to the standard QP (56)–(58).
+r"""The NDSO scheme: from the state of all arms to the standard QP (56)–(58).
 
 .. math::
 
-    \\min_x \\; ½ xᵀ W x + dᵀ x \\quad \\text{s.t.} \\quad C x = h, \\; ζ⁻ ≤ x ≤ ζ⁺
+    \min_x \; ½ xᵀ W x + dᵀ x \quad \text{s.t.} \quad C x = h, \; ζ⁻ ≤ x ≤ ζ⁺
 
 with x = θ̈ [rad/s²] of every arm stacked, W = I by default, d = b(t) (30),
 C = blockdiag(J_k), h = r̈_af (48)/(49), and ζ± folded from the angle, velocity and
@@ -91,6 +91,7 @@ class SchemeSettings:
         return replace(self, **changes)  # type: ignore[arg-type]
 
     def to_dict(self) -> dict:
+        """The fields as a JSON-ready dict."""
         return asdict(self)
 
     def weight_matrix(self, n: int) -> np.ndarray:
@@ -148,13 +149,16 @@ class QP:
 
     @property
     def n_vars(self) -> int:
+        """N, the number of variables (joint accelerations)."""
         return int(self.d.shape[0])
 
     @property
     def n_eq(self) -> int:
+        """M, the number of task equalities."""
         return int(self.h.shape[0])
 
     def objective(self, x: np.ndarray) -> float:
+        """½ xᵀWx + dᵀx."""
         return float(0.5 * x @ self.W @ x + self.d @ x)
 
     def lvi(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

@@ -1,5 +1,8 @@
-"""Run the scheme over [0, T]: continuous-time solvers integrate themselves with the robot,
-the others answer one QP per control period in a sampled-data loop."""
+"""Run the scheme over [0, T].
+
+Continuous-time solvers integrate themselves with the robot; the others answer one QP per
+control period in a sampled-data loop.
+"""
 
 from __future__ import annotations
 

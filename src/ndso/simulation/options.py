@@ -31,4 +31,5 @@ class SimulationOptions:
             object.__setattr__(self, name, positive(name, getattr(self, name)))
 
     def to_dict(self) -> dict:
+        """The fields as a JSON-ready dict."""
         return asdict(self)

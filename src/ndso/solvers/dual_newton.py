@@ -186,9 +186,11 @@ class DualNewtonSolver(Solver):
         self._eta: np.ndarray | None = None
 
     def options(self) -> dict:
+        """The settings that, with the name, rebuild this solver exactly."""
         return {"tol": self.tol, "max_iter": self.max_iter}
 
     def solve(self, qp: QP, warm_start: np.ndarray | None = None) -> QPSolution:
+        """Solve one QP (see :meth:`ndso.solvers.Solver.solve`)."""
         n, m = qp.n_vars, qp.n_eq
         blocks = self.starts if self.starts is not None else qp.blocks
         w = np.diag(qp.W).copy()

@@ -64,6 +64,7 @@ class ExactQPSolver(Solver):
         self.infeasible_tol = float(infeasible_tol)
 
     def options(self) -> dict:
+        """The settings that, with the name, rebuild this solver exactly."""
         return {"backend": self.backend}
 
     def _solve(self, qp: QP, h: np.ndarray):
@@ -77,6 +78,7 @@ class ExactQPSolver(Solver):
         return sol
 
     def solve(self, qp: QP, warm_start: np.ndarray | None = None) -> QPSolution:
+        """Solve one QP (see :meth:`ndso.solvers.Solver.solve`)."""
         sol = self._solve(qp, qp.h)
         infeasible = False
         if sol is not None:

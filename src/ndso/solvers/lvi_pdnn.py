@@ -54,6 +54,7 @@ class LVIPDNNSolver(ContinuousSolver):
         self.max_steps = int(max_steps)
 
     def options(self) -> dict:
+        """The settings that, with the name, rebuild this solver exactly."""
         return {"gamma": self.gamma, **self.integration.to_dict()}
 
     def perturbation(self, n_state: int) -> Perturbation | None:
@@ -68,6 +69,7 @@ class LVIPDNNSolver(ContinuousSolver):
         record_dt: float,
         progress: Callable[[float, float], None] | None = None,
     ) -> dict[str, np.ndarray]:
+        """Run the robot and this network together (:func:`ndso.network.integrate.integrate_network`)."""
         pert = self.perturbation(task.system.n_joints + task.system.n_task)
         return integrate_network(task, settings, self.gamma, pert, self.integration, duration, record_dt, progress)
 
@@ -88,6 +90,7 @@ class LVIPDNNSolver(ContinuousSolver):
         return x, eta, int(steps), err
 
     def solve(self, qp: QP, warm_start: np.ndarray | None = None) -> QPSolution:
+        """Solve one QP (see :meth:`ndso.solvers.Solver.solve`)."""
         x, eta, steps, err = self._relax(qp, warm_start, self.tol, None)
         x_box = np.clip(x, qp.lower, qp.upper)
         if err <= self.tol:
@@ -109,9 +112,11 @@ class PerturbedLVIPDNNSolver(LVIPDNNSolver):
         self.seed = int(seed)
 
     def options(self) -> dict:
+        """The settings that, with the name, rebuild this solver exactly."""
         return {**super().options(), "seed": self.seed}
 
     def perturbation(self, n_state: int) -> Perturbation:
+        """ΔD, ΔS of (62) drawn from this solver's seed."""
         return Perturbation(n_state, self.seed)
 
     def solve(self, qp: QP, warm_start: np.ndarray | None = None) -> QPSolution:

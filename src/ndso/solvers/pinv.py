@@ -24,9 +24,11 @@ class PseudoInverseSolver(Solver):
         self.rcond = float(rcond)
 
     def options(self) -> dict:
+        """The settings that, with the name, rebuild this solver exactly."""
         return {"rcond": self.rcond}
 
     def solve(self, qp: QP, warm_start: np.ndarray | None = None) -> QPSolution:
+        """Solve one QP (see :meth:`ndso.solvers.Solver.solve`)."""
         Jp = np.linalg.pinv(qp.C, rcond=self.rcond)
         x = Jp @ qp.h - (qp.d - Jp @ (qp.C @ qp.d))
         return QPSolution(x, np.full(qp.n_eq, np.nan), 1, False, float("nan"))

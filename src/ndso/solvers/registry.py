@@ -28,9 +28,12 @@ def available_solvers() -> list[str]:
 
 
 def get_solver(name: str | Solver, **options: object) -> Solver:
-    """A solver by name: ``lvi-pdnn`` (default of the paper), ``lvi-pdnn-perturbed``, ``pinv``,
-    ``exact`` (DAQP), ``exact:<backend>`` for any installed qpsolvers backend, or ``dual-newton``
-    (compiled, exact, for W diagonal; falls back to DAQP)."""
+    """A solver by name, with its options.
+
+    ``lvi-pdnn`` (default of the paper), ``lvi-pdnn-perturbed``, ``pinv``, ``exact`` (DAQP),
+    ``exact:<backend>`` for any installed qpsolvers backend, or ``dual-newton`` (compiled, exact,
+    for W diagonal; falls back to DAQP).
+    """
     if isinstance(name, Solver):
         if options:
             raise ConfigError("options cannot be given together with a solver instance")
