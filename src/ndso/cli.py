@@ -31,6 +31,10 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--out", default=None, help="output folder (default: results/<id>)")
     run.add_argument("--format", default="png", choices=("png", "svg", "pdf"))
     run.add_argument("--quiet", action="store_true")
+    run.add_argument("--seed", type=int, default=None, help="seed of the perturbed network (replays a sweep's run)")
+    run.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                     help="override a sweep parameter (alpha, beta, rho_p, rho_v, lambda_v, lambda_p, gamma, "
+                          "solver, path_scale, duration); repeatable")  # fmt: skip
 
     sub.add_parser("experiments", help="list the shipped experiments")
 
@@ -40,6 +44,8 @@ def _parser() -> argparse.ArgumentParser:
     sw.add_argument("--scheduler", default=None, metavar="ADDRESS", help="an existing Dask scheduler, tcp://host:port")
     sw.add_argument("--workers", type=int, default=None, help="local cluster size (default 2)")
     sw.add_argument("--report", default=None, metavar="DIR", help="redraw the summary and figures from stored rows")
+    sw.add_argument("--count", type=int, default=None, metavar="N",
+                    help="run only the first N runs of the sweep (the same folder later takes the rest)")
     sw.add_argument("--quiet", action="store_true")
 
     a = sub.add_parser("animate", help="animate both arms drawing their paths")
@@ -53,26 +59,58 @@ def _cmd_reproduce(args) -> int:
     from .report.reproduce import ProgressLine, reproduce
 
     summary = reproduce(args.out, args.only, args.format, ProgressLine(quiet=args.quiet))
-    n = sum(len(s["claims"]) for s in summary.values())
-    held = sum(c["holds"] for s in summary.values() for c in s["claims"])
-    print(f"{held}/{n} claims hold; wrote {os.path.join(args.out, 'summary.json')} and report.html")
-    return 0
+    n = sum(c["holds"] is not None for s in summary.values() for c in s["claims"])
+    held = sum(c["holds"] is True for s in summary.values() for c in s["claims"])
+    outcomes = ", ".join(f"{i} {s['outcome']['class']}" for i, s in summary.items())
+    print(f"{held}/{n} claims hold; outcomes: {outcomes}; wrote {os.path.join(args.out, 'summary.json')} "
+          "and report.html")  # fmt: skip
+    return 0  # every experiment ran; set 2 and the pseudo-inverse break limits by design
+
+
+def _run_line(exp_id: str, oc: dict, drift: float | None, out: str) -> str:
+    """The one-line summary of ``ndso run``: the outcome class and what decided it."""
+    if oc["class"] in ("diverged", "error"):
+        return f"{exp_id}: {oc['class']}: {oc.get('message', '')}; wrote {out}"
+    lv = oc["worst_limit_excess"]
+    inf = "n/a (no box)" if oc["infeasible_steps"] is None else oc["infeasible_steps"]
+    return (
+        f"{exp_id}: {oc['class']} — max error {oc['max_position_error_m']:.3e} m, worst limit excess "
+        f"{lv['value']:.3e} ({lv['level']}, arm {lv['arm']}), infeasible instants {inf}, "
+        f"max |drift| {drift:.3e} rad; wrote {out}"
+    )
 
 
 def _cmd_run(args) -> int:
-    from .config import load_experiment
-    from .report.reproduce import ProgressLine, reproduce
+    from .config import build_experiment, load_experiment
+    from .exceptions import IntegrationError
+    from .outcome import EXIT_CODES, from_exception
+    from .report.reproduce import ProgressLine, _write_json, reproduce
+    from .sweep import apply_params, parse_override
 
     exp = load_experiment(args.file)
-    out = args.out or os.path.join("results", exp.id)
-    summary = reproduce(out, fmt=args.format, progress=ProgressLine(quiet=args.quiet), experiments=[exp])
+    suffix = ""
+    if args.seed is not None or args.set:
+        if args.seed is not None and args.seed < 0:
+            from .exceptions import ConfigError
+
+            raise ConfigError(f"--seed must be >= 0, got {args.seed}")
+        params = dict(parse_override(s) for s in args.set)
+        exp = build_experiment(apply_params(exp.spec, params, args.seed))
+        suffix = "".join(f"-{k}{v:g}" if isinstance(v, float) else f"-{k}{v}" for k, v in params.items())
+        suffix += "" if args.seed is None else f"-seed{args.seed}"
+    out = args.out or os.path.join("results", exp.id + suffix)
+    try:
+        summary = reproduce(out, fmt=args.format, progress=ProgressLine(quiet=args.quiet), experiments=[exp])
+    except IntegrationError as exc:
+        oc = from_exception(exc).to_dict()
+        Path(out).mkdir(parents=True, exist_ok=True)
+        _write_json(Path(out) / "summary.json", {exp.id: {"title": exp.spec.get("title", ""), "outcome": oc}})
+        print(_run_line(exp.id, oc, None, out))
+        return EXIT_CODES[oc["class"]]
     m = summary[exp.id]
     drift = max(abs(v) for arm in m["drift_rad"].values() for v in arm)
-    print(
-        f"{exp.id}: max |drift| {drift:.3e} rad, max error {max(m['max_position_error_m'].values()):.3e} m, "
-        f"infeasible instants {m['infeasible_steps']}; wrote {out}"
-    )
-    return 0
+    print(_run_line(exp.id, m["outcome"], drift, out))
+    return EXIT_CODES[m["outcome"]["class"]]
 
 
 def _cmd_experiments(args) -> int:
@@ -105,12 +143,13 @@ def _cmd_sweep(args) -> int:
     def progress(done: int, total: int, row: dict) -> None:
         line(f"sweep {spec.name}: {done}/{total} runs", done / total, done=done == total)
 
-    stats = run_sweep(spec, out, args.scheduler, args.workers, progress)
+    stats = run_sweep(spec, out, args.scheduler, args.workers, progress, count=args.count)
     write_sweep_report(out)
     print((Path(out) / "summary.md").read_text(encoding="utf-8"), end="")
     print(f"{stats['computed']} runs computed now, {stats['already_done']} were already stored, "
-          f"{stats['errors']} failed; rows in {os.path.join(out, 'rows.sqlite')}")  # fmt: skip
-    return 0
+          f"{stats['failed']} of those computed now did not succeed ({stats['errors']} raised); "
+          f"rows in {os.path.join(out, 'rows.sqlite')}")  # fmt: skip
+    return 0  # the sweep ran; its summary counts the outcomes
 
 
 def _cmd_animate(args) -> int:
@@ -140,14 +179,31 @@ def main(argv: list[str] | None = None) -> int:
         "animate": _cmd_animate,
         "sweep": _cmd_sweep,
     }[args.command]
+    from .exceptions import IntegrationError
+    from .outcome import EXIT_BAD_INPUT, EXIT_DIVERGED, EXIT_ERROR, EXIT_INTERRUPTED
+    from .sweep.runner import SweepInterrupted
+
     try:
         return handler(args)
+    except IntegrationError as exc:
+        print(f"ndso: diverged: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}", file=sys.stderr)
+        return EXIT_DIVERGED
     except NDSOError as exc:
         print(f"ndso: error: {exc}", file=sys.stderr)
-        return 2
+        return EXIT_BAD_INPUT
+    except SweepInterrupted as exc:
+        print(f"\nndso: {exc}", file=sys.stderr)
+        return EXIT_INTERRUPTED
     except KeyboardInterrupt:
         print("\nndso: interrupted; nothing partial was written (previous results are untouched)", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
+    except Exception as exc:  # one line, not a traceback; NDSO_DEBUG=1 shows it
+        if os.environ.get("NDSO_DEBUG"):
+            raise
+        text = str(exc).splitlines()[0] if str(exc) else ""
+        print(f"ndso: internal error: {type(exc).__name__}: {text} (NDSO_DEBUG=1 shows the traceback)",
+              file=sys.stderr)  # fmt: skip
+        return EXIT_ERROR
 
 
 if __name__ == "__main__":  # pragma: no cover

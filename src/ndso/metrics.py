@@ -1,16 +1,134 @@
-"""The SPEC §7 metrics, computed from recorded samples only (so a CSV reproduces them)."""
+"""The SPEC §7 metrics, computed from recorded samples only (so a CSV reproduces them).
+
+:func:`compute_metrics` returns a frozen :class:`Metrics`; :meth:`Metrics.to_dict` gives the
+JSON layout of ``summary.json`` (keys ``drift_rad``, ``max_limit_excess``, ... as before).
+"""
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
 from .limits import JointLimits
 
-__all__ = ["compute_metrics", "AXES"]
+__all__ = ["compute_metrics", "Metrics", "AxisError", "LimitExcess", "AXES", "LEVELS", "ACTIVE_TOL", "BOXLESS_SOLVERS"]
 
 AXES = ("x", "y", "z")
+LEVELS = ("angle", "velocity", "acceleration")
+#: A joint's θ̈ within this distance [rad/s²] of a finite bound of the box ζ± counts as "on the
+#: bound" (the box is active). The solvers return bound values to round-off when a bound is
+#: active; 1e-6 rad/s² is six orders below the ±6 rad/s² limits, so nothing else is counted.
+ACTIVE_TOL = 1e-6
+#: Bounds of the box at or beyond this magnitude [rad/s²] are the "no limits" placeholder ±ϖ.
+_NO_BOUND = 1e9
+#: Solvers that ignore the box (the pseudo-inverse (63)): "infeasible instants" and "limits
+#: active" do not apply to them (reported as None / n/a, never 0).
+BOXLESS_SOLVERS = ("pinv",)
+
+
+@dataclass(frozen=True)
+class AxisError:
+    """A position error per world axis [m]."""
+
+    x: float
+    y: float
+    z: float
+
+    def to_dict(self) -> dict[str, float]:
+        return {"x": self.x, "y": self.y, "z": self.z}
+
+
+@dataclass(frozen=True)
+class LimitExcess:
+    """The largest amount by which θ [rad], θ̇ [rad/s], θ̈ [rad/s²] went beyond a bound (0 inside)."""
+
+    angle: float
+    velocity: float
+    acceleration: float
+
+    def to_dict(self) -> dict[str, float]:
+        return {lv: getattr(self, lv) for lv in LEVELS}
+
+    def max(self) -> float:
+        return max(self.angle, self.velocity, self.acceleration)
+
+    def worst(self) -> tuple[str, float]:
+        """(level, value) of the largest excess (the first level on ties, "angle" when all are 0)."""
+        level = max(LEVELS, key=lambda lv: getattr(self, lv))
+        return level, getattr(self, level)
+
+
+@dataclass(frozen=True)
+class Metrics:
+    """Metrics of one run. Per-arm fields are mappings arm name → value.
+
+    ``infeasible_steps`` and ``limits_active_steps`` are ``None`` when they do not apply (a
+    solver without a box, see :data:`BOXLESS_SOLVERS`); ``finite`` is False when any recorded
+    sample is NaN or infinite (a diverged run).
+    """
+
+    arm_names: tuple[str, ...]
+    drift_rad: Mapping[str, tuple[float, ...]]
+    drift_deg: Mapping[str, tuple[float, ...]]
+    max_position_error_m: Mapping[str, float]
+    final_position_error_m: Mapping[str, float]
+    max_position_error_axis_m: Mapping[str, AxisError]
+    final_position_error_axis_m: Mapping[str, AxisError]
+    limit_excess: Mapping[str, LimitExcess]
+    max_limit_excess: LimitExcess
+    max_abs_drift_rad: float
+    infeasible_steps: int | None
+    duration_s: float
+    limits_active_steps: int | None = None
+    finite: bool = True
+
+    @property
+    def max_error_m(self) -> float:
+        """The largest position-error norm over all arms and instants [m]."""
+        return max(self.max_position_error_m.values())
+
+    @property
+    def final_error_m(self) -> float:
+        return max(self.final_position_error_m.values())
+
+    @property
+    def box_applies(self) -> bool:
+        return self.infeasible_steps is not None
+
+    def worst_limit_excess(self) -> tuple[str, str, float]:
+        """(level, arm, value) of the largest limit excess of the run."""
+        best = (LEVELS[0], self.arm_names[0], -1.0)
+        for a in self.arm_names:
+            for lv in LEVELS:
+                v = getattr(self.limit_excess[a], lv)
+                if v > best[2]:
+                    best = (lv, a, v)
+        return best
+
+    def to_dict(self) -> dict:
+        """The JSON layout of ``summary.json`` (the untyped dict of ndso ≤ 0.2, same keys)."""
+        return {
+            "drift_rad": {a: list(v) for a, v in self.drift_rad.items()},
+            "drift_deg": {a: list(v) for a, v in self.drift_deg.items()},
+            "max_position_error_m": dict(self.max_position_error_m),
+            "final_position_error_m": dict(self.final_position_error_m),
+            "max_position_error_axis_m": {a: v.to_dict() for a, v in self.max_position_error_axis_m.items()},
+            "final_position_error_axis_m": {a: v.to_dict() for a, v in self.final_position_error_axis_m.items()},
+            "limit_excess": {a: v.to_dict() for a, v in self.limit_excess.items()},
+            "max_limit_excess": self.max_limit_excess.to_dict(),
+            "max_abs_drift_rad": self.max_abs_drift_rad,
+            "infeasible_steps": self.infeasible_steps,
+            "duration_s": self.duration_s,
+        }
+
+    def __getitem__(self, key: str):
+        """Legacy mapping access (``m["drift_rad"]``), same values as :meth:`to_dict`; prefer attributes."""
+        d = self.to_dict()
+        if key not in d:
+            raise KeyError(key)
+        return d[key]
 
 
 def compute_metrics(
@@ -24,39 +142,54 @@ def compute_metrics(
     rd: np.ndarray,
     r: np.ndarray,
     infeasible: np.ndarray,
-) -> dict:
+    lower: np.ndarray | None = None,
+    upper: np.ndarray | None = None,
+    box: bool = True,
+) -> Metrics:
     """Per-arm drift, position error and limit excess of a run.
 
     drift_rad[arm][i] = θ_i(T) − θ_i(0) from the first and last samples; position error
     ε = r_d − f(θ) per axis: max |ε| over the run and |ε(T)|, also as the Euclidean norm;
     limit excess: the largest amount by which θ, θ̇ or θ̈ goes beyond its bound (0 inside);
-    infeasible_steps: recorded instants at which the QP had no feasible point.
+    infeasible_steps: recorded instants at which the QP had no feasible point; limits_active_steps:
+    recorded instants at which some θ̈ lies on a finite bound of the recorded box ``lower``/``upper``
+    (within :data:`ACTIVE_TOL`). Both are None when ``box`` is False (the solver has no box).
     """
-    out: dict = {
-        "drift_rad": {},
-        "drift_deg": {},
-        "max_position_error_m": {},
-        "final_position_error_m": {},
-        "max_position_error_axis_m": {},
-        "final_position_error_axis_m": {},
-        "limit_excess": {},
-    }
-    for k, name in enumerate(arm_names):
+    names = tuple(arm_names)
+    drift_rad, drift_deg, emax, efin, emax_ax, efin_ax, excess = {}, {}, {}, {}, {}, {}, {}
+    for k, name in enumerate(names):
         s = slice(starts[k], starts[k + 1])
         drift = q[-1, s] - q[0, s]
-        out["drift_rad"][name] = drift.tolist()
-        out["drift_deg"][name] = np.degrees(drift).tolist()
+        drift_rad[name] = tuple(drift.tolist())
+        drift_deg[name] = tuple(np.degrees(drift).tolist())
         eps = rd[:, 3 * k : 3 * k + 3] - r[:, 3 * k : 3 * k + 3]
         norm = np.linalg.norm(eps, axis=1)
-        out["max_position_error_m"][name] = float(norm.max())
-        out["final_position_error_m"][name] = float(norm[-1])
-        out["max_position_error_axis_m"][name] = dict(zip(AXES, np.abs(eps).max(axis=0).tolist(), strict=True))
-        out["final_position_error_axis_m"][name] = dict(zip(AXES, np.abs(eps[-1]).tolist(), strict=True))
-        out["limit_excess"][name] = limits[k].excess(q[:, s], dq[:, s], ddq[:, s])
-    out["max_limit_excess"] = {
-        level: max(out["limit_excess"][a][level] for a in arm_names) for level in ("angle", "velocity", "acceleration")
-    }
-    out["max_abs_drift_rad"] = float(np.max(np.abs(q[-1] - q[0])))
-    out["infeasible_steps"] = int(np.count_nonzero(infeasible))
-    out["duration_s"] = float(t[-1] - t[0])
-    return out
+        emax[name] = float(norm.max())
+        efin[name] = float(norm[-1])
+        emax_ax[name] = AxisError(*np.abs(eps).max(axis=0).tolist())
+        efin_ax[name] = AxisError(*np.abs(eps[-1]).tolist())
+        excess[name] = LimitExcess(**limits[k].excess(q[:, s], dq[:, s], ddq[:, s]))
+    worst = LimitExcess(**{lv: max(getattr(excess[a], lv) for a in names) for lv in LEVELS})
+    active = None
+    if box and lower is not None and upper is not None:
+        lo, hi = np.asarray(lower), np.asarray(upper)
+        on_hi = (np.abs(hi) < _NO_BOUND) & (ddq >= hi - ACTIVE_TOL)
+        on = on_hi | ((np.abs(lo) < _NO_BOUND) & (ddq <= lo + ACTIVE_TOL))
+        active = int(np.count_nonzero(on.any(axis=1)))
+    finite = bool(all(np.isfinite(x).all() for x in (t, q, dq, ddq, rd, r)))
+    return Metrics(
+        arm_names=names,
+        drift_rad=drift_rad,
+        drift_deg=drift_deg,
+        max_position_error_m=emax,
+        final_position_error_m=efin,
+        max_position_error_axis_m=emax_ax,
+        final_position_error_axis_m=efin_ax,
+        limit_excess=excess,
+        max_limit_excess=worst,
+        max_abs_drift_rad=float(np.max(np.abs(q[-1] - q[0]))),
+        infeasible_steps=int(np.count_nonzero(infeasible)) if box else None,
+        duration_s=float(t[-1] - t[0]),
+        limits_active_steps=active,
+        finite=finite,
+    )

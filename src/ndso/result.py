@@ -13,7 +13,7 @@ import numpy as np
 
 from .exceptions import ConfigError
 from .limits import JointLimits
-from .metrics import compute_metrics
+from .metrics import BOXLESS_SOLVERS, Metrics, compute_metrics
 
 __all__ = ["SimulationResult", "atomic_write"]
 
@@ -69,7 +69,7 @@ class SimulationResult:
         self.limits = tuple(limits)
         self.config = config
         self.wall_time_s = float(wall_time_s)
-        self._metrics: dict | None = None
+        self._metrics: Metrics | None = None
 
     def __getattr__(self, name: str) -> np.ndarray:
         series = self.__dict__.get("series", {})
@@ -78,8 +78,8 @@ class SimulationResult:
         raise AttributeError(name)
 
     @property
-    def metrics(self) -> dict:
-        """SPEC §7 metrics (see :func:`ndso.metrics.compute_metrics`)."""
+    def metrics(self) -> Metrics:
+        """SPEC §7 metrics, typed (see :class:`ndso.metrics.Metrics`; ``.to_dict()`` for JSON)."""
         if self._metrics is None:
             s = self.series
             self._metrics = compute_metrics(
@@ -93,6 +93,9 @@ class SimulationResult:
                 s["rd"],
                 s["r"],
                 s["infeasible"],
+                s["lower"],
+                s["upper"],
+                box=self.config.get("solver", {}).get("name") not in BOXLESS_SOLVERS,
             )
         return self._metrics
 

@@ -19,7 +19,13 @@ from ..task import Task
 from .loader import load_yaml
 from .schema import validate_experiment
 
-__all__ = ["Experiment", "build_experiment", "load_experiment", "shipped_ids", "shipped_path"]
+__all__ = [
+    "Experiment", "build_experiment", "load_experiment", "shipped_ids", "shipped_path", "reach_bound",
+    "check_before_running", "REACH_SAMPLES",
+]  # fmt: skip
+
+#: Instants per path at which the pre-run reach check samples r_d(t) (uniform over [0, T]).
+REACH_SAMPLES = 2001
 
 
 @dataclass
@@ -129,7 +135,52 @@ def _build(spec: dict) -> Experiment:
     if "seed" in spec and solver == "lvi-pdnn-perturbed":
         solver_spec.setdefault("seed", spec["seed"])
     options = SimulationOptions(**spec.get("simulation", {}))
+    check_before_running(task, options, spec)
     return Experiment(spec, task, settings, solver, solver_spec, options)
+
+
+def reach_bound(chain) -> tuple[np.ndarray, float]:
+    """(shoulder position in the world [m], reach bound [m]) of one arm.
+
+    Each standard-DH link translates its frame by d along z_{i−1} and then by a along x_i, two
+    orthogonal directions, so it moves the next origin by exactly √(a² + d²), whatever the
+    angles. The end-effector therefore never lies farther than Σ √(a_i² + d_i²) from the
+    chain's first origin (the PA10: 0.45 + 0.50 + 0.08 = 1.03 m). The bound ignores joint
+    limits, so it is necessary, not sufficient: a path inside it may still be out of reach.
+    """
+    dh = chain.dh
+    bound = float(np.sum(np.hypot(np.asarray(dh.a, dtype=float), np.asarray(dh.d, dtype=float))))
+    return np.asarray(chain.transform_base_to_world, dtype=float)[:3, 3].copy(), bound
+
+
+def check_before_running(task: Task, options: SimulationOptions, spec: dict | None = None) -> None:
+    """Refuse, before simulating, what cannot give a meaningful run (raises :class:`ConfigError`).
+
+    * a path point farther from its arm's shoulder than :func:`reach_bound` (sampled at
+      :data:`REACH_SAMPLES` instants);
+    * a simulated ``duration`` shorter than the paths' duration: the paths would not close, and
+      the drift θ(T) − θ(0) of an unfinished path measures nothing. (A longer one is fine: the
+      paths hold their end point and the arms come to rest.)
+    """
+    spec = spec or {}
+    T = task.duration if options.duration is None else options.duration
+    if T < task.duration - 1e-12:
+        raise ConfigError(
+            f"{_where(spec, 'simulation')}: simulation.duration {T:g} s is shorter than the paths' "
+            f"duration {task.duration:g} s: the paths would not close and their drift would mean nothing; "
+            f"set simulation.duration to at least {task.duration:g}"
+        )
+    for arm, path in zip(task.system.arms, task.paths, strict=True):
+        shoulder, reach = reach_bound(arm)
+        t = np.linspace(0.0, path.duration, REACH_SAMPLES)
+        dist = np.linalg.norm(path.evaluate(t)[0] - shoulder, axis=1)
+        i = int(np.argmax(dist))
+        if dist[i] > reach + 1e-9:
+            raise ConfigError(
+                f"{_where(spec, 'paths')}: the path of arm {arm.name!r} is out of reach: at t = {t[i]:.3g} s it "
+                f"lies {dist[i]:.3g} m from the shoulder, the arm reaches at most {reach:.3g} m "
+                "(sum of its links' lengths from the DH table)"
+            )
 
 
 def shipped_ids() -> list[str]:

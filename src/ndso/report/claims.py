@@ -7,12 +7,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..outcome import EXCESS_TOL
 from ..result import SimulationResult
 
-__all__ = ["Claim", "judge", "CLAIMS", "EXCESS_TOL", "DRIFT_CEILING_RAD"]
+__all__ = ["Claim", "judge", "CLAIMS", "EXCESS_TOL", "DRIFT_CEILING_RAD", "GROWTH_FACTOR", "NOT_APPLICABLE"]
 
-#: Largest limit excess still counted as "inside" (floating-point round-off only).
-EXCESS_TOL = 1e-9
+#: "its error grows" holds when the largest error-norm of the last quarter of the run is at
+#: least this multiple of the largest of the first quarter. A factor 1.5 is well above the
+#: ±10 % wobble of a bounded error between quarters (set 4: 0.38×, 4.3: 1.06×, pinv: 1.07×)
+#: and below set 3's 2.1×, whose error the paper calls diverging.
+GROWTH_FACTOR = 1.5
+#: The measured value of a claim whose quantity does not apply to the run (e.g. infeasible
+#: instants of the pseudo-inverse, which has no box); such a claim neither holds nor fails.
+NOT_APPLICABLE = "n/a"
 #: The paper's drift ceilings [rad]: Table 3 (pentagram) and Table 4 ("47").
 DRIFT_CEILING_RAD = {"table3": 6.2e-3, "table4": 2.4e-3}
 
@@ -22,11 +29,12 @@ class Claim:
     claim: str
     paper: str
     measured: object
-    holds: bool
+    holds: bool | None  # None: does not apply (measured is NOT_APPLICABLE)
     note: str = ""
 
     def to_dict(self) -> dict:
-        d = {"claim": self.claim, "paper": self.paper, "measured": self.measured, "holds": bool(self.holds)}
+        holds = None if self.holds is None else bool(self.holds)
+        d = {"claim": self.claim, "paper": self.paper, "measured": self.measured, "holds": holds}
         if self.note:
             d["note"] = self.note
         return d
@@ -37,29 +45,46 @@ def _err_norm(r: SimulationResult) -> np.ndarray:
 
 
 def _grows(r: SimulationResult) -> tuple[float, float]:
-    """Mean position-error norm over the first and the last quarter of the run [m]."""
+    """Largest position-error norm over the first and over the last quarter of the run [m]."""
     e = _err_norm(r)
     k = max(1, len(e) // 4)
-    return float(e[:k].mean()), float(e[-k:].mean())
+    return float(e[:k].max()), float(e[-k:].max())
 
 
-def _max_err(r: SimulationResult) -> float:
-    return max(r.metrics["max_position_error_m"].values())
-
-
-def _inside(r: SimulationResult) -> Claim:
-    ex = r.metrics["max_limit_excess"]
-    worst = max(ex.values())
+def _growth_claim(r: SimulationResult, claim: str, paper: str, note: str = "") -> Claim:
+    first, last = _grows(r)
     return Claim(
-        "inside every joint limit (angle, velocity, acceleration)",
-        "never exceeded",
-        {k: float(v) for k, v in ex.items()},
-        worst <= EXCESS_TOL,
+        f"{claim} (max of last quarter >= {GROWTH_FACTOR:g} x max of first quarter)",
+        paper,
+        {"first_quarter_max_m": first, "last_quarter_max_m": last, "ratio": last / first if first > 0 else None},
+        last >= GROWTH_FACTOR * first,
+        note,
     )
 
 
+def _max_err(r: SimulationResult) -> float:
+    return r.metrics.max_error_m
+
+
+def _inside(r: SimulationResult) -> Claim:
+    ex = r.metrics.max_limit_excess
+    return Claim(
+        "inside every joint limit (angle, velocity, acceleration)",
+        "never exceeded",
+        ex.to_dict(),
+        ex.max() <= EXCESS_TOL,
+    )
+
+
+def _feasible(r: SimulationResult) -> Claim:
+    n = r.metrics.infeasible_steps
+    if n is None:
+        return Claim("QP feasible at every instant", "feasible", NOT_APPLICABLE, None, "the solver has no box")
+    return Claim("QP feasible at every instant", "feasible", n, n == 0)
+
+
 def _drift_below(r: SimulationResult, ceiling: float, table: str) -> Claim:
-    d = r.metrics["max_abs_drift_rad"]
+    d = r.metrics.max_abs_drift_rad
     return Claim(
         f"every |joint drift| below the paper's ceiling ({table})", f"<= {ceiling:g} rad", float(d), d <= ceiling
     )
@@ -110,8 +135,8 @@ def _ends_at_rest(r: SimulationResult, with_acc: bool) -> Claim:
 
 
 def _set1(r, others):
-    base = others["4.1-set4"].metrics["max_abs_drift_rad"]
-    d = r.metrics["max_abs_drift_rad"]
+    base = others["4.1-set4"].metrics.max_abs_drift_rad
+    d = r.metrics.max_abs_drift_rad
     return [
         Claim(
             "final joint state differs from the initial one (drift at least 10x set 4's)",
@@ -123,7 +148,7 @@ def _set1(r, others):
 
 
 def _set2(r, others):
-    ex = r.metrics["max_limit_excess"]["acceleration"]
+    ex = r.metrics.max_limit_excess.acceleration
     return [
         _ends_at_rest(r, False),
         Claim(
@@ -136,7 +161,6 @@ def _set2(r, others):
 
 
 def _set3(r, others):
-    first, last = _grows(r)
     e4 = _max_err(others["4.1-set4"])
     return [
         Claim(
@@ -145,12 +169,7 @@ def _set3(r, others):
             {"max_error_m": _max_err(r), "set4_max_error_m": e4},
             _max_err(r) > e4,
         ),
-        Claim(
-            "position error grows over the run (mean of last quarter > first quarter)",
-            "diverging",
-            {"first_quarter_m": first, "last_quarter_m": last},
-            last > first,
-        ),
+        _growth_claim(r, "position error grows over the run", "diverging"),
     ]
 
 
@@ -161,12 +180,7 @@ def _set4(r, others):
         _reaches_limits(r),
         _err_below(r, 6e-4),
         _converging(r),
-        Claim(
-            "QP feasible at every instant",
-            "feasible",
-            r.metrics["infeasible_steps"],
-            r.metrics["infeasible_steps"] == 0,
-        ),
+        _feasible(r),
     ]
 
 
@@ -184,7 +198,7 @@ def _s43(r, others):
 
 
 def _s44(r, others):
-    ex = r.metrics["max_limit_excess"]["acceleration"]
+    ex = r.metrics.max_limit_excess.acceleration
     first, last = _grows(r)
     ndso = others["4.3"]
     return [
@@ -194,30 +208,29 @@ def _s44(r, others):
             {"max_acceleration_excess": ex},
             ex > EXCESS_TOL,
         ),
-        Claim(
-            "pseudo-inverse position error grows (mean of last quarter > first quarter)",
+        _growth_claim(
+            r,
+            "pseudo-inverse position error grows",
             "divergent (Fig. 10C)",
-            {"first_quarter_m": first, "last_quarter_m": last},
-            last > first,
             "with a full-rank J, (63) is exactly the solution of the QP without limits, so its error behaves "
             f"like set 2's and does not diverge in any meaningful sense ({100 * (last / first - 1):+.1f} % "
-            "between the first and the last quarter)",
+            "between the largest errors of the first and the last quarter)",
         ),
         Claim(
             "NDSO on the same task stays inside every limit",
             "stays inside (Fig. 10B,D)",
-            {k: float(v) for k, v in ndso.metrics["max_limit_excess"].items()},
-            max(ndso.metrics["max_limit_excess"].values()) <= EXCESS_TOL,
+            ndso.metrics.max_limit_excess.to_dict(),
+            ndso.metrics.max_limit_excess.max() <= EXCESS_TOL,
         ),
     ]
 
 
 def _s45(r, others):
-    d45 = np.concatenate([r.metrics["drift_rad"][a] for a in r.arm_names])
+    d45 = np.concatenate([r.metrics.drift_rad[a] for a in r.arm_names])
     base = others["4.1-set4"]
-    d4 = np.concatenate([base.metrics["drift_rad"][a] for a in base.arm_names])
+    d4 = np.concatenate([base.metrics.drift_rad[a] for a in base.arm_names])
     diff = float(np.abs(d45 - d4).max())
-    acc = r.metrics["max_limit_excess"]["acceleration"]
+    acc = r.metrics.max_limit_excess.acceleration
     e = _max_err(r)
     return [
         Claim(
@@ -254,10 +267,10 @@ CLAIMS: dict[str, tuple[tuple[str, ...], Judge]] = {
 def judge(exp_id: str, result: SimulationResult, others: Mapping[str, SimulationResult]) -> list[Claim]:
     """The claims of ``exp_id`` judged on ``result`` (``others`` holds the runs it compares with).
 
-    Experiments without shipped claims (a user's own) get the generic checks: limits and drift.
+    Experiments without shipped claims (a user's own) get the generic checks: limits and feasibility.
     """
     if exp_id not in CLAIMS:
-        return [_inside(result)]
+        return [_inside(result), _feasible(result)]
     needs, fn = CLAIMS[exp_id]
     missing = [n for n in needs if n not in others]
     if missing:

@@ -126,8 +126,11 @@ def figure_error(res: SimulationResult, title: str):
 
 
 def figure_compare(a: SimulationResult, b: SimulationResult, label_a: str, label_b: str, what: str, arm: str = "L"):
-    """Side-by-side comparison of one quantity: ``ddq`` (with ±limits), ``error`` or ``drift``."""
-    fig, axes = plt.subplots(1, 2, figsize=(11, 3.6), sharey=(what != "error"))
+    """Side-by-side comparison of one quantity: ``ddq`` (with ±limits), ``error`` or ``drift``.
+
+    Both panels share one y-scale (so a small error next to a large one looks small); the title says so.
+    """
+    fig, axes = plt.subplots(1, 2, figsize=(11, 3.6), sharey=True)
     for ax, res, lab in zip(axes, (a, b), (label_a, label_b), strict=True):
         s = res.arm_slice(arm)
         if what == "ddq":
@@ -152,4 +155,6 @@ def figure_compare(a: SimulationResult, b: SimulationResult, label_a: str, label
         ax.set_xlabel("t [s]")
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=6, ncol=4)
+    names = {"ddq": "joint accelerations", "error": "position error", "drift": "joint drift"}
+    fig.suptitle(f"{label_a} vs {label_b}: {names.get(what, what)}, arm {arm} (shared y-scale)", fontsize=10)
     return fig

@@ -14,6 +14,8 @@ __all__ = ["write_report"]
 
 
 def _fmt(v: object) -> str:
+    if v is None or v == "n/a":
+        return "n/a"
     if isinstance(v, float):
         return f"{v:.3e}"
     if isinstance(v, dict):
@@ -22,27 +24,31 @@ def _fmt(v: object) -> str:
 
 
 def write_report(folder: Path, summary: dict, figures: dict, tables: dict, comparisons: dict) -> None:
-    n_claims = sum(len(s["claims"]) for s in summary.values())
-    n_hold = sum(c["holds"] for s in summary.values() for c in s["claims"])
+    n_claims = sum(c["holds"] is not None for s in summary.values() for c in s["claims"])
+    n_hold = sum(c["holds"] is True for s in summary.values() for c in s["claims"])
     md = [
         f"# ndso {__version__}: reproduction of the NDSO paper",
         "",
         f"{n_hold} of {n_claims} claims hold on our own runs. Numbers are measured, not copied: the "
         "paper's paths are unknown, so its figures are ceilings to beat, not values to match.",
         "",
-        "| experiment | claims held | max drift [rad] | max error [m] | infeasible instants |",
-        "|---|---|---|---|---|",
+        "| experiment | outcome | claims held | max drift [rad] | max error [m] | infeasible instants |",
+        "|---|---|---|---|---|---|",
     ]
     for i, s in summary.items():
-        held = sum(c["holds"] for c in s["claims"])
+        held = sum(c["holds"] is True for c in s["claims"])
+        judged = sum(c["holds"] is not None for c in s["claims"])
         drift = max(abs(v) for arm in s["drift_rad"].values() for v in arm)
         err = max(s["max_position_error_m"].values())
-        md.append(f"| {i} | {held}/{len(s['claims'])} | {drift:.3e} | {err:.3e} | {s['infeasible_steps']} |")
+        inf = "n/a" if s["infeasible_steps"] is None else s["infeasible_steps"]
+        oc = s.get("outcome", {}).get("class", "—")
+        md.append(f"| {i} | {oc} | {held}/{judged} | {drift:.3e} | {err:.3e} | {inf} |")
     md.append("")
     for i, s in summary.items():
         md += [f"## {i}: {s['title']}", "", "| claim | paper | measured | holds |", "|---|---|---|---|"]
         for c in s["claims"]:
-            md.append(f"| {c['claim']} | {c['paper']} | {_fmt(c['measured'])} | {'yes' if c['holds'] else '**no**'} |")
+            verdict = "n/a" if c["holds"] is None else ("yes" if c["holds"] else "**no**")
+            md.append(f"| {c['claim']} | {c['paper']} | {_fmt(c['measured'])} | {verdict} |")
         md.append("")
         md += [f"*Note on “{c['claim']}”:* {c['note']}" for c in s["claims"] if c.get("note")]
         md.append("")

@@ -13,6 +13,7 @@ from pathlib import Path
 
 from ..config import Experiment, load_experiment, shipped_ids
 from ..exceptions import ConfigError
+from ..outcome import classify
 from ..result import SimulationResult, atomic_write
 from .claims import judge
 from .figures import figure_3d, figure_compare, figure_error, figure_joints, save
@@ -80,14 +81,15 @@ def run_experiments(
 
 
 def summary_entry(exp_id: str, res: SimulationResult, others: dict[str, SimulationResult]) -> dict:
-    m = res.metrics
+    m = res.metrics.to_dict()
     return {
         "title": res.config.get("experiment", {}).get("title", ""),
+        "outcome": classify(res).to_dict(),
         "drift_rad": m["drift_rad"],
         "max_position_error_m": m["max_position_error_m"],
         "final_position_error_m": m["final_position_error_m"],
         "max_limit_excess": m["max_limit_excess"],
-        "infeasible_steps": m["infeasible_steps"],
+        "infeasible_steps": m["infeasible_steps"],  # None (null) where the solver has no box
         "claims": [c.to_dict() for c in judge(exp_id, res, others)],
         "wall_time_s": res.wall_time_s,
     }

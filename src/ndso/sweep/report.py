@@ -1,4 +1,4 @@
-"""Sweep summaries a person can read: quantile tables and figures, redrawn from stored rows."""
+"""Sweep summaries a person can read: outcome counts, worst runs, quantiles and figures, from stored rows."""
 
 from __future__ import annotations
 
@@ -13,34 +13,122 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from ..outcome import PRECEDENCE, SUCCESS, wilson_interval  # noqa: E402
 from ..report.figures import save  # noqa: E402
+from .spec import replay_command  # noqa: E402
 from .store import METRIC_COLUMNS, RowStore  # noqa: E402
 
-__all__ = ["summarise", "write_sweep_report", "QUANTILES"]
+__all__ = ["summarise", "write_sweep_report", "QUANTILES", "WORST_RUNS", "outcome_counts"]
 
 QUANTILES = (0.0, 0.05, 0.5, 0.95, 1.0)
+#: how many of the worst runs (by max position error, by max |drift|) summary.md lists
+WORST_RUNS = 5
+OUTCOME_COLOURS = {
+    "tracked": "tab:green", "tracked-limits-active": "tab:olive", "infeasible": "tab:orange",
+    "not-tracked": "tab:red", "limit-broken": "tab:purple", "diverged": "black", "error": "tab:gray",
+}  # fmt: skip
 
 
-def summarise(rows: list[dict]) -> tuple[str, str]:
-    """(Markdown, CSV) quantile table of every metric over the successful runs."""
-    ok = [r for r in rows if r["status"] == "ok"]
-    head = ["metric", "runs"] + [f"q{int(q * 100)}" for q in QUANTILES]
-    md = [f"{len(rows)} runs, {len(ok)} ok, {len(rows) - len(ok)} failed", "",
-          "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]  # fmt: skip
+def outcome_counts(rows: list[dict]) -> dict[str, int]:
+    """Runs per outcome class, in :data:`ndso.outcome.PRECEDENCE` order (classes with no run left out)."""
+    counts = {c: sum(r["outcome"] == c for r in rows) for c in PRECEDENCE}
+    return {c: n for c, n in counts.items() if n}
+
+
+def _fmt(v) -> str:
+    return "n/a" if v is None else (f"{v:.3e}" if isinstance(v, float) else str(v))
+
+
+def summarise(rows: list[dict], base_ref: str = "") -> tuple[str, str]:
+    """(Markdown, CSV) of a sweep: runs per outcome class, the failure rate with its 95 % Wilson
+    interval, the worst runs with the command that replays each alone, and quantiles of every
+    metric over the runs that finished (whatever their outcome)."""
+    n = len(rows)
+    counts = outcome_counts(rows)
+    failed = sum(v for c, v in counts.items() if c not in SUCCESS)
+    lo, hi = wilson_interval(failed, n)
+    finished = [r for r in rows if r["status"] == "ok"]
+    md = [
+        f"{n} runs: " + ", ".join(f"{v} {c}" for c, v in counts.items()),
+        "",
+        f"Failure rate (runs not in {' / '.join(SUCCESS)}): {failed}/{n} = {100 * failed / max(n, 1):.2f} % "
+        f"(95 % Wilson interval {100 * lo:.2f}–{100 * hi:.2f} %)",
+        "",
+        "| outcome | runs | share |",
+        "|---|---|---|",
+    ]
+    md += [f"| {c} | {v} | {100 * v / n:.2f} % |" for c, v in counts.items()]
     buf = io.StringIO()
     w = csv.writer(buf)
+    head = ["table", "name", "runs", "value", "low95", "high95"] + [f"q{int(q * 100)}" for q in QUANTILES]
     w.writerow(head)
+    pad = [""] * len(QUANTILES)
+    for c, v in counts.items():
+        w.writerow(["outcome", c, n, v, "", "", *pad])
+    w.writerow(["failure_rate", "not " + "/".join(SUCCESS), n, repr(failed / n if n else float("nan")),
+                repr(lo), repr(hi), *pad])  # fmt: skip
+    for key, label in (("max_error_m", "max position error [m]"), ("max_abs_drift_rad", "max |drift| [rad]")):
+        worst = sorted(finished, key=lambda r: -(r[key] if r[key] is not None else -np.inf))[:WORST_RUNS]
+        if not worst:
+            continue
+        md += ["", f"## Worst runs by {label}", "",
+               "| seed | params | outcome | max error [m] | max \\|drift\\| [rad] | infeasible instants | replay |",
+               "|---|---|---|---|---|---|---|"]  # fmt: skip
+        for r in worst:
+            cmd = replay_command(base_ref, r["params"], r["seed"])
+            params = ", ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}" for k, v in r["params"].items())
+            md.append(f"| {_fmt(r['seed'])} | {params or '—'} | {r['outcome']} | {_fmt(r['max_error_m'])} | "
+                      f"{_fmt(r['max_abs_drift_rad'])} | {_fmt(r['infeasible_steps'])} | `{cmd}` |")  # fmt: skip
+            w.writerow([f"worst_{key}", cmd, 1, repr(float(r[key])), "", "", *pad])
+    raised = [r for r in rows if r["status"] != "ok"]
+    if raised:
+        md += ["", f"## Runs that raised ({len(raised)})", "", "| seed | outcome | error | replay |",
+               "|---|---|---|---|"]  # fmt: skip
+        for r in raised[:WORST_RUNS]:
+            err = (r["error"] or "").replace("|", "\\|")
+            cmd = replay_command(base_ref, r["params"], r["seed"])
+            md.append(f"| {_fmt(r['seed'])} | {r['outcome']} | {err} | `{cmd}` |")
+    qhead = ["metric", "runs"] + [f"q{int(q * 100)}" for q in QUANTILES]
+    md += ["", f"## Quantiles over the {len(finished)} runs that finished (any outcome)", "",
+           "| " + " | ".join(qhead) + " |", "|" + "---|" * len(qhead)]  # fmt: skip
     for c in METRIC_COLUMNS + ("wall_time_s",):
-        vals = np.array([r[c] for r in ok if r[c] is not None], dtype=float)
+        vals = np.array([r[c] for r in finished if r.get(c) is not None], dtype=float)
         qs = np.quantile(vals, QUANTILES) if vals.size else [np.nan] * len(QUANTILES)
         md.append(f"| {c} | {vals.size} | " + " | ".join(f"{v:.3e}" for v in qs) + " |")
-        w.writerow([c, vals.size, *(repr(float(v)) for v in qs)])
+        w.writerow(["quantile", c, vals.size, "", "", "", *(repr(float(v)) for v in qs)])
     return "\n".join(md) + "\n", buf.getvalue()
 
 
 def _swept(rows: list[dict]) -> list[str]:
     names = sorted({k for r in rows for k in r["params"]})
     return [n for n in names if len({r["params"].get(n) for r in rows}) > 1]
+
+
+def _log_histogram(ax, rows: list[dict], key: str, label: str) -> None:
+    """Stacked histogram of ``key`` by outcome class on log-spaced bins, log counts: a few failing
+    runs decades away from the bulk stay visible."""
+    vals = np.array([r[key] for r in rows], dtype=float)
+    pos = vals[np.isfinite(vals) & (vals > 0)]
+    if not pos.size:
+        ax.text(0.5, 0.5, "no positive values", ha="center", transform=ax.transAxes)
+        return
+    floor = pos.min() / 2
+    lo, hi = np.log10(floor), np.log10(pos.max() * 1.01)
+    bins = np.logspace(lo, hi if hi > lo else lo + 1, 40)
+    data, labels, colours = [], [], []
+    for c in PRECEDENCE:
+        v = np.array([r[key] for r in rows if r["outcome"] == c], dtype=float)
+        if v.size:
+            data.append(np.clip(np.nan_to_num(v, nan=pos.max(), posinf=pos.max()), floor, None))
+            labels.append(f"{c} ({v.size})")
+            colours.append(OUTCOME_COLOURS.get(c, "k"))
+    ax.hist(data, bins=bins, stacked=True, label=labels, color=colours)
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel(label + " (log bins; 0 drawn at the left edge)")
+    ax.set_ylabel("runs (log)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
 
 
 def write_sweep_report(folder: str | os.PathLike, fmt: str = "png") -> dict[str, str]:
@@ -50,23 +138,19 @@ def write_sweep_report(folder: str | os.PathLike, fmt: str = "png") -> dict[str,
     try:
         rows = store.rows()
         name = store.meta.get("name", "")
+        base_ref = store.meta.get("base", "")
     finally:
         store.close()
-    md, csv_text = summarise(rows)
+    md, csv_text = summarise(rows, base_ref)
     (folder / "summary.md").write_text(f"# Sweep {name}\n\n{md}", encoding="utf-8")
     (folder / "summary.csv").write_text(csv_text, encoding="utf-8")
     out = {"summary": "summary.md"}
     ok = [r for r in rows if r["status"] == "ok"]
     if ok:
-        fig, axes = plt.subplots(1, 2, figsize=(10, 3.5))
-        for ax, key, label in ((axes[0], "drift_norm_rad", "‖θ(T) − θ(0)‖ [rad]"),
-                               (axes[1], "max_error_m", "max position error [m]")):  # fmt: skip
-            vals = np.array([r[key] for r in ok], dtype=float)
-            ax.hist(vals, bins=min(50, max(5, len(vals) // 5)), color="tab:blue", alpha=0.8)
-            ax.set_xlabel(label)
-            ax.set_ylabel("runs")
-            ax.grid(alpha=0.3)
-        fig.suptitle(f"{name}: distribution over {len(ok)} runs", fontsize=10)
+        fig, axes = plt.subplots(1, 2, figsize=(11, 3.8))
+        _log_histogram(axes[0], ok, "drift_norm_rad", "‖θ(T) − θ(0)‖ [rad]")
+        _log_histogram(axes[1], ok, "max_error_m", "max position error [m]")
+        fig.suptitle(f"{name}: distribution over {len(ok)} finished runs, by outcome", fontsize=10)
         out["distribution"] = os.path.basename(save(fig, os.fspath(folder / f"distribution.{fmt}")))
     swept = _swept(rows)
     if len(swept) >= 2:
@@ -78,11 +162,13 @@ def write_sweep_report(folder: str | os.PathLike, fmt: str = "png") -> dict[str,
         for r in rows:
             i, j = ys.index(r["params"][b]), xs.index(r["params"][a])
             if r["status"] == "ok":
-                feas[i, j] = 1.0 if r["infeasible_steps"] == 0 and r["excess_acceleration"] <= 1e-9 else 0.0
+                feas[i, j] = 1.0 if r["outcome"] in SUCCESS else 0.0
                 drift[i, j] = r["max_abs_drift_rad"]
         fig, axes = plt.subplots(1, 2, figsize=(11, 4))
-        for ax, data, title, cmap in ((axes[0], feas, "feasible at every instant (1) or not (0)", "RdYlGn"),
-                                      (axes[1], np.log10(drift), "log10 max |drift| [rad]", "viridis")):  # fmt: skip
+        with np.errstate(divide="ignore"):
+            logd = np.log10(drift)
+        for ax, data, title, cmap in ((axes[0], feas, "task done inside the limits (1) or not (0)", "RdYlGn"),
+                                      (axes[1], logd, "log10 max |drift| [rad]", "viridis")):  # fmt: skip
             im = ax.imshow(data, origin="lower", aspect="auto", cmap=cmap)
             ax.set_xticks(range(len(xs)), [f"{v:g}" for v in xs], rotation=45)
             ax.set_yticks(range(len(ys)), [f"{v:g}" for v in ys])

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import logging
+import signal
 import time
 import traceback
 from collections.abc import Callable
@@ -9,10 +11,19 @@ from collections.abc import Callable
 import numpy as np
 
 from ..exceptions import ConfigError
+from ..outcome import classify, from_exception
 from .spec import SweepSpec, apply_params
 from .store import RowStore
 
-__all__ = ["run_one", "run_sweep"]
+__all__ = ["run_one", "run_sweep", "SweepInterrupted"]
+
+
+class SweepInterrupted(KeyboardInterrupt):
+    """Ctrl-C during a sweep: the rows stored so far are kept; the same command resumes."""
+
+    def __init__(self, stored: int, total: int):
+        super().__init__(f"stopped: {stored} of {total} stored; the same command resumes")
+        self.stored, self.total = stored, total
 
 
 def run_one(base: dict, run: str, params: dict, seed: int | None) -> dict:
@@ -24,20 +35,26 @@ def run_one(base: dict, run: str, params: dict, seed: int | None) -> dict:
     try:
         res = build_experiment(apply_params(base, params, seed)).run()
         m = res.metrics
-        drift = np.concatenate([m["drift_rad"][a] for a in res.arm_names])
+        drift = np.concatenate([m.drift_rad[a] for a in res.arm_names])
+        oc = classify(res)
         row |= {
             "drift_rad": drift.tolist(),
             "drift_norm_rad": float(np.linalg.norm(drift)),
             "max_abs_drift_rad": float(np.max(np.abs(drift))),
-            "max_error_m": max(m["max_position_error_m"].values()),
-            "final_error_m": max(m["final_position_error_m"].values()),
-            "excess_angle": m["max_limit_excess"]["angle"],
-            "excess_velocity": m["max_limit_excess"]["velocity"],
-            "excess_acceleration": m["max_limit_excess"]["acceleration"],
-            "infeasible_steps": m["infeasible_steps"],
+            "max_error_m": m.max_error_m,
+            "final_error_m": m.final_error_m,
+            "excess_angle": m.max_limit_excess.angle,
+            "excess_velocity": m.max_limit_excess.velocity,
+            "excess_acceleration": m.max_limit_excess.acceleration,
+            "infeasible_steps": m.infeasible_steps,
+            "limits_active_steps": m.limits_active_steps,
+            "outcome": oc.name,
+            "flags": list(oc.flags),
         }
     except Exception as exc:  # a failing run is a row, not the end of the sweep
-        row |= {"status": "error", "error": f"{type(exc).__name__}: {exc}".splitlines()[0][:500]}
+        oc = from_exception(exc)
+        row |= {"status": "error", "error": f"{type(exc).__name__}: {exc}".splitlines()[0][:500],
+                "outcome": oc.name, "flags": list(oc.flags)}  # fmt: skip
         if not str(exc):
             row["error"] = traceback.format_exc().splitlines()[-1][:500]
     row["wall_time_s"] = time.perf_counter() - t0
@@ -54,32 +71,63 @@ def _client(scheduler: str | None, workers: int | None, timeout_s: float):
             raise ConfigError(
                 f"cannot reach the Dask scheduler at {scheduler!r} within {timeout_s:g} s: {exc}"
             ) from exc
-    cluster = LocalCluster(n_workers=workers or 2, threads_per_worker=1, processes=True, host="127.0.0.1",
-                           dashboard_address=None, silence_logs=40)  # fmt: skip
+    # The worker processes inherit an ignored SIGINT, so Ctrl-C reaches only this process: it
+    # stops the sweep cleanly instead of every worker printing a KeyboardInterrupt traceback.
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        cluster = LocalCluster(n_workers=workers or 2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                               dashboard_address=None, silence_logs=40)  # fmt: skip
+    finally:
+        signal.signal(signal.SIGINT, previous)
     return Client(cluster), cluster
 
 
+def _quiet_close(client, cluster) -> None:
+    """Close the client and the local cluster without Dask's shutdown chatter."""
+    for name in ("distributed", "tornado", "asyncio"):
+        logging.getLogger(name).setLevel(logging.CRITICAL)
+    for closer in (client, cluster):
+        if closer is not None:
+            try:
+                closer.close()
+            except Exception:  # noqa: BLE001 - shutting down after an interrupt: nothing left to report
+                pass
+
+
 def run_sweep(spec: SweepSpec, out: str, scheduler: str | None = None, workers: int | None = None,
-              progress: Callable[[int, int, dict], None] | None = None, timeout_s: float = 5.0) -> dict:  # fmt: skip
+              progress: Callable[[int, int, dict], None] | None = None, timeout_s: float = 5.0,
+              count: int | None = None) -> dict:  # fmt: skip
     """Compute the runs of ``spec`` not yet stored in ``out``; store each row as it finishes.
 
-    Returns ``{"total", "already_done", "computed", "errors"}``.
+    ``count`` keeps only the first ``count`` runs of the sweep (the folder stays the sweep's: a
+    later run without ``count`` adds the rest). Returns ``{"total", "already_done", "computed",
+    "errors", "failed"}``: ``errors`` counts runs that raised (outcome error or diverged),
+    ``failed`` every run whose outcome is not a success (see :mod:`ndso.outcome`). Ctrl-C raises
+    :class:`SweepInterrupted` after closing the cluster; every row stored so far is kept.
     """
     from dask.distributed import as_completed
 
+    from ..outcome import SUCCESS
+
     if workers is not None and workers < 1:
         raise ConfigError(f"--workers must be at least 1, got {workers}")
+    if count is not None and count < 1:
+        raise ConfigError(f"--count must be at least 1, got {count}")
     store = RowStore(out, spec.name, spec.hash)
     try:
-        tasks = spec.tasks()
+        if spec.base_ref and store.meta.get("base") != spec.base_ref:
+            store.set_meta("base", spec.base_ref)
+        tasks = spec.tasks()[:count] if count is not None else spec.tasks()
         done = store.done_ids()
         todo = [t for t in tasks if t[0] not in done]
-        stats = {"total": len(tasks), "already_done": len(tasks) - len(todo), "computed": 0, "errors": 0}
+        stats = {"total": len(tasks), "already_done": len(tasks) - len(todo), "computed": 0, "errors": 0,
+                 "failed": 0}  # fmt: skip
         if not todo:
             return stats
         invocation = store.next_invocation()
-        client, cluster = _client(scheduler, workers, timeout_s)
+        client = cluster = None
         try:
+            client, cluster = _client(scheduler, workers, timeout_s)
             base = client.scatter(spec.base, broadcast=True)
             futures = [client.submit(run_one, base, rid, p, s, key=f"ndso-{spec.hash}-{rid}", pure=False)
                        for rid, p, s in todo]  # fmt: skip
@@ -88,12 +136,19 @@ def run_sweep(spec: SweepSpec, out: str, scheduler: str | None = None, workers: 
                 store.add(row, invocation)
                 stats["computed"] += 1
                 stats["errors"] += row["status"] != "ok"
+                stats["failed"] += row.get("outcome") not in SUCCESS
                 if progress is not None:
                     progress(stats["already_done"] + stats["computed"], stats["total"], row)
+        except KeyboardInterrupt:
+            _quiet_close(client, cluster)
+            client = cluster = None
+            raise SweepInterrupted(stats["already_done"] + stats["computed"], stats["total"]) from None
         finally:
-            client.close()
-            if cluster is not None:
-                cluster.close()
+            if client is not None or cluster is not None:
+                if client is not None:
+                    client.close()
+                if cluster is not None:
+                    cluster.close()
         return stats
     finally:
         store.close()

@@ -16,7 +16,7 @@ from ..config.loader import Located, load_yaml, located_error
 from ..config.schema import validate_experiment
 from ..exceptions import ConfigError
 
-__all__ = ["SweepSpec", "load_sweep", "PARAMS", "apply_params", "run_id"]
+__all__ = ["SweepSpec", "load_sweep", "PARAMS", "apply_params", "run_id", "parse_override", "replay_command"]
 
 #: parameter → (where it goes, kind); "scheme.*" and "solver.*" set those keys of the experiment
 PARAMS = {
@@ -37,6 +37,7 @@ class SweepSpec:
     runs: tuple[tuple[dict, int | None], ...]  # (params, seed) per run
     hash: str
     source: str
+    base_ref: str = ""  # what ``ndso run`` takes to run the base alone: a shipped id or an absolute path
 
     def tasks(self) -> list[tuple[str, dict, int | None]]:
         return [(run_id(p, s), p, s) for p, s in self.runs]
@@ -128,7 +129,36 @@ def load_sweep(path: str | os.PathLike) -> SweepSpec:
         raise located_error(root, "the sweep varies nothing: give seeds, a grid or a random sample")
     runs = tuple((c, s) for c in combos for s in seeds)
     h = hashlib.sha256(json.dumps({"base": _plain(base), "runs": runs}, sort_keys=True).encode()).hexdigest()[:16]
-    return SweepSpec(top["sweep"].value, base, runs, h, os.fspath(path))
+    ref = os.path.abspath(candidate) if os.path.exists(candidate) else base_ref
+    return SweepSpec(top["sweep"].value, base, runs, h, os.fspath(path), ref)
+
+
+def parse_override(text: str) -> tuple[str, object]:
+    """``name=value`` of ``ndso run --set`` (a sweep parameter, see :data:`PARAMS`) → (name, value)."""
+    name, sep, raw = text.partition("=")
+    name = name.strip()
+    if not sep or name not in PARAMS:
+        raise ConfigError(f"--set takes NAME=VALUE with NAME one of {', '.join(PARAMS)}; got {text!r}")
+    kind = PARAMS[name][1]
+    if kind is str:
+        return name, raw.strip()
+    try:
+        return name, float(raw)
+    except ValueError:
+        raise ConfigError(f"--set {name} needs a number, got {raw!r}") from None
+
+
+def replay_command(base_ref: str, params: dict, seed: int | None) -> str:
+    """The ``ndso run`` command line that repeats one run of a sweep alone."""
+    import shlex
+
+    parts = ["ndso", "run", shlex.quote(base_ref or "<base experiment>")]
+    if seed is not None:
+        parts += ["--seed", str(int(seed))]
+    for k in sorted(params):
+        v = params[k]
+        parts += ["--set", shlex.quote(f"{k}={v!r}" if isinstance(v, float) else f"{k}={v}")]
+    return " ".join(parts)
 
 
 def _plain(spec: dict) -> dict:

@@ -11,9 +11,11 @@ from ..exceptions import ConfigError
 
 __all__ = ["RowStore", "METRIC_COLUMNS"]
 
-#: metric columns of each row (besides run_id, params, seed, status, error, wall_time_s)
+#: metric columns of each row (besides run_id, params, seed, status, outcome, flags, error, wall_time_s)
 METRIC_COLUMNS = ("drift_norm_rad", "max_abs_drift_rad", "max_error_m", "final_error_m", "excess_angle",
-                  "excess_velocity", "excess_acceleration", "infeasible_steps")  # fmt: skip
+                  "excess_velocity", "excess_acceleration", "infeasible_steps", "limits_active_steps")  # fmt: skip
+#: columns added after ndso 0.2 (added to older files on open; their old rows hold NULL)
+_ADDED = {"outcome": "TEXT", "flags": "TEXT", "limits_active_steps": "REAL"}
 
 
 class RowStore:
@@ -36,8 +38,12 @@ class RowStore:
             cols = ", ".join(f"{c} REAL" for c in METRIC_COLUMNS)
             self.db.execute(
                 "CREATE TABLE IF NOT EXISTS runs (run_id TEXT PRIMARY KEY, params TEXT, seed INTEGER, status TEXT, "
-                f"error TEXT, wall_time_s REAL, invocation INTEGER, drift_rad TEXT, {cols})"
+                f"error TEXT, wall_time_s REAL, invocation INTEGER, drift_rad TEXT, {cols}, outcome TEXT, flags TEXT)"
             )
+            have = {r[1] for r in self.db.execute("PRAGMA table_info(runs)")}
+            for c, kind in _ADDED.items():
+                if c not in have:
+                    self.db.execute(f"ALTER TABLE runs ADD COLUMN {c} {kind}")
             self.db.commit()
         except (OSError, sqlite3.Error) as exc:
             raise ConfigError(f"cannot use sweep folder {os.fspath(folder)!r}: {exc}") from exc
@@ -54,6 +60,11 @@ class RowStore:
             )
         self.meta = dict(self.db.execute("SELECT key, value FROM meta"))
 
+    def set_meta(self, key: str, value: str) -> None:
+        self.db.execute("INSERT OR REPLACE INTO meta VALUES (?, ?)", (key, value))
+        self.db.commit()
+        self.meta[key] = value
+
     def done_ids(self) -> set[str]:
         return {r[0] for r in self.db.execute("SELECT run_id FROM runs")}
 
@@ -63,10 +74,10 @@ class RowStore:
 
     def add(self, row: dict, invocation: int) -> None:
         cols = ["run_id", "params", "seed", "status", "error", "wall_time_s", "invocation", "drift_rad",
-                *METRIC_COLUMNS]  # fmt: skip
+                *METRIC_COLUMNS, "outcome", "flags"]  # fmt: skip
         vals = [row["run_id"], json.dumps(row["params"], sort_keys=True), row["seed"], row["status"], row["error"],
                 row["wall_time_s"], invocation, json.dumps(row.get("drift_rad")),
-                *(row.get(c) for c in METRIC_COLUMNS)]  # fmt: skip
+                *(row.get(c) for c in METRIC_COLUMNS), row.get("outcome"), json.dumps(row.get("flags"))]  # fmt: skip
         self.db.execute(f"INSERT OR IGNORE INTO runs ({', '.join(cols)}) VALUES ({', '.join('?' * len(cols))})", vals)
         self.db.commit()
 
@@ -78,8 +89,25 @@ class RowStore:
             d = dict(zip(names, r, strict=True))
             d["params"] = json.loads(d["params"])
             d["drift_rad"] = json.loads(d["drift_rad"]) if d["drift_rad"] else None
+            d["flags"] = json.loads(d["flags"]) if d.get("flags") else None
+            for c in ("infeasible_steps", "limits_active_steps"):  # stored as REAL
+                if d.get(c) is not None:
+                    d[c] = int(d[c])
+            if d.get("outcome") is None:  # a row of an older ndso: classify it from its numbers
+                d["outcome"], d["flags"] = _classify_row(d)
             out.append(d)
         return out
 
     def close(self) -> None:
         self.db.close()
+
+
+def _classify_row(d: dict) -> tuple[str, list[str]]:
+    from ..outcome import DIVERGED, ERROR, classify_values
+
+    if d["status"] != "ok":
+        name = DIVERGED if (d.get("error") or "").startswith("IntegrationError") else ERROR
+        return name, [name]
+    worst = max(d[f"excess_{lv}"] for lv in ("angle", "velocity", "acceleration"))
+    name, flags = classify_values(d["max_error_m"], worst, d["infeasible_steps"], d.get("limits_active_steps"))
+    return name, list(flags)

@@ -1,0 +1,193 @@
+"""Outcome classes of a run: was the task done, inside the limits, with a feasible QP throughout?
+
+The one place where a run is judged. :func:`classify` looks at a :class:`SimulationResult`
+(its metrics), :func:`from_exception` at a run that raised. A run may show several problems at
+once; :attr:`Outcome.flags` holds all of them and :attr:`Outcome.name` the first one in
+:data:`PRECEDENCE` (worst first).
+
+Classes (``ndso run`` exit code in brackets):
+
+* ``tracked`` [0] — max position error ≤ :data:`POSITION_TOL_M`, every limit excess ≤
+  :data:`EXCESS_TOL`, no infeasible instant, and θ̈ never on a bound of the box.
+* ``tracked-limits-active`` [0] — the same, but θ̈ was on a bound of the box at some instant
+  (the limits shaped the motion; see :data:`ndso.metrics.ACTIVE_TOL`).
+* ``infeasible`` [3] — the QP had no feasible point at some recorded instant (the limits won
+  over the task there), even if the error stayed small.
+* ``not-tracked`` [3] — max position error above :data:`POSITION_TOL_M`.
+* ``limit-broken`` [3] — some angle, velocity or acceleration went beyond its limit by more
+  than :data:`EXCESS_TOL` (round-off).
+* ``diverged`` [4] — the integration diverged (:class:`ndso.IntegrationError`) or a recorded
+  sample is NaN/inf.
+* ``error`` [1] — any other exception.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from .exceptions import IntegrationError
+
+__all__ = [
+    "Outcome", "classify", "classify_values", "from_exception", "wilson_interval",
+    "TRACKED", "TRACKED_LIMITS_ACTIVE", "INFEASIBLE", "NOT_TRACKED", "LIMIT_BROKEN", "DIVERGED", "ERROR",
+    "PRECEDENCE", "SUCCESS", "POSITION_TOL_M", "EXCESS_TOL", "EXIT_CODES",
+    "EXIT_OK", "EXIT_ERROR", "EXIT_BAD_INPUT", "EXIT_FAILED", "EXIT_DIVERGED", "EXIT_INTERRUPTED",
+]  # fmt: skip
+
+TRACKED = "tracked"
+TRACKED_LIMITS_ACTIVE = "tracked-limits-active"
+INFEASIBLE = "infeasible"
+NOT_TRACKED = "not-tracked"
+LIMIT_BROKEN = "limit-broken"
+DIVERGED = "diverged"
+ERROR = "error"
+
+#: Worst first: a run's class is the first of these among its flags. A run that could not be
+#: computed (error, diverged) has no metrics; breaking a physical limit is a safety problem and
+#: outranks missing the path; missing the path outranks an infeasible QP that the run survived
+#: (the infeasible instants are usually the cause of the error, so both flags are kept).
+PRECEDENCE = (ERROR, DIVERGED, LIMIT_BROKEN, NOT_TRACKED, INFEASIBLE, TRACKED_LIMITS_ACTIVE, TRACKED)
+#: The classes in which the task was done inside the limits.
+SUCCESS = (TRACKED, TRACKED_LIMITS_ACTIVE)
+
+#: Largest max position-error norm [m] of a tracked run. The paper's figures stay below 6e-4 m
+#: (§4.1, §4.3) and 1e-3 m (§4.5, perturbed network); the shipped runs reach 1e-5 m at most.
+#: 1 mm is the paper's own ceiling for the perturbed network and 70× the worst shipped run,
+#: so only a run that visibly left its path is "not-tracked".
+POSITION_TOL_M = 1e-3
+#: Largest limit excess still counted as inside (floating-point round-off of θ, θ̇ integrated
+#: over 4000 steps stays below 1e-12; the QP answers lie in the box to round-off).
+EXCESS_TOL = 1e-9
+
+EXIT_OK = 0
+#: any other exception (a bug or an unexpected environment problem)
+EXIT_ERROR = 1
+#: bad input: a file, a setting, a path out of reach (refused before simulating)
+EXIT_BAD_INPUT = 2
+#: the run finished but the task was not done inside the limits (not-tracked, limit-broken, infeasible)
+EXIT_FAILED = 3
+#: the integration diverged
+EXIT_DIVERGED = 4
+#: Ctrl-C
+EXIT_INTERRUPTED = 130
+EXIT_CODES = {
+    TRACKED: EXIT_OK, TRACKED_LIMITS_ACTIVE: EXIT_OK, INFEASIBLE: EXIT_FAILED, NOT_TRACKED: EXIT_FAILED,
+    LIMIT_BROKEN: EXIT_FAILED, DIVERGED: EXIT_DIVERGED, ERROR: EXIT_ERROR,
+}  # fmt: skip
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """The class of a run, every flag it raised and the numbers they were decided on.
+
+    ``infeasible_steps`` and ``limits_active_steps`` are None where they do not apply (no box:
+    the pseudo-inverse) or are unknown (the run did not finish).
+    """
+
+    name: str
+    flags: tuple[str, ...]
+    max_position_error_m: float | None = None
+    worst_limit_excess: tuple[str, str, float] | None = None  # (level, arm, value)
+    infeasible_steps: int | None = None
+    limits_active_steps: int | None = None
+    message: str = ""
+    tolerances: dict = field(default_factory=lambda: {"position_m": POSITION_TOL_M, "excess": EXCESS_TOL})
+
+    @property
+    def ok(self) -> bool:
+        """True when the task was done inside the limits."""
+        return self.name in SUCCESS
+
+    @property
+    def exit_code(self) -> int:
+        return EXIT_CODES[self.name]
+
+    def describe(self) -> str:
+        """One line: the class, then what decided it."""
+        if self.name in (ERROR, DIVERGED):
+            return f"{self.name}: {self.message}" if self.message else self.name
+        parts = [self.name]
+        if self.max_position_error_m is not None:
+            parts.append(f"max error {self.max_position_error_m:.3e} m")
+        if self.worst_limit_excess is not None:
+            lv, arm, v = self.worst_limit_excess
+            parts.append(f"worst limit excess {v:.3e} ({lv}, arm {arm})")
+        parts.append(f"infeasible instants {'n/a' if self.infeasible_steps is None else self.infeasible_steps}")
+        return ", ".join(parts)
+
+    def to_dict(self) -> dict:
+        d: dict = {"class": self.name, "flags": list(self.flags), "ok": self.ok}
+        d["max_position_error_m"] = self.max_position_error_m
+        if self.worst_limit_excess is not None:
+            lv, arm, v = self.worst_limit_excess
+            d["worst_limit_excess"] = {"level": lv, "arm": arm, "value": v}
+        else:
+            d["worst_limit_excess"] = None
+        d["infeasible_steps"] = self.infeasible_steps
+        d["limits_active_steps"] = self.limits_active_steps
+        if self.message:
+            d["message"] = self.message
+        d["tolerances"] = dict(self.tolerances)
+        return d
+
+
+def _first(flags: set[str]) -> str:
+    return next(c for c in PRECEDENCE if c in flags)
+
+
+def classify_values(
+    max_error_m: float,
+    worst_excess: float,
+    infeasible_steps: int | None,
+    limits_active_steps: int | None,
+    finite: bool = True,
+    position_tol: float = POSITION_TOL_M,
+    excess_tol: float = EXCESS_TOL,
+) -> tuple[str, tuple[str, ...]]:
+    """(class, flags) from the numbers alone (so stored sweep rows can be classified again)."""
+    flags: set[str] = set()
+    if not finite or not (math.isfinite(max_error_m) and math.isfinite(worst_excess)):
+        flags.add(DIVERGED)
+    else:
+        if worst_excess > excess_tol:
+            flags.add(LIMIT_BROKEN)
+        if max_error_m > position_tol:
+            flags.add(NOT_TRACKED)
+        if infeasible_steps:
+            flags.add(INFEASIBLE)
+        if not flags:
+            flags.add(TRACKED_LIMITS_ACTIVE if limits_active_steps else TRACKED)
+    return _first(flags), tuple(c for c in PRECEDENCE if c in flags)
+
+
+def classify(result, position_tol: float = POSITION_TOL_M, excess_tol: float = EXCESS_TOL) -> Outcome:
+    """The outcome of a finished run (a :class:`ndso.result.SimulationResult`)."""
+    m = result.metrics
+    worst = m.worst_limit_excess()
+    name, flags = classify_values(
+        m.max_error_m, worst[2], m.infeasible_steps, m.limits_active_steps, m.finite, position_tol, excess_tol
+    )
+    return Outcome(
+        name, flags, m.max_error_m, worst, m.infeasible_steps, m.limits_active_steps,
+        "" if m.finite else "non-finite samples in the recorded series",
+        {"position_m": position_tol, "excess": excess_tol},
+    )  # fmt: skip
+
+
+def from_exception(exc: BaseException) -> Outcome:
+    """The outcome of a run that raised: ``diverged`` for :class:`IntegrationError`, else ``error``."""
+    name = DIVERGED if isinstance(exc, IntegrationError) else ERROR
+    text = str(exc).splitlines()[0] if str(exc) else ""
+    return Outcome(name, (name,), message=f"{type(exc).__name__}: {text}"[:500] if text else type(exc).__name__)
+
+
+def wilson_interval(failures: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
+    """The 95 % Wilson score interval of a proportion failures/n (``(nan, nan)`` for n = 0)."""
+    if n <= 0:
+        return math.nan, math.nan
+    p = failures / n
+    den = 1 + z * z / n
+    centre = (p + z * z / (2 * n)) / den
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
+    return max(0.0, centre - half), min(1.0, centre + half)
