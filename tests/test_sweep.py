@@ -44,7 +44,7 @@ def small_sweep(tmp_path_factory):
 
 def test_rows_equal_the_same_runs_one_by_one(small_sweep):
     spec, out, stats = small_sweep
-    assert stats == {"total": 8, "already_done": 0, "computed": 8, "errors": 4}
+    assert stats == {"total": 8, "already_done": 0, "computed": 8, "errors": 4, "failed": 8}
     from ndso.sweep import RowStore
 
     store = RowStore(out, spec.name, spec.hash)
@@ -55,7 +55,8 @@ def test_rows_equal_the_same_runs_one_by_one(small_sweep):
         row = rows[rid]
         assert row["status"] == alone["status"] and row["params"] == params
         if alone["status"] == "ok":
-            for k in ("drift_norm_rad", "max_error_m", "final_error_m", "excess_acceleration", "infeasible_steps"):
+            for k in ("drift_norm_rad", "max_error_m", "final_error_m", "excess_acceleration", "infeasible_steps",
+                      "outcome"):  # fmt: skip
                 assert row[k] == alone[k], k
             assert row["drift_rad"] == alone["drift_rad"]
 
@@ -74,7 +75,12 @@ def test_rerun_computes_nothing_and_report_redraws(small_sweep, capsys):
     assert run_sweep(spec, out, workers=1)["computed"] == 0
     assert main(["sweep", "--report", str(out)]) == 0
     text = capsys.readouterr().out
-    assert "8 runs, 4 ok, 4 failed" in text and "drift_norm_rad" in text
+    assert "8 runs: 4 error, 4 limit-broken" in text and "drift_norm_rad" in text
+    assert "Failure rate (runs not in tracked / tracked-limits-active): 8/8 = 100.00 %" in text
+    assert "| error | 4 | 50.00 % |" in text and "| limit-broken | 4 | 50.00 % |" in text
+    assert "## Runs that raised (4)" in text and "lambda_v must be a positive" in text
+    csv_text = (out / "summary.csv").read_text()
+    assert "outcome,limit-broken,8,4" in csv_text and "outcome,error,8,4" in csv_text
     for f in ("summary.md", "summary.csv", "distribution.png", "map.png"):
         assert (out / f).stat().st_size > 0
 
@@ -129,3 +135,85 @@ def test_bad_sweeps_are_refused(tmp_path, capsys):
     RowStore(tmp_path / "mixed", other.name, other.hash).close()
     assert main(["sweep", str(spec_file), "--out", str(tmp_path / "mixed"), "--quiet"]) == 2
     assert "holds rows of another sweep" in capsys.readouterr().err
+
+
+REPLAY = """
+sweep: replay
+base: "4.5"
+seeds: {start: 3, count: 2}
+grid:
+  rho_v: [200, 150]
+"""
+
+
+def test_count_shrinks_and_the_replay_command_of_a_worst_run_reproduces_it(tmp_path, capsys):
+    import json
+    import shlex
+
+    spec_file = write(tmp_path, REPLAY)
+    out = tmp_path / "out"
+    assert main(["sweep", str(spec_file), "--out", str(out), "--workers", "2", "--count", "3", "--quiet"]) == 0
+    text = capsys.readouterr().out
+    assert "3 runs: " in text and "3 runs computed now, 0 were already stored" in text
+    assert len(stored(out)) == 3
+    md = (out / "summary.md").read_text()
+    block = md.split("## Worst runs by max position error [m]")[1]
+    line = [ln for ln in block.splitlines() if ln.startswith("| ") and "`ndso run" in ln][0]
+    cmd = line.split("`")[1]
+    argv = shlex.split(cmd)
+    assert argv[:3] == ["ndso", "run", "4.5"] and "--seed" in argv and "--set" in argv
+    from ndso.sweep import RowStore
+
+    store = RowStore(out, "", "", create=False)
+    rows = store.rows()
+    store.close()
+    seed = int(argv[argv.index("--seed") + 1])
+    rho_v = float(argv[argv.index("--set") + 1].split("=")[1])
+    row = next(r for r in rows if r["seed"] == seed and r["params"] == {"rho_v": rho_v})
+    assert row["max_error_m"] == max(r["max_error_m"] for r in rows)  # it is listed first, as the worst
+    assert main(argv[1:] + ["--out", str(tmp_path / "alone"), "--quiet"]) == 0
+    alone = json.loads((tmp_path / "alone" / "summary.json").read_text())["4.5"]
+    assert max(alone["max_position_error_m"].values()) == row["max_error_m"]
+    assert alone["drift_rad"]["L"] + alone["drift_rad"]["R"] == row["drift_rad"]
+    assert max(alone["max_limit_excess"].values()) == max(row[f"excess_{lv}"] for lv in ("angle", "velocity",
+                                                                                           "acceleration"))
+    assert alone["outcome"]["class"] == row["outcome"]
+    # without --count the same folder takes the rest
+    assert main(["sweep", str(spec_file), "--out", str(out), "--workers", "1", "--quiet"]) == 0
+    assert "1 runs computed now, 3 were already stored" in capsys.readouterr().out
+
+
+def test_interrupted_sweep_says_how_far_it_got(tmp_path, capsys, monkeypatch):
+    import ndso.sweep as sweep_pkg
+    from ndso.sweep import SweepInterrupted
+
+    def interrupted(*a, **k):
+        raise SweepInterrupted(481, 1000)
+
+    monkeypatch.setattr(sweep_pkg, "run_sweep", interrupted)
+    assert main(["sweep", str(write(tmp_path, SMALL)), "--out", str(tmp_path / "o"), "--quiet"]) == 130
+    err = capsys.readouterr().err.strip()
+    assert err == "ndso: stopped: 481 of 1000 stored; the same command resumes"
+
+
+def test_ctrl_c_stops_with_one_line_and_exit_130(tmp_path):
+    spec_file = write(tmp_path, SMALL.replace("lambda_v: [20, 0]", "rho_p: [0.5, 1, 2]"))
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "ndso", "sweep", str(spec_file), "--out", str(out), "--workers", "2", "--quiet"]
+    proc = subprocess.Popen(cmd, start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 240
+    while time.time() < deadline:
+        try:
+            if (out / "rows.sqlite").exists() and len(stored(out)) >= 2:
+                break
+        except sqlite3.OperationalError:
+            pass
+        time.sleep(0.2)
+    os.killpg(proc.pid, signal.SIGINT)  # what a terminal's Ctrl-C does: the whole foreground group
+    _, err = proc.communicate(timeout=120)
+    n = len(stored(out))
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
+    assert f"ndso: stopped: {n} of 12 stored; the same command resumes" in err
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert lines == [f"ndso: stopped: {n} of 12 stored; the same command resumes"], err

@@ -6,6 +6,7 @@ import logging
 import signal
 import time
 import traceback
+import warnings
 from collections.abc import Callable
 
 import numpy as np
@@ -75,8 +76,10 @@ def _client(scheduler: str | None, workers: int | None, timeout_s: float):
     # stops the sweep cleanly instead of every worker printing a KeyboardInterrupt traceback.
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
-        cluster = LocalCluster(n_workers=workers or 2, threads_per_worker=1, processes=True, host="127.0.0.1",
-                               dashboard_address=None, silence_logs=40)  # fmt: skip
+        with warnings.catch_warnings():  # another local cluster holds the default dashboard port: no matter
+            warnings.filterwarnings("ignore", message=r"Port \d+ is already in use", category=UserWarning)
+            cluster = LocalCluster(n_workers=workers or 2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                   dashboard_address=None, silence_logs=40)  # fmt: skip
     finally:
         signal.signal(signal.SIGINT, previous)
     return Client(cluster), cluster
