@@ -18,11 +18,17 @@ def test_example_runs(script):
     assert "rad" in out.stdout
 
 
-def test_example_experiment_file_runs(tmp_path):
+def test_example_experiment_file_runs(tmp_path, capsys):
+    """The shipped example is a good run: tracked inside the limits, exit 0, one line saying so."""
+    import json
+
     from ndso.cli import main
 
     assert main(["run", os.path.join(ROOT, "examples", "my_square.yaml"), "--out", str(tmp_path), "--quiet"]) == 0
-    assert (tmp_path / "summary.json").exists()
+    out = capsys.readouterr().out
+    assert out.count("\n") == 1 and out.startswith("my-square: tracked") and "infeasible instants 0," in out
+    s = json.loads((tmp_path / "summary.json").read_text())["my-square"]
+    assert s["outcome"]["ok"] and s["infeasible_steps"] == 0
 
 
 def test_ruff_is_clean():

@@ -12,6 +12,11 @@ from ndso.config import load_experiment, shipped_ids
 from ndso.report.reproduce import reproduce
 
 IDS = ["4.1-set1", "4.1-set2", "4.1-set3", "4.1-set4", "4.2", "4.3", "4.4", "4.5"]
+OUTCOMES = {
+    "4.1-set1": "tracked-limits-active", "4.1-set2": "limit-broken", "4.1-set3": "tracked-limits-active",
+    "4.1-set4": "tracked-limits-active", "4.2": "tracked", "4.3": "tracked-limits-active", "4.4": "limit-broken",
+    "4.5": "tracked-limits-active",
+}  # fmt: skip
 
 
 @pytest.fixture(scope="session")
@@ -31,7 +36,8 @@ def test_every_experiment_is_shipped_and_judged(reproduced):
     on_disk = json.loads((out / "summary.json").read_text())
     assert sorted(on_disk) == sorted(IDS)
     for i in IDS:
-        assert on_disk[i]["claims"] and all(isinstance(c["holds"], bool) for c in on_disk[i]["claims"])
+        assert on_disk[i]["claims"] and all(c["holds"] in (True, False, None) for c in on_disk[i]["claims"])
+        assert on_disk[i]["outcome"]["class"] == OUTCOMES[i], i
         for f in ("trajectory.csv", "setup.json", "3d.png", "joints.png", "error.png"):
             assert (out / i / f).stat().st_size > 0
     for f in (
@@ -59,6 +65,10 @@ def test_spec_section6_outcomes(reproduced):
     assert s["4.5"]["max_limit_excess"]["acceleration"] <= 1e-9
     assert max(s["4.5"]["max_position_error_m"].values()) < 1e-3
     assert s["4.1-set4"]["infeasible_steps"] == 0
+    assert s["4.4"]["infeasible_steps"] is None  # the pseudo-inverse has no box: n/a, not 0
+    c44 = claims(s, "4.4")
+    grows = next(c for k, c in c44.items() if k.startswith("pseudo-inverse position error grows"))
+    assert not grows["holds"] and grows["measured"]["ratio"] < 1.5  # +7 %: not growth
 
 
 def test_summary_is_exactly_what_the_csv_gives(reproduced):
@@ -134,15 +144,16 @@ robot: pa10
 initial_state: s4.1
 limits: table1
 paths:
-  L: {waypoints: [[0, 0, 0], [0.04, 0, 0], [0.04, 0.04, 0], [0, 0.04, 0]], duration: 1.0, close: true}
+  L: {waypoints: [[0, 0, 0], [0.04, 0, 0], [0.04, 0.04, 0], [0, 0.04, 0]], duration: 2.0, close: true}
   R: {mirror_of: L}
 solver: {name: exact}
-simulation: {duration: 1.0}
+simulation: {duration: 2.0}
 """)
     out = tmp_path / "out"
     assert main(["run", str(f), "--out", str(out), "--quiet"]) == 0
+    assert capsys.readouterr().out.startswith("my-square: tracked")
     s = json.loads((out / "summary.json").read_text())
-    assert s["my-square"]["claims"][0]["holds"]
+    assert all(c["holds"] for c in s["my-square"]["claims"])  # inside every limit, feasible throughout
     assert max(s["my-square"]["max_position_error_m"].values()) < 1e-4
 
 

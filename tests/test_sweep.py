@@ -44,7 +44,7 @@ def small_sweep(tmp_path_factory):
 
 def test_rows_equal_the_same_runs_one_by_one(small_sweep):
     spec, out, stats = small_sweep
-    assert stats == {"total": 8, "already_done": 0, "computed": 8, "errors": 4, "failed": 8}
+    assert stats == {"total": 8, "already_done": 0, "computed": 8, "errors": 4, "failed": 6}
     from ndso.sweep import RowStore
 
     store = RowStore(out, spec.name, spec.hash)
@@ -75,12 +75,13 @@ def test_rerun_computes_nothing_and_report_redraws(small_sweep, capsys):
     assert run_sweep(spec, out, workers=1)["computed"] == 0
     assert main(["sweep", "--report", str(out)]) == 0
     text = capsys.readouterr().out
-    assert "8 runs: 4 error, 4 limit-broken" in text and "drift_norm_rad" in text
-    assert "Failure rate (runs not in tracked / tracked-limits-active): 8/8 = 100.00 %" in text
-    assert "| error | 4 | 50.00 % |" in text and "| limit-broken | 4 | 50.00 % |" in text
+    # lambda_v = 0 raises; the pseudo-inverse breaks the acceleration limit on the full-size star only
+    assert "8 runs: 4 error, 2 limit-broken, 2 tracked" in text and "drift_norm_rad" in text
+    assert "Failure rate (runs not in tracked / tracked-limits-active): 6/8 = 75.00 %" in text
+    assert "| error | 4 | 50.00 % |" in text and "| limit-broken | 2 | 25.00 % |" in text
     assert "## Runs that raised (4)" in text and "lambda_v must be a positive" in text
     csv_text = (out / "summary.csv").read_text()
-    assert "outcome,limit-broken,8,4" in csv_text and "outcome,error,8,4" in csv_text
+    assert "outcome,limit-broken,8,2" in csv_text and "outcome,error,8,4" in csv_text
     for f in ("summary.md", "summary.csv", "distribution.png", "map.png"):
         assert (out / f).stat().st_size > 0
 
@@ -171,7 +172,9 @@ def test_count_shrinks_and_the_replay_command_of_a_worst_run_reproduces_it(tmp_p
     rho_v = float(argv[argv.index("--set") + 1].split("=")[1])
     row = next(r for r in rows if r["seed"] == seed and r["params"] == {"rho_v": rho_v})
     assert row["max_error_m"] == max(r["max_error_m"] for r in rows)  # it is listed first, as the worst
-    assert main(argv[1:] + ["--out", str(tmp_path / "alone"), "--quiet"]) == 0
+    from ndso.outcome import EXIT_CODES
+
+    assert main(argv[1:] + ["--out", str(tmp_path / "alone"), "--quiet"]) == EXIT_CODES[row["outcome"]]
     alone = json.loads((tmp_path / "alone" / "summary.json").read_text())["4.5"]
     assert max(alone["max_position_error_m"].values()) == row["max_error_m"]
     assert alone["drift_rad"]["L"] + alone["drift_rad"]["R"] == row["drift_rad"]

@@ -274,5 +274,5 @@ def judge(exp_id: str, result: SimulationResult, others: Mapping[str, Simulation
     needs, fn = CLAIMS[exp_id]
     missing = [n for n in needs if n not in others]
     if missing:
-        return [Claim(f"(needs the run of {', '.join(missing)} to be judged)", "-", None, False)]
+        return [Claim(f"(needs the run of {', '.join(missing)} to be judged)", "-", NOT_APPLICABLE, None)]
     return fn(result, others)
