@@ -45,7 +45,11 @@ def write_report(folder: Path, summary: dict, figures: dict, tables: dict, compa
         md.append(f"| {i} | {oc} | {held}/{judged} | {drift:.3e} | {err:.3e} | {inf} |")
     md.append("")
     for i, s in summary.items():
-        md += [f"## {i}: {s['title']}", "", "| claim | paper | measured | holds |", "|---|---|---|---|"]
+        md += [f"## {i}: {s['title']}", ""]
+        if "outcome" in s:
+            oc = s["outcome"]
+            md += [f"Outcome: **{oc['class']}** (flags: {', '.join(oc['flags'])}; see ndso.outcome).", ""]
+        md += ["| claim | paper | measured | holds |", "|---|---|---|---|"]
         for c in s["claims"]:
             verdict = "n/a" if c["holds"] is None else ("yes" if c["holds"] else "**no**")
             md.append(f"| {c['claim']} | {c['paper']} | {_fmt(c['measured'])} | {verdict} |")
