@@ -79,7 +79,7 @@ def _client(scheduler: str | None, workers: int | None, timeout_s: float):
         with warnings.catch_warnings():  # another local cluster holds the default dashboard port: no matter
             warnings.filterwarnings("ignore", message=r"Port \d+ is already in use", category=UserWarning)
             cluster = LocalCluster(n_workers=workers or 2, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                   dashboard_address=None, silence_logs=40)  # fmt: skip
+                                   dashboard_address=None, silence_logs=logging.CRITICAL)  # fmt: skip
     finally:
         signal.signal(signal.SIGINT, previous)
     return Client(cluster), cluster
