@@ -83,7 +83,7 @@ def main() -> None:
             seeds = f" (worst of {len(results)} seeds)" if len(results) > 1 else ""
             rows.append(
                 f"| {cond}{seeds} | {gname} | {error(worst).max():.2e} | {error(worst)[-1]:.2e} | "
-                f"{m['max_abs_drift_rad']:.2e} | {max(m['max_limit_excess'].values()):.1e} | {m['infeasible_steps']} |"
+                f"{m.max_abs_drift_rad:.2e} | {m.max_limit_excess.max():.1e} | {m.infeasible_steps} |"
             )
             ax.semilogy(worst.t, np.maximum(error(worst), 1e-9), color=colour, lw=1, label=gname)
         ax.set_title(cond, fontsize=9)

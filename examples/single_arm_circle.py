@@ -41,6 +41,6 @@ task = Task(arm, [FunctionPath(r, dr, ddr, T)], [paper_limits("table1")["L"]], q
 res = simulate(task, SchemeSettings(), "lvi-pdnn")
 m = res.metrics
 print(
-    f"max |drift| {m['max_abs_drift_rad']:.2e} rad, max error {m['max_position_error_m']['L']:.2e} m, "
-    f"limit excess {max(m['max_limit_excess'].values()):.1e}"
+    f"max |drift| {m.max_abs_drift_rad:.2e} rad, max error {m.max_position_error_m['L']:.2e} m, "
+    f"limit excess {m.max_limit_excess.max():.1e}"
 )

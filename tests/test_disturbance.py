@@ -124,7 +124,7 @@ def test_recommended_gains_correct_noise_and_bias():
     assert _growth(_error(paper_bias)) > 1.6  # grows about linearly
     assert _growth(_error(ours_bias)) < 1.3  # bounded
     for res in (ours_noise, ours_bias):
-        assert max(res.metrics["max_limit_excess"].values()) <= 1e-9
+        assert res.metrics.max_limit_excess.max() <= 1e-9
 
 
 def test_networks_refuse_disturbances():

@@ -134,8 +134,8 @@ def test_joint_heading_for_its_limit_stops_inside(joint, room, speed, side):
     task = _one_arm_hold(q0, dq0, 0.6)
     for solver in ("exact", "lvi-pdnn"):
         res = simulate(task, None, solver)
-        assert res.metrics["max_limit_excess"]["angle"] <= 1e-9, solver
-        assert res.metrics["max_limit_excess"]["acceleration"] <= 1e-9, solver
+        assert res.metrics.max_limit_excess.angle <= 1e-9, solver
+        assert res.metrics.max_limit_excess.acceleration <= 1e-9, solver
 
 
 def test_degenerate_states():
@@ -166,7 +166,7 @@ def test_degenerate_states():
                 np.all(np.isfinite(res.series[k])) for k in ("q", "dq", "ddq", "r", "lower", "upper", "residual")
             )
             if solver != "pinv":
-                assert res.metrics["max_limit_excess"]["acceleration"] <= 1e-9
+                assert res.metrics.max_limit_excess.acceleration <= 1e-9
 
 
 def test_runs_are_deterministic():

@@ -23,11 +23,11 @@ def test_network_and_exact_solver_agree_on_final_state(network_run):
     assert np.max(np.abs(network_run.q[-1] - exact.q[-1])) < 1e-5
     # and the closed loop did its job
     m = network_run.metrics
-    assert m["max_abs_drift_rad"] < 6.2e-3 and max(m["max_position_error_m"].values()) < 6e-4
+    assert m.max_abs_drift_rad < 6.2e-3 and m.max_error_m < 6e-4
 
 
 def test_limits_hold_after_integration(network_run):
-    assert max(network_run.metrics["max_limit_excess"].values()) <= 1e-9
+    assert network_run.metrics.max_limit_excess.max() <= 1e-9
     assert np.all(network_run.ddq >= network_run.lower - 1e-12)
     assert np.all(network_run.ddq <= network_run.upper + 1e-12)
 
@@ -132,7 +132,7 @@ def test_implicit_integration_refines_where_the_qp_is_infeasible():
     assert ref.series["infeasible"].sum() > 300
     assert fast.config["network_integration"]["refined_steps"] > 1000
     assert np.max(np.abs(fast.q - ref.q)) < 1e-4
-    assert max(fast.metrics["max_limit_excess"].values()) <= 1e-9
+    assert fast.metrics.max_limit_excess.max() <= 1e-9
 
 
 def test_implicit_perturbed_network_matches_the_fine_step_reference():

@@ -23,7 +23,7 @@ def drift_table(exp_id: str, res: SimulationResult) -> tuple[str, str]:
     T = res.t[-1]
     rows = []
     for name in res.arm_names:
-        ours = res.metrics["drift_rad"][name]
+        ours = res.metrics.drift_rad[name]
         theirs = paper.get(name, [None] * len(ours))
         for j, (o, p) in enumerate(zip(ours, theirs, strict=False)):
             rows.append((name, j + 1, o, np.degrees(o), p, None if p is None else np.degrees(p)))
