@@ -26,14 +26,16 @@ __all__ = ["Controller"]
 
 
 @njit(cache=True)
-def _core(q, dq, rd, drd, ddrd, rows, flat, zo, Ttmp, bases, ints):
+def _core(q, dq, rd, drd, ddrd, rows, flat, zo, Ttmp, frames, ints):
     """One step on packed arrays (few arguments: Numba's dispatch costs ~0.1 µs per argument).
 
-    rows (12 + 2m, n): a, alpha, d, offset, 6 limit rows, q_ref, w, then J and J̇ (scratch).
+    rows (9 + 2m, n): joint offsets, 6 limit rows, q_ref, w, then J and J̇ (scratch).
+    frames (n + 2K, 4, 4): the joints' constant transforms, the K tip transforms, the K bases
+    (the fields pre, tip, bases of :class:`ndso.robot.kernels.Chains`).
     flat: path node spacing, the scheme's 11 scalars (order of :func:`ndso.scheme.scheme_args`),
     then f (m), d (n), h (m), ζ⁻ (n), ζ⁺ (n), x (n), η (m), η one step back (m), the times of
     the last two steps (2); η is the warm start (see :func:`_step_at`).
-    ints: starts (K+1), rlo (m), rhi (m). zo: z over o (2n, 3); Ttmp: T over tmp (8, 4).
+    ints: starts (K+1), rlo (m), rhi (m), joint kinds (n). zo: z over o (2n, 3); Ttmp: T over tmp (8, 4).
     Packing by shape, not by reshaping one buffer: Numba's reshape costs more than it saves.
     """
     n = q.shape[0]
@@ -44,12 +46,12 @@ def _core(q, dq, rd, drd, ddrd, rows, flat, zo, Ttmp, bases, ints):
     for r in range(m):
         if not (np.isfinite(rd[r]) and np.isfinite(drd[r]) and np.isfinite(ddrd[r])):
             return -1
-    K = bases.shape[0]
+    K = (frames.shape[0] - n) // 2
     starts = ints[: K + 1]
     rlo = ints[K + 1 : K + 1 + m]
     rhi = ints[K + 1 + m : K + 1 + 2 * m]
-    J = rows[12 : 12 + m]
-    Jd = rows[12 + m : 12 + 2 * m]
+    J = rows[9 : 9 + m]
+    Jd = rows[9 + m : 9 + 2 * m]
     o = 12
     f = flat[o : o + m]
     dvec = flat[o + m : o + m + n]
@@ -59,19 +61,19 @@ def _core(q, dq, rd, drd, ddrd, rows, flat, zo, Ttmp, bases, ints):
     x = flat[o + 2 * m + 3 * n : o + 2 * m + 4 * n]
     eta = flat[o + 2 * m + 4 * n : o + 3 * m + 4 * n]
     multi_kinematics_into(
-        Chains(rows[0], rows[1], rows[2], rows[3], bases, starts), q, dq, f, J, Jd,
+        Chains(frames[:n], ints[K + 1 + 2 * m :], frames[n : n + K], rows[0], frames[n + K :], starts), q, dq, f, J, Jd,
         KinematicsScratch(zo[:n], zo[n:], Ttmp[:4], Ttmp[4:]),
     )  # fmt: skip
     qp_terms(
-        q, dq, rows[10], f, J, Jd, rd, drd, ddrd, flat[1], flat[2], flat[3], flat[4], flat[5] != 0.0, flat[6] != 0.0,
-        flat[7], flat[8], flat[9], flat[10], flat[11], rows[4], rows[5], rows[6], rows[7], rows[8], rows[9],
+        q, dq, rows[7], f, J, Jd, rd, drd, ddrd, flat[1], flat[2], flat[3], flat[4], flat[5] != 0.0, flat[6] != 0.0,
+        flat[7], flat[8], flat[9], flat[10], flat[11], rows[1], rows[2], rows[3], rows[4], rows[5], rows[6],
         dvec, h, lo, hi, rlo, rhi,
     )  # fmt: skip
-    return dual_newton_solve(rows[11], dvec, J, h, lo, hi, starts, x, eta, 1e-12, 60)
+    return dual_newton_solve(rows[8], dvec, J, h, lo, hi, starts, x, eta, 1e-12, 60)
 
 
 @njit(cache=True)
-def _step_at(t, q, dq, paths, ref, rows, flat, zo, Ttmp, bases, ints):
+def _step_at(t, q, dq, paths, ref, rows, flat, zo, Ttmp, frames, ints):
     """Interpolate the sampled path (3, nodes, m) at t into ref (3, m), then :func:`_core`.
 
     The warm start η is extrapolated linearly from the last two steps' multipliers (at most
@@ -99,7 +101,7 @@ def _step_at(t, q, dq, paths, ref, rows, flat, zo, Ttmp, bases, ints):
     for i in range(3):
         for r in range(paths.shape[2]):
             ref[i, r] = (1.0 - wgt) * paths[i, k, r] + wgt * paths[i, k + 1, r]
-    return _core(q, dq, ref[0], ref[1], ref[2], rows, flat, zo, Ttmp, bases, ints)
+    return _core(q, dq, ref[0], ref[1], ref[2], rows, flat, zo, Ttmp, frames, ints)
 
 
 class Controller:
@@ -119,24 +121,25 @@ class Controller:
         if np.any(W - np.diag(np.diag(W))):
             raise ConfigError("the controller needs a diagonal weight W")
         self._W = W
-        a_, alpha_, d_, off_, self._bases, starts = sys.chains
+        pre, kind, tip, offset, bases, starts = sys.chains
         _, _, rlo, rhi, _, _ = structure(W, np.zeros((m, n)), sys.starts)
         self.path_node_dt = positive("path_node_dt", path_node_dt)
         # the scheme's 11 scalars and 6 limit vectors, in the order of scheme_args (and of qp_terms)
         args = scheme_args(self.settings, task.stacked_limits)
-        consts = np.vstack([a_, alpha_, d_, off_, *args[11:], task.q0, np.diag(W)])
+        consts = np.vstack([offset, *args[11:], task.q0, np.diag(W)])
         self._rows = np.ascontiguousarray(np.vstack([consts, np.zeros((2 * m, n))]))  # + J, J̇
         self._flat = np.concatenate(
             [[self.path_node_dt], np.array(args[:11], float), np.zeros(4 * m + 4 * n), [-np.inf, -np.inf]]
         )
-        self._ints = np.concatenate([starts, rlo, rhi]).astype(np.int64)
+        self._ints = np.concatenate([starts, rlo, rhi, kind]).astype(np.int64)
+        self._frames = np.ascontiguousarray(np.concatenate([pre, tip, bases]))
         nodes = np.arange(int(np.ceil(task.duration / self.path_node_dt)) + 2) * self.path_node_dt
         self._paths = np.ascontiguousarray(np.stack(task.sample_paths(nodes)))
         self._ref = np.empty((3, m))
         self._zo = np.empty((2 * n, 3))
         self._Ttmp = np.empty((8, 4))
         v = self._flat[12:]  # views of the kernel's outputs, for the fallback and the caller
-        self._J = self._rows[12 : 12 + m]
+        self._J = self._rows[9 : 9 + m]
         self._d, self._h = v[m : m + n], v[m + n : 2 * m + n]
         self._lo, self._hi = v[2 * m + n : 2 * m + 2 * n], v[2 * m + 2 * n : 2 * m + 3 * n]
         self._x, self._eta = v[2 * m + 3 * n : 2 * m + 4 * n], v[2 * m + 4 * n : 3 * m + 4 * n]
@@ -152,7 +155,7 @@ class Controller:
             raise ShapeError(f"q and dq must have shape {self._shape}, got {q.shape} and {dq.shape}")
         t = float(t)
         it = _step_at(t, q, dq, self._paths, self._ref, self._rows, self._flat, self._zo, self._Ttmp,
-                      self._bases, self._ints)  # fmt: skip
+                      self._frames, self._ints)  # fmt: skip
         if it < 0 and not math.isfinite(t):
             raise ShapeError(f"t must be a finite time [s], got {t!r}")
         return self._finish(it, q, dq, self._ref)
@@ -165,7 +168,7 @@ class Controller:
         if rd.shape != (self.m,):
             raise ShapeError(f"r_d, ṙ_d, r̈_d must have shape ({self.m},), got {rd.shape}")
         self._history[-2:] = -np.inf  # no time here: the next step() does not extrapolate η
-        it = _core(q, dq, rd, drd, ddrd, self._rows, self._flat, self._zo, self._Ttmp, self._bases, self._ints)
+        it = _core(q, dq, rd, drd, ddrd, self._rows, self._flat, self._zo, self._Ttmp, self._frames, self._ints)
         return self._finish(it, q, dq, np.stack([rd, drd, ddrd]) if it < 0 else None)
 
     def _finish(self, it: int, q: np.ndarray, dq: np.ndarray, ref: np.ndarray | None) -> np.ndarray:

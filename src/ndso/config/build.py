@@ -9,10 +9,21 @@ from importlib import resources
 import numpy as np
 
 from ..exceptions import ConfigError, NDSOError
-from ..limits import JointLimits
+from ..limits import LIMIT_FIELDS, JointLimits
 from ..paths import MirroredPath, Path, ScaledPath, WaypointPath, circle, number_47, pentagram
 from ..result import SimulationResult
-from ..robot import ROBOTS, dual_arm, paper_initial_state, paper_limits
+from ..robot import (
+    ROBOTS,
+    DHTable,
+    MultiArm,
+    SerialChain,
+    dual_arm,
+    load_dh,
+    paper_initial_state,
+    paper_limits,
+    transform_from_xyz_rpy,
+)
+from ..robot.urdf import DEFAULT_ACCELERATION_LIMIT, UrdfArm, urdf_arms
 from ..scheme import SchemeSettings
 from ..simulate import Progress, SimulationOptions, simulate
 from ..task import Task
@@ -44,7 +55,69 @@ class Experiment:
 
 
 def _where(spec: dict, key: str) -> str:
-    return f"{spec.get('_file', '<experiment>')}:{spec.get('_lines', {}).get(key, 1)}"
+    lines = spec.get("_lines", {})
+    line = lines.get(key, lines.get(key.split(".")[0], 1))
+    return f"{spec.get('_file', '<experiment>')}:{line}"
+
+
+def _build_robot(spec: dict) -> tuple[MultiArm, dict | None]:
+    """The arms, and for a URDF robot the limits its file gives (per arm, NaN where none)."""
+    robot = spec["robot"]
+    if isinstance(robot, str):
+        if robot not in ROBOTS:
+            raise ConfigError(f"{_where(spec, 'robot')}: unknown robot {robot!r}; available: {', '.join(ROBOTS)}")
+        return dual_arm(robot, **spec.get("layout", {})), None
+    if "layout" in spec:
+        raise ConfigError(f"{_where(spec, 'layout')}: layout applies to robot: pa10 only; place arms by robot.arms")
+    arms = robot["arms"]
+    if robot["form"] == "urdf":
+        base_dir = os.path.dirname(os.path.abspath(spec.get("_file", ".")))
+        path = os.path.join(base_dir, robot["urdf"])
+        if not os.path.isfile(path):
+            raise ConfigError(f"{_where(spec, 'robot.urdf')}: no URDF file {robot['urdf']!r} (looked in {base_dir})")
+        hold = robot.get("hold", {})
+        specs = [
+            UrdfArm(a, v["base"], v["tip"], v.get("tip_offset", (0.0, 0.0, 0.0)), v.get("xyz", (0.0, 0.0, 0.0)),
+                    v.get("rpy", (0.0, 0.0, 0.0)), hold)
+            for a, v in arms.items()
+        ]  # fmt: skip
+        return urdf_arms(path, specs, {a: _where(spec, f"robot.arms.{a}") for a in arms})
+    if robot["form"] == "preset":
+        try:
+            dh = load_dh(robot["preset"])[0]
+        except ConfigError as exc:
+            raise ConfigError(f"{_where(spec, 'robot.preset')}: {exc}") from None
+    else:
+        dh = DHTable.from_rows(robot["dh"], source=f"{spec.get('_file', '<experiment>')} robot.dh")
+    chains = [
+        SerialChain(dh, transform_from_xyz_rpy(v.get("xyz", (0.0, 0.0, 0.0)), v.get("rpy", (0.0, 0.0, 0.0))), a)
+        for a, v in arms.items()
+    ]
+    return MultiArm(chains), None
+
+
+def _arm_limits(spec: dict, arm: str, n: int, urdf: dict | None) -> JointLimits:
+    """The file's limits of ``arm``, completed from its URDF (accelerations: robot.acceleration_limit)."""
+    given = spec["limits"].get(arm, {})
+    where = _where(spec, f"limits.{arm}")
+    if urdf is None:
+        if arm not in spec["limits"]:
+            raise ConfigError(f"{_where(spec, 'limits')}: limits has no entry for arm {arm!r}")
+        d = given
+    else:
+        acc = spec["robot"].get("acceleration_limit", DEFAULT_ACCELERATION_LIMIT)
+        d = {**urdf, "acceleration_lower": np.full(n, -acc), "acceleration_upper": np.full(n, acc), **given}
+    for k in LIMIT_FIELDS:
+        v = np.asarray(d[k], dtype=float)
+        if v.shape != (n,):
+            raise ConfigError(f"{where}: limits.{arm}.{k} must give {n} values, one per joint of the arm")
+        bad = np.flatnonzero(np.isnan(v))
+        if bad.size:
+            joint = spec["_joint_names"][arm][int(bad[0])]
+            raise ConfigError(
+                f"{where}: arm {arm!r} joint {int(bad[0]) + 1} ({joint}) has no {k} in the URDF; give limits.{arm}.{k}"
+            )
+    return JointLimits.from_dict({k: d[k] for k in LIMIT_FIELDS}, name=arm)
 
 
 def _build_path(spec: dict, arm: str, start: np.ndarray, built: dict[str, Path]) -> Path:
@@ -93,20 +166,34 @@ def build_experiment(spec: dict) -> Experiment:
 
 
 def _build(spec: dict) -> Experiment:
-    if spec["robot"] not in ROBOTS:
-        raise ConfigError(f"{_where(spec, 'robot')}: unknown robot {spec['robot']!r}; available: {', '.join(ROBOTS)}")
-    system = dual_arm(spec["robot"], **spec.get("layout", {}))
+    system, urdf_limits = _build_robot(spec)
     names = system.names
-    for key in ("paths",) + tuple(k for k in ("initial_state", "limits") if isinstance(spec[k], dict)):
-        unknown = sorted(set(spec[key]) - set(names))
-        missing = sorted(set(names) - set(spec[key]))
-        if unknown or missing:
+    spec["_joint_names"] = {a.name: a.joints.joint_names for a in system.arms}
+    keys = ("paths",) + tuple(k for k in ("initial_state", "limits") if isinstance(spec[k], dict))
+    for key in keys:
+        unknown = [a for a in spec[key] if a not in names]
+        if unknown:
             raise ConfigError(
-                f"{_where(spec, key)}: {key} must name each arm of the layout "
-                f"({', '.join(names)}); unknown {unknown}, missing {missing}"
+                f"{_where(spec, f'{key}.{unknown[0]}')}: {key} names arm {unknown[0]!r}, which the robot does not "
+                f"define; arms: {', '.join(names)}"
             )
+        missing = [a for a in names if a not in spec[key]]
+        if missing and (key != "limits" or urdf_limits is None):
+            raise ConfigError(f"{_where(spec, key)}: {key} must name each arm ({', '.join(names)}); missing {missing}")
     q0 = _named_or_given(spec, "initial_state", paper_initial_state, lambda a, v: np.asarray(v, dtype=float))
-    limits = _named_or_given(spec, "limits", paper_limits, lambda a, v: JointLimits.from_dict(v, name=a))
+    if isinstance(spec["limits"], str):
+        limits = _named_or_given(spec, "limits", paper_limits, None)
+    else:
+        limits = {
+            a: _arm_limits(spec, a, arm.n_joints, None if urdf_limits is None else urdf_limits[a])
+            for a, arm in zip(names, system.arms, strict=True)
+        }
+    for key, table in (("initial_state", q0), ("limits", limits)):
+        if isinstance(spec[key], str) and sorted(table) != sorted(names):
+            raise ConfigError(
+                f"{_where(spec, key)}: {key} {spec[key]!r} is for arms {', '.join(table)}; this robot has "
+                f"{', '.join(names)}: give one entry per arm"
+            )
     for a in names:
         n = system.arms[system.index(a)].n_joints
         if len(q0[a]) != n:

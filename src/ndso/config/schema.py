@@ -27,7 +27,10 @@ TOP_KEYS = (
     "seed",
     "compare_with",
 )
-REQUIRED = ("id", "robot", "initial_state", "limits", "paths")
+REQUIRED = ("id", "robot", "initial_state", "paths")  # and limits, except for a URDF robot
+ROBOT_KEYS = ("preset", "dh", "urdf", "arms", "hold", "acceleration_limit")
+ARM_KEYS = {"xyz": "vec3", "rpy": "vec3"}
+URDF_ARM_KEYS = {"base": "str", "tip": "str", "tip_offset": "vec3", **ARM_KEYS}
 SCHEME_KEYS = {
     "repetitive": "bool",
     "limits": "bool",
@@ -168,6 +171,64 @@ def _per_arm(node: Located, what: str, fn) -> dict:
     return {arm: fn(v, arm) for arm, v in node.value.items()}
 
 
+def _robot(node: Located, lines: dict) -> str | dict:
+    """``pa10`` (the paper's two arms L and R), or a mapping: one of ``preset`` (a shipped DH
+    table), ``dh`` (rows [a, alpha, d, offset]) or ``urdf`` (a file, relative to the experiment
+    file), and ``arms``, each arm's name mapped to its placement (and, for a URDF, links)."""
+    if isinstance(node.value, str):
+        return _scalar(node, "str", "robot")
+    top = _keys(node, ROBOT_KEYS, "robot")
+    forms = [k for k in ("preset", "dh", "urdf") if k in top]
+    if len(forms) != 1:
+        raise located_error(node, f"robot needs exactly one of preset, dh, urdf, got {sorted(top)}")
+    form = forms[0]
+    if "arms" not in top:
+        raise located_error(node, "robot needs arms: each arm's name and placement")
+    for k, v in top.items():
+        lines[f"robot.{k}"] = v.line
+    out: dict = {"form": form}
+    if form == "dh":
+        rows = top["dh"]
+        if not isinstance(rows.value, list) or not rows.value:
+            raise located_error(rows, "robot.dh must be a list of rows [a, alpha, d, offset] (m, rad, m, rad)")
+        out["dh"] = []
+        for i, r in enumerate(rows.value):
+            row = _scalar(r, "numvec", f"robot.dh[{i}]")
+            if len(row) != 4:
+                raise located_error(r, f"robot.dh[{i}] must be [a, alpha, d, offset], got {len(row)} numbers")
+            out["dh"].append(row)
+    else:
+        out[form] = _scalar(top[form], "str", f"robot.{form}")
+    if form != "urdf":
+        for k in ("hold", "acceleration_limit"):
+            if k in top:
+                raise located_error(top[k], f"robot.{k} applies to a URDF robot only")
+    if "acceleration_limit" in top:
+        out["acceleration_limit"] = _scalar(top["acceleration_limit"], "pos", "robot.acceleration_limit")
+    if "hold" in top:
+        hold = top["hold"]
+        if not isinstance(hold.value, dict):
+            raise located_error(hold, "robot.hold must map joint names to fixed positions (rad or m)")
+        out["hold"] = {j: _scalar(v, "num", f"robot.hold.{j}") for j, v in hold.value.items()}
+    arms = top["arms"]
+    if not isinstance(arms.value, dict) or not arms.value:
+        raise located_error(arms, "robot.arms must map arm names to their placement")
+    spec = URDF_ARM_KEYS if form == "urdf" else ARM_KEYS
+    out["arms"] = {}
+    for name, v in arms.value.items():
+        lines[f"robot.arms.{name}"] = v.line
+        what = f"robot.arms.{name}"
+        if v.value is None:
+            v = Located({}, v.file, v.line)
+        arm = _typed_mapping(v, spec, what)
+        if form == "urdf":
+            miss = [k for k in ("base", "tip") if k not in arm]
+            if miss:
+                raise located_error(v, f"{what} needs the URDF link names {' and '.join(miss)}")
+        out["arms"][name] = arm
+    return out
+
+
 def validate_experiment(root: Located) -> dict:
     """Check an experiment document and return it as plain, typed Python values."""
     top = _keys(root, TOP_KEYS, "the experiment")
@@ -175,9 +236,14 @@ def validate_experiment(root: Located) -> dict:
     if missing:
         raise located_error(root, f"missing required keys: {', '.join(missing)}")
     out: dict = {}
-    for k in ("id", "title", "paper", "description", "robot", "compare_with"):
+    lines: dict = {}
+    for k in ("id", "title", "paper", "description", "compare_with"):
         if k in top:
             out[k] = _scalar(top[k], "str", k)
+    out["robot"] = _robot(top["robot"], lines)
+    is_urdf = isinstance(out["robot"], dict) and out["robot"]["form"] == "urdf"
+    if "limits" not in top and not is_urdf:
+        raise located_error(root, "missing required keys: limits")
     if "layout" in top:
         out["layout"] = _typed_mapping(top["layout"], {"separation": "pos"}, "layout")
     ist = top["initial_state"]
@@ -185,8 +251,10 @@ def validate_experiment(root: Located) -> dict:
         out["initial_state"] = ist.value
     else:
         out["initial_state"] = _per_arm(ist, "initial_state", lambda v, a: _scalar(v, "numvec", f"initial_state.{a}"))
-    lim = top["limits"]
-    if isinstance(lim.value, str):
+    lim = top.get("limits")
+    if lim is None:
+        out["limits"] = {}
+    elif isinstance(lim.value, str):
         out["limits"] = lim.value
     else:
 
@@ -194,11 +262,16 @@ def validate_experiment(root: Located) -> dict:
             spec = dict.fromkeys(LIMIT_FIELDS, "numvec")
             d = _typed_mapping(v, spec, f"limits.{arm}")
             miss = [k for k in LIMIT_FIELDS if k not in d]
-            if miss:
+            if miss and not is_urdf:  # a URDF gives some; the builder checks what is left
                 raise located_error(v, f"limits.{arm} misses {', '.join(miss)}")
             return d
 
         out["limits"] = _per_arm(lim, "limits", one)
+    for key in ("initial_state", "limits", "paths"):
+        node = top.get(key)
+        if node is not None and isinstance(node.value, dict):
+            for arm, v in node.value.items():
+                lines[f"{key}.{arm}"] = v.line
     out["paths"] = _per_arm(top["paths"], "paths", _path)
     out["scheme"] = _typed_mapping(top["scheme"], SCHEME_KEYS, "scheme") if "scheme" in top else {}
     out["simulation"] = _typed_mapping(top["simulation"], SIMULATION_KEYS, "simulation") if "simulation" in top else {}
@@ -206,5 +279,5 @@ def validate_experiment(root: Located) -> dict:
     if "seed" in top:
         out["seed"] = _scalar(top["seed"], "nonnegint", "seed")
     out["_file"] = root.file
-    out["_lines"] = {k: v.line for k, v in top.items()}
+    out["_lines"] = {**{k: v.line for k, v in top.items()}, **lines}
     return out

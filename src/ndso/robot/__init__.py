@@ -1,6 +1,6 @@
 """Robot models: DH chains, multi-arm systems, compiled kinematics and shipped presets."""
 
-from .chain import DHTable, MultiArm, SerialChain, transform_from_xyz_rpy
+from .chain import PRISMATIC, REVOLUTE, DHTable, JointModel, MultiArm, SerialChain, transform_from_xyz_rpy
 from .presets import (
     DEFAULT_SEPARATION_M,
     ROBOTS,
@@ -14,6 +14,9 @@ from .presets import (
 
 __all__ = [
     "DHTable",
+    "JointModel",
+    "PRISMATIC",
+    "REVOLUTE",
     "MultiArm",
     "SerialChain",
     "transform_from_xyz_rpy",

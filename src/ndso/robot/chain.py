@@ -1,4 +1,13 @@
-"""Serial chains described by standard DH tables, and several of them placed in one world."""
+"""Serial chains (DH tables, URDF chains, any :class:`JointModel`) and several of them in one world.
+
+Every chain compiles to one :class:`JointModel`: per joint a constant transform before the
+joint's motion, the motion about or along the local z axis (revolute or prismatic) and a
+joint offset, and one constant tip transform. A DH row maps to it exactly,
+``A_i = Rot_z(q_i + offset_i) · [Trans_z(d_i) Trans_x(a_i) Rot_x(alpha_i)]``, the bracket being
+the next joint's constant transform; a URDF joint with origin O and axis u maps to
+``O · R_u`` before the motion and ``R_uᵀ`` folded into the next constant transform, where the
+constant rotation R_u takes z onto u (so the compiled axis is always z).
+"""
 
 from __future__ import annotations
 
@@ -11,7 +20,10 @@ from .._validate import finite_array
 from ..exceptions import ConfigError, ShapeError
 from .kernels import Chains, chain_kinematics, chain_position, multi_kinematics
 
-__all__ = ["DHTable", "SerialChain", "MultiArm", "transform_from_xyz_rpy"]
+__all__ = ["DHTable", "JointModel", "SerialChain", "MultiArm", "transform_from_xyz_rpy", "REVOLUTE", "PRISMATIC"]
+
+REVOLUTE = 0
+PRISMATIC = 1
 
 
 @dataclass(frozen=True)
@@ -52,6 +64,123 @@ class DHTable:
         """The table as an (n, 4) array of rows ``[a, alpha, d, offset]``."""
         return np.column_stack([self.a, self.alpha, self.d, self.offset])
 
+    def joint_model(self) -> JointModel:
+        """The same chain as a :class:`JointModel` (exact: the same products, grouped differently)."""
+        n = self.n_joints
+        tails = np.empty((n, 4, 4))
+        for i in range(n):
+            ca, sa = np.cos(self.alpha[i]), np.sin(self.alpha[i])
+            tails[i] = [[1.0, 0.0, 0.0, self.a[i]], [0.0, ca, -sa, 0.0], [0.0, sa, ca, self.d[i]], [0, 0, 0, 1.0]]
+        pre = np.concatenate([np.eye(4)[None], tails[:-1]])
+        names = tuple(f"joint{i + 1}" for i in range(n))
+        return JointModel(pre, np.zeros(n, np.int64), self.offset.copy(), tails[-1], names, self.source)
+
+
+def _axis_frame(u: np.ndarray) -> np.ndarray:
+    """A rotation R with R·e_z = u (unit); a signed permutation when u lies along a world axis."""
+    e = np.zeros(3)
+    e[int(np.argmin(np.abs(u)))] = 1.0  # the axis least aligned with u
+    x = e - (e @ u) * u
+    x /= np.linalg.norm(x)
+    y = np.cross(u, x)
+    return np.column_stack([x, y, u])
+
+
+@dataclass(frozen=True)
+class JointModel:
+    """A serial chain as the compiled kernels take it (see :class:`ndso.robot.kernels.Chains`).
+
+    ``pre`` (n, 4, 4): the constant transform before joint i's motion (from the previous
+    joint's moved frame, or from the chain's base); ``kind`` (n,): 0 revolute (Rot_z) or 1
+    prismatic (Trans_z); ``offset`` (n,): added to q_i before the motion [rad] or [m]; ``tip``
+    (4, 4): from the last joint's moved frame to the end-effector point.
+    """
+
+    pre: np.ndarray
+    kind: np.ndarray
+    offset: np.ndarray
+    tip: np.ndarray
+    joint_names: tuple[str, ...] = ()
+    source: str = ""
+
+    def __post_init__(self) -> None:
+        pre = finite_array("joint transforms", self.pre)
+        if pre.ndim != 3 or pre.shape[1:] != (4, 4) or pre.shape[0] < 1:
+            raise ShapeError(f"joint transforms must have shape (n, 4, 4), n >= 1, got {pre.shape}")
+        n = pre.shape[0]
+        for i in range(n):
+            _check_transform(f"constant transform of joint {i + 1}", pre[i])
+        kind = np.asarray(self.kind)
+        if kind.shape != (n,) or not np.all((kind == REVOLUTE) | (kind == PRISMATIC)):
+            raise ShapeError(f"joint kinds must be {n} values, 0 (revolute) or 1 (prismatic)")
+        object.__setattr__(self, "pre", np.ascontiguousarray(pre))
+        object.__setattr__(self, "kind", kind.astype(np.int64))
+        object.__setattr__(self, "offset", finite_array("joint offsets", self.offset, (n,)))
+        object.__setattr__(self, "tip", _check_transform("tip transform", self.tip))
+        names = tuple(self.joint_names) or tuple(f"joint{i + 1}" for i in range(n))
+        if len(names) != n:
+            raise ShapeError(f"{len(names)} joint names for {n} joints")
+        object.__setattr__(self, "joint_names", names)
+
+    @property
+    def n_joints(self) -> int:
+        return int(self.pre.shape[0])
+
+    @classmethod
+    def from_joints(
+        cls,
+        origins: object,
+        axes: object,
+        kinds: object,
+        tip: object,
+        joint_names: Sequence[str] = (),
+        source: str = "",
+    ) -> JointModel:
+        """Compile joints given as (origin, axis): the URDF form.
+
+        ``origins`` (n, 4, 4): joint i's frame in the previous joint's moved frame (the chain's
+        base for i = 0), fixed joints in between already multiplied in; ``axes`` (n, 3): joint
+        axis in joint i's frame (normalised here); ``kinds`` (n,): 0 revolute, 1 prismatic;
+        ``tip`` (4, 4): the end-effector in the last joint's moved frame.
+        """
+        O = finite_array("joint origins", origins)
+        U = finite_array("joint axes", axes)
+        if O.ndim != 3 or O.shape[1:] != (4, 4) or U.shape != (O.shape[0], 3):
+            raise ShapeError(f"joint origins (n, 4, 4) and axes (n, 3) expected, got {O.shape}, {U.shape}")
+        pre = np.empty_like(O)
+        back = np.eye(4)  # R_uᵀ of the previous joint
+        for i in range(O.shape[0]):
+            norm = np.linalg.norm(U[i])
+            if norm < 1e-12:
+                raise ConfigError(f"joint {i + 1} ({(list(joint_names) + ['?'] * (i + 1))[i]}) has a zero axis")
+            R = np.eye(4)
+            R[:3, :3] = _axis_frame(U[i] / norm)
+            pre[i] = back @ O[i] @ R
+            back = R.T
+        return cls(pre, np.asarray(kinds), np.zeros(O.shape[0]), back @ finite_array("tip", tip, (4, 4)),
+                   tuple(joint_names), source)  # fmt: skip
+
+    def rows(self) -> np.ndarray:
+        """The model as (n + 1, 14) rows ``[pre[:3, :4] row by row (12), kind, offset]``; the last row is
+        the tip transform with kind −1 (what ``setup.json`` stores; :meth:`from_rows` reads it back)."""
+        out = np.zeros((self.n_joints + 1, 14))
+        out[:-1, :12] = self.pre[:, :3, :].reshape(self.n_joints, 12)
+        out[:-1, 12] = self.kind
+        out[:-1, 13] = self.offset
+        out[-1, :12] = self.tip[:3, :].ravel()
+        out[-1, 12] = -1
+        return out
+
+    @classmethod
+    def from_rows(cls, rows: object, source: str = "") -> JointModel:
+        """Inverse of :meth:`rows`."""
+        arr = finite_array("joint rows", rows)
+        if arr.ndim != 2 or arr.shape[1] != 14 or arr.shape[0] < 2 or arr[-1, 12] != -1:
+            raise ShapeError(f"joint rows must be (n + 1, 14) with a tip row last, got {arr.shape}")
+        T = np.tile(np.eye(4), (arr.shape[0], 1, 1))
+        T[:, :3, :] = arr[:, :12].reshape(-1, 3, 4)
+        return cls(T[:-1], arr[:-1, 12].astype(np.int64), arr[:-1, 13], T[-1], source=source)
+
 
 def transform_from_xyz_rpy(xyz: Sequence[float], rpy: Sequence[float] = (0.0, 0.0, 0.0)) -> np.ndarray:
     """Homogeneous 4×4 transform from a translation [m] and roll-pitch-yaw angles [rad].
@@ -86,16 +215,17 @@ def _check_transform(name: str, T: object) -> np.ndarray:
 
 @dataclass(frozen=True)
 class SerialChain:
-    """One arm: a DH table placed in the world by ``transform_base_to_world``.
+    """One arm: a DH table or a :class:`JointModel` placed in the world by ``transform_base_to_world``.
 
-    All methods take joint angles ``q`` [rad] and velocities ``dq`` [rad/s] of shape (n,)
-    and return world-frame quantities: ``position`` f(q) (3,) [m], ``jacobian`` J (3, n)
-    [m/rad], ``jacobian_derivative`` J̇ (3, n) [m/(rad·s)].
+    All methods take joint positions ``q`` [rad or m] and velocities ``dq`` of shape (n,)
+    and return world-frame quantities: ``position`` f(q) (3,) [m], ``jacobian`` J (3, n),
+    ``jacobian_derivative`` J̇ (3, n). ``joints`` is the compiled :class:`JointModel`.
     """
 
-    dh: DHTable
+    model: DHTable | JointModel
     transform_base_to_world: np.ndarray = field(default_factory=lambda: np.eye(4))
     name: str = "arm"
+    joints: JointModel = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(
@@ -103,10 +233,23 @@ class SerialChain:
             "transform_base_to_world",
             _check_transform(f"base transform of arm {self.name!r}", self.transform_base_to_world),
         )
+        if not isinstance(self.model, DHTable | JointModel):
+            raise ConfigError(f"arm {self.name!r}: a chain needs a DHTable or a JointModel")
+        joints = self.model if isinstance(self.model, JointModel) else self.model.joint_model()
+        object.__setattr__(self, "joints", joints)
+
+    @property
+    def dh(self) -> DHTable | JointModel:
+        """The model the chain was built from: its DHTable, or its JointModel (both have ``rows()``, ``source``)."""
+        return self.model
 
     @property
     def n_joints(self) -> int:
-        return self.dh.n_joints
+        return self.joints.n_joints
+
+    def _args(self) -> tuple:
+        j = self.joints
+        return j.pre, j.kind, j.tip, j.offset, self.transform_base_to_world
 
     def _q(self, q: object, label: str = "q") -> np.ndarray:
         return finite_array(f"{label} of arm {self.name!r}", q, (self.n_joints,))
@@ -114,9 +257,7 @@ class SerialChain:
     def position(self, q: object) -> np.ndarray:
         """End-effector position f(q) in the world frame [m], shape (3,)."""
         out = np.empty(3)
-        chain_position(
-            self.dh.a, self.dh.alpha, self.dh.d, self.dh.offset, self.transform_base_to_world, self._q(q), out
-        )
+        chain_position(*self._args(), self._q(q), out)
         return out
 
     def kinematics(self, q: object, dq: object | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -126,13 +267,11 @@ class SerialChain:
         p = np.empty(3)
         J = np.empty((3, self.n_joints))
         Jd = np.empty((3, self.n_joints))
-        chain_kinematics(
-            self.dh.a, self.dh.alpha, self.dh.d, self.dh.offset, self.transform_base_to_world, qv, dqv, p, J, Jd
-        )
+        chain_kinematics(*self._args(), qv, dqv, p, J, Jd)
         return p, J, Jd
 
     def frame_origins(self, q: object) -> np.ndarray:
-        """World positions [m] of the base and of every frame origin, (n + 1, 3); the last row is f(q).
+        """World positions [m] of every joint origin, then f(q): (n + 1, 3).
 
         For drawing; not used on the simulation's hot path.
         """
@@ -141,15 +280,15 @@ class SerialChain:
         qv = self._q(q)
         z = np.empty((self.n_joints, 3))
         o = np.empty((self.n_joints, 3))
-        p = _frames(self.dh.a, self.dh.alpha, self.dh.d, self.dh.offset, self.transform_base_to_world, qv, z, o)
+        p = _frames(*self._args(), qv, z, o)
         return np.vstack([o, p])
 
     def jacobian(self, q: object) -> np.ndarray:
-        """Position Jacobian J(q) = ∂f/∂q [m/rad], shape (3, n)."""
+        """Position Jacobian J(q) = ∂f/∂q, shape (3, n)."""
         return self.kinematics(q)[1]
 
     def jacobian_derivative(self, q: object, dq: object) -> np.ndarray:
-        """Time derivative J̇(q, q̇) = Σ_i ∂J/∂q_i q̇_i [m/(rad·s)], shape (3, n)."""
+        """Time derivative J̇(q, q̇) = Σ_i ∂J/∂q_i q̇_i, shape (3, n)."""
         return self.kinematics(q, dq)[2]
 
 
@@ -175,11 +314,11 @@ class MultiArm:
         self.n_joints = int(self.starts[-1])
         self.n_task = 3 * len(arms)
         self.chains = Chains(
-            np.concatenate([a.dh.a for a in arms]),
-            np.concatenate([a.dh.alpha for a in arms]),
-            np.concatenate([a.dh.d for a in arms]),
-            np.concatenate([a.dh.offset for a in arms]),
-            np.stack([a.transform_base_to_world for a in arms]),
+            np.ascontiguousarray(np.concatenate([a.joints.pre for a in arms])),
+            np.concatenate([a.joints.kind for a in arms]).astype(np.int64),
+            np.ascontiguousarray(np.stack([a.joints.tip for a in arms])),
+            np.concatenate([a.joints.offset for a in arms]),
+            np.ascontiguousarray(np.stack([a.transform_base_to_world for a in arms])),
             self.starts,
         )
         """The arms' constant data as the compiled kernels take it (:class:`ndso.robot.kernels.Chains`)."""

@@ -3,16 +3,19 @@
 Arrays in, arrays out, no Python objects per call: these are the hot path of every
 simulation and are compiled with Numba (cached on disk between runs).
 
-Conventions (standard Denavit-Hartenberg, revolute joints)::
+Joint model (see :class:`Chains`): joint i is a constant transform ``pre_i`` followed by its
+motion M_i about (revolute) or along (prismatic) its local z axis; a DH row, a URDF joint with
+any axis, origin and fixed joints in between all compile to this form once, so the per-step
+work is only what depends on θ::
 
-    A_i(q_i) = Rot_z(q_i + offset_i) · Trans_z(d_i) · Trans_x(a_i) · Rot_x(alpha_i)
-    T_0 = transform_base_to_world,  T_i = T_{i-1} · A_i
-    f(q) = origin of T_n (world frame)                                  [m]
-    J[:, i] = z_i × (f − o_i)                                            [m/rad]
-    J̇[:, i] = ż_i × (f − o_i) + z_i × (ḟ − ȯ_i)                          [m/(rad·s)]
+    T_0 = transform_base_to_world,  F_i = T_{i-1} · pre_i,  T_i = F_i · M_i(q_i + offset_i)
+    f(q) = origin of T_n · tip (world frame)                             [m]
+    J[:, i] = z_i × (f − o_i)  (revolute [m/rad]),   z_i  (prismatic [m/m])
+    J̇[:, i] = ż_i × (f − o_i) + z_i × (ḟ − ȯ_i)  (revolute),   ż_i  (prismatic)
 
-with z_i, o_i the z axis and origin of frame i (i = 0 … n−1) in the world frame,
-ż_i = ω_i × z_i, ω_i = Σ_{j<i} q̇_j z_j, ȯ_i = Σ_{j<i} q̇_j z_j × (o_i − o_j), ḟ = J q̇.
+with z_i, o_i the z axis and origin of F_i in the world frame, ż_i = ω_i × z_i,
+ω_i = Σ_{j<i, revolute} q̇_j z_j, ȯ_i = ȯ_{i-1} + ω_i × (o_i − o_{i-1}) (+ q̇_{i-1} z_{i-1} if
+joint i−1 is prismatic), ḟ = J q̇.
 """
 
 from __future__ import annotations
@@ -37,14 +40,24 @@ __all__ = [
 class Chains(NamedTuple):
     """The constant data of K stacked serial chains, as the compiled kernels take them.
 
-    a, alpha, d, offset (N,): the DH parameters of every joint, the chains one after another
-    ([m], [rad], [m], [rad]); bases (K, 4, 4): transform_base_to_world of each chain;
-    starts (K+1,): chain k owns joints starts[k]:starts[k+1] and task rows 3k:3k+3.
+    Every joint i is a constant transform followed by the joint's own motion about or along
+    its local z axis (any URDF axis is rotated onto z when the chain is compiled, see
+    :class:`ndso.robot.JointModel`)::
+
+        T = base_k · pre[s] · M_s(q_s + offset_s) · pre[s+1] · M_{s+1}(…) ⋯ M_{e-1}(…) · tip[k]
+        M_i(x) = Rot_z(x) (kind 0, revolute [rad])  or  Trans_z(x) (kind 1, prismatic [m])
+
+    pre (N, 4, 4): the constant transform before joint i's motion; kind (N,) int64: 0
+    revolute, 1 prismatic; tip (K, 4, 4): the constant transform from the last joint to the
+    end-effector of chain k; offset (N,): added to q before the motion ([rad] or [m]);
+    bases (K, 4, 4): transform_base_to_world of each chain; starts (K+1,): chain k owns joints
+    starts[k]:starts[k+1] and task rows 3k:3k+3. Only ``pre[i]`` and ``tip[k]`` rows 0..2 are
+    read (rigid transforms).
     """
 
-    a: np.ndarray
-    alpha: np.ndarray
-    d: np.ndarray
+    pre: np.ndarray
+    kind: np.ndarray
+    tip: np.ndarray
     offset: np.ndarray
     bases: np.ndarray
     starts: np.ndarray
@@ -72,119 +85,126 @@ def _scratch(n):
 
 
 @njit(cache=True)
-def _frames(a, alpha, d, offset, base, q, z_out, o_out):
+def _frames(pre, kind, tip, offset, base, q, z_out, o_out):
     """Fill z_out (n,3), o_out (n,3) with joint axes/origins; return end-effector position."""
-    T = base.copy()
+    T = np.empty((4, 4))
     tmp = np.empty((4, 4))
     p = np.empty(3)
-    _frames_into(a, alpha, d, offset, base, q, z_out, o_out, T, tmp, p)
+    _frames_block(pre, kind, tip, offset, base, q, 0, q.shape[0], z_out, o_out, T, tmp, p, 0)
     return p
 
 
 @njit(cache=True)
-def _frames_into(a, alpha, d, offset, base, q, z_out, o_out, T, tmp, p):
-    """As :func:`_frames`, with scratch T, tmp (4,4) and the end-effector position into p (3,)."""
-    _frames_block(a, alpha, d, offset, base, q, 0, q.shape[0], z_out, o_out, T, tmp, p, 0)
-
-
-@njit(cache=True)
-def _frames_block(a, alpha, d, offset, base, q, s, e, z_out, o_out, T, tmp, f_out, row):
+def _frames_block(pre, kind, tip, offset, base, q, s, e, z_out, o_out, T, tmp, f_out, row):
     """Frames of the chain owning entries s:e of the stacked arrays; its f into f_out[row:row+3].
 
-    Indexes the stacked arrays directly (no sliced views: Numba's strided 2-D views cost more
-    than the arithmetic here).
+    ``tip`` is this chain's (4, 4) tip transform. Indexes the stacked arrays directly (no sliced
+    views: Numba's strided views cost more than the arithmetic here).
     """
-    for r in range(4):
+    for r in range(3):
         for c in range(4):
             T[r, c] = base[r, c]
     for i in range(s, e):
-        for k in range(3):
-            z_out[i, k] = T[k, 2]
-            o_out[i, k] = T[k, 3]
-        th = q[i] + offset[i]
-        ct = np.cos(th)
-        st = np.sin(th)
-        ca = np.cos(alpha[i])
-        sa = np.sin(alpha[i])
-        ai = a[i]
-        di = d[i]
-        # A = [[ct, -st*ca, st*sa, a*ct], [st, ct*ca, -ct*sa, a*st], [0, sa, ca, d], [0,0,0,1]]
+        # F = T · pre_i (rigid: the last rows are 0 0 0 1)
         for r in range(3):
             t0 = T[r, 0]
             t1 = T[r, 1]
             t2 = T[r, 2]
-            tmp[r, 0] = t0 * ct + t1 * st
-            tmp[r, 1] = -t0 * st * ca + t1 * ct * ca + t2 * sa
-            tmp[r, 2] = t0 * st * sa - t1 * ct * sa + t2 * ca
-            tmp[r, 3] = t0 * ai * ct + t1 * ai * st + t2 * di + T[r, 3]
-        for r in range(3):
             for c in range(4):
-                T[r, c] = tmp[r, c]
-    for k in range(3):
-        f_out[row + k] = T[k, 3]
+                tmp[r, c] = t0 * pre[i, 0, c] + t1 * pre[i, 1, c] + t2 * pre[i, 2, c]
+            tmp[r, 3] += T[r, 3]
+        for k in range(3):
+            z_out[i, k] = tmp[k, 2]
+            o_out[i, k] = tmp[k, 3]
+        th = q[i] + offset[i]
+        if kind[i] == 0:  # T = F · Rot_z(th)
+            ct = np.cos(th)
+            st = np.sin(th)
+            for r in range(3):
+                x0 = tmp[r, 0]
+                x1 = tmp[r, 1]
+                T[r, 0] = x0 * ct + x1 * st
+                T[r, 1] = x1 * ct - x0 * st
+                T[r, 2] = tmp[r, 2]
+                T[r, 3] = tmp[r, 3]
+        else:  # T = F · Trans_z(th)
+            for r in range(3):
+                T[r, 0] = tmp[r, 0]
+                T[r, 1] = tmp[r, 1]
+                T[r, 2] = tmp[r, 2]
+                T[r, 3] = tmp[r, 3] + tmp[r, 2] * th
+    for r in range(3):
+        f_out[row + r] = T[r, 0] * tip[0, 3] + T[r, 1] * tip[1, 3] + T[r, 2] * tip[2, 3] + T[r, 3]
 
 
 @njit(cache=True)
-def chain_position(a, alpha, d, offset, base, q, p_out):
+def chain_position(pre, kind, tip, offset, base, q, p_out):
     """End-effector position f(q) [m] of one chain, written into p_out (3,)."""
     n = q.shape[0]
     z = np.empty((n, 3))
     o = np.empty((n, 3))
-    p = _frames(a, alpha, d, offset, base, q, z, o)
+    p = _frames(pre, kind, tip, offset, base, q, z, o)
     for k in range(3):
         p_out[k] = p[k]
 
 
 @njit(cache=True)
-def chain_kinematics(a, alpha, d, offset, base, q, dq, p_out, J_out, Jd_out):
+def chain_kinematics(pre, kind, tip, offset, base, q, dq, p_out, J_out, Jd_out):
     """f(q) into p_out (3,), J(q) into J_out (3,n), J̇(q, q̇) into Jd_out (3,n)."""
     z, o, T, tmp = _scratch(q.shape[0])
-    chain_kinematics_into(a, alpha, d, offset, base, q, dq, p_out, J_out, Jd_out, z, o, T, tmp)
+    chain_kinematics_into(pre, kind, tip, offset, base, q, dq, p_out, J_out, Jd_out, z, o, T, tmp)
 
 
 @njit(cache=True)
-def chain_kinematics_into(a, alpha, d, offset, base, q, dq, p, J_out, Jd_out, z, o, T, tmp):
+def chain_kinematics_into(pre, kind, tip, offset, base, q, dq, p, J_out, Jd_out, z, o, T, tmp):
     """As :func:`chain_kinematics` with caller-owned scratch z, o (n,3) and T, tmp (4,4)."""
-    _chain_block(a, alpha, d, offset, base, q, dq, 0, q.shape[0], 0, p, J_out, Jd_out, z, o, T, tmp)
+    _chain_block(pre, kind, tip, offset, base, q, dq, 0, q.shape[0], 0, p, J_out, Jd_out, z, o, T, tmp)
 
 
 @njit(cache=True)
-def _chain_block(a, alpha, d, offset, base, q, dq, s, e, row, f_out, J_out, Jd_out, z, o, T, tmp):
+def _chain_block(pre, kind, tip, offset, base, q, dq, s, e, row, f_out, J_out, Jd_out, z, o, T, tmp):
     """f, J, J̇ of the chain owning joints s:e of the stacked arrays, into rows row:row+3."""
-    _frames_block(a, alpha, d, offset, base, q, s, e, z, o, T, tmp, f_out, row)
+    _frames_block(pre, kind, tip, offset, base, q, s, e, z, o, T, tmp, f_out, row)
     p0 = f_out[row]
     p1 = f_out[row + 1]
     p2 = f_out[row + 2]
-    # Jacobian columns
-    for i in range(s, e):
-        rx = p0 - o[i, 0]
-        ry = p1 - o[i, 1]
-        rz = p2 - o[i, 2]
-        J_out[row, i] = z[i, 1] * rz - z[i, 2] * ry
-        J_out[row + 1, i] = z[i, 2] * rx - z[i, 0] * rz
-        J_out[row + 2, i] = z[i, 0] * ry - z[i, 1] * rx
-    # end-effector velocity ḟ = J q̇
+    # Jacobian columns and end-effector velocity ḟ = J q̇
     fd0 = 0.0
     fd1 = 0.0
     fd2 = 0.0
     for i in range(s, e):
-        fd0 += J_out[row, i] * dq[i]
-        fd1 += J_out[row + 1, i] * dq[i]
-        fd2 += J_out[row + 2, i] * dq[i]
-    w0 = w1 = w2 = 0.0  # angular velocity of frame i (sum over joints before i)
+        if kind[i] == 0:
+            rx = p0 - o[i, 0]
+            ry = p1 - o[i, 1]
+            rz = p2 - o[i, 2]
+            c0 = z[i, 1] * rz - z[i, 2] * ry
+            c1 = z[i, 2] * rx - z[i, 0] * rz
+            c2 = z[i, 0] * ry - z[i, 1] * rx
+        else:
+            c0 = z[i, 0]
+            c1 = z[i, 1]
+            c2 = z[i, 2]
+        J_out[row, i] = c0
+        J_out[row + 1, i] = c1
+        J_out[row + 2, i] = c2
+        fd0 += c0 * dq[i]
+        fd1 += c1 * dq[i]
+        fd2 += c2 * dq[i]
+    w0 = w1 = w2 = 0.0  # angular velocity of frame i (sum over the revolute joints before i)
     od0 = od1 = od2 = 0.0  # velocity of origin o_i
     for i in range(s, e):
         if i > s:
-            # ȯ_i = ȯ_{i-1} + ω_{i} × (o_i − o_{i-1}) where ω_i includes joint i-1
+            # ȯ_i = ȯ_{i-1} + ω_i × (o_i − o_{i-1}) (+ q̇_{i-1} z_{i-1} after a prismatic joint)
             dx = o[i, 0] - o[i - 1, 0]
             dy = o[i, 1] - o[i - 1, 1]
             dz = o[i, 2] - o[i - 1, 2]
-            n0 = od0 + w1 * dz - w2 * dy
-            n1 = od1 + w2 * dx - w0 * dz
-            n2 = od2 + w0 * dy - w1 * dx
-            od0 = n0
-            od1 = n1
-            od2 = n2
+            od0 = od0 + w1 * dz - w2 * dy
+            od1 = od1 + w2 * dx - w0 * dz
+            od2 = od2 + w0 * dy - w1 * dx
+            if kind[i - 1] != 0:
+                od0 += dq[i - 1] * z[i - 1, 0]
+                od1 += dq[i - 1] * z[i - 1, 1]
+                od2 += dq[i - 1] * z[i - 1, 2]
         # ż_i = ω_i × z_i
         zx = z[i, 0]
         zy = z[i, 1]
@@ -192,19 +212,24 @@ def _chain_block(a, alpha, d, offset, base, q, dq, s, e, row, f_out, J_out, Jd_o
         zdx = w1 * zz - w2 * zy
         zdy = w2 * zx - w0 * zz
         zdz = w0 * zy - w1 * zx
-        rx = p0 - o[i, 0]
-        ry = p1 - o[i, 1]
-        rz = p2 - o[i, 2]
-        vx = fd0 - od0
-        vy = fd1 - od1
-        vz = fd2 - od2
-        Jd_out[row, i] = (zdy * rz - zdz * ry) + (zy * vz - zz * vy)
-        Jd_out[row + 1, i] = (zdz * rx - zdx * rz) + (zz * vx - zx * vz)
-        Jd_out[row + 2, i] = (zdx * ry - zdy * rx) + (zx * vy - zy * vx)
-        # add joint i's rotation for the next frame
-        w0 += dq[i] * zx
-        w1 += dq[i] * zy
-        w2 += dq[i] * zz
+        if kind[i] == 0:
+            rx = p0 - o[i, 0]
+            ry = p1 - o[i, 1]
+            rz = p2 - o[i, 2]
+            vx = fd0 - od0
+            vy = fd1 - od1
+            vz = fd2 - od2
+            Jd_out[row, i] = (zdy * rz - zdz * ry) + (zy * vz - zz * vy)
+            Jd_out[row + 1, i] = (zdz * rx - zdx * rz) + (zz * vx - zx * vz)
+            Jd_out[row + 2, i] = (zdx * ry - zdy * rx) + (zx * vy - zy * vx)
+            # add joint i's rotation for the next frame
+            w0 += dq[i] * zx
+            w1 += dq[i] * zy
+            w2 += dq[i] * zz
+        else:
+            Jd_out[row, i] = zdx
+            Jd_out[row + 1, i] = zdy
+            Jd_out[row + 2, i] = zdz
 
 
 @njit(cache=True)
@@ -229,6 +254,6 @@ def multi_kinematics_into(chains, q, dq, f_out, J_out, Jd_out, scratch):
     s = scratch
     for k in range(c.bases.shape[0]):
         _chain_block(
-            c.a, c.alpha, c.d, c.offset, c.bases[k], q, dq, c.starts[k], c.starts[k + 1], 3 * k, f_out, J_out,
+            c.pre, c.kind, c.tip[k], c.offset, c.bases[k], q, dq, c.starts[k], c.starts[k + 1], 3 * k, f_out, J_out,
             Jd_out, s.z, s.o, s.T, s.tmp,
         )  # fmt: skip
