@@ -333,3 +333,35 @@ def test_limit_missing_from_urdf_and_file(tmp_path, capsys):
     text += "limits:\n  A: {angle_lower: [-1, -1, -1, -1, -1, -1, -1]}\npaths: {A: {shape: circle}}\n"
     msg = _one_line_error(tmp_path, capsys, text)
     assert "exp.yaml:7" in msg and "limits.A misses angle_upper" in msg
+
+
+def test_controller_on_urdf_chains_with_prismatic_joints_matches_the_exact_solver(tmp_path):
+    from ndso.controller import Controller
+    from ndso.scheme import SchemeSettings, build_qp
+    from ndso.solvers import get_solver
+
+    (tmp_path / "mixed.urdf").write_text(MIXED)
+    text = """id: mixed
+robot:
+  urdf: mixed.urdf
+  arms:
+    A: {base: base, tip: tool, tip_offset: [0.05, 0, 0.1]}
+    B: {base: base, tip: tool, xyz: [1, 0, 0], rpy: [0, 0, pi/2]}
+initial_state: {A: [0.1, 0.3, -0.5, 0.1, 0.2], B: [0.0, -0.2, 0.4, 0.15, -0.3]}
+limits:
+  A: {angle_lower: [-0.5, -2, -3, 0, -1], angle_upper: [0.5, 2, 3, 0.3, 1]}
+  B: {angle_lower: [-0.5, -2, -3, 0, -1], angle_upper: [0.5, 2, 3, 0.3, 1]}
+paths: {A: {shape: circle, radius: 0.02, duration: 1.0}, B: {mirror_of: A}}
+"""
+    task = _load(tmp_path, text).task
+    assert task.system.names == ("A", "B") and task.system.n_joints == 10  # copies: nothing shared
+    from ndso.simulate import SimulationOptions, simulate
+
+    ref = simulate(task, None, "exact", SimulationOptions(duration=0.3))
+    assert ref.metrics["infeasible_steps"] == 0
+    ctl, exact = Controller(task), get_solver("exact")
+    for i in range(0, len(ref.t), 25):
+        x = ctl.step(ref.t[i], ref.q[i].copy(), ref.dq[i].copy()).copy()
+        qp = build_qp(task, SchemeSettings(), ref.t[i], ref.q[i], ref.dq[i])
+        np.testing.assert_allclose(x, exact.solve(qp).x, atol=1e-9)
+        assert ctl.last_status == "ok"
