@@ -96,8 +96,9 @@ def _build_robot(spec: dict) -> tuple[MultiArm, dict | None]:
     return MultiArm(chains), None
 
 
-def _arm_limits(spec: dict, arm: str, n: int, urdf: dict | None) -> JointLimits:
-    """The file's limits of ``arm``, completed from its URDF (accelerations: robot.acceleration_limit)."""
+def _arm_limits(spec: dict, chain: SerialChain, urdf: dict | None) -> JointLimits:
+    """The file's limits of the arm, completed from its URDF (accelerations: robot.acceleration_limit)."""
+    arm, n = chain.name, chain.n_joints
     given = spec["limits"].get(arm, {})
     where = _where(spec, f"limits.{arm}")
     if urdf is None:
@@ -113,7 +114,7 @@ def _arm_limits(spec: dict, arm: str, n: int, urdf: dict | None) -> JointLimits:
             raise ConfigError(f"{where}: limits.{arm}.{k} must give {n} values, one per joint of the arm")
         bad = np.flatnonzero(np.isnan(v))
         if bad.size:
-            joint = spec["_joint_names"][arm][int(bad[0])]
+            joint = chain.joints.joint_names[int(bad[0])]
             raise ConfigError(
                 f"{where}: arm {arm!r} joint {int(bad[0]) + 1} ({joint}) has no {k} in the URDF; give limits.{arm}.{k}"
             )
@@ -168,7 +169,6 @@ def build_experiment(spec: dict) -> Experiment:
 def _build(spec: dict) -> Experiment:
     system, urdf_limits = _build_robot(spec)
     names = system.names
-    spec["_joint_names"] = {a.name: a.joints.joint_names for a in system.arms}
     keys = ("paths",) + tuple(k for k in ("initial_state", "limits") if isinstance(spec[k], dict))
     for key in keys:
         unknown = [a for a in spec[key] if a not in names]
@@ -185,7 +185,7 @@ def _build(spec: dict) -> Experiment:
         limits = _named_or_given(spec, "limits", paper_limits, None)
     else:
         limits = {
-            a: _arm_limits(spec, a, arm.n_joints, None if urdf_limits is None else urdf_limits[a])
+            a: _arm_limits(spec, arm, None if urdf_limits is None else urdf_limits[a])
             for a, arm in zip(names, system.arms, strict=True)
         }
     for key, table in (("initial_state", q0), ("limits", limits)):
