@@ -49,7 +49,7 @@ REAL_ROBOTS = {
 }
 
 
-def _pinocchio_check(path, arms, joints_per_arm, n_configs=6, seed=7):
+def _pinocchio_check(path, arms, joints_per_arm, n_configs=6, seed=7, hold=None):
     pin = pytest.importorskip("pinocchio")
     system, _ = urdf_arms(path, arms)
     assert [a.n_joints for a in system.arms] == joints_per_arm
@@ -63,6 +63,8 @@ def _pinocchio_check(path, arms, joints_per_arm, n_configs=6, seed=7):
     for _ in range(n_configs):
         q = pin.neutral(model)
         v = np.zeros(model.nv)
+        for nm, x in (hold or {}).items():
+            q[model.joints[model.getJointId(nm)].idx_q] = x
         qs = rng.uniform(-2.5, 2.5, len(ours))
         dqs = rng.uniform(-1.5, 1.5, len(ours))
         for jid, x, dx in zip(ids, qs, dqs, strict=True):
@@ -94,6 +96,10 @@ def test_real_urdfs_match_pinocchio(robot):
     if robot.startswith("talos"):
         names = {nm for a in system.arms for nm in a.joints.joint_names}
         assert not names & {"torso_1_joint", "torso_2_joint"}
+        hold = {"torso_1_joint": 0.4, "torso_2_joint": -0.3}  # the torso held in another posture
+        held = _pinocchio_check(path, [UrdfArm(*a, hold=hold) for a in arms], counts, hold=hold)
+        q = np.zeros(14)
+        assert np.abs(held.positions(q) - system.positions(q)).max() > 0.05
 
 
 def test_shipped_panda_is_the_example_robot_data_panda():

@@ -18,6 +18,11 @@ the joints between a base link and a tip link and folds their constant parts tog
 Limits read from the file: ``lower``/``upper`` of revolute and prismatic joints (continuous
 joints have none) and ``velocity`` (symmetric). A URDF has no acceleration limits: those come
 from the experiment file, else ``DEFAULT_ACCELERATION_LIMIT``.
+
+Why urdf_parser_py: the ROS project's own Python parser, BSD-licensed, pure Python (a 13 kB
+source package; needs only PyYAML and lxml), and it reads the kinematic tree without loading
+meshes. yourdfpy (MIT) and urchin (MIT) pull in trimesh and, for urchin, rendering packages;
+Pinocchio is used by the tests only, as the oracle.
 """
 
 from __future__ import annotations
