@@ -1,6 +1,8 @@
 """The sampled-data loop under noise, delay, bias and model error; grids of any duration; the
 controller's output owned by the caller."""
 
+import os
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -11,6 +13,7 @@ from ndso.disturbance import Disturbances, plant_with_errors
 from ndso.solvers import DualNewtonSolver
 from ndso.timegrid import time_grid
 
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 TASK = ndso.tasks.paper_pentagram()
 SHORT = ndso.SimulationOptions(duration=0.6)
 #: the gains this project recommends for real loops (docs/real-loops.md)
@@ -175,3 +178,20 @@ def test_controller_output_belongs_to_the_caller():
     np.testing.assert_array_equal(buf, second)
     with pytest.raises(ndso.ShapeError, match="out must have shape"):
         ctl.step(0.5, q, dq, out=np.empty(3))
+
+
+def test_an_experiment_file_declares_the_real_loop(tmp_path):
+    from ndso.cli import main
+    from ndso.config import load_experiment
+
+    path = os.path.join(ROOT, "examples", "noisy_pentagram.yaml")
+    exp = load_experiment(path)
+    assert exp.disturbances == Disturbances(noise_q=1e-4, noise_dq=1e-3, delay=1, seed=1)
+    assert exp.plant is not None and exp.plant.arms[0].dh.d[2] == pytest.approx(0.45 * 1.01)
+    no_plant = tmp_path / "no_plant.yaml"
+    text = open(path, encoding="utf-8").read()
+    no_plant.write_text("\n".join(ln for ln in text.splitlines() if not ln.startswith("plant:")), encoding="utf-8")
+    assert main(["run", str(no_plant), "--out", str(tmp_path / "a"), "--quiet"]) == 0  # noise and delay: tracked
+    with_lvi = text.replace("name: dual-newton", "name: lvi-pdnn")
+    (tmp_path / "lvi.yaml").write_text(with_lvi, encoding="utf-8")
+    assert main(["run", str(tmp_path / "lvi.yaml"), "--out", str(tmp_path / "b"), "--quiet"]) == 2

@@ -253,7 +253,7 @@ limits:
                velocity_upper: [2, 2, 2], acceleration_lower: [-9, -9, -9], acceleration_upper: [9, 9, 9]}
   second: *lim
 paths:
-  first: {waypoints: [[0, 0, 0], [0.02, 0.02, 0]], duration: 0.5, close: true}
+  first: {waypoints: [[0, 0, 0], [-0.02, -0.02, 0]], duration: 0.5, close: true}
   second: {mirror_of: first}
 simulation: {duration: 0.5}
 """
@@ -361,10 +361,10 @@ paths: {A: {shape: circle, radius: 0.02, duration: 1.0}, B: {mirror_of: A}}
 """
     task = _load(tmp_path, text).task
     assert task.system.names == ("A", "B") and task.system.n_joints == 10  # copies: nothing shared
-    from ndso.simulate import SimulationOptions, simulate
+    from ndso.simulation import SimulationOptions, simulate
 
     ref = simulate(task, None, "exact", SimulationOptions(duration=0.3))
-    assert ref.metrics["infeasible_steps"] == 0
+    assert ref.metrics.infeasible_steps == 0
     ctl, exact = Controller(task), get_solver("exact")
     for i in range(0, len(ref.t), 25):
         x = ctl.step(ref.t[i], ref.q[i].copy(), ref.dq[i].copy()).copy()

@@ -117,7 +117,7 @@ def plant_with_errors(
     """A "real robot" that differs from the model ``arms`` (for the ``plant`` of :func:`ndso.simulate`).
 
     length_scale: {joint index i (0-based, per arm): factor} multiplying DH a_i and d_i of every
-    arm (e.g. ``{2: 1.01, 4: 1.01}``: d3 and d5 1 % long); joint_offset [rad] (N,): added to
+    arm (e.g. ``{2: 1.01, 4: 1.01}``: d3 and d5 1 % long; DH arms only); joint_offset [rad] (N,): added to
     every joint's DH offset, i.e. the real joint sits δ away from where its encoder says;
     base_shift [m] (3,): every base displaced by the same vector.
     """
@@ -126,6 +126,8 @@ def plant_with_errors(
                                                                                 (arms.n_joints,))  # fmt: skip
     shift = np.zeros(3) if base_shift is None else finite_array("base_shift", base_shift, (3,))
     for k, arm in enumerate(arms.arms):
+        if not isinstance(arm.dh, DHTable):
+            raise ConfigError(f"plant_with_errors scales DH link lengths; arm {arm.name!r} is not a DH chain")
         a, d = arm.dh.a.copy(), arm.dh.d.copy()
         for i, factor in (length_scale or {}).items():
             if not 0 <= int(i) < arm.n_joints:

@@ -100,19 +100,21 @@ class JointLimits:
         unknown = sorted(set(data) - set(LIMIT_FIELDS))
         if unknown:
             raise LimitError(f"limits of arm {name!r}: unknown keys {unknown}; valid: {', '.join(LIMIT_FIELDS)}")
-        return cls(*(data[f] for f in LIMIT_FIELDS), name=name)
+        return cls(**{f: data[f] for f in LIMIT_FIELDS}, name=name)
 
     def to_dict(self) -> dict[str, list[float]]:
+        """The six limit vectors as lists, keyed by their names."""
         return {f: getattr(self, f).tolist() for f in LIMIT_FIELDS}
 
     @property
     def n_joints(self) -> int:
+        """The number of joints these limits cover."""
         return int(self.angle_lower.shape[0])
 
     @staticmethod
     def concatenate(parts: Sequence[JointLimits], name: str = "stacked") -> JointLimits:
         """Stack the limits of several arms in order (the NDSO combined limits (50)–(52))."""
-        return JointLimits(*(np.concatenate([getattr(p, f) for p in parts]) for f in LIMIT_FIELDS), name=name)
+        return JointLimits(**{f: np.concatenate([getattr(p, f) for p in parts]) for f in LIMIT_FIELDS}, name=name)
 
     def check_state(self, q: object, dq: object | None = None, margin: float = 0.0) -> None:
         """Raise :class:`LimitError` naming the arm and joint if ``q`` (or ``dq``) is outside.

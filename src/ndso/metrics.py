@@ -37,6 +37,7 @@ class AxisError:
     z: float
 
     def to_dict(self) -> dict[str, float]:
+        """The error as {"x", "y", "z"} [m]."""
         return {"x": self.x, "y": self.y, "z": self.z}
 
 
@@ -49,9 +50,11 @@ class LimitExcess:
     acceleration: float
 
     def to_dict(self) -> dict[str, float]:
+        """The excess per level, {"angle", "velocity", "acceleration"}."""
         return {lv: getattr(self, lv) for lv in LEVELS}
 
     def max(self) -> float:
+        """The largest excess over the three levels (units of its level)."""
         return max(self.angle, self.velocity, self.acceleration)
 
     def worst(self) -> tuple[str, float]:
@@ -91,10 +94,12 @@ class Metrics:
 
     @property
     def final_error_m(self) -> float:
+        """The largest position-error norm over all arms at the last sample [m]."""
         return max(self.final_position_error_m.values())
 
     @property
     def box_applies(self) -> bool:
+        """False for a solver without a box (the pseudo-inverse): box metrics are then n/a."""
         return self.infeasible_steps is not None
 
     def worst_limit_excess(self) -> tuple[str, str, float]:

@@ -1,4 +1,4 @@
-"""Outcome classes of a run: was the task done, inside the limits, with a feasible QP throughout?
+"""Outcome classes of a run: was the task done, inside the limits, with a feasible QP throughout.
 
 The one place where a run is judged. :func:`classify` looks at a :class:`SimulationResult`
 (its metrics), :func:`from_exception` at a run that raised. A run may show several problems at
@@ -101,6 +101,7 @@ class Outcome:
 
     @property
     def exit_code(self) -> int:
+        """The exit status of ``ndso run`` for this outcome."""
         return EXIT_CODES[self.name]
 
     def describe(self) -> str:
@@ -117,6 +118,7 @@ class Outcome:
         return ", ".join(parts)
 
     def to_dict(self) -> dict:
+        """The outcome as written into summary.json."""
         d: dict = {"class": self.name, "flags": list(self.flags), "ok": self.ok}
         d["max_position_error_m"] = self.max_position_error_m
         if self.worst_limit_excess is not None:

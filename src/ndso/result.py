@@ -8,6 +8,7 @@ import os
 import tempfile
 from collections.abc import Sequence
 from pathlib import Path as FsPath
+from typing import Any
 
 import numpy as np
 
@@ -100,6 +101,7 @@ class SimulationResult:
         return self._metrics
 
     def arm_slice(self, name: str) -> slice:
+        """The columns of the stacked joint series that belong to arm ``name``."""
         if name not in self.arm_names:
             raise ConfigError(f"unknown arm {name!r}; arms: {', '.join(self.arm_names)}")
         k = self.arm_names.index(name)
@@ -123,7 +125,8 @@ class SimulationResult:
 
         def write(tmp: str) -> None:
             with open(tmp, "wb") as fh:
-                np.savez_compressed(fh, meta=np.array(json.dumps(meta)), **self.series)
+                arrays: dict[str, Any] = {"meta": np.array(json.dumps(meta)), **self.series}
+                np.savez_compressed(fh, **arrays)
 
         atomic_write(path, write)
 
@@ -142,6 +145,7 @@ class SimulationResult:
         return cls(series, meta["arm_names"], meta["starts"], limits, meta["config"], meta["wall_time_s"])
 
     def csv_columns(self) -> list[str]:
+        """The header of :meth:`to_csv`: t, then per arm its q, dq, ddq, r_d and r columns."""
         cols = ["t"]
         for k, name in enumerate(self.arm_names):
             nk = self.starts[k + 1] - self.starts[k]
@@ -151,6 +155,7 @@ class SimulationResult:
         return cols
 
     def csv_matrix(self) -> np.ndarray:
+        """The rows of :meth:`to_csv`, one per recorded instant, columns as :meth:`csv_columns`."""
         s = self.series
         blocks = [s["t"][:, None]]
         for k in range(len(self.arm_names)):

@@ -63,17 +63,17 @@ class Task:
             p.check_starts_at(f0[3 * k : 3 * k + 3], START_TOL_M, arm.name)
         self.stacked_limits = JointLimits.concatenate(self.limits)
 
-    def _per_arm(self, what: str, values: object) -> list:
+    def _per_arm(self, what: str, values: Mapping | Sequence) -> list:
         names = self.system.names
         if isinstance(values, Mapping):
             unknown = sorted(set(values) - set(names))
             if unknown:
                 raise ConfigError(f"{what} given for unknown arms {unknown}; arms: {', '.join(names)}")
             return [self._arm_value(what, values, n) for n in names]
-        values = list(values)  # type: ignore[arg-type]
-        if len(values) != len(names):
-            raise ConfigError(f"expected one {what} per arm ({len(names)}: {', '.join(names)}), got {len(values)}")
-        return values
+        listed = list(values)
+        if len(listed) != len(names):
+            raise ConfigError(f"expected one {what} per arm ({len(names)}: {', '.join(names)}), got {len(listed)}")
+        return listed
 
     @staticmethod
     def _arm_value(what: str, values: Mapping, name: str):

@@ -8,11 +8,13 @@ from importlib import resources
 
 import numpy as np
 
+from ..disturbance import Disturbances, plant_with_errors
 from ..exceptions import ConfigError, NDSOError
 from ..limits import LIMIT_FIELDS, JointLimits
 from ..paths import MirroredPath, Path, ScaledPath, WaypointPath, circle, number_47, pentagram
 from ..result import SimulationResult
 from ..robot import (
+    PRISMATIC,
     ROBOTS,
     DHTable,
     MultiArm,
@@ -52,13 +54,16 @@ class Experiment:
     solver: str
     solver_options: dict = field(default_factory=dict)
     options: SimulationOptions = field(default_factory=SimulationOptions)
+    disturbances: Disturbances | None = None
+    plant: MultiArm | None = None
 
     @property
     def id(self) -> str:
         return self.spec["id"]
 
     def run(self, progress: Progress | None = None) -> SimulationResult:
-        res = simulate(self.task, self.settings, self.solver, self.options, progress, **self.solver_options)
+        res = simulate(self.task, self.settings, self.solver, self.options, progress, self.disturbances, self.plant,
+                       **self.solver_options)  # fmt: skip
         res.config["experiment"] = {k: v for k, v in self.spec.items() if not k.startswith("_")}
         return res
 
@@ -233,21 +238,67 @@ def _build(spec: dict) -> Experiment:
             solver_spec.setdefault(key, value)
     options = SimulationOptions(**simulation)
     check_before_running(task, options, spec)
-    return Experiment(spec, task, settings, solver, solver_spec, options)
+    disturbances, plant = _real_loop(spec, task)
+    if solver.startswith("lvi-pdnn") and ((disturbances is not None and disturbances.active) or plant is not None):
+        raise ConfigError(
+            f"{_where(spec, 'disturbances' if 'disturbances' in spec else 'plant')}: disturbances and a plant act on "
+            f"the sampled-data loop; solver {solver!r} runs in continuous time: use dual-newton, exact or pinv"
+        )
+    return Experiment(spec, task, settings, solver, solver_spec, options, disturbances, plant)
 
 
-def reach_bound(chain) -> tuple[np.ndarray, float]:
+def _real_loop(spec: dict, task: Task) -> tuple[Disturbances | None, MultiArm | None]:
+    """The file's ``disturbances:`` and ``plant:`` (see docs/real-loops.md), or None."""
+    disturbances = None
+    if "disturbances" in spec:
+        d = dict(spec["disturbances"])
+        for key in ("bias_q", "bias_dq"):
+            if key in d and len(d[key]) != task.system.n_joints:
+                raise ConfigError(
+                    f"{_where(spec, 'disturbances')}: disturbances.{key} needs one value per joint of all arms "
+                    f"({task.system.n_joints}), got {len(d[key])}"
+                )
+            if key in d:
+                d[key] = tuple(d[key])
+        disturbances = Disturbances(**d)
+    plant = None
+    if "plant" in spec:
+        p = spec["plant"]
+        scale = p.get("link_scale")
+        n_arm = {arm.n_joints for arm in task.system.arms}
+        if scale is not None and (len(n_arm) != 1 or len(scale) != n_arm.pop()):
+            raise ConfigError(f"{_where(spec, 'plant')}: plant.link_scale needs one factor per joint of an arm")
+        plant = plant_with_errors(
+            task.system,
+            None if scale is None else {i: f for i, f in enumerate(scale) if f != 1.0},
+            p.get("joint_offset"),
+            p.get("base_shift"),
+        )
+    return disturbances, plant
+
+
+def reach_bound(chain, limits: JointLimits | None = None) -> tuple[np.ndarray, float]:
     """(shoulder position in the world [m], reach bound [m]) of one arm.
 
-    Each standard-DH link translates its frame by d along z_{i−1} and then by a along x_i, two
-    orthogonal directions, so it moves the next origin by exactly √(a² + d²), whatever the
-    angles. The end-effector therefore never lies farther than Σ √(a_i² + d_i²) from the
-    chain's first origin (the PA10: 0.45 + 0.50 + 0.08 = 1.03 m). The bound ignores joint
-    limits, so it is necessary, not sufficient: a path inside it may still be out of reach.
+    The chain is base · pre_1 · M(q_1) · pre_2 ⋯ M(q_n) · tip (:class:`ndso.robot.JointModel`):
+    a revolute motion M turns about the local z axis and moves no origin; each constant
+    transform moves the next origin by exactly the length of its translation, whatever the
+    angles; a prismatic motion moves it by |q_i + offset_i|, at most the larger end of its angle
+    limits (unbounded without ``limits``). So the end-effector never lies farther than the sum
+    of those lengths from the chain's first origin, the shoulder: for a standard-DH chain
+    Σ √(a_i² + d_i²) (the PA10: 0.45 + 0.50 + 0.08 = 1.03 m). The bound ignores joint limits of
+    revolute joints, so it is necessary, not sufficient: a path inside it may still be out of reach.
     """
-    dh = chain.dh
-    bound = float(np.sum(np.hypot(np.asarray(dh.a, dtype=float), np.asarray(dh.d, dtype=float))))
-    return np.asarray(chain.transform_base_to_world, dtype=float)[:3, 3].copy(), bound
+    jm = chain.joints
+    bound = float(sum(np.linalg.norm(jm.pre[i][:3, 3]) for i in range(1, jm.n_joints)))
+    bound += float(np.linalg.norm(jm.tip[:3, 3]))
+    for i in np.flatnonzero(jm.kind == PRISMATIC):
+        if limits is None:
+            return np.zeros(3), float("inf")
+        lo, hi = limits.angle_lower[i] + jm.offset[i], limits.angle_upper[i] + jm.offset[i]
+        bound += float(max(abs(lo), abs(hi)))
+    T0 = np.asarray(chain.transform_base_to_world, dtype=float) @ jm.pre[0]
+    return T0[:3, 3].copy(), bound
 
 
 def check_before_running(task: Task, options: SimulationOptions, spec: dict | None = None) -> None:
@@ -267,8 +318,8 @@ def check_before_running(task: Task, options: SimulationOptions, spec: dict | No
             f"duration {task.duration:g} s: the paths would not close and their drift would mean nothing; "
             f"set simulation.duration to at least {task.duration:g}"
         )
-    for arm, path in zip(task.system.arms, task.paths, strict=True):
-        shoulder, reach = reach_bound(arm)
+    for k, (arm, path) in enumerate(zip(task.system.arms, task.paths, strict=True)):
+        shoulder, reach = reach_bound(arm, task.limits[k])
         t = np.linspace(0.0, path.duration, REACH_SAMPLES)
         dist = np.linalg.norm(path.evaluate(t)[0] - shoulder, axis=1)
         i = int(np.argmax(dist))
@@ -276,7 +327,7 @@ def check_before_running(task: Task, options: SimulationOptions, spec: dict | No
             raise ConfigError(
                 f"{_where(spec, 'paths')}: the path of arm {arm.name!r} is out of reach: at t = {t[i]:.3g} s it "
                 f"lies {dist[i]:.3g} m from the shoulder, the arm reaches at most {reach:.3g} m "
-                "(sum of its links' lengths from the DH table)"
+                "(the sum of its links' lengths)"
             )
 
 

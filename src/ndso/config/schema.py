@@ -26,11 +26,25 @@ TOP_KEYS = (
     "simulation",
     "seed",
     "compare_with",
+    "disturbances",
+    "plant",
 )
 REQUIRED = ("id", "robot", "initial_state", "paths")  # and limits, except for a URDF robot
 ROBOT_KEYS = ("preset", "dh", "urdf", "arms", "hold", "acceleration_limit")
 ARM_KEYS = {"xyz": "vec3", "rpy": "vec3"}
 URDF_ARM_KEYS = {"base": "str", "tip": "str", "tip_offset": "vec3", **ARM_KEYS}
+#: disturbances of the sampled-data loop (ndso.disturbance.Disturbances); biases one per stacked joint
+DISTURBANCE_KEYS = {
+    "noise_q": "nonneg",
+    "noise_dq": "nonneg",
+    "bias_q": "numvec",
+    "bias_dq": "numvec",
+    "delay": "nonnegint",
+    "dropout": "nonneg",
+    "seed": "nonnegint",
+}
+#: the real robot (ndso.disturbance.plant_with_errors): link_scale one factor per joint of an arm
+PLANT_KEYS = {"link_scale": "posvec", "joint_offset": "numvec", "base_shift": "vec3"}
 SCHEME_KEYS = {
     "repetitive": "bool",
     "limits": "bool",
@@ -286,6 +300,9 @@ def validate_experiment(root: Located) -> dict:
     out["scheme"] = _typed_mapping(top["scheme"], SCHEME_KEYS, "scheme") if "scheme" in top else {}
     out["simulation"] = _typed_mapping(top["simulation"], SIMULATION_KEYS, "simulation") if "simulation" in top else {}
     out["solver"] = _typed_mapping(top["solver"], SOLVER_KEYS, "solver") if "solver" in top else {}
+    for key, keys in (("disturbances", DISTURBANCE_KEYS), ("plant", PLANT_KEYS)):
+        if key in top:
+            out[key] = _typed_mapping(top[key], keys, key)
     if "seed" in top:
         out["seed"] = _scalar(top["seed"], "nonnegint", "seed")
     out["_file"] = root.file

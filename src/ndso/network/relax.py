@@ -14,7 +14,7 @@ __all__ = ["network_relax", "euler_step_size"]
 def euler_step_size(gamma: float, W: np.ndarray, C: np.ndarray, safety: float = 0.5) -> float:
     """An explicit-Euler step [s] that is stable for the network: safety / (γ (1 + ‖W‖ + ‖C‖)²)."""
     L = 1.0 + np.linalg.norm(W, 2) + np.linalg.norm(C, 2)
-    return safety / (gamma * L * L)
+    return float(safety / (gamma * L * L))
 
 
 @njit(cache=True)

@@ -58,6 +58,7 @@ class DHTable:
 
     @property
     def n_joints(self) -> int:
+        """The number of joints (rows)."""
         return int(self.a.shape[0])
 
     def rows(self) -> np.ndarray:
@@ -124,6 +125,7 @@ class JointModel:
 
     @property
     def n_joints(self) -> int:
+        """The number of moving joints."""
         return int(self.pre.shape[0])
 
     @classmethod
@@ -161,8 +163,11 @@ class JointModel:
                    tuple(joint_names), source)  # fmt: skip
 
     def rows(self) -> np.ndarray:
-        """The model as (n + 1, 14) rows ``[pre[:3, :4] row by row (12), kind, offset]``; the last row is
-        the tip transform with kind −1 (what ``setup.json`` stores; :meth:`from_rows` reads it back)."""
+        """The model as (n + 1, 14) rows ``[pre[:3, :4] row by row (12), kind, offset]``.
+
+        The last row is the tip transform with kind −1 (what ``setup.json`` stores;
+        :meth:`from_rows` reads it back).
+        """
         out = np.zeros((self.n_joints + 1, 14))
         out[:-1, :12] = self.pre[:, :3, :].reshape(self.n_joints, 12)
         out[:-1, 12] = self.kind
@@ -245,6 +250,7 @@ class SerialChain:
 
     @property
     def n_joints(self) -> int:
+        """The number of moving joints of this arm."""
         return self.joints.n_joints
 
     def _args(self) -> tuple:
@@ -325,6 +331,7 @@ class MultiArm:
 
     @property
     def n_arms(self) -> int:
+        """K, the number of arms."""
         return len(self.arms)
 
     def arm_slice(self, k: int) -> slice:

@@ -62,8 +62,10 @@ class UrdfArm:
 
 
 def load_urdf(path: str | os.PathLike):
-    """Parse a URDF file (``urdf_parser_py.urdf.Robot``); errors name the file and, where the XML
-    parser gives it, the line."""
+    """Parse a URDF file into ``urdf_parser_py.urdf.Robot``.
+
+    Errors name the file and, where the XML parser gives it, the line.
+    """
     from urdf_parser_py import urdf as up
     from urdf_parser_py.xml_reflection import core
 
@@ -173,7 +175,7 @@ def urdf_chain(
         if j.type != "fixed":
             T_base = T_base @ _motion(j, hold.get(j.name, 0.0))
     origins, axes, kinds, names = [], [], [], []
-    lim = {k: [] for k in LIMIT_FIELDS[:4]}
+    lim: dict[str, list[float]] = {k: [] for k in LIMIT_FIELDS[:4]}
     acc = np.eye(4)  # constant transform since the last moving joint
     for j in _path_joints(robot, arm.base, arm.tip, where):
         _check_joint(j, where)

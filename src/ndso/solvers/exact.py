@@ -36,7 +36,7 @@ def least_violation(qp: QP) -> np.ndarray:
 
 
 def _violates(qp: QP, x: np.ndarray, tol: float) -> bool:
-    return qp.task_residual(x) > tol * (1.0 + np.linalg.norm(qp.h))
+    return bool(qp.task_residual(x) > tol * (1.0 + np.linalg.norm(qp.h)))
 
 
 def is_infeasible(qp: QP, tol: float = INFEASIBLE_TOL) -> bool:
