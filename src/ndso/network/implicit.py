@@ -45,6 +45,7 @@ __all__ = [
     "lu_solve_inplace",
     "implicit_network_step",
     "lvi_data",
+    "lvi_data_sparse",
     "network_run_implicit",
 ]
 
@@ -271,14 +272,42 @@ def lvi_data(W, J, terms, varpi, rows, out):
         uhi[n + r] = varpi
 
 
+@njit(cache=True)
+def lvi_data_sparse(W, J, terms, varpi, rows, wlo, whi, out):
+    """As :func:`lvi_data`, writing only the entries that can be non-zero: cost O(nnz), not O((N + M)²).
+
+    Row i of W is read in columns wlo[i]:whi[i] only (its block), row r of J in rlo[r]:rhi[r].
+    ``out.M`` must start at zero; the entries outside the pattern are never written, so they stay
+    zero. This is what keeps a run of K arms linear in K.
+    """
+    d, h, lo, hi = terms
+    rlo, rhi = rows.rlo, rows.rhi
+    M, qv, ulo, uhi = out
+    n = d.shape[0]
+    m = h.shape[0]
+    for i in range(n):
+        for j in range(wlo[i], whi[i]):
+            M[i, j] = W[i, j]
+        qv[i] = d[i]
+        ulo[i] = lo[i]
+        uhi[i] = hi[i]
+    for r in range(m):
+        for j in range(rlo[r], rhi[r]):
+            M[n + r, j] = J[r, j]
+            M[j, n + r] = -J[r, j]
+        qv[n + r] = -h[r]
+        ulo[n + r] = -varpi
+        uhi[n + r] = varpi
+
+
 
 @njit(cache=True)
 def network_run_implicit(chains, sp, state, held, steps, path, scheme, W, blocks, opts, pert, rec, counts, rec_idx):
     """Advance ``steps`` by BDF2 (``opts.bdf2``) or backward Euler; record every ``rec.every`` steps.
 
     ``state``: :class:`ImplicitState`; ``opts``: :class:`ImplicitOptions`; ``W`` (N, N);
-    ``blocks`` = (bidx, bstart): the blocks of u solved separately are
-    ``bidx[bstart[b]:bstart[b+1]]``; the other bundles as in
+    ``blocks`` = (bidx, bstart, wlo, whi): the blocks of u solved separately are
+    ``bidx[bstart[b]:bstart[b+1]]``, and row i of W is non-zero only in columns wlo[i]:whi[i]; the other bundles as in
     :func:`ndso.network.explicit.network_run`. A step that starts with the network's error
     ‖e‖∞ above ``opts.refine_error`` is taken as ``opts.refine`` substeps (variable-step BDF2).
     ``counts`` += (linear solves, block steps whose active set did not settle within
@@ -287,7 +316,7 @@ def network_run_implicit(chains, sp, state, held, steps, path, scheme, W, blocks
     at i1 is recorded too.
     """
     q, dq, u, u_prev, acc_prev, act, h_last = state
-    bidx, bstart = blocks
+    bidx, bstart, wlo, whi = blocks
     gamma, max_sets = opts.gamma, opts.max_sets
     n = q.shape[0]
     m = path.R.shape[1]
@@ -300,7 +329,7 @@ def network_run_implicit(chains, sp, state, held, steps, path, scheme, W, blocks
     acc_new = np.empty(n)
     q_pred = np.empty(n)
     dq_pred = np.empty(n)
-    lvi = LVIData(np.empty((N, N)), np.empty(N), np.empty(N), np.empty(N))
+    lvi = LVIData(np.zeros((N, N)), np.empty(N), np.empty(N), np.empty(N))  # M zero off its pattern
     dD = np.zeros((N, N))  # ΔD(t) of (62); stays zero for (61)
     dS = np.zeros(N)
     u_hist = np.empty(N)
@@ -317,7 +346,7 @@ def network_run_implicit(chains, sp, state, held, steps, path, scheme, W, blocks
     held_kinematics(chains, q, dq, t, steps.i0 % steps.kin_every == 0, held, sp, kin)
     path_at(t, path, ref)
     crossed = qp_terms(q, dq, held.f, held.J, held.Jd, ref, scheme, sp, terms)
-    lvi_data(W, held.J, terms, varpi, sp, lvi)
+    lvi_data_sparse(W, held.J, terms, varpi, sp, wlo, whi, lvi)
     err = 0.0
     for b in range(bstart.shape[0] - 1):
         idx = bidx[bstart[b] : bstart[b + 1]]
@@ -352,7 +381,7 @@ def network_run_implicit(chains, sp, state, held, steps, path, scheme, W, blocks
             held_kinematics(chains, q_pred, dq_pred, tn, exact, held, sp, kin)
             path_at(tn, path, ref)
             crossed = qp_terms(q_pred, dq_pred, held.f, held.J, held.Jd, ref, scheme, sp, terms)
-            lvi_data(W, held.J, terms, varpi, sp, lvi)
+            lvi_data_sparse(W, held.J, terms, varpi, sp, wlo, whi, lvi)
             if pert.perturbed:
                 perturbation_matrices_into(tn, pert, waves, dD, dS)
             # variable-step BDF2 once a step back is known and the step grows at most 2× (its

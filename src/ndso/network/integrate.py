@@ -158,18 +158,24 @@ def integrate_network(
     return series
 
 
-def network_blocks(starts: np.ndarray, W: np.ndarray, perturbed: bool) -> tuple[np.ndarray, np.ndarray]:
+def network_blocks(starts: np.ndarray, W: np.ndarray, perturbed: bool) -> tuple[np.ndarray, ...]:
     """Blocks of u = [x; η] that the implicit step may solve apart: one per arm, unless coupled.
 
     The arms' networks are coupled by a perturbation ΔD (dense) or by entries of W between arms.
-    Returns (bidx, bstart): block b is u[bidx[bstart[b]:bstart[b + 1]]].
+    Returns (bidx, bstart, wlo, whi): block b is u[bidx[bstart[b]:bstart[b + 1]]]; row i of W is
+    read in columns wlo[i]:whi[i] (its arm's, or all of them when W couples the arms).
     """
     n = int(starts[-1])
     K = len(starts) - 1
     mask = np.zeros_like(W, dtype=bool)
     for k in range(K):
         mask[starts[k] : starts[k + 1], starts[k] : starts[k + 1]] = True
-    if perturbed or np.any(W[~mask] != 0.0):
-        return np.arange(n + 3 * K, dtype=np.int64), np.array([0, n + 3 * K], np.int64)
+    w_coupled = bool(np.any(W[~mask] != 0.0))
+    arm_of = np.repeat(np.arange(K), np.diff(starts))
+    wlo = np.zeros(n, np.int64) if w_coupled else starts[arm_of].astype(np.int64)
+    whi = np.full(n, n, np.int64) if w_coupled else starts[arm_of + 1].astype(np.int64)
+    if perturbed or w_coupled:
+        return np.arange(n + 3 * K, dtype=np.int64), np.array([0, n + 3 * K], np.int64), wlo, whi
     idx = [np.r_[np.arange(starts[k], starts[k + 1]), n + 3 * k + np.arange(3)] for k in range(K)]
-    return np.concatenate(idx).astype(np.int64), np.cumsum([0] + [len(i) for i in idx]).astype(np.int64)
+    bidx = np.concatenate(idx).astype(np.int64)
+    return bidx, np.cumsum([0] + [len(i) for i in idx]).astype(np.int64), wlo, whi

@@ -1,0 +1,95 @@
+"""How the default simulation's cost grows with the number of arms (and joints per arm).
+
+Run:  python benchmarks/bench_arms.py [--repeat 3] [--against REV]
+
+K PA10 arms stand on a grid, each drawing a 2 cm circle in 1 s (BDF2 at 200 µs, the
+default). Prints the median wall time per K and its ratio to K = 2 ("linear" would be K / 2).
+With ``--against REV`` the same runs are timed, interleaved, on the source tree of git
+revision REV (checked out into a temporary worktree): the before/after of a change measured in
+one session. Not part of the test suite: medians and ratios only.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+#: the measurement, run in a fresh interpreter against one source tree (argv: src, K, repeat)
+CHILD = r"""
+import json, sys, time
+import numpy as np
+sys.path.insert(0, sys.argv[1])
+from ndso.paths import circle
+from ndso.robot import MultiArm, pa10_chain, paper_limits, transform_from_xyz_rpy
+from ndso.task import Task
+try:
+    from ndso.simulation import simulate, SimulationOptions
+except ImportError:  # ndso before the layout by stage
+    from ndso.simulate import simulate, SimulationOptions
+K, repeat = int(sys.argv[2]), int(sys.argv[3])
+side = int(np.ceil(np.sqrt(K)))
+arms = MultiArm([pa10_chain(f"A{k}", transform_from_xyz_rpy([2.5 * (k % side), 2.5 * (k // side), 0.315]))
+                 for k in range(K)])
+q0 = np.tile([0, -np.pi / 4, 0, np.pi / 2, 0, -np.pi / 6, 0], K)
+start = arms.positions(q0)
+paths = [circle(start[3 * k: 3 * k + 3], radius=0.02, duration=1.0) for k in range(K)]
+lim = paper_limits("table1")["L"]
+task = Task(arms, paths, [lim] * K, q0)
+simulate(task, options=SimulationOptions(duration=0.01))  # compile
+times = []
+for _ in range(repeat):
+    t0 = time.perf_counter()
+    res = simulate(task)
+    times.append(time.perf_counter() - t0)
+print(json.dumps({"times": times, "drift": float(np.abs(res.q[-1] - res.q[0]).max())}))
+"""
+
+
+def measure(src: str, K: int, repeat: int) -> dict:
+    out = subprocess.run([sys.executable, "-c", CHILD, src, str(K), str(repeat)], capture_output=True, text=True)
+    if out.returncode != 0:
+        raise SystemExit(f"measurement failed for K = {K} on {src}:\n{out.stderr[-2000:]}")
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--arms", type=int, nargs="+", default=[2, 8, 32, 64])
+    ap.add_argument("--against", help="a git revision to time beside the working tree")
+    args = ap.parse_args()
+    trees = {"this tree": os.path.join(ROOT, "src")}
+    tmp = None
+    if args.against:
+        tmp = tempfile.mkdtemp(prefix="ndso-bench-")
+        subprocess.run(["git", "-C", ROOT, "worktree", "add", "--detach", tmp, args.against], check=True,
+                       capture_output=True)  # fmt: skip
+        trees = {args.against: os.path.join(tmp, "src"), **trees}
+    try:
+        medians: dict[str, dict[int, float]] = {name: {} for name in trees}
+        for K in args.arms:
+            for name, src in trees.items():
+                r = measure(src, K, args.repeat)
+                medians[name][K] = statistics.median(r["times"])
+                print(f"  K = {K:3d} arms, {name}: median {medians[name][K]:.3f} s (max drift {r['drift']:.1e} rad)",
+                      file=sys.stderr, flush=True)  # fmt: skip
+        k0 = args.arms[0]
+        print("| arms | " + " | ".join(f"{n} [s] | ×K={k0}" for n in trees) + " | linear would be |")
+        print("|---|" + "---|---|" * len(trees) + "---|")
+        for K in args.arms:
+            cells = " | ".join(f"{medians[n][K]:.3f} | {medians[n][K] / medians[n][k0]:.1f}×" for n in trees)
+            print(f"| {K} | {cells} | {K / k0:.0f}× |")
+    finally:
+        if tmp:
+            subprocess.run(["git", "-C", ROOT, "worktree", "remove", "--force", tmp], capture_output=True)
+
+
+if __name__ == "__main__":
+    main()
