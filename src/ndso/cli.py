@@ -52,6 +52,10 @@ def _parser() -> argparse.ArgumentParser:
     a.add_argument("experiment", help="a shipped experiment id or an experiment file")
     a.add_argument("--out", default=None, help="output .gif (or .mp4 with ffmpeg); default <id>.gif")
     a.add_argument("--quiet", action="store_true")
+
+    v = sub.add_parser("view", help="an interactive 3-D view (one HTML file) of a stored run")
+    v.add_argument("run_dir", help="a run folder written by `ndso run` or `ndso reproduce` (result.npz, setup.json)")
+    v.add_argument("--out", default=None, help="output HTML file; default RUN_DIR/view.html")
     return p
 
 
@@ -170,6 +174,13 @@ def _cmd_animate(args) -> int:
     return 0
 
 
+def _cmd_view(args) -> int:
+    from .report.viewer import view_run
+
+    print(f"wrote {view_run(args.run_dir, args.out)}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     handler = {
@@ -178,6 +189,7 @@ def main(argv: list[str] | None = None) -> int:
         "experiments": _cmd_experiments,
         "animate": _cmd_animate,
         "sweep": _cmd_sweep,
+        "view": _cmd_view,
     }[args.command]
     from .exceptions import IntegrationError
     from .outcome import EXIT_BAD_INPUT, EXIT_DIVERGED, EXIT_ERROR, EXIT_INTERRUPTED

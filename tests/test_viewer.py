@@ -1,0 +1,104 @@
+"""The interactive 3-D view in a real browser: headless Chromium driven by Selenium.
+
+Needs Debian's chromium and chromium-driver (``.ci/run`` installs them). Without them the tests
+skip, unless NDSO_REQUIRE_BROWSER=1 (set by ``.ci/run``), where they fail.
+"""
+
+import io
+import os
+import shutil
+
+import numpy as np
+import pytest
+
+import ndso
+from ndso.cli import main
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+CHROMEDRIVER = shutil.which("chromedriver")
+REQUIRED = os.environ.get("NDSO_REQUIRE_BROWSER") == "1"
+
+
+@pytest.fixture(scope="module")
+def browser(tmp_path_factory):
+    if not (CHROMIUM and CHROMEDRIVER):
+        if REQUIRED:
+            pytest.fail("chromium and chromedriver are required (NDSO_REQUIRE_BROWSER=1) but not installed")
+        pytest.skip("headless Chromium not installed (apt-get install chromium chromium-driver)")
+    from selenium import webdriver
+    from selenium.webdriver.chrome.service import Service
+
+    opts = webdriver.ChromeOptions()
+    opts.binary_location = CHROMIUM
+    for flag in ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+                 "--disable-background-networking", "--disable-component-update", "--disable-sync",
+                 "--window-size=1000,800", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
+                 f"--user-data-dir={tmp_path_factory.mktemp('chromium-profile')}"):  # fmt: skip
+        opts.add_argument(flag)
+    opts.set_capability("goog:loggingPrefs", {"browser": "ALL"})
+    driver = webdriver.Chrome(service=Service(CHROMEDRIVER), options=opts)
+    driver.set_page_load_timeout(60)
+    yield driver
+    driver.quit()
+
+
+@pytest.fixture(scope="module")
+def view_file(tmp_path_factory):
+    out = tmp_path_factory.mktemp("run")
+    assert main(["run", "4.2", "--out", str(out), "--quiet"]) == 0
+    assert main(["view", str(out / "4.2"), "--out", str(out / "view.html")]) == 0
+    return out / "view.html"
+
+
+def _canvas_png(driver):
+    from PIL import Image
+    from selenium.webdriver.common.by import By
+
+    canvas = driver.find_element(By.CSS_SELECTOR, ".gl-container canvas")
+    return np.asarray(Image.open(io.BytesIO(canvas.screenshot_as_png)).convert("RGB"), dtype=np.int16)
+
+
+def _errors(driver):
+    return [e for e in driver.get_log("browser") if e["level"] == "SEVERE"]
+
+
+def test_viewer_draws_the_arms_and_the_slider_moves_them(browser, view_file):
+    from selenium.webdriver.common.by import By
+    from selenium.webdriver.support import expected_conditions as ec
+    from selenium.webdriver.support.ui import WebDriverWait
+
+    browser.get(view_file.as_uri())
+    WebDriverWait(browser, 60).until(ec.presence_of_element_located((By.CSS_SELECTOR, ".gl-container canvas")))
+    ready = "const g = document.querySelector('.js-plotly-plot'); return Boolean(g && g._fullLayout);"
+    WebDriverWait(browser, 60).until(lambda d: d.execute_script(ready))
+    before = _canvas_png(browser)
+    colours = len(np.unique(before.reshape(-1, 3), axis=0))
+    assert colours > 20, f"the 3-D canvas looks blank ({colours} colours)"
+    # click the middle of the slider's rail (Selenium's offsets are from the element's centre): the
+    # arms move to t ≈ T/2, where the closed path is farthest from its start
+    from selenium.webdriver.common.action_chains import ActionChains
+
+    rail = browser.find_element(By.CSS_SELECTOR, ".slider-rail-rect")
+    ActionChains(browser).move_to_element_with_offset(rail, 0, 0).click().perform()
+    WebDriverWait(browser, 30).until(lambda d: d.execute_script(
+        "return document.querySelector('.js-plotly-plot')._fullLayout.sliders[0].active") > 0)  # fmt: skip
+    browser.execute_script("return new Promise(r => setTimeout(r, 500));")
+    after = _canvas_png(browser)
+    changed = np.mean(np.any(np.abs(after - before) > 30, axis=2))
+    assert changed > 5e-4, f"moving the slider changed {changed:.4%} of the canvas"  # measured: ≈0.2 %
+    assert "t = " in browser.find_element(By.CSS_SELECTOR, ".slider-container").text
+    assert not _errors(browser), _errors(browser)
+
+
+def test_view_needs_a_run_folder(tmp_path, capsys):
+    assert main(["view", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "result.npz" in err[0]
+
+
+def test_viewer_embeds_its_library_once(view_file):
+    text = view_file.read_text(encoding="utf-8")
+    assert text.count("plotly.js v") <= 2  # the library's banner, once
+    assert "cdn.plot.ly" not in text.split("<script")[1][:200]  # no script loaded from the network
+    assert view_file.stat().st_size < 8_000_000
+    assert ndso.__version__
