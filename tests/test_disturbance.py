@@ -195,3 +195,4 @@ def test_an_experiment_file_declares_the_real_loop(tmp_path):
     with_lvi = text.replace("name: dual-newton", "name: lvi-pdnn")
     (tmp_path / "lvi.yaml").write_text(with_lvi, encoding="utf-8")
     assert main(["run", str(tmp_path / "lvi.yaml"), "--out", str(tmp_path / "b"), "--quiet"]) == 2
+

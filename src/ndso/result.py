@@ -181,3 +181,47 @@ class SimulationResult:
                     w.writerow([repr(float(v)) for v in row])
 
         atomic_write(path, write)
+
+    def joint_trajectories(self, joint_names: dict[str, Sequence[str]] | None = None) -> dict:
+        """The run as robot software reads it: one ``trajectory_msgs/JointTrajectory``-shaped dict per arm.
+
+        Per arm: ``joint_names`` (from ``joint_names[arm]``, else ``<arm>_joint<i>``) and
+        ``points``, each with ``positions`` [rad], ``velocities`` [rad/s], ``accelerations``
+        [rad/s²] and ``time_from_start`` {sec, nanosec} (prismatic joints in m, m/s, m/s²).
+        """
+        arms = []
+        t = self.series["t"]
+        sec = np.floor(t).astype(np.int64)
+        nsec = np.rint((t - sec) * 1e9).astype(np.int64)
+        carry = nsec >= 1_000_000_000
+        sec, nsec = sec + carry, np.where(carry, nsec - 1_000_000_000, nsec)
+        for name in self.arm_names:
+            s = self.arm_slice(name)
+            q, dq, ddq = self.series["q"][:, s], self.series["dq"][:, s], self.series["ddq"][:, s]
+            names = list(joint_names[name]) if joint_names and name in joint_names else [
+                f"{name}_joint{i + 1}" for i in range(q.shape[1])]  # fmt: skip
+            if len(names) != q.shape[1]:
+                raise ConfigError(f"arm {name!r} has {q.shape[1]} joints, {len(names)} joint names were given")
+            points = [
+                {"positions": q[i].tolist(), "velocities": dq[i].tolist(), "accelerations": ddq[i].tolist(),
+                 "time_from_start": {"sec": int(sec[i]), "nanosec": int(nsec[i])}}
+                for i in range(len(t))
+            ]  # fmt: skip
+            arms.append({"arm": name, "joint_names": names, "points": points})
+        return {"format": "trajectory_msgs/JointTrajectory", "arms": arms}
+
+    def to_joint_trajectory(self, path: str | os.PathLike, joint_names: dict[str, Sequence[str]] | None = None) -> None:
+        """Write :meth:`joint_trajectories` as JSON (``.json``) or YAML (``.yaml``/``.yml``), atomically."""
+        data = self.joint_trajectories(joint_names)
+        yaml_out = os.fspath(path).endswith((".yaml", ".yml"))
+
+        def write(tmp: str) -> None:
+            with open(tmp, "w", encoding="utf-8") as fh:
+                if yaml_out:
+                    import yaml
+
+                    yaml.safe_dump(data, fh, sort_keys=False)
+                else:
+                    json.dump(data, fh)
+
+        atomic_write(path, write)
