@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from collections.abc import Sequence
 
 import numpy as np
@@ -51,3 +52,39 @@ def non_negative(name: str, value: object) -> float:
     if not np.isfinite(v) or v < 0.0:
         raise ConfigError(f"{name} must be a non-negative finite number, got {v}")
     return v
+
+
+#: longest name that becomes a file or folder name (experiment ids, arm names, sweep names)
+MAX_NAME_CHARS = 100
+
+
+def file_name(what: str, value: object) -> str:
+    """Return ``value`` if it can be used as one file-name component, else raise :class:`ConfigError`.
+
+    One path component: a non-empty text of at most :data:`MAX_NAME_CHARS` characters, without
+    ``/`` or ``\\``, not ``.`` or ``..``, with no control characters and no leading or trailing
+    blank, so a file named after it always lands inside the output folder.
+    """
+    import unicodedata
+
+    if not isinstance(value, str) or not value:
+        raise ConfigError(f"{what} must be a non-empty name, got {value!r}")
+    shown = repr(value) if len(value) <= 60 else repr(value[:60]) + "…"
+    if len(value) > MAX_NAME_CHARS:
+        raise ConfigError(f"{what} {shown} is longer than {MAX_NAME_CHARS} characters")
+    if any(unicodedata.category(c) in ("Cc", "Cf", "Zl", "Zp") for c in value):
+        raise ConfigError(f"{what} {shown} holds a control character; it names files, so it must be plain text")
+    if "/" in value or "\\" in value:
+        raise ConfigError(f"{what} {shown} holds a path separator; it names files, so it must be one name")
+    if value in (".", "..") or value != value.strip():
+        raise ConfigError(f"{what} {shown} is not a usable file name (no '.', '..', leading or trailing blanks)")
+    return value
+
+
+def inside(folder: str | os.PathLike, *parts: str) -> str:
+    """The path ``folder/parts...``, refused (:class:`ConfigError`) unless it resolves inside ``folder``."""
+    base = os.path.realpath(folder)
+    target = os.path.realpath(os.path.join(base, *parts))
+    if os.path.commonpath([base, target]) != base or target == base and parts:
+        raise ConfigError(f"{os.path.join(*parts)!r} would be written outside the output folder {os.fspath(folder)!r}")
+    return target

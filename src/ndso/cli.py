@@ -8,7 +8,8 @@ import sys
 from pathlib import Path
 
 from . import __version__
-from .exceptions import NDSOError
+from ._validate import file_name, inside
+from .exceptions import ConfigError, NDSOError
 
 __all__ = ["main"]
 
@@ -91,17 +92,23 @@ def _cmd_run(args) -> int:
     suffix = ""
     if args.seed is not None or args.set:
         if args.seed is not None and args.seed < 0:
-            from .exceptions import ConfigError
-
             raise ConfigError(f"--seed must be >= 0, got {args.seed}")
         params = dict(parse_override(s) for s in args.set)
         exp = build_experiment(apply_params(exp.spec, params, args.seed))
         suffix = "".join(f"-{k}{v:g}" if isinstance(v, float) else f"-{k}{v}" for k, v in params.items())
         suffix += "" if args.seed is None else f"-seed{args.seed}"
+    if args.out is None:
+        file_name("the output folder's name (id and --set values)", exp.id + suffix)
     out = args.out or os.path.join("results", exp.id + suffix)
+    inside(out, exp.id)  # every file of the run lands in out/<id>/ or out/ itself
+    existed = os.path.exists(out)
     try:
         summary = reproduce(out, fmt=args.format, progress=ProgressLine(quiet=args.quiet), experiments=[exp])
-    except IntegrationError as exc:
+    except BaseException as exc:
+        if not existed and os.path.isdir(out) and not os.listdir(out):
+            os.rmdir(out)  # nothing partial: a folder made for results that never came goes again
+        if not isinstance(exc, IntegrationError):
+            raise
         oc = from_exception(exc).to_dict()
         Path(out).mkdir(parents=True, exist_ok=True)
         _write_json(Path(out) / "summary.json", {exp.id: {"title": exp.spec.get("title", ""), "outcome": oc}})
@@ -123,7 +130,6 @@ def _cmd_experiments(args) -> int:
 
 
 def _cmd_sweep(args) -> int:
-    from .exceptions import ConfigError
     from .report.reproduce import ProgressLine
     from .sweep import load_sweep, run_sweep, write_sweep_report
 
@@ -154,14 +160,14 @@ def _cmd_sweep(args) -> int:
 
 def _cmd_animate(args) -> int:
     from .config import load_experiment
-    from .exceptions import ConfigError
-    from .report.animate import animate
+    from .report.animate import animate, writable_file
     from .report.reproduce import ProgressLine
 
     exp = load_experiment(args.experiment)
     out = args.out or f"{exp.id}.gif"
     if os.path.splitext(out)[1].lower() not in (".gif", ".mp4"):
         raise ConfigError(f"animation file must end in .gif or .mp4, got {out!r}")
+    writable_file(out)  # before simulating: a missing or read-only folder is said at once
     progress = ProgressLine(quiet=args.quiet)
     res = exp.run(lambda f, t: progress(f"simulating {exp.id}", f))
     progress(f"simulating {exp.id}", 1.0, done=True)
@@ -171,6 +177,21 @@ def _cmd_animate(args) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run one command; every failure is one line on stderr and an exit code (see ``ndso.outcome``)."""
+    try:
+        return _main(argv)
+    except KeyboardInterrupt:  # Ctrl-C before a command started (while parsing, importing)
+        print("\nndso: interrupted; nothing was written", file=sys.stderr)
+        return 130
+
+
+def _os_error_line(exc: OSError) -> str:
+    reason = exc.strerror or (str(exc).splitlines()[0] if str(exc) else type(exc).__name__)
+    where = f": {os.fspath(exc.filename)!r}" if exc.filename is not None else ""
+    return f"ndso: error: {reason}{where}"
+
+
+def _main(argv: list[str] | None) -> int:
     args = _parser().parse_args(argv)
     handler = {
         "reproduce": _cmd_reproduce,
@@ -194,6 +215,9 @@ def main(argv: list[str] | None = None) -> int:
     except SweepInterrupted as exc:
         print(f"\nndso: {exc}", file=sys.stderr)
         return EXIT_INTERRUPTED
+    except OSError as exc:  # a file or folder that cannot be read or written: bad input, one line
+        print(_os_error_line(exc), file=sys.stderr)
+        return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         print("\nndso: interrupted; nothing partial was written (previous results are untouched)", file=sys.stderr)
         return EXIT_INTERRUPTED

@@ -8,6 +8,7 @@ from importlib import resources
 
 import numpy as np
 
+from .._validate import file_name
 from ..exceptions import ConfigError, NDSOError
 from ..limits import LIMIT_FIELDS, JointLimits
 from ..paths import MirroredPath, Path, ScaledPath, WaypointPath, circle, number_47, pentagram
@@ -26,7 +27,9 @@ from ..robot import (
 from ..robot.urdf import DEFAULT_ACCELERATION_LIMIT, UrdfArm, urdf_arms
 from ..scheme import SchemeSettings
 from ..simulation import Progress, SimulationOptions, simulate
+from ..solvers.registry import check_solver_options, solver_option_names
 from ..task import Task
+from ..timegrid import check_budget
 from .loader import load_yaml
 from .schema import validate_experiment
 
@@ -175,7 +178,28 @@ def build_experiment(spec: dict) -> Experiment:
         raise ConfigError(msg) from exc
 
 
+def _solver(spec: dict) -> tuple[str, dict]:
+    """The solver's name and options; an option it does not take (a seed included) is refused."""
+    solver_spec = dict(spec.get("solver", {}))
+    solver = solver_spec.pop("name", "lvi-pdnn")
+    try:
+        check_solver_options(solver, solver_spec)
+        if "seed" in spec:
+            if "seed" not in solver_option_names(solver):
+                check_solver_options(solver, {"seed": spec["seed"]})
+            solver_spec.setdefault("seed", spec["seed"])
+    except ConfigError as exc:
+        key = "seed" if "seed" in spec and "seed" not in solver_spec else "solver"
+        raise ConfigError(f"{_where(spec, key)}: {exc}") from None
+    return solver, solver_spec
+
+
 def _build(spec: dict) -> Experiment:
+    try:
+        file_name("id", spec.get("id"))
+    except ConfigError as exc:
+        raise ConfigError(f"{_where(spec, 'id')}: {exc}") from None
+    solver, solver_spec = _solver(spec)
     system, urdf_limits = _build_robot(spec)
     names = system.names
     keys = ("paths",) + tuple(k for k in ("initial_state", "limits") if isinstance(spec[k], dict))
@@ -220,10 +244,6 @@ def _build(spec: dict) -> Experiment:
         built[a] = _build_path(spec, a, f0[3 * k : 3 * k + 3], built)
     task = Task(system, built, limits, q0)
     settings = SchemeSettings(**spec.get("scheme", {}))
-    solver_spec = dict(spec.get("solver", {}))
-    solver = solver_spec.pop("name", "lvi-pdnn")
-    if "seed" in spec and solver == "lvi-pdnn-perturbed":
-        solver_spec.setdefault("seed", spec["seed"])
     simulation = dict(spec.get("simulation", {}))
     # how the network is integrated belongs to the network solvers; the file may say it under
     # `simulation:` (as the shipped experiments do); other solvers have no use for it
@@ -232,7 +252,7 @@ def _build(spec: dict) -> Experiment:
         for key, value in network.items():
             solver_spec.setdefault(key, value)
     options = SimulationOptions(**simulation)
-    check_before_running(task, options, spec)
+    check_before_running(task, options, spec, solver, solver_spec)
     return Experiment(spec, task, settings, solver, solver_spec, options)
 
 
@@ -246,13 +266,23 @@ def reach_bound(chain) -> tuple[np.ndarray, float]:
     limits, so it is necessary, not sufficient: a path inside it may still be out of reach.
     """
     dh = chain.dh
-    bound = float(np.sum(np.hypot(np.asarray(dh.a, dtype=float), np.asarray(dh.d, dtype=float))))
+    if hasattr(dh, "a"):
+        bound = float(np.sum(np.hypot(np.asarray(dh.a, dtype=float), np.asarray(dh.d, dtype=float))))
+    elif np.any(np.asarray(dh.kind) != 0):  # a prismatic joint: no bound from the model alone
+        bound = float("inf")
+    else:  # a JointModel (URDF): each constant transform moves the next origin by its translation's length
+        bound = float(np.sum(np.linalg.norm(dh.pre[:, :3, 3], axis=1)) + np.linalg.norm(dh.tip[:3, 3]))
     return np.asarray(chain.transform_base_to_world, dtype=float)[:3, 3].copy(), bound
 
 
-def check_before_running(task: Task, options: SimulationOptions, spec: dict | None = None) -> None:
+def check_before_running(task: Task, options: SimulationOptions, spec: dict | None = None,
+                         solver: str = "lvi-pdnn", solver_options: dict | None = None) -> None:  # fmt: skip
     """Refuse, before simulating, what cannot give a meaningful run (raises :class:`ConfigError`).
 
+    * a run beyond the budget of :mod:`ndso.timegrid`: more than ``MAX_SAMPLES`` recorded
+      samples (or path nodes, or control instants) or more than ``MAX_STEPS`` integration steps
+      (environment variables ``NDSO_MAX_SAMPLES``, ``NDSO_MAX_STEPS`` raise them), checked on
+      the numbers alone, before anything is allocated;
     * a path point farther from its arm's shoulder than :func:`reach_bound` (sampled at
       :data:`REACH_SAMPLES` instants);
     * a simulated ``duration`` shorter than the paths' duration: the paths would not close, and
@@ -261,6 +291,13 @@ def check_before_running(task: Task, options: SimulationOptions, spec: dict | No
     """
     spec = spec or {}
     T = task.duration if options.duration is None else options.duration
+    where = _where(spec, "simulation")
+    if solver.startswith("lvi-pdnn"):
+        defaults = {"network_dt": 2e-4, "path_node_dt": 1e-4, **(solver_options or {})}
+        check_budget(T, options.record_dt, float(defaults["network_dt"]), f"{where}: the run")
+        check_budget(T, float(defaults["path_node_dt"]), float(defaults["network_dt"]), f"{where}: the path table")
+    else:
+        check_budget(T, min(options.record_dt, options.control_dt), options.control_dt, f"{where}: the run")
     if T < task.duration - 1e-12:
         raise ConfigError(
             f"{_where(spec, 'simulation')}: simulation.duration {T:g} s is shorter than the paths' "

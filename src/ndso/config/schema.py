@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 from .._expr import number
+from .._validate import file_name
 from ..exceptions import ConfigError
 from ..limits import LIMIT_FIELDS
 from .loader import Located, located_error
@@ -175,10 +176,18 @@ def _path(node: Located, arm: str) -> dict:
     return out
 
 
+def _name(node: Located, what: str, value: object) -> str:
+    """A name that becomes a file name (id, arm): one path component (see ``ndso._validate.file_name``)."""
+    try:
+        return file_name(what, value)
+    except ConfigError as exc:
+        raise located_error(node, str(exc)) from None
+
+
 def _per_arm(node: Located, what: str, fn) -> dict:
     if not isinstance(node.value, dict) or not node.value:
         raise located_error(node, f"{what} must map arm names to values")
-    return {arm: fn(v, arm) for arm, v in node.value.items()}
+    return {_name(v, f"arm name in {what}", arm): fn(v, arm) for arm, v in node.value.items()}
 
 
 def _robot(node: Located, lines: dict) -> str | dict:
@@ -226,6 +235,7 @@ def _robot(node: Located, lines: dict) -> str | dict:
     spec = URDF_ARM_KEYS if form == "urdf" else ARM_KEYS
     out["arms"] = {}
     for name, v in arms.value.items():
+        _name(v, "arm name in robot.arms", name)
         lines[f"robot.arms.{name}"] = v.line
         what = f"robot.arms.{name}"
         if v.value is None:
@@ -250,6 +260,7 @@ def validate_experiment(root: Located) -> dict:
     for k in ("id", "title", "paper", "description", "compare_with"):
         if k in top:
             out[k] = _scalar(top[k], "str", k)
+    out["id"] = _name(top["id"], "id", out["id"])
     out["robot"] = _robot(top["robot"], lines)
     is_urdf = isinstance(out["robot"], dict) and out["robot"]["form"] == "urdf"
     if "limits" not in top and not is_urdf:

@@ -17,7 +17,19 @@ from ..exceptions import ConfigError  # noqa: E402
 from ..result import SimulationResult, atomic_write  # noqa: E402
 from .figures import ARM_COLOURS, _equal_box  # noqa: E402
 
-__all__ = ["animate"]
+__all__ = ["animate", "writable_file"]
+
+
+def writable_file(out: str | os.PathLike) -> None:
+    """Refuse (:class:`ConfigError`) a file that cannot be written: missing or read-only folder, a folder itself."""
+    out = os.fspath(out)
+    folder = os.path.dirname(os.path.abspath(out))
+    if os.path.isdir(out):
+        raise ConfigError(f"{out!r} is a folder; give a file name ending in .gif or .mp4")
+    if not os.path.isdir(folder):
+        raise ConfigError(f"cannot write {out!r}: no folder {folder!r}")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise ConfigError(f"cannot write {out!r}: the folder {folder!r} is not writable")
 
 
 def animate(exp: Experiment, res: SimulationResult, out: str, frames: int = 80, fps: int = 20) -> str:
@@ -67,6 +79,11 @@ def animate(exp: Experiment, res: SimulationResult, out: str, frames: int = 80, 
     def write(tmp: str) -> None:
         anim.save(tmp, writer=writer)
 
-    atomic_write(out, write)
-    plt.close(fig)
+    writable_file(out)
+    try:
+        atomic_write(out, write)
+    except OSError as exc:
+        raise ConfigError(f"cannot write {out!r}: {exc.strerror or exc}") from exc
+    finally:
+        plt.close(fig)
     return out

@@ -1,6 +1,8 @@
-"""Solvers chosen by name."""
+"""Solvers chosen by name, with their options checked against what each solver takes."""
 
 from __future__ import annotations
+
+import inspect
 
 import qpsolvers
 
@@ -11,7 +13,7 @@ from .exact import ExactQPSolver
 from .lvi_pdnn import LVIPDNNSolver, PerturbedLVIPDNNSolver
 from .pinv import PseudoInverseSolver
 
-__all__ = ["get_solver", "available_solvers"]
+__all__ = ["get_solver", "available_solvers", "solver_option_names", "check_solver_options", "RANDOM_SOLVERS"]
 
 _NAMED = {
     "lvi-pdnn": LVIPDNNSolver,
@@ -20,6 +22,8 @@ _NAMED = {
     "exact": ExactQPSolver,
     "dual-newton": DualNewtonSolver,
 }
+#: the solvers that draw random numbers (and so take a ``seed``)
+RANDOM_SOLVERS = ("lvi-pdnn-perturbed",)
 
 
 def available_solvers() -> list[str]:
@@ -27,24 +31,77 @@ def available_solvers() -> list[str]:
     return list(_NAMED) + [f"exact:{b}" for b in sorted(qpsolvers.available_solvers)]
 
 
+def _class(name: object) -> type[Solver]:
+    if not isinstance(name, str):
+        raise ConfigError(f"solver must be a name, got {name!r}; available: {', '.join(available_solvers())}")
+    if name.startswith("exact:"):
+        return ExactQPSolver
+    if name not in _NAMED:
+        raise ConfigError(f"unknown solver {name!r}; available: {', '.join(available_solvers())}")
+    return _NAMED[name]
+
+
+def _init_params(cls: type) -> list[str]:
+    """Keyword parameters of ``cls.__init__``, following ``**kwargs`` passed on to the parent class."""
+    names: list[str] = []
+    for klass in cls.__mro__:
+        init = klass.__dict__.get("__init__")
+        if init is None:
+            continue
+        params = list(inspect.signature(init).parameters.values())[1:]
+        names += [p.name for p in params if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY) and p.name not in names]
+        if not any(p.kind is p.VAR_KEYWORD for p in params):
+            break
+    return names
+
+
+def solver_option_names(name: str) -> list[str]:
+    """The options solver ``name`` takes (``exact:<backend>`` names its backend, so takes no ``backend``)."""
+    names = _init_params(_class(name))
+    if name.startswith("exact:"):
+        names = [n for n in names if n != "backend"]
+    return names
+
+
+def check_solver_options(name: str, options: dict) -> None:
+    """Refuse (:class:`ConfigError`) an option that solver ``name`` does not take, listing those it takes."""
+    valid = solver_option_names(name)
+    backend = name.split(":", 1)[1] if name.startswith("exact:") else options.get("backend")
+    if backend is not None and backend not in qpsolvers.available_solvers:
+        raise ConfigError(
+            f"unknown qpsolvers backend {backend!r}; installed: {', '.join(sorted(qpsolvers.available_solvers))}"
+        )
+    for key in options:
+        if key in valid:
+            continue
+        listed = ", ".join(valid) or "none"
+        if key == "seed":
+            raise ConfigError(
+                f"solver {name!r} has no randomness, so it takes no seed (only {', '.join(RANDOM_SOLVERS)} does); "
+                f"its options: {listed}"
+            )
+        raise ConfigError(f"solver {name!r} takes no option {key!r}; its options: {listed}")
+
+
 def get_solver(name: str | Solver, **options: object) -> Solver:
     """A solver by name, with its options.
 
     ``lvi-pdnn`` (default of the paper), ``lvi-pdnn-perturbed``, ``pinv``, ``exact`` (DAQP),
     ``exact:<backend>`` for any installed qpsolvers backend, or ``dual-newton`` (compiled, exact,
-    for W diagonal; falls back to DAQP).
+    for W diagonal; falls back to DAQP). An option the solver does not take is refused with the
+    list of those it takes (see :func:`solver_option_names`).
     """
     if isinstance(name, Solver):
         if options:
             raise ConfigError("options cannot be given together with a solver instance")
         return name
-    if not isinstance(name, str):
-        raise ConfigError(f"solver must be a name, got {name!r}; available: {', '.join(available_solvers())}")
-    if name.startswith("exact:"):
-        return ExactQPSolver(backend=name.split(":", 1)[1], **options)  # type: ignore[arg-type]
-    if name not in _NAMED:
-        raise ConfigError(f"unknown solver {name!r}; available: {', '.join(available_solvers())}")
+    cls = _class(name)
+    check_solver_options(name, options)  # type: ignore[arg-type]
+    if name.startswith("exact:"):  # type: ignore[union-attr]
+        options = {"backend": name.split(":", 1)[1], **options}  # type: ignore[union-attr]
     try:
-        return _NAMED[name](**options)  # type: ignore[arg-type]
-    except TypeError as exc:
+        return cls(**options)  # type: ignore[arg-type]
+    except (TypeError, ValueError, OverflowError) as exc:
+        if isinstance(exc, ConfigError):
+            raise
         raise ConfigError(f"bad options for solver {name!r}: {exc}") from exc

@@ -6,11 +6,13 @@ import copy
 import hashlib
 import itertools
 import json
+import math
 import os
 from dataclasses import dataclass
 
 import numpy as np
 
+from .._validate import file_name
 from ..config.build import shipped_path
 from ..config.loader import Located, load_yaml, located_error
 from ..config.schema import validate_experiment
@@ -26,6 +28,8 @@ PARAMS = {
     "path_scale": ("path", float), "duration": ("path", float),
 }  # fmt: skip
 SWEEP_KEYS = ("sweep", "base", "description", "seeds", "grid", "random")
+#: most runs one sweep file may describe (grid × random sample × seeds), checked before listing them
+MAX_RUNS = 1_000_000
 
 
 @dataclass(frozen=True)
@@ -80,6 +84,10 @@ def load_sweep(path: str | os.PathLike) -> SweepSpec:
     for k in ("sweep", "base"):
         if k not in top or not isinstance(top[k].value, str):
             raise located_error(root, f"the sweep needs {k!r} (a name)")
+    try:
+        file_name("the sweep's name", top["sweep"].value)
+    except ConfigError as exc:
+        raise located_error(top["sweep"], str(exc)) from None
     base_ref = top["base"].value
     candidate = os.path.join(os.path.dirname(os.fspath(path)), base_ref)
     try:
@@ -95,6 +103,8 @@ def load_sweep(path: str | os.PathLike) -> SweepSpec:
         start, count = sd.get("start", Located(0, "", 0)).value, sd["count"].value
         if not all(isinstance(v, int) and not isinstance(v, bool) and v >= 0 for v in (start, count)) or count < 1:
             raise located_error(top["seeds"], "seeds.start must be >= 0 and seeds.count >= 1 (integers)")
+        if count > MAX_RUNS:
+            raise located_error(top["seeds"], f"seeds.count {count} is above the ceiling of {MAX_RUNS:,} runs")
         seeds = list(range(start, start + count))
     combos: list[dict] = [{}]
     if "grid" in top:
@@ -107,6 +117,8 @@ def load_sweep(path: str | os.PathLike) -> SweepSpec:
         for n in names:
             _check_param(g.value[n], n, "grid")
         lists = [_values(g.value[n], n) for n in names]
+        if math.prod(len(v) for v in lists) * len(seeds) > MAX_RUNS:
+            raise located_error(g, f"the grid gives more than the ceiling of {MAX_RUNS:,} runs")
         combos = [dict(zip(names, vals, strict=True)) for vals in itertools.product(*lists)]
     if "random" in top:
         r = top["random"]
@@ -115,6 +127,8 @@ def load_sweep(path: str | os.PathLike) -> SweepSpec:
         count = r.value["count"].value
         if not isinstance(count, int) or isinstance(count, bool) or count < 1:
             raise located_error(r.value["count"], "random.count must be a positive integer")
+        if count * len(combos) * len(seeds) > MAX_RUNS:
+            raise located_error(r.value["count"], f"the sweep gives more than the ceiling of {MAX_RUNS:,} runs")
         rng = np.random.default_rng(r.value["seed"].value if "seed" in r.value else 0)
         ranges = {}
         for n, node in r.value["params"].value.items():
@@ -128,9 +142,29 @@ def load_sweep(path: str | os.PathLike) -> SweepSpec:
     if "grid" not in top and "random" not in top and "seeds" not in top:
         raise located_error(root, "the sweep varies nothing: give seeds, a grid or a random sample")
     runs = tuple((c, s) for c in combos for s in seeds)
+    _check_solvers(top, base, runs)
     h = hashlib.sha256(json.dumps({"base": _plain(base), "runs": runs}, sort_keys=True).encode()).hexdigest()[:16]
     ref = os.path.abspath(candidate) if os.path.exists(candidate) else base_ref
     return SweepSpec(top["sweep"].value, base, runs, h, os.fspath(path), ref)
+
+
+def _check_solvers(top: dict, base: dict, runs) -> None:
+    """Every solver the sweep uses exists; seeds go only to a solver that draws random numbers."""
+    from ..solvers.registry import solver_option_names
+
+    base_solver = base.get("solver", {}).get("name", "lvi-pdnn")
+    for params, seed in runs:
+        name = params.get("solver", base_solver)
+        node = top["grid"] if "solver" in params and "grid" in top else top.get("seeds", top["base"])
+        try:
+            takes = solver_option_names(name)
+        except ConfigError as exc:
+            raise located_error(node, str(exc)) from None
+        if seed is not None and "seed" not in takes:
+            raise located_error(
+                top["seeds"], f"seeds vary the random draw of a solver, but the runs use solver {name!r}, which "
+                "has no randomness; sweep a grid instead, or use lvi-pdnn-perturbed",
+            )
 
 
 def parse_override(text: str) -> tuple[str, object]:
@@ -165,6 +199,18 @@ def _plain(spec: dict) -> dict:
     return {k: v for k, v in spec.items() if not k.startswith("_")}
 
 
+def _drop_foreign_options(spec: dict, solver: str, params: dict, seed: int | None) -> None:
+    """A swept solver replaces the base's: the base's options the new solver does not take go
+    (an option the sweep itself sets stays, and is refused by the build if it does not fit)."""
+    from ..solvers.registry import solver_option_names
+
+    takes = solver_option_names(solver)
+    for key in [k for k in spec["solver"] if k != "name" and k not in takes and k not in params]:
+        del spec["solver"][key]
+    if "seed" in spec and "seed" not in takes and seed is None:
+        del spec["seed"]
+
+
 def apply_params(base: dict, params: dict, seed: int | None) -> dict:
     """The base experiment document with the run's parameters and seed applied."""
     spec = copy.deepcopy(base)
@@ -177,6 +223,7 @@ def apply_params(base: dict, params: dict, seed: int | None) -> dict:
             spec["scheme"][name] = value
         elif name == "solver":
             spec["solver"]["name"] = value
+            _drop_foreign_options(spec, value, params, seed)
         elif where == "solver":
             spec["solver"][name] = value
         elif name == "path_scale":
