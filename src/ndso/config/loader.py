@@ -109,6 +109,8 @@ def _convert(node: yaml.Node, budget: _Budget, depth: int = 0) -> Located:
     if depth > MAX_DEPTH:
         raise ConfigError(f"{file}:{line}: nested deeper than {MAX_DEPTH} levels (through aliases)")
     if isinstance(node, yaml.MappingNode | yaml.SequenceNode):
+        if node.tag not in ("tag:yaml.org,2002:seq", "tag:yaml.org,2002:map"):
+            raise ConfigError(f"{file}:{line}: cannot read value tagged {node.tag[:60]!r}")
         if id(node) in budget.active:
             raise ConfigError(f"{file}:{line}: an alias refers to a value that contains it")
         budget.active.add(id(node))
@@ -163,9 +165,10 @@ def load_yaml(path: str | os.PathLike | None = None, text: str | None = None, na
     file = name or (os.fspath(path) if path is not None else "<text>")
     if len(text) > MAX_FILE_BYTES:
         raise ConfigError(f"{file}: larger than {MAX_FILE_BYTES} characters; an experiment file is a few KB")
-    loader = BoundedLoader(text)
-    loader.file = file
+    loader = None
     try:
+        loader = BoundedLoader(text)
+        loader.file = file
         node = loader.get_single_node()
     except ConfigError:
         raise
@@ -177,7 +180,8 @@ def load_yaml(path: str | os.PathLike | None = None, text: str | None = None, na
     except Exception as exc:  # PyYAML raises a few non-YAMLError types on hostile input
         raise ConfigError(f"{file}: malformed YAML ({type(exc).__name__})") from exc
     finally:
-        loader.dispose()
+        if loader is not None:
+            loader.dispose()
     if node is None:
         raise ConfigError(f"{file}: the file is empty")
     return _convert(node, _Budget(file))

@@ -1,0 +1,200 @@
+"""Hostile or careless input: each class refused with one line, exit 2 (or 130), no traceback,
+nothing outside --out and no partial result folder."""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+
+import pytest
+
+import ndso.report.reproduce  # noqa: F401 - imported once here, so the timings below measure the checks
+import ndso.sweep  # noqa: F401
+from ndso.cli import main
+from ndso.config import load_experiment, load_yaml
+from ndso.exceptions import ConfigError
+from ndso.solvers.registry import get_solver
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+SQUARE = open(os.path.join(ROOT, "examples", "my_square.yaml"), encoding="utf-8").read()
+load_experiment(os.path.join(ROOT, "examples", "my_square.yaml"))  # the one-off loading of compiled kernels
+
+
+def one_line(capsys) -> str:
+    err = capsys.readouterr().err.strip("\n")
+    assert err.count("\n") == 0 and "Traceback" not in err, err
+    return err
+
+
+def refused(tmp_path, capsys, text: str, *extra: str) -> str:
+    f = tmp_path / "bad.yaml"
+    f.write_text(text, encoding="utf-8")
+    out = tmp_path / "out"
+    assert main(["run", str(f), "--out", str(out), "--quiet", *extra]) == 2
+    assert not out.exists()  # nothing partial
+    return one_line(capsys)
+
+
+LAUGHS = "a: &a [x, x, x, x, x, x, x, x, x]\n" + "".join(
+    f"{c}: &{c} [{', '.join(['*' + p] * 9)}]\n" for p, c in zip("abcdefgh", "bcdefghi", strict=True)
+)
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        (LAUGHS, "values once aliases are expanded"),
+        ("id: &a [*a]\n", "an alias refers to a value that contains it"),
+        ("id: " + "[" * 3000 + "]" * 3000 + "\n", "nested deeper than 32 levels"),
+        ("id: " + "9" * 400 + "\n", "has more than 64 characters"),
+        ("id: " + "9" * 30 + "\n", "out of range"),
+        ("id: !!python/object/apply:os.system [echo]\n", "cannot read value"),
+    ],
+    ids=["alias-bomb", "self-alias", "deep-nesting", "huge-int-text", "huge-int", "python-tag"],
+)
+def test_bad_yaml_is_bounded_with_file_and_line(tmp_path, capsys, text, message):
+    t0 = time.perf_counter()
+    err = refused(tmp_path, capsys, text)
+    assert time.perf_counter() - t0 < 2.0
+    assert message in err and "bad.yaml:" in err
+
+
+@pytest.mark.parametrize(
+    "expr, message",
+    [("(" * 150 + "1" + ")" * 150, "longer than 200"), ("-" * 100 + "pi", "nests deeper"),
+     ("1" + "*1" * 40, "nests deeper"), ("9" * 40, "out of range"), ("1/0", "divides by zero")],
+)  # fmt: skip
+def test_bad_expressions_are_config_errors(tmp_path, capsys, expr, message):
+    state = f"initial_state: {{L: ['{expr}', 0, 0, 0, 0, 0, 0], R: [0, 0, 0, 0, 0, 0, 0]}}"
+    text = SQUARE.replace("initial_state: s4.1", state)
+    err = refused(tmp_path, capsys, text)
+    assert message in err and "bad.yaml:" in err
+
+
+def test_budget_refuses_a_huge_run_in_under_a_second(tmp_path, capsys):
+    text = SQUARE.replace("duration: 2.0, record_dt", "duration: 1.0e12, record_dt")
+    t0 = time.perf_counter()
+    err = refused(tmp_path, capsys, text)
+    assert time.perf_counter() - t0 < 1.0
+    assert "above the ceiling of 1,000,000" in err and "NDSO_MAX_SAMPLES" in err
+    from ndso.timegrid import time_grid
+
+    with pytest.raises(ConfigError, match="NDSO_MAX_STEPS"):
+        time_grid(1e6, 1e-6, 10.0)  # the Python API's guard: 1e12 steps
+
+
+@pytest.mark.parametrize("ident", ["/tmp/evil", "../../evil", "..", "a\x00b", "a\\b", ""])
+def test_ids_that_are_not_one_file_name_are_refused(tmp_path, capsys, ident):
+    text = SQUARE.replace("id: my-square", f"id: {ident!r}".replace("'", '"').replace("\\x00", "\\0"))
+    err = refused(tmp_path, capsys, text)
+    assert "id" in err
+    assert sorted(os.listdir(tmp_path)) == ["bad.yaml"]
+
+
+def test_arm_names_and_sweep_names_are_file_names(tmp_path, capsys):
+    text = SQUARE.replace("  L: {waypoints", '  "../L": {waypoints')
+    assert "arm name" in refused(tmp_path, capsys, text)
+    f = tmp_path / "s.yaml"
+    f.write_text('sweep: "../../x"\nbase: "4.2"\ngrid: {alpha: [4]}\n')
+    assert main(["sweep", str(f), "--quiet"]) == 2
+    assert "path separator" in one_line(capsys)
+    assert main(["run", "4.2", "--set", "solver=../../x", "--quiet"]) == 2
+    one_line(capsys)
+
+
+@pytest.mark.parametrize(
+    "solver, message",
+    [("{name: exact, gamma: 1.0e5}", "solver 'exact' takes no option 'gamma'; its options: backend, infeasible_tol"),
+     ("{name: 'exact:osqp'}", "unknown qpsolvers backend 'osqp'"),
+     ("{name: 'exact:daqp', gamma: 1.0}", "solver 'exact:daqp' takes no option 'gamma'; its options: infeasible_tol"),
+     ("{name: pinv, seed: 3}", "has no randomness")],
+)  # fmt: skip
+def test_solver_options_are_checked_per_solver(tmp_path, capsys, solver, message):
+    text = SQUARE.replace("solver: {name: lvi-pdnn, gamma: 1.0e5}", f"solver: {solver}")
+    err = refused(tmp_path, capsys, text)
+    assert message in err and "bad.yaml:13" in err
+
+
+def test_a_seed_needs_a_solver_with_randomness(tmp_path, capsys):
+    assert "has no randomness" in refused(tmp_path, capsys, SQUARE + "seed: 3\n")
+    assert main(["run", "4.2", "--seed", "3", "--out", str(tmp_path / "o"), "--quiet"]) == 2
+    assert "has no randomness" in one_line(capsys)
+    f = tmp_path / "s.yaml"
+    f.write_text('sweep: s\nbase: "4.2"\nseeds: {count: 2}\n')
+    assert main(["sweep", str(f), "--quiet", "--out", str(tmp_path / "sw")]) == 2
+    assert "no randomness" in one_line(capsys) and not (tmp_path / "sw").exists()
+    with pytest.raises(ConfigError, match="takes no option 'gamma'"):
+        get_solver("exact", gamma=1e5)
+
+
+def test_the_readme_solver_line_works_by_changing_the_name_only():
+    from ndso.sweep import apply_params
+
+    readme = open(os.path.join(ROOT, "README.md"), encoding="utf-8").read()
+    line = next(t for t in readme.splitlines() if t.startswith("solver: {name: lvi-pdnn"))
+    for name in ("exact", "pinv", "dual-newton", "lvi-pdnn-perturbed"):
+        text = SQUARE.replace("solver: {name: lvi-pdnn, gamma: 1.0e5}", line.replace("lvi-pdnn", name, 1))
+        load_yaml(text=text)
+    base = load_experiment("4.5").spec  # gamma and seed belong to the perturbed network
+    from ndso.config import build_experiment
+
+    for name in ("exact", "pinv", "lvi-pdnn"):
+        assert build_experiment(apply_params(base, {"solver": name}, None)).solver == name
+
+
+def test_io_errors_are_one_line_with_exit_2(tmp_path, capsys):
+    assert main(["animate", "4.2", "--out", str(tmp_path / "missing" / "a.gif"), "--quiet"]) == 2
+    assert "no folder" in one_line(capsys)
+    assert main(["animate", "4.2", "--out", str(tmp_path), "--quiet"]) == 2
+    one_line(capsys)
+    assert main(["sweep", "--report", str(tmp_path / "none")]) == 2
+    one_line(capsys)
+    assert main(["run", str(tmp_path / "nofile.yaml")]) == 2
+    one_line(capsys)
+    (tmp_path / "d.yaml").mkdir()
+    assert main(["run", str(tmp_path / "d.yaml")]) == 2
+    one_line(capsys)
+    if os.geteuid() != 0:  # root writes into read-only folders
+        ro = tmp_path / "ro"
+        ro.mkdir(mode=0o500)
+        assert main(["animate", "4.2", "--out", str(ro / "a.gif"), "--quiet"]) == 2
+        assert "not writable" in one_line(capsys)
+
+
+@pytest.mark.parametrize("command", ["run", "reproduce", "animate", "sweep", "report", "experiments"])
+def test_ctrl_c_in_every_command_is_one_line_and_130(tmp_path, capsys, monkeypatch, command):
+    import ndso.config
+    import ndso.report.reproduce
+    import ndso.sweep
+
+    def interrupt(*a, **k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(ndso.report.reproduce, "reproduce", interrupt)
+    monkeypatch.setattr(ndso.sweep, "run_sweep", interrupt)
+    monkeypatch.setattr(ndso.sweep, "write_sweep_report", interrupt)
+    monkeypatch.setattr(ndso.config, "load_experiment", interrupt)
+    out = tmp_path / "out"
+    f = tmp_path / "s.yaml"
+    f.write_text('sweep: s\nbase: "4.5"\nseeds: {count: 2}\n')
+    argv = {"run": ["run", "4.2", "--out", str(out)], "reproduce": ["reproduce", "--out", str(out)],
+            "animate": ["animate", "4.2", "--out", str(tmp_path / "a.gif")],
+            "sweep": ["sweep", str(f), "--out", str(out)],
+            "report": ["sweep", "--report", str(out)], "experiments": ["experiments"]}[command]  # fmt: skip
+    if command == "run":
+        monkeypatch.setattr(ndso.config, "load_experiment", load_experiment)
+    assert main(argv) == 130
+    assert "interrupted" in one_line(capsys)
+    assert not out.exists() and not (tmp_path / "a.gif").exists()
+
+
+def test_short_fuzz_of_the_shipped_files():
+    sys.path.insert(0, os.path.join(ROOT, "benchmarks"))
+    try:
+        import fuzz_configs
+    finally:
+        sys.path.pop(0)
+    stats = fuzz_configs.fuzz(200, seed=1, timeout=10.0)
+    assert stats["cases"] == 200 and stats["failures"] == 0, stats["examples"]
+    assert stats["refused"] > 100
