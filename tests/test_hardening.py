@@ -80,8 +80,8 @@ def test_budget_refuses_a_huge_run_in_under_a_second(tmp_path, capsys):
     assert "above the ceiling of 1,000,000" in err and "NDSO_MAX_SAMPLES" in err
     from ndso.timegrid import time_grid
 
-    with pytest.raises(ConfigError, match="NDSO_MAX_STEPS"):
-        time_grid(1e6, 1e-6, 10.0)  # the Python API's guard: 1e12 steps
+    with pytest.raises(ConfigError, match="NDSO_MAX_SAMPLES"):
+        time_grid(1e7, 1e-3, 1e-3)  # the Python API guard: 1e10 samples
 
 
 @pytest.mark.parametrize("ident", ["/tmp/evil", "../../evil", "..", "a\x00b", "a\\b", ""])

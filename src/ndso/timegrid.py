@@ -51,7 +51,7 @@ def step_ceiling() -> int:
     return _ceiling("NDSO_MAX_STEPS", MAX_STEPS)
 
 
-def check_budget(T: float, record_dt: float, step_dt: float, what: str = "the run") -> None:
+def check_budget(T: float, record_dt: float, step_dt: float, what: str = "the run", steps: bool = True) -> None:
     """Refuse (:class:`ConfigError`) a run over T [s] that would record more than
     :func:`sample_ceiling` samples or integrate more than :func:`step_ceiling` steps."""
     try:
@@ -61,16 +61,17 @@ def check_budget(T: float, record_dt: float, step_dt: float, what: str = "the ru
     for name, v in (("duration", T), ("record_dt", record_dt), ("step", step_dt)):
         if not (math.isfinite(v) and v > 0):
             raise ConfigError(f"{what}: {name} must be a positive finite number, got {v!r}")
-    samples, steps = T / record_dt, T / step_dt
+    check_steps = steps
+    samples, n_steps = T / record_dt, T / step_dt
     if samples > sample_ceiling():
         raise ConfigError(
             f"{what} would record {samples:.3g} samples ({T:g} s every {record_dt:g} s), above the ceiling "
             f"of {sample_ceiling():,}: raise simulation.record_dt, shorten simulation.duration, or set "
             "NDSO_MAX_SAMPLES"
         )
-    if steps > step_ceiling():
+    if check_steps and n_steps > step_ceiling():
         raise ConfigError(
-            f"{what} would integrate {steps:.3g} steps ({T:g} s at {step_dt:g} s), above the ceiling of "
+            f"{what} would integrate {n_steps:.3g} steps ({T:g} s at {step_dt:g} s), above the ceiling of "
             f"{step_ceiling():,}: lengthen the step, shorten simulation.duration, or set NDSO_MAX_STEPS"
         )
 
@@ -103,9 +104,10 @@ def time_grid(T: float, dt: float, record_dt: float) -> TimeGrid:
 
     Exactly the grid asked for when T is a whole multiple of record_dt and record_dt of dt;
     otherwise adjusted as the module says (the step only shrinks, so accuracy never suffers).
-    Refuses, before any allocation, a grid beyond :data:`MAX_SAMPLES` or :data:`MAX_STEPS`.
+    Refuses, before any allocation, a grid that records more than :data:`MAX_SAMPLES` samples
+    (the steps, which allocate nothing, are budgeted by ``ndso.config.check_before_running``).
     """
-    check_budget(T, record_dt, dt)
+    check_budget(T, record_dt, dt, "the time grid", steps=False)
     n_steps, rec_every = _whole(T, dt), _whole(record_dt, dt)
     if n_steps is not None and rec_every is not None and n_steps % rec_every == 0:
         return TimeGrid(n_steps, rec_every, n_steps // rec_every + 1, dt)

@@ -77,10 +77,10 @@ def check_solver_options(name: str, options: dict) -> None:
         listed = ", ".join(valid) or "none"
         if key == "seed":
             raise ConfigError(
-                f"solver {name!r} has no randomness, so it takes no seed (only {', '.join(RANDOM_SOLVERS)} does); "
-                f"its options: {listed}"
+                f"bad options: solver {name!r} has no randomness, so it takes no seed (only "
+                f"{', '.join(RANDOM_SOLVERS)} does); its options: {listed}"
             )
-        raise ConfigError(f"solver {name!r} takes no option {key!r}; its options: {listed}")
+        raise ConfigError(f"bad options: solver {name!r} takes no option {key!r}; its options: {listed}")
 
 
 def get_solver(name: str | Solver, **options: object) -> Solver:
