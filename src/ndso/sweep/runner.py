@@ -16,7 +16,10 @@ from ..outcome import classify, from_exception
 from .spec import SweepSpec, apply_params
 from .store import RowStore
 
-__all__ = ["run_one", "run_sweep", "SweepInterrupted"]
+__all__ = ["run_one", "run_sweep", "SweepInterrupted", "MAX_RESUBMITS"]
+
+#: how many times a run the cluster lost (its worker killed, its future cancelled) is submitted again
+MAX_RESUBMITS = 3
 
 
 class SweepInterrupted(KeyboardInterrupt):
@@ -131,11 +134,32 @@ def run_sweep(spec: SweepSpec, out: str, scheduler: str | None = None, workers: 
         client = cluster = None
         try:
             client, cluster = _client(scheduler, workers, timeout_s)
-            base = client.scatter(spec.base, broadcast=True)
-            futures = [client.submit(run_one, base, rid, p, s, key=f"ndso-{spec.hash}-{rid}", pure=False)
-                       for rid, p, s in todo]  # fmt: skip
-            for fut in as_completed(futures):
-                row = fut.result()
+            # the base document goes with each task (a few KB), not scattered: data scattered to a
+            # worker that dies cannot be recomputed, and its dependents would be cancelled
+            args = {rid: (spec.base, rid, p, s) for rid, p, s in todo}
+            attempts = dict.fromkeys(args, 0)
+
+            def submit(rid: str):
+                key = f"ndso-{spec.hash}-{rid}" + (f"-retry{attempts[rid]}" if attempts[rid] else "")
+                fut = client.submit(run_one, *args[rid], key=key, pure=False)
+                owner[fut.key] = rid
+                return fut
+
+            owner: dict[str, str] = {}
+            pending = as_completed([submit(rid) for rid in args])
+            for fut in pending:
+                try:
+                    row = fut.result()
+                except Exception as exc:  # the cluster lost the task (a killed worker): run it again
+                    rid = owner[fut.key]
+                    attempts[rid] += 1
+                    if attempts[rid] > MAX_RESUBMITS:
+                        raise ConfigError(
+                            f"the cluster lost run {rid} {attempts[rid]} times ({type(exc).__name__}); "
+                            "rows stored so far are kept: the same command resumes"
+                        ) from exc
+                    pending.add(submit(rid))
+                    continue
                 store.add(row, invocation)
                 stats["computed"] += 1
                 stats["errors"] += row["status"] != "ok"
