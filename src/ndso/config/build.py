@@ -10,7 +10,7 @@ import numpy as np
 
 from ..exceptions import ConfigError, NDSOError
 from ..limits import LIMIT_FIELDS, JointLimits
-from ..paths import MirroredPath, Path, ScaledPath, WaypointPath, circle, number_47, pentagram
+from ..paths import MirroredPath, Path, RepeatedPath, ScaledPath, WaypointPath, circle, number_47, pentagram
 from ..result import SimulationResult
 from ..robot import (
     ROBOTS,
@@ -131,6 +131,14 @@ def _arm_limits(spec: dict, chain: SerialChain, urdf: dict | None) -> JointLimit
 
 
 def _build_path(spec: dict, arm: str, start: np.ndarray, built: dict[str, Path]) -> Path:
+    path = _build_base_path(spec, arm, start, built)
+    p = spec["paths"][arm]
+    if "repeat" in p or "settle" in p:  # a derived path (mirror_of, scaled_from) inherits its base's cycles
+        return RepeatedPath(path, p.get("repeat", 1), p.get("settle", 0.0))
+    return path
+
+
+def _build_base_path(spec: dict, arm: str, start: np.ndarray, built: dict[str, Path]) -> Path:
     p = spec["paths"][arm]
     axes = {k: p[k] for k in ("u_axis", "v_axis") if k in p}
     if "shape" in p:

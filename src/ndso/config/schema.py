@@ -70,6 +70,8 @@ PATH_SHAPES = {
     "number47": {"height": "pos", "duration": "pos", "u_axis": "vec3", "v_axis": "vec3"},
     "circle": {"radius": "pos", "duration": "pos", "u_axis": "vec3", "v_axis": "vec3"},
 }
+#: keys of a shape or waypoint path that repeat it: ``repeat`` cycles in a row, then ``settle`` [s] at rest
+PATH_REPEAT_KEYS = {"repeat": "posint", "settle": "nonneg"}
 PATH_FORMS = {
     "shape": None,  # plus the shape's own keys
     "waypoints": {"waypoints": "points", "duration": "pos", "durations": "posvec", "close": "bool"},
@@ -167,9 +169,10 @@ def _path(node: Located, arm: str) -> dict:
             raise located_error(
                 node.value["shape"], f"unknown shape {shape!r} in {what}; valid: {', '.join(PATH_SHAPES)}"
             )
-        spec = {"shape": "str", **PATH_SHAPES[shape]}
+        spec = {"shape": "str", **PATH_SHAPES[shape], **PATH_REPEAT_KEYS}
         return _typed_mapping(node, spec, what)
-    out = _typed_mapping(node, PATH_FORMS[form], what)  # type: ignore[arg-type]
+    allowed = {**PATH_FORMS[form], **PATH_REPEAT_KEYS} if form == "waypoints" else PATH_FORMS[form]
+    out = _typed_mapping(node, allowed, what)  # type: ignore[arg-type]
     if form == "waypoints" and "duration" not in out and "durations" not in out:
         raise located_error(node, f"{what}: waypoints need a duration or one duration per stroke")
     return out

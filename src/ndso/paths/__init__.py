@@ -1,7 +1,7 @@
 """Task paths: desired end-effector r_d(t), ṙ_d(t), r̈_d(t) of one arm over [0, T]."""
 
 from .base import CLOSURE_TOL_M, Path
-from .derived import FunctionPath, MirroredPath, ScaledPath
+from .derived import FunctionPath, MirroredPath, RepeatedPath, ScaledPath
 from .shapes import (
     NUMBER_47_HEIGHT_M,
     PENTAGRAM_RADIUS_M,
@@ -19,6 +19,7 @@ __all__ = [
     "FunctionPath",
     "MirroredPath",
     "ScaledPath",
+    "RepeatedPath",
     "CirclePath",
     "circle",
     "number_47",

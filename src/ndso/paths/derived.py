@@ -1,4 +1,4 @@
-"""Paths derived from other paths: user functions, scaled (coupled) and mirrored copies."""
+"""Paths derived from other paths: user functions, scaled (coupled), mirrored and repeated copies."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from .._validate import finite_array
 from ..exceptions import PathError
 from .base import Path
 
-__all__ = ["FunctionPath", "ScaledPath", "MirroredPath"]
+__all__ = ["FunctionPath", "ScaledPath", "MirroredPath", "RepeatedPath"]
 
 Vectorised = Callable[[np.ndarray], object]
 
@@ -75,3 +75,49 @@ class MirroredPath(ScaledPath):
         s = np.ones(3)
         s[axis] = -1.0
         super().__init__(base, s, start)
+
+
+class RepeatedPath(Path):
+    """A closed path run ``n`` times in a row, then its end point held at rest for ``settle`` [s].
+
+    Contract: r(t) = r_b(t − kT_b) with k = min(⌊t/T_b⌋, n − 1) for 0 ≤ t ≤ nT_b (ṙ, r̈ alike);
+    for nT_b < t ≤ nT_b + settle, r(t) = r_b(T_b) and ṙ = r̈ = 0.
+
+    Duration n·T_b + settle. r_d is periodic with period T_b; ṙ_d and r̈_d are continuous at the
+    joins kT_b when the base path starts and ends at rest (the cycloidal strokes and the shipped
+    shapes do: ṙ_d = r̈_d = 0 at every vertex), which :attr:`join_jump` measures. The base path
+    must be closed (checked).
+    """
+
+    def __init__(self, base: Path, n: int, settle: float = 0.0):
+        if not isinstance(base, Path):
+            raise PathError(f"RepeatedPath needs a Path to repeat, got {type(base).__name__}")
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+            raise PathError(f"RepeatedPath: the number of cycles n must be a positive integer, got {n!r}")
+        settle = float(settle)
+        if not np.isfinite(settle) or settle < 0.0:
+            raise PathError(f"RepeatedPath: settle [s] must be zero or positive, got {settle!r}")
+        base._check_closed()
+        self.base = base
+        self.n = int(n)
+        self.settle = settle
+        self.period = float(base.duration)
+        super().__init__(self.n * self.period + settle)
+
+    @property
+    def join_jump(self) -> tuple[float, float, float]:
+        """Largest jump (‖Δr‖ [m], ‖Δṙ‖ [m/s], ‖Δr̈‖ [m/s²]) of the base path from its end to its start."""
+        end = self.base.evaluate(np.array([self.period]))
+        start = self.base.evaluate(np.array([0.0]))
+        return tuple(float(np.linalg.norm(a[0] - b[0])) for a, b in zip(end, start, strict=True))  # type: ignore[return-value]
+
+    def _evaluate(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        T = self.period
+        k = np.clip(np.floor(t / T), 0, self.n - 1)
+        tau = np.minimum(t - k * T, T)
+        r, dr, ddr = (np.array(x, dtype=float) for x in self.base._evaluate(tau))
+        rest = t > self.n * T
+        if np.any(rest):
+            dr[rest] = 0.0
+            ddr[rest] = 0.0
+        return r, dr, ddr
