@@ -10,7 +10,8 @@ import numpy as np
 from ..outcome import EXCESS_TOL
 from ..result import SimulationResult
 
-__all__ = ["Claim", "judge", "CLAIMS", "EXCESS_TOL", "DRIFT_CEILING_RAD", "GROWTH_FACTOR", "NOT_APPLICABLE"]
+__all__ = ["Claim", "judge", "CLAIMS", "EXCESS_TOL", "DRIFT_CEILING_RAD", "GROWTH_FACTOR", "NOT_APPLICABLE",
+           "monte_carlo_claims", "CYCLE_GROWTH_TOL"]  # fmt: skip
 
 #: "its error grows" holds when the largest error-norm of the last quarter of the run is at
 #: least this multiple of the largest of the first quarter. A factor 1.5 is well above the
@@ -250,6 +251,108 @@ def _s45(r, others):
     ]
 
 
+#: "drift does not grow over the cycles": the largest |θ(kT) − θ(0)| over k is at most this
+#: multiple of the first cycle's (set 4 over 10 cycles: 1.004×)
+CYCLE_GROWTH_TOL = 1.1
+
+
+def _cycles(r: SimulationResult):
+    from .cycles import cycle_drift, cycles_of
+
+    cyc = cycles_of(r.config.get("experiment", {}))
+    return None if cyc is None else cycle_drift(r, *cyc)
+
+
+def _cycles_full(r, others):
+    d = _cycles(r)
+    if d is None:
+        return [Claim("drift over cycles", "-", NOT_APPLICABLE, None, "the run has no repeated path")]
+    first, worst = d["cumulative"][0], max(d["cumulative"])
+    later = max(d["per_cycle"][1:], default=0.0)
+    return [
+        Claim(
+            f"drift does not grow over {d['cycles']} cycles (max_k |θ(kT) − θ(0)| <= {CYCLE_GROWTH_TOL:g} x cycle 1's)",
+            "repetitive motion (§4.1)",
+            {"cycle_1_rad": first, "max_over_cycles_rad": worst, "ratio": worst / first if first > 0 else None},
+            worst <= CYCLE_GROWTH_TOL * first,
+        ),
+        Claim(
+            "each later cycle ends where the previous one ended "
+            "(max_k>1 |θ(kT) − θ((k−1)T)| below a tenth of cycle 1's)",
+            "repetitive motion (§4.1)",
+            {"max_later_cycle_rad": later, "cycle_1_rad": first},
+            later <= 0.1 * first,
+        ),
+        Claim(
+            f"drift after {d['settle']:g} s at rest below the drift at the last cycle",
+            "-",
+            {"after_settle_rad": d["after_settle"], "last_cycle_rad": d["cumulative"][-1]},
+            d["after_settle"] < d["cumulative"][-1],
+        ),
+        _inside(r),
+    ]
+
+
+def _cycles_set1(r, others):
+    d, full = _cycles(r), _cycles(others["4.1-cycles"])
+    if d is None or full is None:
+        return [Claim("drift over cycles", "-", NOT_APPLICABLE, None, "the runs have no repeated path")]
+    least = min(d["per_cycle"])
+    ref = max(full["per_cycle"][1:], default=full["per_cycle"][0])
+    return [
+        Claim(
+            "without the repetitive criterion every cycle drifts (min_k |θ(kT) − θ((k−1)T)| >= 10 x set 4's largest)",
+            "joint drift (Fig. 3A), over cycles",
+            {"min_per_cycle_rad": least, "set4_max_later_cycle_rad": ref, "per_cycle_rad": d["per_cycle"]},
+            least >= 10 * ref,
+        ),
+        Claim(
+            f"drift after {d['cycles']} cycles larger than after one",
+            "accumulates",
+            {"cycle_1_rad": d["cumulative"][0], "last_cycle_rad": d["cumulative"][-1]},
+            d["cumulative"][-1] > d["cumulative"][0],
+            "the drift piles the joints on their angle limits, where it cannot grow further; the QP is then "
+            "infeasible at some instants",
+        ),
+        _inside(r),
+    ]
+
+
+def monte_carlo_claims(mc: dict | None, check: dict | None) -> list[Claim]:
+    """The robustness claims of §4.5 judged over the stored Monte Carlo study (``monte_carlo`` of
+    summary.json) and the check that re-ran some of its seeds."""
+    if mc is None:
+        return [Claim("§4.5 robust over the Monte Carlo study", "robust (one seed)", NOT_APPLICABLE, None,
+                      "the stored study ndso/data/robustness_4.5.csv could not be read")]  # fmt: skip
+    lo, hi = mc["ci95"]
+    pred = mc.get("predictor", {})
+    return [
+        Claim(
+            f"§4.5 robust: every one of {mc['runs']} seeds of (64) tracked inside the limits",
+            "robust (Fig. 12, Table 6: one draw)",
+            {"failed": mc["failed"], "runs": mc["runs"], "failure_rate": mc["failure_rate"], "ci95": [lo, hi]},
+            mc["failed"] == 0,
+            f"the paper's claim holds for the shipped seed and fails for {100 * mc['failure_rate']:.1f} % of draws "
+            f"(95 % Wilson {100 * lo:.2f}–{100 * hi:.2f} %): each failing draw makes the network's field unstable "
+            f"at some instant (stability margin min_t min Re λ((I + Mᵀ + ΔD(t)) M) < 0; ROC AUC "
+            f"{pred.get('roc_auc', float('nan')):.3f}); see docs/robustness.md",
+        ),
+        Claim(
+            f"stored Monte Carlo rows reproduced ({len(check['seeds'])} seeds re-run: outcome and metrics)",
+            "-",
+            {"seeds": check["seeds"], "mismatches": len(check["mismatches"])},
+            check["matched"],
+            ""
+            if check["matched"]
+            else "mismatches: "
+            + "; ".join(
+                f"seed {m['seed']} {m['field']}: stored {m['stored']}, re-run {m['rerun']}"
+                for m in check["mismatches"][:5]
+            ),
+        ),
+    ]
+
+
 Judge = Callable[[SimulationResult, Mapping[str, SimulationResult]], list[Claim]]
 #: experiment id → (the ids it needs, judge)
 CLAIMS: dict[str, tuple[tuple[str, ...], Judge]] = {
@@ -261,6 +364,8 @@ CLAIMS: dict[str, tuple[tuple[str, ...], Judge]] = {
     "4.3": ((), _s43),
     "4.4": (("4.3",), _s44),
     "4.5": (("4.1-set4",), _s45),
+    "4.1-cycles": ((), _cycles_full),
+    "4.1-cycles-set1": (("4.1-cycles",), _cycles_set1),
 }
 
 

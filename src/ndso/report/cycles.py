@@ -64,8 +64,10 @@ def cycle_table(drifts: dict[str, CycleDrift]) -> tuple[str, str]:
             d = drifts[i]
             row += [f"{d['cumulative'][k]:.3e}", f"{d['per_cycle'][k]:.3e}"] if k < d["cycles"] else ["", ""]
         rows.append(row)
-    settle = [f"after {drifts[i]['settle']:g} s at rest" for i in ids]
-    rows.append(["end"] + [x for i, s in zip(ids, settle, strict=True) for x in (f"{drifts[i]['after_settle']:.3e}", s)])
+    end = ["end"]
+    for i in ids:
+        end += [f"{drifts[i]['after_settle']:.3e}", f"(after {drifts[i]['settle']:g} s at rest)"]
+    rows.append(end)
     md = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)] + ["| " + " | ".join(r) + " |" for r in rows]
     csv_text = "\n".join(",".join(x.replace(",", ";") for x in r) for r in [head] + rows) + "\n"
     return "\n".join(md) + "\n", csv_text

@@ -62,6 +62,10 @@ def write_report(folder: Path, summary: dict, figures: dict, tables: dict, compa
             f"acceleration {lim['acceleration']:.3e} rad/s². Wall time {s['wall_time_s']:.1f} s."
         )
         md.append("")
+        if s.get("monte_carlo") is not None or "monte_carlo" in s:
+            md += _monte_carlo_md(s.get("monte_carlo")) + [""]
+        if "cycles" in s:
+            md += _cycles_md(s["cycles"]) + [""]
         if i in tables:
             md += [(folder / tables[i]).read_text(encoding="utf-8"), ""]
         for key, rel in figures.get(i, {}).items():
@@ -72,6 +76,38 @@ def write_report(folder: Path, summary: dict, figures: dict, tables: dict, compa
     text = "\n".join(md)
     (folder / "report.md").write_text(text, encoding="utf-8")
     (folder / "report.html").write_text(_html(text, folder), encoding="utf-8")
+
+
+def _monte_carlo_md(mc: dict | None) -> list[str]:
+    if mc is None:
+        return ["**Monte Carlo: not available** — the stored study ndso/data/robustness_4.5.csv could not be read."]
+    lo, hi = mc["ci95"]
+    by = ", ".join(f"{v} {c}" for c, v in mc["by_class"].items())
+    pred, chk = mc.get("predictor", {}), mc.get("check", {})
+    lines = [
+        f"**Monte Carlo over {mc['runs']} seeds of (64)** (stored study, `{mc.get('command', '')}`): {by}. "
+        f"Failure rate **{100 * mc['failure_rate']:.2f} %** (95 % Wilson {100 * lo:.2f}–{100 * hi:.2f} %); "
+        f"worst seeds {', '.join(map(str, mc['worst_seeds']))} (replay: `ndso run 4.5 --seed N`).",
+        "",
+        "Cause: a draw fails when ΔD makes the network's field unstable at some instant — the stability "
+        "margin min over t of min Re λ((I + Mᵀ + ΔD(t)) M) is below 0 for every failing seed "
+        f"(ROC AUC {pred.get('roc_auc', float('nan')):.3f}; margin < 0 flags {pred.get('true_positive', '?')} of "
+        f"{mc['failed']} failing seeds and {pred.get('false_positive', '?')} passing ones). See docs/robustness.md.",
+    ]
+    if chk:
+        verdict = "all match" if chk["matched"] else f"**{len(chk['mismatches'])} mismatches**"
+        lines += ["", f"Re-run now: {len(chk['seeds'])} of the stored seeds ({', '.join(map(str, chk['seeds']))}): "
+                  f"outcome classes and metrics against the stored rows — {verdict}."]  # fmt: skip
+    return lines
+
+
+def _cycles_md(c: dict) -> list[str]:
+    return [
+        f"**Over {c['cycles']} cycles** of T = {c['period']:g} s: |θ(kT) − θ(0)| from {c['cumulative'][0]:.3e} rad "
+        f"(k = 1) to {c['cumulative'][-1]:.3e} rad (k = {c['cycles']}), largest {max(c['cumulative']):.3e} rad; "
+        f"the largest drift of a single later cycle |θ(kT) − θ((k−1)T)| is {max(c['per_cycle'][1:], default=0):.3e} "
+        f"rad; after {c['settle']:g} s at rest {c['after_settle']:.3e} rad."
+    ]
 
 
 def _html(md: str, folder: Path) -> str:

@@ -15,11 +15,25 @@ from ..config import Experiment, load_experiment, shipped_ids
 from ..exceptions import ConfigError
 from ..outcome import classify
 from ..result import SimulationResult, atomic_write
-from .claims import judge
+from .claims import judge, monte_carlo_claims
+from .cycles import cycle_drift, cycle_table, cycles_of, figure_cycles
 from .figures import figure_3d, figure_compare, figure_error, figure_joints, save
+from .robustness import (
+    CHECK_SEEDS,
+    check_seeds,
+    figure_margin,
+    load_study,
+    margin_separation,
+    monte_carlo,
+    seeds_to_check,
+)
 from .tables import PAPER_TABLE_OF, drift_table
 
-__all__ = ["reproduce", "run_experiments", "summary_entry", "ProgressLine", "COMPARISONS"]
+__all__ = ["reproduce", "run_experiments", "summary_entry", "ProgressLine", "COMPARISONS", "MONTE_CARLO_OF",
+           "default_jobs"]  # fmt: skip
+
+#: experiment id → the sweep file of its stored Monte Carlo study (rows in ndso/data)
+MONTE_CARLO_OF = {"4.5": "examples/sweeps/robustness_4.5.yaml"}
 
 #: (name, experiment a, experiment b, quantity): the paper's comparison figures
 COMPARISONS = (
@@ -64,19 +78,94 @@ def _writable(out: Path) -> None:
         raise ConfigError(f"cannot write to output folder {os.fspath(out)!r}: {exc.strerror or exc}") from exc
 
 
+def default_jobs() -> int:
+    """Worker processes of ``reproduce``: the machine's cores, at most 4 (1 where there is one core)."""
+    return max(1, min(4, os.cpu_count() or 1))
+
+
+def _cost(exp: Experiment) -> float:
+    """A rough run time, to start the longest runs first: simulated seconds, ×4 without the
+    repetitive criterion over cycles (its drift piles the joints on their limits, where the QP is
+    infeasible and every network step is split)."""
+    sim = float(exp.spec.get("simulation", {}).get("duration", 4.0))
+    slow = cycles_of(exp.spec) is not None and exp.spec.get("scheme", {}).get("repetitive") is False
+    return sim * (4.0 if slow else 1.0)
+
+
+def _run_spec(spec: dict, write: tuple[str, str] | None = None) -> tuple[SimulationResult, dict | None]:
+    """Build and run one experiment; with ``write`` = (staging folder, format) also write its folder."""
+    from ..config import build_experiment
+
+    exp = build_experiment(spec)
+    res = exp.run()
+    return res, (None if write is None else write_experiment(Path(write[0]), exp, res, write[1]))
+
+
+def _run_seed(spec: dict, seed: int) -> dict:
+    from ..sweep.runner import run_one
+
+    return run_one(spec, f"check-{seed}", {}, seed)
+
+
 def run_experiments(
-    experiments: Sequence[Experiment], progress: ProgressLine | None = None
-) -> dict[str, SimulationResult]:
-    """Run each experiment in order, with a progress line; returns id → result."""
-    out: dict[str, SimulationResult] = {}
-    n = len(experiments)
-    for k, exp in enumerate(experiments):
-        label = f"[{k + 1}/{n}] {exp.id}: {exp.spec.get('title', '')}"
-        t0 = time.perf_counter()
-        cb = None if progress is None else (lambda f, t, label=label: progress(label, f))
-        out[exp.id] = exp.run(cb)
-        if progress is not None:
-            progress(f"{label} — {time.perf_counter() - t0:.1f} s", 1.0, done=True)
+    experiments: Sequence[Experiment],
+    progress: ProgressLine | None = None,
+    jobs: int = 1,
+    seeds: Sequence[tuple[dict, int]] = (),
+    write: tuple[os.PathLike | str, str, Sequence[str]] | None = None,
+) -> dict:
+    """Run each experiment; returns id → result, and ("seed", n) → the sweep row of each
+    ``(base spec, seed)`` in ``seeds`` (re-runs of stored Monte Carlo seeds). With ``write`` =
+    (staging folder, figure format, ids), each of those ids' folder is written where it ran and
+    ("figures", id) holds its figure paths.
+
+    With ``jobs`` > 1 the runs are spread over that many processes, longest first (each run is
+    deterministic, so where it runs does not change it); otherwise they run in order here, with a
+    progress line per run.
+    """
+    out: dict = {}
+    n = len(experiments) + len(seeds)
+
+    def wants(exp_id: str) -> tuple[str, str] | None:
+        return None if write is None or exp_id not in write[2] else (os.fspath(write[0]), write[1])
+
+    if jobs <= 1 or n <= 1:
+        for k, exp in enumerate(experiments):
+            label = f"[{k + 1}/{n}] {exp.id}: {exp.spec.get('title', '')}"
+            t0 = time.perf_counter()
+            cb = None if progress is None else (lambda f, t, label=label: progress(label, f))
+            out[exp.id] = exp.run(cb)
+            w = wants(exp.id)
+            if w is not None:
+                out[("figures", exp.id)] = write_experiment(Path(w[0]), exp, out[exp.id], w[1])
+            if progress is not None:
+                progress(f"{label} — {time.perf_counter() - t0:.1f} s", 1.0, done=True)
+        for k, (spec, seed) in enumerate(seeds):
+            out[("seed", seed)] = _run_seed(spec, seed)
+            if progress is not None:
+                progress(f"[{len(experiments) + k + 1}/{n}] 4.5 stored seed {seed} re-run", 1.0, done=True)
+        return out
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    t0 = time.perf_counter()
+    with ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
+        futures = {}
+        for exp in sorted(experiments, key=_cost, reverse=True):
+            fut = pool.submit(_run_spec, exp.spec, wants(exp.id))
+            futures[fut] = (exp.id, f"{exp.id}: {exp.spec.get('title', '')}")
+        for spec, seed in seeds:
+            futures[pool.submit(_run_seed, spec, seed)] = (("seed", seed), f"4.5 stored seed {seed} re-run")
+        for k, fut in enumerate(as_completed(futures)):
+            key, label = futures[fut]
+            if isinstance(key, tuple):
+                out[key] = fut.result()
+            else:
+                out[key], figs = fut.result()
+                if figs is not None:
+                    out[("figures", key)] = figs
+            if progress is not None:
+                progress(f"[{k + 1}/{n}] {label} — done at {time.perf_counter() - t0:.1f} s", 1.0, done=True)
     return out
 
 
@@ -134,8 +223,15 @@ def reproduce(
     fmt: str = "png",
     progress: ProgressLine | None = None,
     experiments: Sequence[Experiment] | None = None,
+    jobs: int | None = None,
+    check_seeds_each: int | None = None,
 ) -> dict:
     """Run the shipped experiments (or ``only`` those ids) and write everything into ``out``.
+
+    ``jobs``: worker processes (default :func:`default_jobs`; 1 runs everything in this process).
+    For 4.5 the summary carries ``monte_carlo``, read from the stored 1,000-seed study
+    (:mod:`ndso.report.robustness`), of which ``check_seeds_each`` failing and as many passing
+    seeds (default :data:`ndso.report.robustness.CHECK_SEEDS`) are re-run and compared.
 
     Files are produced in a staging folder and moved into place at the end, ``summary.json``
     last: an interrupted run leaves the previous results untouched and no partial summary.
@@ -160,8 +256,13 @@ def reproduce(
     _writable(out)
     stage = Path(tempfile.mkdtemp(dir=out, prefix=".staging-"))
     try:
-        results = run_experiments(experiments, progress)
         by_id = {e.id: e for e in experiments}
+        study = _load_study("4.5") if "4.5" in ids else None
+        n_each = CHECK_SEEDS if check_seeds_each is None else check_seeds_each
+        rerun = [(by_id["4.5"].spec, int(r["seed"])) for r in seeds_to_check(study, n_each)] if study else []
+        results = run_experiments(
+            experiments, progress, default_jobs() if jobs is None else jobs, rerun, (stage, fmt, ids)
+        )
         summary: dict = {}
         figures: dict[str, dict[str, str]] = {}
         tables: dict[str, str] = {}
@@ -169,7 +270,7 @@ def reproduce(
             if progress is not None:
                 progress(f"writing {i}", None)
             summary[i] = summary_entry(i, results[i], results)
-            figures[i] = write_experiment(stage, by_id[i], results[i], fmt)
+            figures[i] = results[("figures", i)]
             if i in PAPER_TABLE_OF:
                 md, csv_text = drift_table(i, results[i])
                 (stage / "tables").mkdir(exist_ok=True)
@@ -180,6 +281,9 @@ def reproduce(
         comp_dir = stage / "comparisons"
         comp_dir.mkdir(exist_ok=True)
         comparisons = {}
+        if "4.5" in summary:
+            _add_monte_carlo(summary["4.5"], study, by_id["4.5"].spec, results, n_each, comp_dir, fmt, comparisons)
+        _add_cycles(summary, results, stage, tables, comp_dir, fmt, comparisons)
         for name, a, b, what in COMPARISONS:
             if a in results and b in results and (a in ids or b in ids):
                 fig = figure_compare(results[a], results[b], a, b, what)
@@ -197,6 +301,56 @@ def reproduce(
         return summary
     finally:
         shutil.rmtree(stage, ignore_errors=True)
+
+
+def _load_study(exp_id: str) -> list[dict] | None:
+    try:
+        return load_study()
+    except (OSError, ValueError, KeyError):  # a broken install: reported in the summary, never hidden
+        return None
+
+
+def _add_monte_carlo(entry: dict, study, spec: dict, results: dict, n_each: int, comp_dir: Path, fmt: str,
+                     comparisons: dict) -> None:  # fmt: skip
+    """``monte_carlo`` of 4.5 (stored study, re-run seeds compared) and its claims, into ``entry``."""
+    if study is None:
+        entry["monte_carlo"] = None
+        entry["claims"] += [c.to_dict() for c in monte_carlo_claims(None, None)]
+        return
+    reruns = {k[1]: v for k, v in results.items() if isinstance(k, tuple) and k[0] == "seed"}
+    check = check_seeds(study, spec, n_each, reruns)
+    mc = monte_carlo(study)
+    mc["predictor"] = margin_separation(study) | {
+        "name": "stability margin: min over t of min Re eig((I + M^T + dD(t)) M)",
+        "rule": "fails when margin < threshold",
+    }  # fmt: skip
+    mc["check"] = check
+    mc["source"] = "ndso/data/robustness_4.5.csv"
+    mc["command"] = f"ndso sweep {MONTE_CARLO_OF['4.5']}"
+    entry["monte_carlo"] = mc
+    entry["claims"] += [c.to_dict() for c in monte_carlo_claims(mc, check)]
+    save(figure_margin(study), os.fspath(comp_dir / f"monte_carlo_4.5.{fmt}"))
+    comparisons["monte_carlo_4.5"] = f"comparisons/monte_carlo_4.5.{fmt}"
+
+
+def _add_cycles(summary: dict, results: dict, stage: Path, tables: dict, comp_dir: Path, fmt: str,
+                comparisons: dict) -> None:  # fmt: skip
+    """Drift per cycle of the experiments that repeat their path: into the summary, a table, a figure."""
+    drifts = {}
+    for i, entry in summary.items():
+        cyc = cycles_of(results[i].config.get("experiment", {}))
+        if cyc is not None:
+            drifts[i] = cycle_drift(results[i], *cyc)
+            entry["cycles"] = dict(drifts[i])
+    if not drifts:
+        return
+    md, csv_text = cycle_table(drifts)
+    (stage / "tables").mkdir(exist_ok=True)
+    (stage / "tables" / "drift_per_cycle.md").write_text(md, encoding="utf-8")
+    (stage / "tables" / "drift_per_cycle.csv").write_text(csv_text, encoding="utf-8")
+    tables[next(iter(drifts))] = "tables/drift_per_cycle.md"
+    save(figure_cycles(drifts), os.fspath(comp_dir / f"drift_per_cycle.{fmt}"))
+    comparisons["drift_per_cycle"] = f"comparisons/drift_per_cycle.{fmt}"
 
 
 def _needs(exp_id: str) -> tuple[str, ...]:

@@ -32,7 +32,8 @@ from ..outcome import PRECEDENCE, SUCCESS, wilson_interval
 
 __all__ = [
     "STUDY_FILE", "STUDY_COLUMNS", "MARGIN_DT_S", "CHECK_SEEDS", "RTOL", "lvi_along", "stability_margin",
-    "load_study", "monte_carlo", "check_seeds", "margin_separation", "write_study", "figure_margin",
+    "load_study", "monte_carlo", "check_seeds", "seeds_to_check", "compare_rerun", "margin_separation",
+    "write_study", "figure_margin",
 ]  # fmt: skip
 
 #: the stored 1,000-seed study of experiment 4.5, in ``ndso/data``
@@ -123,7 +124,9 @@ def margin_separation(rows: list[dict], threshold: float = 0.0) -> dict:
     m = np.array([r["margin"] for r in rows], dtype=float)
     fail = np.array([r["outcome"] not in SUCCESS for r in rows])
     pos, neg = m[fail], m[~fail]
-    auc = float(np.mean((pos[:, None] < neg[None, :]) + 0.5 * (pos[:, None] == neg[None, :]))) if len(pos) and len(neg) else math.nan
+    auc = math.nan
+    if len(pos) and len(neg):
+        auc = float(np.mean((pos[:, None] < neg[None, :]) + 0.5 * (pos[:, None] == neg[None, :])))
     pred = m < threshold
     return {
         "threshold": threshold,
@@ -141,33 +144,45 @@ def _close(a, b) -> bool:
     return abs(float(a) - float(b)) <= ATOL + RTOL * abs(float(b))
 
 
-def check_seeds(rows: list[dict], base_spec: dict, n_each: int = CHECK_SEEDS, progress=None) -> dict:
-    """Re-run the ``n_each`` worst failing and the ``n_each`` lowest-margin passing stored seeds
-    and compare each outcome class and metric with its stored row.
+def seeds_to_check(rows: list[dict], n_each: int = CHECK_SEEDS) -> list[dict]:
+    """The stored rows ``ndso reproduce`` re-runs: ``n_each`` failing seeds, those with the fewest
+    infeasible instants (a failing run's cost grows with them: each infeasible network step is split,
+    so the worst seeds take ~10× a passing run), and the ``n_each`` passing seeds closest to failing
+    (lowest stability margin)."""
+    failing = sorted((r for r in rows if r["outcome"] not in SUCCESS), key=lambda r: (r["infeasible_steps"] or 0))
+    passing = sorted((r for r in rows if r["outcome"] in SUCCESS), key=lambda r: r["margin"])
+    return failing[:n_each] + passing[:n_each]
 
-    Returns ``{"seeds": [...], "matched": bool, "mismatches": [...], "rerun": [...]}``; a mismatch
+
+def compare_rerun(stored: dict, row: dict) -> list[dict]:
+    """Differences between a stored row and its re-run (a row of :func:`ndso.sweep.runner.run_one`):
+    the outcome class and each compared metric (relative tolerance :data:`RTOL`)."""
+    seed = int(stored["seed"])
+    out = []
+    if row["outcome"] != stored["outcome"]:
+        out.append({"seed": seed, "field": "outcome", "stored": stored["outcome"], "rerun": row["outcome"]})
+    for f in _COMPARED:
+        if not _close(row.get(f), stored.get(f)):
+            out.append({"seed": seed, "field": f, "stored": stored.get(f), "rerun": row.get(f)})
+    return out
+
+
+def check_seeds(rows: list[dict], base_spec: dict, n_each: int = CHECK_SEEDS, reruns: dict | None = None) -> dict:
+    """Re-run :func:`seeds_to_check` (or take their re-runs from ``reruns``: seed → row) and
+    compare each with its stored row: ``{"seeds", "matched", "mismatches", "rerun"}``; a mismatch
     names the seed, the field, the stored and the re-run value.
     """
     from ..sweep.runner import run_one
 
-    failing = sorted((r for r in rows if r["outcome"] not in SUCCESS), key=lambda r: -(r["max_error_m"] or 0))
-    passing = sorted((r for r in rows if r["outcome"] in SUCCESS), key=lambda r: r["margin"])
-    chosen = failing[:n_each] + passing[:n_each]
+    chosen = seeds_to_check(rows, n_each)
     mismatches, rerun = [], []
-    for k, stored in enumerate(chosen):
-        if progress is not None:
-            progress(f"re-running stored seed {stored['seed']} of 4.5 ({k + 1}/{len(chosen)})", k / len(chosen))
-        row = run_one(base_spec, f"check-{stored['seed']}", {}, int(stored["seed"]))
-        rerun.append({"seed": int(stored["seed"]), "outcome": row["outcome"], "stored_outcome": stored["outcome"],
-                      "max_error_m": row.get("max_error_m"), "wall_time_s": row["wall_time_s"]})  # fmt: skip
-        if row["outcome"] != stored["outcome"]:
-            mismatches.append({"seed": int(stored["seed"]), "field": "outcome", "stored": stored["outcome"],
-                               "rerun": row["outcome"]})  # fmt: skip
-        for f in _COMPARED:
-            if not _close(row.get(f), stored.get(f)):
-                mismatches.append({"seed": int(stored["seed"]), "field": f, "stored": stored.get(f), "rerun": row.get(f)})
-    if progress is not None:
-        progress("re-running stored seeds of 4.5", 1.0, done=True)
+    for stored in chosen:
+        seed = int(stored["seed"])
+        row = (reruns or {}).get(seed) or run_one(base_spec, f"check-{seed}", {}, seed)
+        rerun.append({"seed": seed, "outcome": row["outcome"], "stored_outcome": stored["outcome"],
+                      "max_error_m": row.get("max_error_m"),
+                      "stored_max_error_m": stored.get("max_error_m")})  # fmt: skip
+        mismatches += compare_rerun(stored, row)
     return {"seeds": [int(r["seed"]) for r in chosen], "matched": not mismatches, "mismatches": mismatches,
             "rerun": rerun}  # fmt: skip
 
@@ -194,8 +209,12 @@ def write_study(sweep_folder: str | os.PathLike, out: str | os.PathLike, progres
         w = csv.writer(fh, lineterminator="\n")
         w.writerow(STUDY_COLUMNS)
         for r in rows:
-            w.writerow(["" if r[c] is None else (f"{r[c]:.9g}" if isinstance(r[c], float) else r[c]) for c in STUDY_COLUMNS])
+            w.writerow([_cell(r[c]) for c in STUDY_COLUMNS])
     return rows
+
+
+def _cell(v) -> str:
+    return "" if v is None else (f"{v:.9g}" if isinstance(v, float) else str(v))
 
 
 def figure_margin(rows: list[dict]):
@@ -240,9 +259,11 @@ def main(argv=None) -> int:
     mc, sep = monte_carlo(rows), margin_separation(rows)
     print(f"{mc['failed']}/{mc['runs']} failed ({100 * mc['failure_rate']:.2f} %, 95 % Wilson "
           f"{100 * mc['ci95'][0]:.2f}–{100 * mc['ci95'][1]:.2f} %); by class {mc['by_class']}")  # fmt: skip
-    print(f"margin < 0 predicts failure: AUC {sep['roc_auc']:.4f}, TP {sep['true_positive']}, FP "
-          f"{sep['false_positive']}, FN {sep['false_negative']}, TN {sep['true_negative']}; largest margin of a "
-          f"failing seed {sep['max_margin_failing']:.3e}, smallest of a passing one {sep['min_margin_passing']:.3e}")
+    print(
+        f"margin < 0 predicts failure: AUC {sep['roc_auc']:.4f}, TP {sep['true_positive']}, FP "
+        f"{sep['false_positive']}, FN {sep['false_negative']}, TN {sep['true_negative']}; largest margin of a "
+        f"failing seed {sep['max_margin_failing']:.3e}, smallest of a passing one {sep['min_margin_passing']:.3e}"
+    )
     if args.figure:
         from .figures import save
 
