@@ -11,8 +11,9 @@ from ndso.cli import main
 from ndso.config import load_experiment, shipped_ids
 from ndso.report.reproduce import reproduce
 
-IDS = ["4.1-set1", "4.1-set2", "4.1-set3", "4.1-set4", "4.2", "4.3", "4.4", "4.5"]
+IDS = ["4.1-cycles", "4.1-cycles-set1", "4.1-set1", "4.1-set2", "4.1-set3", "4.1-set4", "4.2", "4.3", "4.4", "4.5"]
 OUTCOMES = {
+    "4.1-cycles": "tracked-limits-active", "4.1-cycles-set1": "limit-broken",
     "4.1-set1": "tracked-limits-active", "4.1-set2": "limit-broken", "4.1-set3": "tracked-limits-active",
     "4.1-set4": "tracked-limits-active", "4.2": "tracked", "4.3": "tracked-limits-active", "4.4": "limit-broken",
     "4.5": "tracked-limits-active",
@@ -48,6 +49,22 @@ def test_every_experiment_is_shipped_and_judged(reproduced):
     ):
         assert (out / f).stat().st_size > 0
     assert "data:image/png;base64," in (out / "report.html").read_text()
+
+
+def test_monte_carlo_and_cycles_in_the_summary(reproduced):
+    out, s = reproduced
+    mc = s["4.5"]["monte_carlo"]
+    assert {"runs", "failed", "failure_rate", "ci95", "worst_seeds", "by_class"} <= set(mc)
+    assert (mc["runs"], mc["failed"]) == (1000, 23) and mc["check"]["matched"] and len(mc["check"]["seeds"]) == 6
+    robust = next(c for c in s["4.5"]["claims"] if c["claim"].startswith("§4.5 robust"))
+    assert robust["holds"] is False and robust["measured"]["failure_rate"] == pytest.approx(0.023)
+    report = (out / "report.md").read_text()
+    assert "Failure rate **2.30 %**" in report and "6 of the stored seeds" in report
+    c4, c1 = s["4.1-cycles"]["cycles"], s["4.1-cycles-set1"]["cycles"]
+    assert len(c4["cumulative"]) == 10 and max(c4["cumulative"]) < 1.1 * c4["cumulative"][0]
+    assert min(c1["per_cycle"]) > 10 * max(c4["per_cycle"][1:])
+    assert (out / "tables" / "drift_per_cycle.md").stat().st_size > 0
+    assert (out / "comparisons" / "drift_per_cycle.png").stat().st_size > 0
 
 
 def test_spec_section6_outcomes(reproduced):

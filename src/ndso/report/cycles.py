@@ -53,10 +53,12 @@ def cycle_drift(res: SimulationResult, period: float, n: int, settle: float = 0.
 
 
 def cycle_table(drifts: dict[str, CycleDrift]) -> tuple[str, str]:
-    """(Markdown, CSV): one row per cycle, for each experiment the cumulative and per-cycle drift."""
+    """(Markdown, CSV): one row per cycle, for each experiment the cumulative and per-cycle drift
+    (max over joints of |·| [rad]), then the drift after the settle time."""
     ids = list(drifts)
     n = max(d["cycles"] for d in drifts.values())
-    head = ["cycle k"] + [f"{i} {what}" for i in ids for what in ("|θ(kT)−θ(0)| [rad]", "|θ(kT)−θ((k−1)T)| [rad]")]
+    # Markdown cells cannot hold "|": the columns are max over joints of the absolute value
+    head = ["cycle k"] + [f"{i} {what}" for i in ids for what in ("θ(kT)−θ(0) [rad]", "θ(kT)−θ((k−1)T) [rad]")]
     rows = []
     for k in range(n):
         row = [str(k + 1)]
