@@ -264,6 +264,7 @@ def _cycles(r: SimulationResult):
 
 
 def _cycles_full(r, others):
+    # drifts are max over joints of the absolute value (no "|" in claim texts: they are table cells)
     d = _cycles(r)
     if d is None:
         return [Claim("drift over cycles", "-", NOT_APPLICABLE, None, "the run has no repeated path")]
@@ -271,14 +272,15 @@ def _cycles_full(r, others):
     later = max(d["per_cycle"][1:], default=0.0)
     return [
         Claim(
-            f"drift does not grow over {d['cycles']} cycles (max_k |θ(kT) − θ(0)| <= {CYCLE_GROWTH_TOL:g} x cycle 1's)",
+            f"drift does not grow over {d['cycles']} cycles "
+            f"(largest drift θ(kT) − θ(0) <= {CYCLE_GROWTH_TOL:g} x cycle 1's)",
             "repetitive motion (§4.1)",
             {"cycle_1_rad": first, "max_over_cycles_rad": worst, "ratio": worst / first if first > 0 else None},
             worst <= CYCLE_GROWTH_TOL * first,
         ),
         Claim(
             "each later cycle ends where the previous one ended "
-            "(max_k>1 |θ(kT) − θ((k−1)T)| below a tenth of cycle 1's)",
+            "(largest θ(kT) − θ((k−1)T), k > 1, below a tenth of cycle 1's drift)",
             "repetitive motion (§4.1)",
             {"max_later_cycle_rad": later, "cycle_1_rad": first},
             later <= 0.1 * first,
@@ -301,7 +303,7 @@ def _cycles_set1(r, others):
     ref = max(full["per_cycle"][1:], default=full["per_cycle"][0])
     return [
         Claim(
-            "without the repetitive criterion every cycle drifts (min_k |θ(kT) − θ((k−1)T)| >= 10 x set 4's largest)",
+            "without the repetitive criterion every cycle drifts (smallest θ(kT) − θ((k−1)T) >= 10 x set 4's largest)",
             "joint drift (Fig. 3A), over cycles",
             {"min_per_cycle_rad": least, "set4_max_later_cycle_rad": ref, "per_cycle_rad": d["per_cycle"]},
             least >= 10 * ref,

@@ -242,6 +242,7 @@ def reproduce(
     if fmt not in ("png", "svg", "pdf"):
         raise ConfigError(f"unknown figure format {fmt!r}; valid: png, svg, pdf")
     valid = shipped_ids()
+    shipped = experiments is None  # the Monte Carlo belongs to the shipped 4.5, not to `ndso run 4.5 --seed N`
     if experiments is None:
         ids = list(only) if only else valid
         unknown = [i for i in ids if i not in valid]
@@ -257,7 +258,7 @@ def reproduce(
     stage = Path(tempfile.mkdtemp(dir=out, prefix=".staging-"))
     try:
         by_id = {e.id: e for e in experiments}
-        study = _load_study("4.5") if "4.5" in ids else None
+        study = _load_study("4.5") if shipped and "4.5" in ids else None
         n_each = CHECK_SEEDS if check_seeds_each is None else check_seeds_each
         rerun = [(by_id["4.5"].spec, int(r["seed"])) for r in seeds_to_check(study, n_each)] if study else []
         results = run_experiments(
@@ -281,7 +282,7 @@ def reproduce(
         comp_dir = stage / "comparisons"
         comp_dir.mkdir(exist_ok=True)
         comparisons = {}
-        if "4.5" in summary:
+        if shipped and "4.5" in summary:
             _add_monte_carlo(summary["4.5"], study, by_id["4.5"].spec, results, n_each, comp_dir, fmt, comparisons)
         _add_cycles(summary, results, stage, tables, comp_dir, fmt, comparisons)
         for name, a, b, what in COMPARISONS:

@@ -149,7 +149,7 @@ def seeds_to_check(rows: list[dict], n_each: int = CHECK_SEEDS) -> list[dict]:
     infeasible instants (a failing run's cost grows with them: each infeasible network step is split,
     so the worst seeds take ~10× a passing run), and the ``n_each`` passing seeds closest to failing
     (lowest stability margin)."""
-    failing = sorted((r for r in rows if r["outcome"] not in SUCCESS), key=lambda r: (r["infeasible_steps"] or 0))
+    failing = sorted((r for r in rows if r["outcome"] not in SUCCESS), key=lambda r: r["infeasible_steps"] or 0)
     passing = sorted((r for r in rows if r["outcome"] in SUCCESS), key=lambda r: r["margin"])
     return failing[:n_each] + passing[:n_each]
 
