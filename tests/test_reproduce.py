@@ -136,7 +136,7 @@ def test_cli_lists_experiments(capsys):
 def test_cli_errors_are_one_line_with_exit_2(tmp_path, capsys):
     assert main(["reproduce", "--only", "4.9", "--out", str(tmp_path / "x")]) == 2
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "unknown experiment id '4.9'; valid ids: 4.1-set1" in err
+    assert err.count("\n") == 1 and "unknown experiment id '4.9'; valid ids: 4.1-cycles, 4.1-cycles-set1, " in err
     bad = tmp_path / "bad.yaml"
     text = open(load_experiment("4.2").spec["_file"]).read().replace("rho_v: 100", "rho_vv: 100")
     bad.write_text(text)
