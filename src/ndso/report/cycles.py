@@ -79,7 +79,7 @@ def figure_cycles(drifts: dict[str, CycleDrift]):
     """Cumulative and per-cycle drift against the cycle number, log scale, one line per experiment."""
     from .figures import plt
 
-    fig, ax = plt.subplots(figsize=(7.5, 4))
+    fig, ax = plt.subplots(figsize=(10, 4))
     for (i, d), col in zip(drifts.items(), ("tab:blue", "tab:red", "tab:green", "tab:purple"), strict=False):
         k = np.arange(1, d["cycles"] + 1)
         ax.semilogy(k, d["cumulative"], "-o", color=col, label=f"{i}: |θ(kT) − θ(0)|")
@@ -91,7 +91,7 @@ def figure_cycles(drifts: dict[str, CycleDrift]):
     ax.set_ylabel("max over joints [rad]")
     ax.set_title("Pentagram repeated: joint drift per cycle")
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     fig.tight_layout()
     return fig
 
