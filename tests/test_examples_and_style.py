@@ -47,3 +47,9 @@ def test_readme_python_example_runs(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     exec(compile(code, "README.md", "exec"), {})
     assert (tmp_path / "run.npz").exists() and (tmp_path / "run.csv").exists()
+
+
+def test_types_check():
+    """mypy on src/ndso with the settings of pyproject.toml: no errors, no unused `type: ignore`."""
+    out = subprocess.run([sys.executable, "-m", "mypy"], cwd=ROOT, capture_output=True, text=True, timeout=900)
+    assert out.returncode == 0, out.stdout[-3000:]

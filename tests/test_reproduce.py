@@ -67,7 +67,7 @@ def test_monte_carlo_and_cycles_in_the_summary(reproduced):
     assert (out / "comparisons" / "drift_per_cycle.png").stat().st_size > 0
 
 
-def test_spec_section6_outcomes(reproduced):
+def test_paper_section6_outcomes(reproduced):
     _, s = reproduced
     for i, drift_ceiling, err_ceiling in (("4.1-set4", 6.2e-3, 6e-4), ("4.2", 2.4e-3, 3e-4), ("4.3", 6.2e-3, 6e-4)):
         assert max(s[i]["max_limit_excess"].values()) <= 1e-9, i
@@ -200,3 +200,25 @@ def test_animation_is_written(tmp_path):
         assert im.n_frames == 6
     assert oct(os.stat(out).st_mode & 0o777) != "0o600"
     assert main(["animate", "4.4", "--out", str(tmp_path / "a.webm")]) == 2
+
+
+def test_report_tables_parse_with_their_header_cell_count(reproduced):
+    """Every row of every table in report.md has as many cells as its header (no '|' splits a cell),
+    and report.html has no raw Markdown emphasis left."""
+    import re
+
+    out, _ = reproduced
+    lines = (out / "report.md").read_text(encoding="utf-8").splitlines()
+    split = re.compile(r"(?<!\\)\|")
+    n_tables = 0
+    for i, line in enumerate(lines):
+        if line.startswith("|") and (i == 0 or not lines[i - 1].startswith("|")):
+            n_tables += 1
+            width = len(split.split(line.strip().strip("|")))
+            j = i + 1
+            while j < len(lines) and lines[j].startswith("|"):
+                assert len(split.split(lines[j].strip().rstrip("|").lstrip("|"))) == width, lines[j]
+                j += 1
+    assert n_tables >= 10
+    html_text = (out / "report.html").read_text(encoding="utf-8")
+    assert "*Note" not in html_text and "<i>Note" in html_text

@@ -59,10 +59,10 @@ MAX_NAME_CHARS = 100
 
 
 def file_name(what: str, value: object) -> str:
-    """Return ``value`` if it can be used as one file-name component, else raise :class:`ConfigError`.
+    r"""Return ``value`` if it can be used as one file-name component, else raise :class:`ConfigError`.
 
     One path component: a non-empty text of at most :data:`MAX_NAME_CHARS` characters, without
-    ``/`` or ``\\``, not ``.`` or ``..``, with no control characters and no leading or trailing
+    ``/`` or ``\``, not ``.`` or ``..``, with no control characters and no leading or trailing
     blank, so a file named after it always lands inside the output folder.
     """
     import unicodedata

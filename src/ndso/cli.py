@@ -140,9 +140,9 @@ def _cmd_sweep(args) -> int:
     if args.report:
         if args.spec:
             raise ConfigError("give either a sweep file or --report DIR, not both")
-        out = write_sweep_report(args.report)
+        written = write_sweep_report(args.report)
         print((Path(args.report) / "summary.md").read_text(encoding="utf-8"), end="")
-        print(f"wrote {', '.join(out.values())} in {args.report}")
+        print(f"wrote {', '.join(written.values())} in {args.report}")
         return 0
     if not args.spec:
         raise ConfigError("give a sweep file (or --report DIR to redraw stored results)")

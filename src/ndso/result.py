@@ -174,11 +174,11 @@ class SimulationResult:
         cols, mat = self.csv_columns(), self.csv_matrix()
 
         def write(tmp: str) -> None:
+            # repr of a Python float is its shortest exact decimal: the CSV reads back bit for bit
             with open(tmp, "w", newline="") as fh:
-                w = csv.writer(fh)
-                w.writerow(cols)
-                for row in mat:
-                    w.writerow([repr(float(v)) for v in row])
+                csv.writer(fh).writerow(cols)
+                for start in range(0, len(mat), 4096):
+                    fh.write("".join(",".join(map(repr, row)) + "\r\n" for row in mat[start : start + 4096].tolist()))
 
         atomic_write(path, write)
 

@@ -53,7 +53,8 @@ def step_ceiling() -> int:
 
 def check_budget(T: float, record_dt: float, step_dt: float, what: str = "the run", steps: bool = True) -> None:
     """Refuse (:class:`ConfigError`) a run over T [s] that would record more than
-    :func:`sample_ceiling` samples or integrate more than :func:`step_ceiling` steps."""
+    :func:`sample_ceiling` samples or integrate more than :func:`step_ceiling` steps.
+    """
     try:
         T, record_dt, step_dt = float(T), float(record_dt), float(step_dt)
     except (TypeError, ValueError):

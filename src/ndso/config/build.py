@@ -62,9 +62,11 @@ class Experiment:
 
     @property
     def id(self) -> str:
+        """The experiment's id (its folder name in the results)."""
         return self.spec["id"]
 
     def run(self, progress: Progress | None = None) -> SimulationResult:
+        """Simulate the experiment; the result's config records the experiment file."""
         res = simulate(self.task, self.settings, self.solver, self.options, progress, self.disturbances, self.plant,
                        **self.solver_options)  # fmt: skip
         res.config["experiment"] = {k: v for k, v in self.spec.items() if not k.startswith("_")}
@@ -378,9 +380,10 @@ def shipped_ids() -> list[str]:
 
 
 def shipped_path(exp_id: str) -> str:
+    """The path of the shipped experiment file ``exp_id``."""
     if exp_id not in shipped_ids():
         raise ConfigError(f"unknown experiment {exp_id!r}; valid ids: {', '.join(shipped_ids())}")
-    return os.fspath(resources.files("ndso.experiments").joinpath(f"{exp_id}.yaml"))
+    return str(resources.files("ndso.experiments").joinpath(f"{exp_id}.yaml"))
 
 
 def load_experiment(id_or_file: str | os.PathLike) -> Experiment:

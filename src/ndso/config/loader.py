@@ -48,10 +48,12 @@ class Located:
     line: int
 
     def where(self) -> str:
+        """``file:line`` of this node, for error messages."""
         return f"{self.file}:{self.line}"
 
 
 def located_error(node: Located, message: str) -> ConfigError:
+    """A :class:`ConfigError` whose message starts with the node's ``file:line``."""
     return ConfigError(f"{node.where()}: {message}")
 
 

@@ -103,7 +103,7 @@ def _keys(node: Located, allowed, what: str) -> dict[str, Located]:
             close = _closest(k, allowed)
             hint = f" (did you mean {close!r}?)" if close else ""
             raise located_error(v, f"unknown key {k!r} in {what}{hint}; valid: {', '.join(allowed)}")
-    return node.value  # type: ignore[return-value]
+    return node.value
 
 
 def _closest(word: str, options) -> str | None:
@@ -186,8 +186,10 @@ def _path(node: Located, arm: str) -> dict:
             )
         spec = {"shape": "str", **PATH_SHAPES[shape], **PATH_REPEAT_KEYS}
         return _typed_mapping(node, spec, what)
-    allowed = {**PATH_FORMS[form], **PATH_REPEAT_KEYS} if form == "waypoints" else PATH_FORMS[form]
-    out = _typed_mapping(node, allowed, what)  # type: ignore[arg-type]
+    form_keys = PATH_FORMS[form]
+    assert form_keys is not None  # only "shape" has no fixed keys, handled above
+    allowed = {**form_keys, **PATH_REPEAT_KEYS} if form == "waypoints" else form_keys
+    out = _typed_mapping(node, allowed, what)
     if form == "waypoints" and "duration" not in out and "durations" not in out:
         raise located_error(node, f"{what}: waypoints need a duration or one duration per stroke")
     return out
@@ -210,7 +212,8 @@ def _per_arm(node: Located, what: str, fn) -> dict:
 def _robot(node: Located, lines: dict) -> str | dict:
     """``pa10`` (the paper's two arms L and R), or a mapping: one of ``preset`` (a shipped DH
     table), ``dh`` (rows [a, alpha, d, offset]) or ``urdf`` (a file, relative to the experiment
-    file), and ``arms``, each arm's name mapped to its placement (and, for a URDF, links)."""
+    file), and ``arms``, each arm's name mapped to its placement (and, for a URDF, links).
+    """
     if isinstance(node.value, str):
         return _scalar(node, "str", "robot")
     top = _keys(node, ROBOT_KEYS, "robot")

@@ -1,0 +1,1 @@
+"""The report stage: reproduce the paper, judge its claims, draw figures and tables, write HTML and views."""

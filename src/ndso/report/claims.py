@@ -27,6 +27,8 @@ DRIFT_CEILING_RAD = {"table3": 6.2e-3, "table4": 2.4e-3}
 
 @dataclass(frozen=True)
 class Claim:
+    """One of the paper's statements judged on our run: holds True/False, or None where it does not apply."""
+
     claim: str
     paper: str
     measured: object
@@ -34,6 +36,7 @@ class Claim:
     note: str = ""
 
     def to_dict(self) -> dict:
+        """The claim as written into summary.json."""
         holds = None if self.holds is None else bool(self.holds)
         d = {"claim": self.claim, "paper": self.paper, "measured": self.measured, "holds": holds}
         if self.note:
@@ -322,12 +325,14 @@ def _cycles_set1(r, others):
 
 def monte_carlo_claims(mc: dict | None, check: dict | None) -> list[Claim]:
     """The robustness claims of §4.5 judged over the stored Monte Carlo study (``monte_carlo`` of
-    summary.json) and the check that re-ran some of its seeds."""
+    summary.json) and the check that re-ran some of its seeds.
+    """
     if mc is None:
         return [Claim("§4.5 robust over the Monte Carlo study", "robust (one seed)", NOT_APPLICABLE, None,
                       "the stored study ndso/data/robustness_4.5.csv could not be read")]  # fmt: skip
     lo, hi = mc["ci95"]
     pred = mc.get("predictor", {})
+    check = check if check is not None else {"seeds": [], "mismatches": [], "matched": None}
     return [
         Claim(
             f"§4.5 robust: every one of {mc['runs']} seeds of (64) tracked inside the limits",

@@ -25,7 +25,8 @@ CYCLE_IDS = ("4.1-cycles", "4.1-cycles-set1")
 class CycleDrift(dict):
     """``period`` [s], ``cycles`` n, ``settle`` [s], and per cycle k = 1..n: ``cumulative`` =
     max over joints |θ(kT) − θ(0)| [rad], ``per_cycle`` = max |θ(kT) − θ((k−1)T)| [rad];
-    ``after_settle`` = max |θ(end) − θ(0)| [rad] after the hold at rest."""
+    ``after_settle`` = max |θ(end) − θ(0)| [rad] after the hold at rest.
+    """
 
 
 def cycles_of(spec: dict) -> tuple[float, int, float] | None:
@@ -54,7 +55,8 @@ def cycle_drift(res: SimulationResult, period: float, n: int, settle: float = 0.
 
 def cycle_table(drifts: dict[str, CycleDrift]) -> tuple[str, str]:
     """(Markdown, CSV): one row per cycle, for each experiment the cumulative and per-cycle drift
-    (max over joints of |·| [rad]), then the drift after the settle time."""
+    (max over joints of |·| [rad]), then the drift after the settle time.
+    """
     ids = list(drifts)
     n = max(d["cycles"] for d in drifts.values())
     # Markdown cells cannot hold "|": the columns are max over joints of the absolute value
@@ -98,7 +100,8 @@ def figure_cycles(drifts: dict[str, CycleDrift]):
 
 def drift_against_duration(durations, base: str = "4.1-set4", progress=None) -> list[dict]:
     """One cycle of ``base`` at each path duration T [s] (the sweep's ``duration`` parameter):
-    [{T, max_abs_drift_rad, max_error_m, outcome, wall_time_s}]."""
+    [{T, max_abs_drift_rad, max_error_m, outcome, wall_time_s}].
+    """
     from ..config import build_experiment, load_experiment
     from ..outcome import classify
     from ..sweep.spec import apply_params
@@ -117,6 +120,7 @@ def drift_against_duration(durations, base: str = "4.1-set4", progress=None) -> 
 
 
 def figure_drift_vs_duration(points: list[dict], base: str = "4.1-set4"):
+    """The figure of one cycle's drift [rad] against the path's duration T [s]."""
     from .figures import plt
 
     fig, ax = plt.subplots(figsize=(6.5, 3.8))

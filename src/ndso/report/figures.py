@@ -30,6 +30,7 @@ def save(fig, path: str) -> str:
 
 
 def draw_arms(ax, system: MultiArm, q: np.ndarray, alpha: float = 1.0, pedestal: float = 0.315) -> None:
+    """Draw every arm at the stacked configuration q [rad]: links, joints and a pedestal [m]."""
     for k, arm in enumerate(system.arms):
         pts = arm.frame_origins(q[system.arm_slice(k)])
         base = arm.transform_base_to_world[:3, 3]

@@ -24,6 +24,7 @@ def _fmt(v: object) -> str:
 
 
 def write_report(folder: Path, summary: dict, figures: dict, tables: dict, comparisons: dict) -> None:
+    """Write report.md and the self-contained report.html (images inlined) into ``folder``."""
     n_claims = sum(c["holds"] is not None for s in summary.values() for c in s["claims"])
     n_hold = sum(c["holds"] is True for s in summary.values() for c in s["claims"])
     md = [
@@ -52,7 +53,8 @@ def write_report(folder: Path, summary: dict, figures: dict, tables: dict, compa
         md += ["| claim | paper | measured | holds |", "|---|---|---|---|"]
         for c in s["claims"]:
             verdict = "n/a" if c["holds"] is None else ("yes" if c["holds"] else "**no**")
-            md.append(f"| {c['claim']} | {c['paper']} | {_fmt(c['measured'])} | {verdict} |")
+            cells = (c["claim"], c["paper"], _fmt(c["measured"]), verdict)
+            md.append("| " + " | ".join(_cell(str(x)) for x in cells) + " |")
         md.append("")
         md += [f"*Note on “{c['claim']}”:* {c['note']}" for c in s["claims"] if c.get("note")]
         md.append("")
@@ -76,6 +78,11 @@ def write_report(folder: Path, summary: dict, figures: dict, tables: dict, compa
     text = "\n".join(md)
     (folder / "report.md").write_text(text, encoding="utf-8")
     (folder / "report.html").write_text(_html(text, folder), encoding="utf-8")
+
+
+def _cell(text: str) -> str:
+    """A Markdown table cell: a '|' in the text (|θ̇(T)|) must not split the row."""
+    return text.replace("|", "\\|")
 
 
 def _monte_carlo_md(mc: dict | None) -> list[str]:
@@ -115,7 +122,7 @@ def _html(md: str, folder: Path) -> str:
     out, in_table = [], False
     for line in md.splitlines():
         if line.startswith("|"):
-            cells = [c.strip() for c in line.strip("|").split("|")]
+            cells = [c.strip().replace("\\|", "|") for c in _split_row(line)]
             if all(re.fullmatch(r"-+", c) for c in cells):
                 continue
             tag = "th" if not in_table else "td"
@@ -154,6 +161,15 @@ def _html(md: str, folder: Path) -> str:
     return f"<!doctype html><html>{head}<body>{''.join(out)}</body></html>"
 
 
+def _split_row(line: str) -> list[str]:
+    r"""The cells of a Markdown table row; ``\|`` is a "|" inside a cell."""
+    inner = line.strip()
+    inner = inner[1:] if inner.startswith("|") else inner
+    inner = inner[:-1] if inner.endswith("|") and not inner.endswith("\\|") else inner
+    return re.split(r"(?<!\\)\|", inner)
+
+
 def _inline(text: str) -> str:
     t = html.escape(text)
-    return re.sub(r"\*\*(.+?)\*\*", r"<b>\1</b>", t)
+    t = re.sub(r"\*\*(.+?)\*\*", r"<b>\1</b>", t)
+    return re.sub(r"(?<![*\w])\*(?!\s)(.+?)(?<!\s)\*(?![*\w])", r"<i>\1</i>", t)

@@ -10,6 +10,7 @@ import tempfile
 import time
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 from ..config import Experiment, load_experiment, shipped_ids
 from ..exceptions import ConfigError
@@ -55,6 +56,7 @@ class ProgressLine:
         self._last = -1.0
 
     def __call__(self, text: str, fraction: float | None = None, done: bool = False) -> None:
+        """Show ``text`` and the fraction done (in [0, 1]); ``done`` ends the line."""
         if self.quiet:
             return
         pct = "" if fraction is None else f" {100 * fraction:5.1f}%"
@@ -86,7 +88,8 @@ def default_jobs() -> int:
 def _cost(exp: Experiment) -> float:
     """A rough run time, to start the longest runs first: simulated seconds, ×4 without the
     repetitive criterion over cycles (its drift piles the joints on their limits, where the QP is
-    infeasible and every network step is split)."""
+    infeasible and every network step is split).
+    """
     sim = float(exp.spec.get("simulation", {}).get("duration", 4.0))
     slow = cycles_of(exp.spec) is not None and exp.spec.get("scheme", {}).get("repetitive") is False
     return sim * (4.0 if slow else 1.0)
@@ -150,7 +153,7 @@ def run_experiments(
 
     t0 = time.perf_counter()
     with ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
-        futures = {}
+        futures: dict[Any, tuple[Any, str]] = {}
         for exp in sorted(experiments, key=_cost, reverse=True):
             fut = pool.submit(_run_spec, exp.spec, wants(exp.id))
             futures[fut] = (exp.id, f"{exp.id}: {exp.spec.get('title', '')}")
@@ -170,6 +173,7 @@ def run_experiments(
 
 
 def summary_entry(exp_id: str, res: SimulationResult, others: dict[str, SimulationResult]) -> dict:
+    """The summary.json entry of one experiment: outcome, metrics, claims, wall time."""
     m = res.metrics.to_dict()
     return {
         "title": res.config.get("experiment", {}).get("title", ""),
@@ -281,7 +285,7 @@ def reproduce(
                 tables[i] = f"tables/{name}.md"
         comp_dir = stage / "comparisons"
         comp_dir.mkdir(exist_ok=True)
-        comparisons = {}
+        comparisons: dict[str, str] = {}
         if shipped and "4.5" in summary:
             _add_monte_carlo(summary["4.5"], study, by_id["4.5"].spec, results, n_each, comp_dir, fmt, comparisons)
         _add_cycles(summary, results, stage, tables, comp_dir, fmt, comparisons)

@@ -1,4 +1,4 @@
-"""§4.5 over many seeds: the stored Monte Carlo, the property of a draw of (64) that makes it fail,
+r"""§4.5 over many seeds: the stored Monte Carlo, the property of a draw of (64) that makes it fail,
 and the check that re-runs a few stored seeds.
 
 The perturbed network (62) is, on the free active set (no entry of z clamped), the linear field
@@ -13,7 +13,7 @@ unstable: η runs away, the QP answer is lost (infeasible instants) and the arm 
 
 Regenerate the stored study (after ``ndso sweep examples/sweeps/robustness_4.5.yaml``)::
 
-    python -m ndso.report.robustness results/sweeps/robustness-4.5 \\
+    python -m ndso.report.robustness results/sweeps/robustness-4.5 \
         --out src/ndso/data/robustness_4.5.csv --figure docs/img/robustness-4.5-margin.png
 """
 
@@ -101,7 +101,8 @@ def load_study(path: str | os.PathLike | None = None) -> list[dict]:
 def monte_carlo(rows: list[dict], worst: int = 10) -> dict:
     """The ``monte_carlo`` entry of summary.json: runs, failed, failure_rate, ci95 (Wilson),
     worst_seeds (failing seeds, largest max position error first, at most ``worst``), by_class,
-    failing_seeds (all of them)."""
+    failing_seeds (all of them).
+    """
     n = len(rows)
     failing = [r for r in rows if r["outcome"] not in SUCCESS]
     lo, hi = wilson_interval(len(failing), n)
@@ -120,7 +121,8 @@ def monte_carlo(rows: list[dict], worst: int = 10) -> dict:
 
 def margin_separation(rows: list[dict], threshold: float = 0.0) -> dict:
     """How the stability margin separates failing from passing seeds: ROC AUC (margin low = fails)
-    and the confusion counts of "fails when margin < threshold"."""
+    and the confusion counts of "fails when margin < threshold".
+    """
     m = np.array([r["margin"] for r in rows], dtype=float)
     fail = np.array([r["outcome"] not in SUCCESS for r in rows])
     pos, neg = m[fail], m[~fail]
@@ -148,7 +150,8 @@ def seeds_to_check(rows: list[dict], n_each: int = CHECK_SEEDS) -> list[dict]:
     """The stored rows ``ndso reproduce`` re-runs: ``n_each`` failing seeds, those with the fewest
     infeasible instants (a failing run's cost grows with them: each infeasible network step is split,
     so the worst seeds take ~10× a passing run), and the ``n_each`` passing seeds closest to failing
-    (lowest stability margin)."""
+    (lowest stability margin).
+    """
     failing = sorted((r for r in rows if r["outcome"] not in SUCCESS), key=lambda r: r["infeasible_steps"] or 0)
     passing = sorted((r for r in rows if r["outcome"] in SUCCESS), key=lambda r: r["margin"])
     return failing[:n_each] + passing[:n_each]
@@ -156,7 +159,8 @@ def seeds_to_check(rows: list[dict], n_each: int = CHECK_SEEDS) -> list[dict]:
 
 def compare_rerun(stored: dict, row: dict) -> list[dict]:
     """Differences between a stored row and its re-run (a row of :func:`ndso.sweep.runner.run_one`):
-    the outcome class and each compared metric (relative tolerance :data:`RTOL`)."""
+    the outcome class and each compared metric (relative tolerance :data:`RTOL`).
+    """
     seed = int(stored["seed"])
     out = []
     if row["outcome"] != stored["outcome"]:

@@ -15,7 +15,7 @@ from .pinv import PseudoInverseSolver
 
 __all__ = ["get_solver", "available_solvers", "solver_option_names", "check_solver_options", "RANDOM_SOLVERS"]
 
-_NAMED = {
+_NAMED: dict[str, type[Solver]] = {
     "lvi-pdnn": LVIPDNNSolver,
     "lvi-pdnn-perturbed": PerturbedLVIPDNNSolver,
     "pinv": PseudoInverseSolver,
@@ -96,11 +96,11 @@ def get_solver(name: str | Solver, **options: object) -> Solver:
             raise ConfigError("options cannot be given together with a solver instance")
         return name
     cls = _class(name)
-    check_solver_options(name, options)  # type: ignore[arg-type]
-    if name.startswith("exact:"):  # type: ignore[union-attr]
-        options = {"backend": name.split(":", 1)[1], **options}  # type: ignore[union-attr]
+    check_solver_options(name, options)
+    if name.startswith("exact:"):
+        options = {"backend": name.split(":", 1)[1], **options}
     try:
-        return cls(**options)  # type: ignore[arg-type]
+        return cls(**options)
     except (TypeError, ValueError, OverflowError) as exc:
         if isinstance(exc, ConfigError):
             raise

@@ -42,7 +42,8 @@ def _fmt(v) -> str:
 def summarise(rows: list[dict], base_ref: str = "") -> tuple[str, str]:
     """(Markdown, CSV) of a sweep: runs per outcome class, the failure rate with its 95 % Wilson
     interval, the worst runs with the command that replays each alone, and quantiles of every
-    metric over the runs that finished (whatever their outcome)."""
+    metric over the runs that finished (whatever their outcome).
+    """
     n = len(rows)
     counts = outcome_counts(rows)
     failed = sum(v for c, v in counts.items() if c not in SUCCESS)
@@ -106,7 +107,8 @@ def _swept(rows: list[dict]) -> list[str]:
 
 def _log_histogram(ax, rows: list[dict], key: str, label: str) -> None:
     """Stacked histogram of ``key`` by outcome class on log-spaced bins, log counts: a few failing
-    runs decades away from the bulk stay visible."""
+    runs decades away from the bulk stay visible.
+    """
     vals = np.array([r[key] for r in rows], dtype=float)
     pos = vals[np.isfinite(vals) & (vals > 0)]
     if not pos.size:

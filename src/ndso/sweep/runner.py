@@ -134,12 +134,13 @@ def run_sweep(spec: SweepSpec, out: str, scheduler: str | None = None, workers: 
         client = cluster = None
         try:
             client, cluster = _client(scheduler, workers, timeout_s)
+            assert client is not None  # _client returns a connected client or raises
             # the base document goes with each task (a few KB), not scattered: data scattered to a
             # worker that dies cannot be recomputed, and its dependents would be cancelled
             args = {rid: (spec.base, rid, p, s) for rid, p, s in todo}
             attempts = dict.fromkeys(args, 0)
 
-            def submit(rid: str):
+            def submit(rid: str, client=client):  # bound now: the client is connected here
                 key = f"ndso-{spec.hash}-{rid}" + (f"-retry{attempts[rid]}" if attempts[rid] else "")
                 fut = client.submit(run_one, *args[rid], key=key, pure=False)
                 owner[fut.key] = rid

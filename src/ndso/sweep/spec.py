@@ -44,6 +44,7 @@ class SweepSpec:
     base_ref: str = ""  # what ``ndso run`` takes to run the base alone: a shipped id or an absolute path
 
     def tasks(self) -> list[tuple[str, dict, int | None]]:
+        """(run id, parameters, seed) of every run of the sweep, in order."""
         return [(run_id(p, s), p, s) for p, s in self.runs]
 
 
@@ -201,7 +202,8 @@ def _plain(spec: dict) -> dict:
 
 def _drop_foreign_options(spec: dict, solver: str, params: dict, seed: int | None) -> None:
     """A swept solver replaces the base's: the base's options the new solver does not take go
-    (an option the sweep itself sets stays, and is refused by the build if it does not fit)."""
+    (an option the sweep itself sets stays, and is refused by the build if it does not fit).
+    """
     from ..solvers.registry import solver_option_names
 
     takes = solver_option_names(solver)

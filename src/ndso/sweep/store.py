@@ -61,18 +61,22 @@ class RowStore:
         self.meta = dict(self.db.execute("SELECT key, value FROM meta"))
 
     def set_meta(self, key: str, value: str) -> None:
+        """Store one meta value (committed at once)."""
         self.db.execute("INSERT OR REPLACE INTO meta VALUES (?, ?)", (key, value))
         self.db.commit()
         self.meta[key] = value
 
     def done_ids(self) -> set[str]:
+        """The ids of the runs already stored."""
         return {r[0] for r in self.db.execute("SELECT run_id FROM runs")}
 
     def next_invocation(self) -> int:
+        """The number of this invocation of the sweep (1 for the first)."""
         row = self.db.execute("SELECT MAX(invocation) FROM runs").fetchone()
         return (row[0] or 0) + 1
 
     def add(self, row: dict, invocation: int) -> None:
+        """Commit one finished run's row."""
         cols = ["run_id", "params", "seed", "status", "error", "wall_time_s", "invocation", "drift_rad",
                 *METRIC_COLUMNS, "outcome", "flags"]  # fmt: skip
         vals = [row["run_id"], json.dumps(row["params"], sort_keys=True), row["seed"], row["status"], row["error"],
@@ -82,6 +86,7 @@ class RowStore:
         self.db.commit()
 
     def rows(self) -> list[dict]:
+        """Every stored row, by run id."""
         cur = self.db.execute("SELECT * FROM runs ORDER BY run_id")
         names = [d[0] for d in cur.description]
         out = []
@@ -99,6 +104,7 @@ class RowStore:
         return out
 
     def close(self) -> None:
+        """Close the database."""
         self.db.close()
 
 
