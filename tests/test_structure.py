@@ -8,6 +8,8 @@ import sys
 
 import pytest
 
+import ndso
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SRC = os.path.join(ROOT, "src", "ndso")
 #: the 1 kHz controller step keeps flat arguments on purpose (Numba's dispatch cost per argument)
@@ -71,3 +73,16 @@ def test_no_reference_to_a_file_users_do_not_have():
     text = open(os.path.join(ROOT, "README.md"), encoding="utf-8").read()
     assert not re.search(r"\bSPEC\b", text)
     assert not hits, hits
+
+
+def test_limit_errors_carry_their_data():
+    lim = ndso.paper_limits("table1")["L"]
+    with pytest.raises(ndso.LimitError) as err:
+        lim.check_state(lim.angle_upper + 0.1)
+    e = err.value
+    assert (e.arm, e.joint, e.level) == ("L", 1, "angle")
+    assert e.value == pytest.approx(lim.angle_upper[0] + 0.1) and e.upper == pytest.approx(lim.angle_upper[0])
+    with pytest.raises(ndso.LimitError) as err:
+        ndso.JointLimits(lim.angle_upper, lim.angle_lower, lim.velocity_lower, lim.velocity_upper,
+                         lim.acceleration_lower, lim.acceleration_upper, name="X")  # fmt: skip
+    assert (err.value.arm, err.value.joint, err.value.level) == ("X", 1, "angle")

@@ -31,7 +31,28 @@ class ShapeError(ConfigError):
 
 
 class LimitError(ConfigError):
-    """Joint limits contradict each other, or a state lies outside them."""
+    """Joint limits contradict each other, or a state lies outside them.
+
+    The fields say where, for a caller that acts on them rather than parsing the message (None
+    when they do not apply): ``arm`` name, ``joint`` (1-based), ``level`` ("angle", "velocity"
+    or "acceleration"), the offending ``value`` and the bounds ``lower``, ``upper`` (rad, rad/s,
+    rad/s²).
+    """
+
+    def __init__(
+        self,
+        message: str,
+        *,
+        arm: str | None = None,
+        joint: int | None = None,
+        level: str | None = None,
+        value: float | None = None,
+        lower: float | None = None,
+        upper: float | None = None,
+    ):
+        super().__init__(message)
+        self.arm, self.joint, self.level = arm, joint, level
+        self.value, self.lower, self.upper = value, lower, upper
 
 
 class PathError(ConfigError):

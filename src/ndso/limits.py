@@ -58,7 +58,8 @@ class JointLimits:
                 i = int(bad[0])
                 raise LimitError(
                     f"arm {self.name!r} joint {i + 1}: {level} lower limit {lo[i]} must be below "
-                    f"the upper limit {hi[i]}"
+                    f"the upper limit {hi[i]}",
+                    arm=self.name, joint=i + 1, level=level, lower=float(lo[i]), upper=float(hi[i]),
                 )
             if level != "angle":
                 bad = np.flatnonzero((lo >= 0) | (hi <= 0))
@@ -66,7 +67,8 @@ class JointLimits:
                     i = int(bad[0])
                     raise LimitError(
                         f"arm {self.name!r} joint {i + 1}: {level} limits [{lo[i]}, {hi[i]}] must "
-                        f"contain 0 (lower < 0 < upper)"
+                        f"contain 0 (lower < 0 < upper)",
+                        arm=self.name, joint=i + 1, level=level, lower=float(lo[i]), upper=float(hi[i]),
                     )
 
     @classmethod
@@ -128,7 +130,9 @@ class JointLimits:
             i = int(bad[0])
             raise LimitError(
                 f"arm {self.name!r} joint {i + 1}: angle {qv[i]:.6g} rad is outside its limits "
-                f"[{lo[i]:.6g}, {hi[i]:.6g}] rad"
+                f"[{lo[i]:.6g}, {hi[i]:.6g}] rad",
+                arm=self.name, joint=i + 1, level="angle", value=float(qv[i]), lower=float(lo[i]),
+                upper=float(hi[i]),
             )
         if dq is not None:
             dv = finite_array(f"joint velocities of arm {self.name!r}", dq, (self.n_joints,))
@@ -137,7 +141,9 @@ class JointLimits:
                 i = int(bad[0])
                 raise LimitError(
                     f"arm {self.name!r} joint {i + 1}: velocity {dv[i]:.6g} rad/s is outside its "
-                    f"limits [{self.velocity_lower[i]:.6g}, {self.velocity_upper[i]:.6g}] rad/s"
+                    f"limits [{self.velocity_lower[i]:.6g}, {self.velocity_upper[i]:.6g}] rad/s",
+                    arm=self.name, joint=i + 1, level="velocity", value=float(dv[i]),
+                    lower=float(self.velocity_lower[i]), upper=float(self.velocity_upper[i]),
                 )
 
     def excess(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> dict[str, float]:
