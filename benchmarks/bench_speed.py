@@ -198,15 +198,20 @@ def main() -> None:
     # controller step as in a 1 kHz control loop: the states of a real trajectory, in order
     ref = simulate(task, None, "exact", SimulationOptions(duration=T))
     states = [(float(ref.t[i]), ref.q[i].copy(), ref.dq[i].copy()) for i in range(len(ref.t))]
-    ctl_times, base_times, fallbacks = [], [], 0
-    for rep in range(args.repeat + 1):
+    ctl_times, own_times, base_times, fallbacks = [], [], [], 0
+    buf = np.empty(task.system.n_joints)
+    for rep in range(2 * args.repeat + 1):
         ctl = Controller(task)
+        into = rep % 2 == 1  # alternate passes: out= (no allocation) and a new array the caller owns
         for t, q, dq in states:
             t0 = time.perf_counter()
-            ctl.step(t, q, dq)
+            if into:
+                ctl.step(t, q, dq, out=buf)
+            else:
+                ctl.step(t, q, dq)
             if rep:  # the first pass compiles and warms up
-                ctl_times.append(time.perf_counter() - t0)
-                fallbacks += ctl.last_status != "ok"
+                (ctl_times if into else own_times).append(time.perf_counter() - t0)
+                fallbacks += into and ctl.last_status != "ok"
     for t, q, dq in states[::20]:
         t0 = time.perf_counter()
         baseline_step(task, t, q, dq)
@@ -215,16 +220,17 @@ def main() -> None:
     rows.append(row("(b) controller step: NumPy kinematics + qpsolvers/DAQP", base_times, "µs", None))
     rows.append(
         row(
-            "controller step: ndso.Controller (compiled dual Newton)",
+            "controller step: ndso.Controller.step(t, q, dq, out=buf) (compiled dual Newton)",
             ctl_times,
             "µs",
             bmed,
             f"14 joints, {len(states)} steps in order; {fallbacks} fell back to DAQP",
         )
     )
+    rows.append(row("controller step returning a new array (step(t, q, dq))", own_times, "µs", bmed))
 
     tracemalloc.start()
-    simulate(task, None, "lvi-pdnn", FAST)
+    simulate(task, None, "lvi-pdnn", **FAST)
     _, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
     rows.append(
