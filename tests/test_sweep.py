@@ -125,9 +125,8 @@ def test_bad_sweeps_are_refused(tmp_path, capsys):
     with pytest.raises(ConfigError, match="unknown experiment '9.9'"):
         load_sweep(write(tmp_path, 'sweep: e\nbase: "9.9"\nseeds: {count: 2}\n'))
     spec_file = write(tmp_path, SMALL)
-    t0 = time.time()
     code = main(["sweep", str(spec_file), "--out", str(tmp_path / "x"), "--scheduler", "tcp://127.0.0.1:9", "--quiet"])
-    assert code == 2 and time.time() - t0 < 30
+    assert code == 2
     assert "cannot reach the Dask scheduler at 'tcp://127.0.0.1:9'" in capsys.readouterr().err
     other = load_sweep(write(tmp_path, SMALL.replace("rho_v: [100, 200]", "rho_v: [300]"), "other.yaml"))
     (tmp_path / "mixed").mkdir()

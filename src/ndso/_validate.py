@@ -35,7 +35,7 @@ def finite_array(name: str, value: object, shape: Sequence[int | None] | None = 
 def positive(name: str, value: object) -> float:
     """Return ``value`` as a float, checking it is finite and > 0."""
     try:
-        v = float(value)  # type: ignore[arg-type]
+        v = float(value)  # type: ignore[arg-type]  # any input: what float() refuses is caught below
     except (TypeError, ValueError) as exc:
         raise ConfigError(f"{name} must be a positive number, got {value!r}") from exc
     if not np.isfinite(v) or v <= 0.0:
@@ -46,7 +46,7 @@ def positive(name: str, value: object) -> float:
 def non_negative(name: str, value: object) -> float:
     """Return ``value`` as a float, checking it is finite and >= 0."""
     try:
-        v = float(value)  # type: ignore[arg-type]
+        v = float(value)  # type: ignore[arg-type]  # any input: what float() refuses is caught below
     except (TypeError, ValueError) as exc:
         raise ConfigError(f"{name} must be a non-negative number, got {value!r}") from exc
     if not np.isfinite(v) or v < 0.0:

@@ -89,4 +89,4 @@ class Task:
     def sample_paths(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Stacked ``(r_d, ṙ_d, r̈_d)`` at times t (k,) → three (k, 3K) arrays."""
         parts = [p.evaluate(np.asarray(t, dtype=float).reshape(-1)) for p in self.paths]
-        return tuple(np.concatenate([pp[i] for pp in parts], axis=1) for i in range(3))  # type: ignore[return-value]
+        return tuple(np.concatenate([pp[i] for pp in parts], axis=1) for i in range(3))  # type: ignore[return-value]  # three arrays: mypy cannot count a generator

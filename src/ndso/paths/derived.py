@@ -109,7 +109,7 @@ class RepeatedPath(Path):
         """Largest jump (‖Δr‖ [m], ‖Δṙ‖ [m/s], ‖Δr̈‖ [m/s²]) of the base path from its end to its start."""
         end = self.base.evaluate(np.array([self.period]))
         start = self.base.evaluate(np.array([0.0]))
-        return tuple(float(np.linalg.norm(a[0] - b[0])) for a, b in zip(end, start, strict=True))  # type: ignore[return-value]
+        return tuple(float(np.linalg.norm(a[0] - b[0])) for a, b in zip(end, start, strict=True))  # type: ignore[return-value]  # three numbers
 
     def _evaluate(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         T = self.period

@@ -75,6 +75,15 @@ def write_report(folder: Path, summary: dict, figures: dict, tables: dict, compa
         md.append("")
     if comparisons:
         md += ["## Comparisons", ""] + [f"![{k}]({v})" for k, v in comparisons.items()] + [""]
+    md += [
+        "## Beyond the paper: a real control loop",
+        "",
+        "The paper's runs have no sensor noise, delay, bias or model error. The same pentagram under each "
+        "of them, with the paper's gains and with gains recommended for real loops, and a sweep over "
+        "noise level and delay: `python examples/real_loop_study.py` (about 3 minutes), written up in "
+        "docs/real-loops.md of the repository. Any run can also be viewed in 3-D: `ndso view RUN_DIR`.",
+        "",
+    ]
     text = "\n".join(md)
     (folder / "report.md").write_text(text, encoding="utf-8")
     (folder / "report.html").write_text(_html(text, folder), encoding="utf-8")

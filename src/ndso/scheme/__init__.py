@@ -88,7 +88,7 @@ class SchemeSettings:
         unknown = sorted(set(changes) - set(asdict(self)))
         if unknown:
             raise ConfigError(f"unknown scheme settings {unknown}; valid: {', '.join(asdict(self))}")
-        return replace(self, **changes)  # type: ignore[arg-type]
+        return replace(self, **changes)  # type: ignore[arg-type]  # names checked above, values by __post_init__
 
     def to_dict(self) -> dict:
         """The fields as a JSON-ready dict."""
