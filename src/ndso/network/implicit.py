@@ -248,28 +248,15 @@ def lvi_data(W, J, terms, varpi, rows, out):
     """M = [[W, −Jᵀ], [J, 0]], q = [d; −h] and Ω = [ζ⁻, ζ⁺] × [−ϖ, ϖ] of the LVI into ``out`` (:class:`LVIData`).
 
     ``terms``: :class:`ndso.scheme.terms.QPTerms`; ``rows``: :class:`ndso.scheme.terms.Sparsity`.
+    Every entry of ``out.M`` is written (W read whole); the integrator's own loop uses
+    :func:`lvi_data_sparse`.
     """
-    d, h, lo, hi = terms
-    rlo, rhi = rows.rlo, rows.rhi
-    M, qv, ulo, uhi = out
-    n = d.shape[0]
-    m = h.shape[0]
-    for i in range(n + m):
-        for j in range(n + m):
+    M = out.M
+    for i in range(M.shape[0]):
+        for j in range(M.shape[1]):
             M[i, j] = 0.0
-    for i in range(n):
-        for j in range(n):
-            M[i, j] = W[i, j]
-        qv[i] = d[i]
-        ulo[i] = lo[i]
-        uhi[i] = hi[i]
-    for r in range(m):
-        for j in range(rlo[r], rhi[r]):
-            M[n + r, j] = J[r, j]
-            M[j, n + r] = -J[r, j]
-        qv[n + r] = -h[r]
-        ulo[n + r] = -varpi
-        uhi[n + r] = varpi
+    n = terms.d.shape[0]
+    lvi_data_sparse(W, J, terms, varpi, rows, np.zeros(n, np.int64), np.full(n, n, np.int64), out)
 
 
 @njit(cache=True)
