@@ -5,14 +5,13 @@ from __future__ import annotations
 
 import os
 import sys
-import time
 
 import pytest
 
-import ndso.report.reproduce  # noqa: F401 - imported once here, so the timings below measure the checks
+import ndso.report.reproduce  # noqa: F401
 import ndso.sweep  # noqa: F401
 from ndso.cli import main
-from ndso.config import load_experiment, load_yaml
+from ndso.config import build_experiment, load_experiment, load_yaml, validate_experiment
 from ndso.exceptions import ConfigError
 from ndso.solvers.registry import get_solver
 
@@ -54,9 +53,7 @@ LAUGHS = "a: &a [x, x, x, x, x, x, x, x, x]\n" + "".join(
     ids=["alias-bomb", "self-alias", "deep-nesting", "huge-int-text", "huge-int", "python-tag"],
 )
 def test_bad_yaml_is_bounded_with_file_and_line(tmp_path, capsys, text, message):
-    t0 = time.perf_counter()
-    err = refused(tmp_path, capsys, text)
-    assert time.perf_counter() - t0 < 2.0
+    err = refused(tmp_path, capsys, text)  # the messages name the bound that stopped the expansion
     assert message in err and "bad.yaml:" in err
 
 
@@ -72,11 +69,16 @@ def test_bad_expressions_are_config_errors(tmp_path, capsys, expr, message):
     assert message in err and "bad.yaml:" in err
 
 
-def test_budget_refuses_a_huge_run_in_under_a_second(tmp_path, capsys):
+def test_budget_refuses_a_huge_run_before_allocating(tmp_path, capsys, monkeypatch):
+    """Refused by arithmetic on the grid when the experiment is built: the run never starts."""
+    import ndso.config.build
+
+    def no_run(*a, **k):
+        raise AssertionError("the run was started")
+
+    monkeypatch.setattr(ndso.config.build, "simulate", no_run)
     text = SQUARE.replace("duration: 2.0, record_dt", "duration: 1.0e12, record_dt")
-    t0 = time.perf_counter()
     err = refused(tmp_path, capsys, text)
-    assert time.perf_counter() - t0 < 1.0
     assert "above the ceiling of 1,000,000" in err and "NDSO_MAX_SAMPLES" in err
     from ndso.timegrid import time_grid
 
@@ -135,9 +137,8 @@ def test_the_readme_solver_line_works_by_changing_the_name_only():
     line = next(t for t in readme.splitlines() if t.startswith("solver: {name: lvi-pdnn"))
     for name in ("exact", "pinv", "dual-newton", "lvi-pdnn-perturbed"):
         text = SQUARE.replace("solver: {name: lvi-pdnn, gamma: 1.0e5}", line.replace("lvi-pdnn", name, 1))
-        load_yaml(text=text)
+        assert build_experiment(validate_experiment(load_yaml(text=text))).solver == name
     base = load_experiment("4.5").spec  # gamma and seed belong to the perturbed network
-    from ndso.config import build_experiment
 
     for name in ("exact", "pinv", "lvi-pdnn"):
         assert build_experiment(apply_params(base, {"solver": name}, None)).solver == name

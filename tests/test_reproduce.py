@@ -9,6 +9,7 @@ import pytest
 
 from ndso.cli import main
 from ndso.config import load_experiment, shipped_ids
+from ndso.report.claims import NOT_APPLICABLE
 from ndso.report.reproduce import reproduce
 
 IDS = ["4.1-cycles", "4.1-cycles-set1", "4.1-set1", "4.1-set2", "4.1-set3", "4.1-set4", "4.2", "4.3", "4.4", "4.5"]
@@ -37,7 +38,9 @@ def test_every_experiment_is_shipped_and_judged(reproduced):
     on_disk = json.loads((out / "summary.json").read_text())
     assert sorted(on_disk) == sorted(IDS)
     for i in IDS:
-        assert on_disk[i]["claims"] and all(c["holds"] in (True, False, None) for c in on_disk[i]["claims"])
+        assert on_disk[i]["claims"]
+        for c in on_disk[i]["claims"]:  # judged, or n/a only where the metric does not apply
+            assert isinstance(c["holds"], bool) or (c["holds"] is None and c["measured"] == NOT_APPLICABLE), c
         assert on_disk[i]["outcome"]["class"] == OUTCOMES[i], i
         for f in ("trajectory.csv", "setup.json", "3d.png", "joints.png", "error.png"):
             assert (out / i / f).stat().st_size > 0

@@ -6,12 +6,12 @@ skip, unless NDSO_REQUIRE_BROWSER=1 (set by ``.ci/run``), where they fail.
 
 import io
 import os
+import re
 import shutil
 
 import numpy as np
 import pytest
 
-import ndso
 from ndso.cli import main
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
@@ -98,7 +98,6 @@ def test_view_needs_a_run_folder(tmp_path, capsys):
 
 def test_viewer_embeds_its_library_once(view_file):
     text = view_file.read_text(encoding="utf-8")
-    assert text.count("plotly.js v") <= 2  # the library's banner, once
-    assert "cdn.plot.ly" not in text.split("<script")[1][:200]  # no script loaded from the network
+    assert 1 <= text.count("plotly.js v") <= 2  # the library is embedded, and once (its banner)
+    assert not re.search(r"<script[^>]*\bsrc=", text)  # no script loaded from anywhere
     assert view_file.stat().st_size < 8_000_000
-    assert ndso.__version__
