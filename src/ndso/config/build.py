@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from importlib import resources
 
 import numpy as np
@@ -12,6 +12,7 @@ from .._validate import file_name
 from ..disturbance import Disturbances, plant_with_errors
 from ..exceptions import ConfigError, NDSOError
 from ..limits import LIMIT_FIELDS, JointLimits
+from ..network.integrate import NetworkIntegration
 from ..paths import MirroredPath, Path, RepeatedPath, ScaledPath, WaypointPath, circle, number_47, pentagram
 from ..result import SimulationResult
 from ..robot import (
@@ -29,7 +30,7 @@ from ..robot import (
 from ..robot.urdf import DEFAULT_ACCELERATION_LIMIT, UrdfArm, urdf_arms
 from ..scheme import SchemeSettings
 from ..simulation import Progress, SimulationOptions, simulate
-from ..solvers.registry import check_solver_options, solver_option_names
+from ..solvers.registry import check_solver_options, is_continuous, refuse_disturbed_continuous, solver_option_names
 from ..task import Task
 from ..timegrid import check_budget
 from .loader import load_yaml
@@ -44,7 +45,7 @@ __all__ = [
 REACH_SAMPLES = 2001
 
 #: keys of `simulation:` that are options of the network solvers (LVIPDNNSolver)
-NETWORK_KEYS = ("network_integrator", "network_dt", "kin_every", "path_node_dt")
+NETWORK_KEYS = tuple(f.name for f in fields(NetworkIntegration))
 
 
 @dataclass
@@ -263,17 +264,14 @@ def _build(spec: dict) -> Experiment:
     # how the network is integrated belongs to the network solvers; the file may say it under
     # `simulation:` (as the shipped experiments do); other solvers have no use for it
     network = {k: simulation.pop(k) for k in NETWORK_KEYS if k in simulation}
-    if solver.startswith("lvi-pdnn"):
+    if is_continuous(solver):
         for key, value in network.items():
             solver_spec.setdefault(key, value)
     options = SimulationOptions(**simulation)
     check_before_running(task, options, spec, solver, solver_spec)
     disturbances, plant = _real_loop(spec, task)
-    if solver.startswith("lvi-pdnn") and ((disturbances is not None and disturbances.active) or plant is not None):
-        raise ConfigError(
-            f"{_where(spec, 'disturbances' if 'disturbances' in spec else 'plant')}: disturbances and a plant act on "
-            f"the sampled-data loop; solver {solver!r} runs in continuous time: use dual-newton, exact or pinv"
-        )
+    if (disturbances is not None and disturbances.active) or plant is not None:
+        refuse_disturbed_continuous(solver, _where(spec, "disturbances" if "disturbances" in spec else "plant"))
     return Experiment(spec, task, settings, solver, solver_spec, options, disturbances, plant)
 
 
@@ -348,10 +346,11 @@ def check_before_running(task: Task, options: SimulationOptions, spec: dict | No
     spec = spec or {}
     T = task.duration if options.duration is None else options.duration
     where = _where(spec, "simulation")
-    if solver.startswith("lvi-pdnn"):
-        defaults = {"network_dt": 2e-4, "path_node_dt": 1e-4, **(solver_options or {})}
-        check_budget(T, options.record_dt, float(defaults["network_dt"]), f"{where}: the run")
-        check_budget(T, float(defaults["path_node_dt"]), float(defaults["network_dt"]), f"{where}: the path table")
+    if is_continuous(solver):
+        given = {k: v for k, v in (solver_options or {}).items() if k in NETWORK_KEYS}
+        grid = NetworkIntegration(**given)  # the solver's own defaults and checks
+        check_budget(T, options.record_dt, grid.network_dt, f"{where}: the run")
+        check_budget(T, grid.path_node_dt, grid.network_dt, f"{where}: the path table")
     else:
         check_budget(T, min(options.record_dt, options.control_dt), options.control_dt, f"{where}: the run")
     if T < task.duration - 1e-12:

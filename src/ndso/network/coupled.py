@@ -11,7 +11,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from ..robot.kernels import KinematicsScratch, multi_kinematics_into
+from ..robot.kernels import KinematicsScratch, kinematics_scratch, multi_kinematics_into
 
 __all__ = [
     "HeldKinematics",
@@ -113,8 +113,7 @@ class RecordScratch(NamedTuple):
 @njit(cache=True)
 def record_scratch(n, m):
     """A :class:`RecordScratch` for N = n joints and M = m task rows."""
-    kin = KinematicsScratch(np.empty((n, 3)), np.empty((n, 3)), np.empty((4, 4)), np.empty((4, 4)))
-    return RecordScratch(np.empty(m), np.zeros((m, n)), np.zeros((m, n)), kin)
+    return RecordScratch(np.empty(m), np.zeros((m, n)), np.zeros((m, n)), kinematics_scratch(n))
 
 
 @njit(cache=True)

@@ -20,7 +20,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from ..robot.kernels import KinematicsScratch
+from ..robot.kernels import kinematics_scratch
 from ..scheme.terms import Reference, qp_terms, qp_terms_buffers
 from .coupled import held_kinematics, path_at, raise_stiffness, record_sample, record_scratch
 from .field import field_work, network_field
@@ -61,7 +61,7 @@ def network_run(chains, sp, state, held, steps, path, scheme, net, pert, rec, st
     work = field_work(n, m)
     acc = np.empty(n)
     waves = np.empty(N_WAVES)
-    kin = KinematicsScratch(np.empty((n, 3)), np.empty((n, 3)), np.empty((4, 4)), np.empty((4, 4)))
+    kin = kinematics_scratch(n)
     rscratch = record_scratch(n, m)
     i1 = steps.i1
     end = i1 + 1 if steps.last_chunk else i1

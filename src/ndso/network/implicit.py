@@ -31,7 +31,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from ..robot.kernels import KinematicsScratch
+from ..robot.kernels import kinematics_scratch
 from ..scheme.terms import Reference, qp_terms, qp_terms_buffers
 from .coupled import held_kinematics, path_at, record_sample, record_scratch
 from .perturbation import N_WAVES, perturbation_matrices_into
@@ -326,7 +326,7 @@ def network_run_implicit(chains, sp, state, held, steps, path, scheme, W, blocks
         Lmax = max(Lmax, bstart[b + 1] - bstart[b])
     scratch = step_scratch(Lmax)
     act_b = np.empty(Lmax, np.int64)
-    kin = KinematicsScratch(np.empty((n, 3)), np.empty((n, 3)), np.empty((4, 4)), np.empty((4, 4)))
+    kin = kinematics_scratch(n)
     rscratch = record_scratch(n, m)
     # the QP data at t_i0 and the state, for the first record and the first active-set guess
     t = steps.i0 * dt

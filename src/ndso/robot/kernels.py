@@ -79,12 +79,6 @@ def kinematics_scratch(n):
 
 
 @njit(cache=True)
-def _scratch(n):
-    """Scratch for n joints: joint axes z and origins o (n, 3), transforms T and tmp (4, 4)."""
-    return np.empty((n, 3)), np.empty((n, 3)), np.empty((4, 4)), np.empty((4, 4))
-
-
-@njit(cache=True)
 def _frames(pre, kind, tip, offset, base, q, z_out, o_out):
     """Fill z_out (n,3), o_out (n,3) with joint axes/origins; return end-effector position."""
     T = np.empty((4, 4))
@@ -151,7 +145,7 @@ def chain_position(pre, kind, tip, offset, base, q, p_out):
 @njit(cache=True)
 def chain_kinematics(pre, kind, tip, offset, base, q, dq, p_out, J_out, Jd_out):
     """f(q) into p_out (3,), J(q) into J_out (3,n), J̇(q, q̇) into Jd_out (3,n)."""
-    z, o, T, tmp = _scratch(q.shape[0])
+    z, o, T, tmp = kinematics_scratch(q.shape[0])
     chain_kinematics_into(pre, kind, tip, offset, base, q, dq, p_out, J_out, Jd_out, z, o, T, tmp)
 
 

@@ -19,7 +19,7 @@ from .._validate import finite_array, non_negative, positive
 from ..exceptions import ConfigError, ShapeError
 from ..limits import JointLimits
 from ..task import Task
-from .terms import QPTerms, Reference, SchemeParams, qp_terms, structure
+from .terms import Reference, SchemeParams, qp_terms, qp_terms_buffers, structure
 
 __all__ = ["SchemeSettings", "QP", "build_qp", "scheme_params", "TABLE2_SETS", "VARPI"]
 
@@ -212,7 +212,7 @@ def build_qp(task: Task, settings: SchemeSettings, t: float, q: object, dq: obje
     qr = task.q0 if q_ref is None else finite_array("q_ref", q_ref, (n,))
     f, J, Jd = sys.kinematics(qv, dqv)
     ref = Reference(*(a[0] for a in task.sample_paths(np.array([float(t)]))))
-    terms = QPTerms(np.empty(n), np.empty(sys.n_task), np.empty(n), np.empty(n))
+    terms = qp_terms_buffers(n, sys.n_task)
     W = settings.weight_matrix(n)
     scheme = scheme_params(settings, task.stacked_limits, qr)
     crossed = qp_terms(qv, dqv, f, J, Jd, ref, scheme, structure(W, J, sys.starts), terms)

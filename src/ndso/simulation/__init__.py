@@ -15,6 +15,7 @@ from ..result import SimulationResult
 from ..robot import MultiArm
 from ..scheme import SchemeSettings
 from ..solvers import ContinuousSolver, Solver, get_solver
+from ..solvers.registry import refuse_disturbed_continuous
 from ..task import Task
 from .options import SimulationOptions
 from .sampled import Progress, flag_infeasible, run_sampled
@@ -57,13 +58,9 @@ def simulate(
     settings.weight_matrix(task.system.n_joints)  # checks the weight size
     T = task.duration if options.duration is None else options.duration
     wall0 = time.perf_counter()
-    disturbed = (disturbances is not None and disturbances.active) or plant is not None
+    if (disturbances is not None and disturbances.active) or plant is not None:
+        refuse_disturbed_continuous(slv.name)
     if isinstance(slv, ContinuousSolver):
-        if disturbed:
-            raise ConfigError(
-                f"disturbances and a plant act on the sampled-data loop; solver {slv.name!r} runs in continuous "
-                "time: use dual-newton, exact or pinv"
-            )
         series = slv.integrate(task, settings, T, options.record_dt, progress)
     else:
         series = run_sampled(task, settings, slv, options, T, progress, disturbances, plant)

@@ -11,10 +11,10 @@ from ..exceptions import IntegrationError, ShapeError
 from ..robot import MultiArm
 from ..robot.kernels import multi_kinematics
 from ..scheme import QP, SchemeSettings, build_qp, scheme_params
-from ..scheme.terms import QPTerms, Reference, qp_terms, structure
+from ..scheme.terms import Reference, qp_terms, qp_terms_buffers, structure
 from ..solvers import Solver, is_infeasible
 from ..task import Task
-from ..timegrid import new_series
+from ..timegrid import check_budget, new_series
 from .options import SimulationOptions
 
 __all__ = ["run_sampled", "flag_infeasible"]
@@ -43,6 +43,7 @@ def run_sampled(
     """
     sys = task.system
     n, m = sys.n_joints, sys.n_task
+    check_budget(T, min(opt.record_dt, opt.control_dt), opt.control_dt)  # before np.arange allocates
     times = _control_instants(T, opt.control_dt)
     n_steps = len(times) - 1
     rec_every = max(1, int(round(opt.record_dt / opt.control_dt)))
@@ -54,10 +55,12 @@ def run_sampled(
     f, J, Jd = np.empty(m), np.empty((m, n)), np.empty((m, n))
     sp = structure(W, J, sys.starts)
     blocks = tuple(sys.starts.tolist())
-    terms = QPTerms(np.empty(n), np.empty(m), np.empty(n), np.empty(n))
+    terms = qp_terms_buffers(n, m)
     d, h, lo, hi = terms
     rec = new_series(len(recorded), n, m)
     loop = Measurement(disturbances, n) if disturbances is not None and disturbances.active else None
+    if loop is not None:  # the state each QP was built at, for flag_infeasible to check that QP
+        rec["_q_qp"], rec["_dq_qp"] = np.empty((len(recorded), n)), np.empty((len(recorded), n))
     if plant is not None and (plant.n_joints != n or plant.n_task != m):
         raise ShapeError(f"the plant has {plant.n_joints} joints and {plant.n_task} task rows, the model {n} and {m}")
     ri = 0
@@ -77,7 +80,9 @@ def run_sampled(
             rec["q"][ri], rec["dq"][ri], rec["ddq"][ri] = q, dq, acc
             rec["rd"][ri], rec["r"][ri] = R[k], (f if plant is None and loop is None else _true_position(sys, plant, q))
             rec["lower"][ri], rec["upper"][ri] = lo, hi
-            rec["residual"][ri] = np.linalg.norm(J @ acc - h)
+            rec["residual"][ri] = np.linalg.norm(J @ sol.x - h)  # the answer to this QP, not the delayed command
+            if loop is not None:
+                rec["_q_qp"][ri], rec["_dq_qp"][ri] = qm, dqm
             rec["solver_error"][ri] = sol.kkt
             rec["crossed"][ri] = crossed
             rec["iterations"][ri] = sol.iterations
@@ -113,11 +118,16 @@ _SUSPECT_RESIDUAL = 1e-6
 
 
 def flag_infeasible(task: Task, settings: SchemeSettings, rec: dict[str, np.ndarray]) -> None:
-    """Mark recorded instants whose QP has no feasible point (checked where the residual is large)."""
+    """Mark recorded instants whose QP has no feasible point (checked where the residual is large).
+
+    The QP is rebuilt at the state it was built at: the measured one (``_q_qp``, ``_dq_qp``) in a
+    disturbed loop, else the recorded one.
+    """
     certified = rec.pop("_certified", np.zeros(len(rec["t"]), dtype=bool))
+    q_qp, dq_qp = rec.pop("_q_qp", rec["q"]), rec.pop("_dq_qp", rec["dq"])
     if not settings.limits:
         return  # the box is ±ϖ: every QP with full-rank J is feasible
     for i in np.flatnonzero(rec["residual"] > _SUSPECT_RESIDUAL):
         if not (rec["infeasible"][i] or certified[i]):
-            qp = build_qp(task, settings, rec["t"][i], rec["q"][i], rec["dq"][i])
+            qp = build_qp(task, settings, rec["t"][i], q_qp[i], dq_qp[i])
             rec["infeasible"][i] = is_infeasible(qp)

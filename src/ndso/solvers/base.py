@@ -75,7 +75,6 @@ class Solver(ABC):
     """
 
     name: str = "solver"
-    continuous: bool = False
 
     @abstractmethod
     def solve(self, qp: QP, warm_start: np.ndarray | None = None) -> QPSolution:
@@ -93,8 +92,6 @@ class ContinuousSolver(Solver):
     integration is done (its integrator and step are among its :meth:`options`);
     :meth:`solve` runs the solver on one frozen QP.
     """
-
-    continuous = True
 
     @abstractmethod
     def integrate(

@@ -174,7 +174,6 @@ class DualNewtonSolver(Solver):
     """
 
     name = "dual-newton"
-    continuous = False
 
     def __init__(self, starts: object | None = None, tol: float = 1e-12, max_iter: int = 60, fallback: str = "daqp"):
         from .exact import ExactQPSolver

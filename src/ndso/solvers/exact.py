@@ -52,8 +52,6 @@ class ExactQPSolver(Solver):
     among those minimisers, and the solution is flagged ``infeasible``.
     """
 
-    continuous = False
-
     def __init__(self, backend: str = "daqp", infeasible_tol: float = INFEASIBLE_TOL):
         if backend not in qpsolvers.available_solvers:
             raise ConfigError(

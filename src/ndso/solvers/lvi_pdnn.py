@@ -73,8 +73,11 @@ class LVIPDNNSolver(ContinuousSolver):
         pert = self.perturbation(task.system.n_joints + task.system.n_task)
         return integrate_network(task, settings, self.gamma, pert, self.integration, duration, record_dt, progress)
 
-    def _relax(self, qp: QP, warm_start: np.ndarray | None, tol: float, max_steps: int | None) -> tuple:
-        """Run the network on ``qp`` by explicit Euler: (x, η, steps, relative ‖e‖∞)."""
+    def _relax(self, qp: QP, warm_start: np.ndarray | None, tol: float, duration: float | None) -> tuple:
+        """Run the network on ``qp`` by explicit Euler: (x, η, steps, relative ‖e‖∞).
+
+        ``duration`` [s] of network time (None: up to ``max_steps``, stopping at equilibrium).
+        """
         n, m = qp.n_vars, qp.n_eq
         u = np.zeros(n + m)
         if warm_start is not None:
@@ -82,7 +85,7 @@ class LVIPDNNSolver(ContinuousSolver):
             u[: min(len(w), n + m)] = w[: n + m]
         x, eta = u[:n].copy(), u[n:].copy()
         dt = euler_step_size(self.gamma, qp.W, qp.C)
-        steps = self.max_steps if max_steps is None else max_steps
+        steps = self.max_steps if duration is None else int(np.ceil(duration / dt))
         pert = perturbation_table(self.perturbation(n + m))
         net = NetworkParams(qp.W, self.gamma, VARPI)
         terms = QPTerms(qp.d, qp.h, qp.lower, qp.upper)
@@ -121,7 +124,6 @@ class PerturbedLVIPDNNSolver(LVIPDNNSolver):
 
     def solve(self, qp: QP, warm_start: np.ndarray | None = None) -> QPSolution:
         """Integrate (62) over 1 ms of network time on a frozen QP and report the end state."""
-        steps = int(np.ceil(1e-3 / euler_step_size(self.gamma, qp.W, qp.C)))
-        x, eta, steps, _ = self._relax(qp, warm_start, 0.0, steps)
+        x, eta, steps, _ = self._relax(qp, warm_start, 0.0, 1e-3)
         x_box = np.clip(x, qp.lower, qp.upper)
         return QPSolution(x_box, eta, steps, False, qp.kkt_residual(x_box, eta))

@@ -18,7 +18,6 @@ class PseudoInverseSolver(Solver):
     """
 
     name = "pinv"
-    continuous = False
 
     def __init__(self, rcond: float = 1e-12):
         self.rcond = float(rcond)

@@ -7,13 +7,14 @@ import inspect
 import qpsolvers
 
 from ..exceptions import ConfigError
-from .base import Solver
+from .base import ContinuousSolver, Solver
 from .dual_newton import DualNewtonSolver
 from .exact import ExactQPSolver
 from .lvi_pdnn import LVIPDNNSolver, PerturbedLVIPDNNSolver
 from .pinv import PseudoInverseSolver
 
-__all__ = ["get_solver", "available_solvers", "solver_option_names", "check_solver_options", "RANDOM_SOLVERS"]
+__all__ = ["get_solver", "available_solvers", "solver_option_names", "check_solver_options", "RANDOM_SOLVERS",
+           "is_continuous", "refuse_disturbed_continuous"]  # fmt: skip
 
 _NAMED: dict[str, type[Solver]] = {
     "lvi-pdnn": LVIPDNNSolver,
@@ -39,6 +40,20 @@ def _class(name: object) -> type[Solver]:
     if name not in _NAMED:
         raise ConfigError(f"unknown solver {name!r}; available: {', '.join(available_solvers())}")
     return _NAMED[name]
+
+
+def is_continuous(name: str | Solver) -> bool:
+    """True for a solver that integrates itself with the robot in continuous time (the networks)."""
+    return isinstance(name, ContinuousSolver) or (isinstance(name, str) and issubclass(_class(name), ContinuousSolver))
+
+
+def refuse_disturbed_continuous(name: str, where: str = "") -> None:
+    """Raise the one error for disturbances or a plant given to a continuous-time solver."""
+    if is_continuous(name):
+        raise ConfigError(
+            f"{where + ': ' if where else ''}disturbances and a plant act on the sampled-data loop; solver "
+            f"{name!r} runs in continuous time: use dual-newton, exact or pinv"
+        )
 
 
 def _init_params(cls: type) -> list[str]:

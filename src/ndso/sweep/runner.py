@@ -5,7 +5,6 @@ from __future__ import annotations
 import logging
 import signal
 import time
-import traceback
 import warnings
 from collections.abc import Callable
 
@@ -44,7 +43,7 @@ def run_one(base: dict, run: str, params: dict, seed: int | None) -> dict:
         row |= {
             "drift_rad": drift.tolist(),
             "drift_norm_rad": float(np.linalg.norm(drift)),
-            "max_abs_drift_rad": float(np.max(np.abs(drift))),
+            "max_abs_drift_rad": m.max_abs_drift_rad,
             "max_error_m": m.max_error_m,
             "final_error_m": m.final_error_m,
             "excess_angle": m.max_limit_excess.angle,
@@ -57,10 +56,7 @@ def run_one(base: dict, run: str, params: dict, seed: int | None) -> dict:
         }
     except Exception as exc:  # a failing run is a row, not the end of the sweep
         oc = from_exception(exc)
-        row |= {"status": "error", "error": f"{type(exc).__name__}: {exc}".splitlines()[0][:500],
-                "outcome": oc.name, "flags": list(oc.flags)}  # fmt: skip
-        if not str(exc):
-            row["error"] = traceback.format_exc().splitlines()[-1][:500]
+        row |= {"status": "error", "error": oc.message[:500], "outcome": oc.name, "flags": list(oc.flags)}
     row["wall_time_s"] = time.perf_counter() - t0
     return row
 

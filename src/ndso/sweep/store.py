@@ -3,17 +3,21 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 import sqlite3
 from pathlib import Path
 
 from ..exceptions import ConfigError
+from ..metrics import LEVELS
 
 __all__ = ["RowStore", "METRIC_COLUMNS"]
 
 #: metric columns of each row (besides run_id, params, seed, status, outcome, flags, error, wall_time_s)
 METRIC_COLUMNS = ("drift_norm_rad", "max_abs_drift_rad", "max_error_m", "final_error_m", "excess_angle",
                   "excess_velocity", "excess_acceleration", "infeasible_steps", "limits_active_steps")  # fmt: skip
+#: the float metrics of a finished run (a diverged one may hold NaN, which SQLite stores as NULL)
+FLOAT_METRICS = tuple(c for c in METRIC_COLUMNS if c not in ("infeasible_steps", "limits_active_steps"))
 #: columns added after ndso 0.2 (added to older files on open; their old rows hold NULL)
 _ADDED = {"outcome": "TEXT", "flags": "TEXT", "limits_active_steps": "REAL"}
 
@@ -95,9 +99,13 @@ class RowStore:
             d["params"] = json.loads(d["params"])
             d["drift_rad"] = json.loads(d["drift_rad"]) if d["drift_rad"] else None
             d["flags"] = json.loads(d["flags"]) if d.get("flags") else None
-            for c in ("infeasible_steps", "limits_active_steps"):  # stored as REAL
+            for c in ("infeasible_steps", "limits_active_steps"):  # stored as REAL; NULL: does not apply
                 if d.get(c) is not None:
                     d[c] = int(d[c])
+            if d["status"] == "ok":  # SQLite stores NaN as NULL: a finished run's float metric NULL was NaN
+                for c in FLOAT_METRICS:
+                    if d.get(c) is None:
+                        d[c] = math.nan
             if d.get("outcome") is None:  # a row of an older ndso: classify it from its numbers
                 d["outcome"], d["flags"] = _classify_row(d)
             out.append(d)
@@ -114,6 +122,6 @@ def _classify_row(d: dict) -> tuple[str, list[str]]:
     if d["status"] != "ok":
         name = DIVERGED if (d.get("error") or "").startswith("IntegrationError") else ERROR
         return name, [name]
-    worst = max(d[f"excess_{lv}"] for lv in ("angle", "velocity", "acceleration"))
+    worst = max(d[f"excess_{lv}"] for lv in LEVELS)
     name, flags = classify_values(d["max_error_m"], worst, d["infeasible_steps"], d.get("limits_active_steps"))
     return name, list(flags)
