@@ -97,11 +97,6 @@ class Metrics:
         """The largest position-error norm over all arms at the last sample [m]."""
         return max(self.final_position_error_m.values())
 
-    @property
-    def box_applies(self) -> bool:
-        """False for a solver without a box (the pseudo-inverse): box metrics are then n/a."""
-        return self.infeasible_steps is not None
-
     def worst_limit_excess(self) -> tuple[str, str, float]:
         """(level, arm, value) of the largest limit excess of the run."""
         best = (LEVELS[0], self.arm_names[0], -1.0)

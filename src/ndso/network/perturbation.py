@@ -38,8 +38,9 @@ class Perturbation:
         self.S_freq = rng.integers(1, 6, size).astype(np.int64)
         self.S_sin = rng.integers(0, 2, size).astype(np.int64)
 
-    def matrices(self, t: float) -> tuple[np.ndarray, np.ndarray]:
-        """(ΔD(t), ΔS(t)) as dense arrays (for inspection and tests)."""
+    def matrices(self, t: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(ΔD(t), ΔS(t)) as dense arrays (for inspection and analysis); t may be an array shaped to
+        broadcast against (L, L), e.g. (k, 1, 1) for k instants at once."""
         wave_D = np.where(self.D_sin == 1, np.sin(self.D_freq * t), np.cos(self.D_freq * t))
         wave_S = np.where(self.S_sin == 1, np.sin(self.S_freq * t), np.cos(self.S_freq * t))
         return 0.1 * self.D_amp * wave_D, 0.1 * self.S_amp * wave_S

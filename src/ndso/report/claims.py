@@ -204,6 +204,7 @@ def _s43(r, others):
 def _s44(r, others):
     ex = r.metrics.max_limit_excess.acceleration
     first, last = _grows(r)
+    change = 100 * (last / first - 1) if first > 0 else float("inf")
     ndso = others["4.3"]
     return [
         Claim(
@@ -217,7 +218,7 @@ def _s44(r, others):
             "pseudo-inverse position error grows",
             "divergent (Fig. 10C)",
             "with a full-rank J, (63) is exactly the solution of the QP without limits, so its error behaves "
-            f"like set 2's and does not diverge in any meaningful sense ({100 * (last / first - 1):+.1f} % "
+            f"like set 2's and does not diverge in any meaningful sense ({change:+.1f} % "
             "between the largest errors of the first and the last quarter)",
         ),
         Claim(

@@ -16,10 +16,9 @@ import numpy as np
 from ..result import SimulationResult
 
 __all__ = ["CycleDrift", "cycles_of", "cycle_drift", "cycle_table", "figure_cycles", "drift_against_duration",
-           "figure_drift_vs_duration", "CYCLE_IDS"]  # fmt: skip
+           "figure_drift_vs_duration"]  # fmt: skip
 
 #: the shipped experiments that repeat the pentagram (full scheme, set 1)
-CYCLE_IDS = ("4.1-cycles", "4.1-cycles-set1")
 
 
 class CycleDrift(dict):

@@ -20,7 +20,7 @@ def _fmt(v: object) -> str:
         return f"{v:.3e}"
     if isinstance(v, dict):
         return ", ".join(f"{k}: {_fmt(x)}" for k, x in v.items())
-    return json.dumps(v) if v is not None else "—"
+    return json.dumps(v)
 
 
 def write_report(folder: Path, summary: dict, figures: dict, tables: dict, comparisons: dict) -> None:
@@ -64,7 +64,7 @@ def write_report(folder: Path, summary: dict, figures: dict, tables: dict, compa
             f"acceleration {lim['acceleration']:.3e} rad/s². Wall time {s['wall_time_s']:.1f} s."
         )
         md.append("")
-        if s.get("monte_carlo") is not None or "monte_carlo" in s:
+        if "monte_carlo" in s:
             md += _monte_carlo_md(s.get("monte_carlo")) + [""]
         if "cycles" in s:
             md += _cycles_md(s["cycles"]) + [""]

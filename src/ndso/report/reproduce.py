@@ -262,7 +262,7 @@ def reproduce(
     stage = Path(tempfile.mkdtemp(dir=out, prefix=".staging-"))
     try:
         by_id = {e.id: e for e in experiments}
-        study = _load_study("4.5") if shipped and "4.5" in ids else None
+        study = _load_study() if shipped and "4.5" in ids else None
         n_each = CHECK_SEEDS if check_seeds_each is None else check_seeds_each
         rerun = [(by_id["4.5"].spec, int(r["seed"])) for r in seeds_to_check(study, n_each)] if study else []
         results = run_experiments(
@@ -308,7 +308,7 @@ def reproduce(
         shutil.rmtree(stage, ignore_errors=True)
 
 
-def _load_study(exp_id: str) -> list[dict] | None:
+def _load_study() -> list[dict] | None:
     try:
         return load_study()
     except (OSError, ValueError, KeyError):  # a broken install: reported in the summary, never hidden

@@ -70,9 +70,8 @@ def stability_margin(seed: int, ts: np.ndarray, Ms: np.ndarray) -> tuple[float, 
 
     L = Ms.shape[1]
     p = Perturbation(L, seed)
-    wave = np.where(p.D_sin[None] == 1, np.sin(p.D_freq[None] * ts[:, None, None]),
-                    np.cos(p.D_freq[None] * ts[:, None, None]))  # fmt: skip
-    G = np.eye(L)[None] + np.transpose(Ms, (0, 2, 1)) + 0.1 * p.D_amp[None] * wave
+    dD = p.matrices(ts[:, None, None])[0]  # ΔD(t) of (64) at every t, (len(ts), L, L)
+    G = np.eye(L)[None] + np.transpose(Ms, (0, 2, 1)) + dD
     lam = np.linalg.eigvals(G @ Ms).real.min(axis=1)
     k = int(np.argmin(lam))
     return float(lam[k]), float(ts[k])
