@@ -42,7 +42,7 @@ def test_every_experiment_is_shipped_and_judged(reproduced):
         for c in on_disk[i]["claims"]:  # judged, or n/a only where the metric does not apply
             assert isinstance(c["holds"], bool) or (c["holds"] is None and c["measured"] == NOT_APPLICABLE), c
         assert on_disk[i]["outcome"]["class"] == OUTCOMES[i], i
-        for f in ("trajectory.csv", "setup.json", "3d.png", "joints.png", "error.png"):
+        for f in ("trajectory.csv", "setup.json", "3d.png", "joints.png", "error.png", "path.png"):
             assert (out / i / f).stat().st_size > 0
     for f in (
         "report.md",
@@ -198,11 +198,11 @@ def test_animation_is_written(tmp_path):
 
     exp = load_experiment("4.4")
     res = exp.run()
-    out = animate(exp, res, str(tmp_path / "a.gif"), frames=6)
+    out = animate(res, exp.task.system, str(tmp_path / "a.gif"), "4.4", frames=6)
     with Image.open(out) as im:
         assert im.n_frames == 6
     assert oct(os.stat(out).st_mode & 0o777) != "0o600"
-    assert main(["animate", "4.4", "--out", str(tmp_path / "a.webm")]) == 2
+    assert main(["animate", str(tmp_path), "--out", str(tmp_path / "a.webm")]) == 2
 
 
 def test_report_tables_parse_with_their_header_cell_count(reproduced):

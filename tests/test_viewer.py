@@ -62,32 +62,48 @@ def _errors(driver):
     return [e for e in driver.get_log("browser") if e["level"] == "SEVERE"]
 
 
-def test_viewer_draws_the_arms_and_the_slider_moves_them(browser, view_file):
+def _check_viewer(driver, url):
+    """Load ``url``: the 3-D canvas is drawn (not blank), the slider moves the arms, no console error."""
+    from selenium.webdriver.common.action_chains import ActionChains
     from selenium.webdriver.common.by import By
     from selenium.webdriver.support import expected_conditions as ec
     from selenium.webdriver.support.ui import WebDriverWait
 
-    browser.get(view_file.as_uri())
-    WebDriverWait(browser, 60).until(ec.presence_of_element_located((By.CSS_SELECTOR, ".gl-container canvas")))
+    driver.get(url)
+    WebDriverWait(driver, 60).until(ec.presence_of_element_located((By.CSS_SELECTOR, ".gl-container canvas")))
     ready = "const g = document.querySelector('.js-plotly-plot'); return Boolean(g && g._fullLayout);"
-    WebDriverWait(browser, 60).until(lambda d: d.execute_script(ready))
-    before = _canvas_png(browser)
+    WebDriverWait(driver, 60).until(lambda d: d.execute_script(ready))
+    driver.execute_script("document.querySelector('.js-plotly-plot').scrollIntoView({block: 'center'});")
+    driver.execute_script("return new Promise(r => setTimeout(r, 500));")
+    before = _canvas_png(driver)
     colours = len(np.unique(before.reshape(-1, 3), axis=0))
     assert colours > 20, f"the 3-D canvas looks blank ({colours} colours)"
     # click the middle of the slider's rail (Selenium's offsets are from the element's centre): the
     # arms move to t ≈ T/2, where the closed path is farthest from its start
-    from selenium.webdriver.common.action_chains import ActionChains
-
-    rail = browser.find_element(By.CSS_SELECTOR, ".slider-rail-rect")
-    ActionChains(browser).move_to_element_with_offset(rail, 0, 0).click().perform()
-    WebDriverWait(browser, 30).until(lambda d: d.execute_script(
+    rail = driver.find_element(By.CSS_SELECTOR, ".slider-rail-rect")
+    ActionChains(driver).move_to_element_with_offset(rail, 0, 0).click().perform()
+    WebDriverWait(driver, 30).until(lambda d: d.execute_script(
         "return document.querySelector('.js-plotly-plot')._fullLayout.sliders[0].active") > 0)  # fmt: skip
-    browser.execute_script("return new Promise(r => setTimeout(r, 500));")
-    after = _canvas_png(browser)
+    driver.execute_script("return new Promise(r => setTimeout(r, 500));")
+    after = _canvas_png(driver)
     changed = np.mean(np.any(np.abs(after - before) > 30, axis=2))
     assert changed > 5e-4, f"moving the slider changed {changed:.4%} of the canvas"  # measured: ≈0.2 %
-    assert "t = " in browser.find_element(By.CSS_SELECTOR, ".slider-container").text
-    assert not _errors(browser), _errors(browser)
+    assert "t = " in driver.find_element(By.CSS_SELECTOR, ".slider-container").text
+    assert not _errors(driver), _errors(driver)
+
+
+def test_viewer_draws_the_arms_and_the_slider_moves_them(browser, view_file):
+    _check_viewer(browser, view_file.as_uri())
+
+
+def test_report_html_embeds_the_viewer_that_draws_and_moves(browser, view_file):
+    report = view_file.parent / "report.html"
+    _check_viewer(browser, report.as_uri())
+    from selenium.webdriver.common.by import By
+
+    images = browser.execute_script("return Array.from(document.images).map(i => i.naturalWidth);")
+    assert images and all(w > 0 for w in images), images  # every inlined figure decodes
+    assert browser.find_elements(By.XPATH, "//section[@id='4.2']//div[contains(@class, 'js-plotly-plot')]")
 
 
 def test_view_needs_a_run_folder(tmp_path, capsys):
@@ -96,8 +112,11 @@ def test_view_needs_a_run_folder(tmp_path, capsys):
     assert len(err) == 1 and "result.npz" in err[0]
 
 
-def test_viewer_embeds_its_library_once(view_file):
-    text = view_file.read_text(encoding="utf-8")
+@pytest.mark.parametrize("name", ["view.html", "report.html"])
+def test_viewer_embeds_its_library_once(view_file, name):
+    page = view_file.parent / name
+    text = page.read_text(encoding="utf-8")
     assert 1 <= text.count("plotly.js v") <= 2  # the library is embedded, and once (its banner)
+    assert text.count("Plotly.newPlot(") == 1  # one viewer: the run's one experiment
     assert not re.search(r"<script[^>]*\bsrc=", text)  # no script loaded from anywhere
-    assert view_file.stat().st_size < 8_000_000
+    assert page.stat().st_size < 8_000_000

@@ -49,9 +49,10 @@ def _parser() -> argparse.ArgumentParser:
                     help="run only the first N runs of the sweep (the same folder later takes the rest)")
     sw.add_argument("--quiet", action="store_true")
 
-    a = sub.add_parser("animate", help="animate both arms drawing their paths")
-    a.add_argument("experiment", help="a shipped experiment id or an experiment file")
-    a.add_argument("--out", default=None, help="output .gif (or .mp4 with ffmpeg); default <id>.gif")
+    a = sub.add_parser("animate", help="animate a stored run: the arms drawing their paths (nothing re-simulated)")
+    a.add_argument("run_dir", metavar="RUN_DIR",
+                   help="a run folder written by `ndso run` or `ndso reproduce` (result.npz, setup.json)")
+    a.add_argument("--out", default=None, help="output .gif (or .mp4 with ffmpeg); default RUN_DIR/animation.gif")
     a.add_argument("--quiet", action="store_true")
 
     v = sub.add_parser("view", help="an interactive 3-D view (one HTML file) of a stored run")
@@ -163,21 +164,36 @@ def _cmd_sweep(args) -> int:
 
 
 def _cmd_animate(args) -> int:
-    from .config import load_experiment
     from .report.animate import animate, writable_file
-    from .report.reproduce import ProgressLine
+    from .report.viewer import load_run
 
-    exp = load_experiment(args.experiment)
-    out = args.out or f"{exp.id}.gif"
+    out = args.out or os.path.join(args.run_dir, "animation.gif")
     if os.path.splitext(out)[1].lower() not in (".gif", ".mp4"):
         raise ConfigError(f"animation file must end in .gif or .mp4, got {out!r}")
-    writable_file(out)  # before simulating: a missing or read-only folder is said at once
-    progress = ProgressLine(quiet=args.quiet)
-    res = exp.run(lambda f, t: progress(f"simulating {exp.id}", f))
-    progress(f"simulating {exp.id}", 1.0, done=True)
-    animate(exp, res, out)
+    if args.out:
+        writable_file(out)  # at once: a missing or read-only folder is said before anything else
+    if not os.path.isfile(os.path.join(args.run_dir, "result.npz")):
+        _not_a_run(args.run_dir)
+    writable_file(out)
+    res, system, setup = load_run(args.run_dir)
+    exp = setup.get("experiment", {})
+    animate(res, system, out, f"{exp.get('id', '')}: {exp.get('title', '')}".strip(": "))
     print(f"wrote {out}")
     return 0
+
+
+def _not_a_run(path: str) -> None:
+    """Refuse a RUN_DIR that is not a run folder; for an experiment id or file, say how to make one."""
+    from .config import load_experiment
+
+    try:
+        exp = load_experiment(path)
+    except NDSOError:
+        exp = None
+    if exp is None or os.path.isdir(path):
+        raise ConfigError(f"{path} is not a run folder: it needs result.npz and setup.json (written by `ndso run`)")
+    raise ConfigError(f"{path} is an experiment, not a stored run: `ndso run {path} --out DIR` first, "
+                      f"then `ndso animate DIR/{exp.id}`")  # fmt: skip
 
 
 def _cmd_view(args) -> int:

@@ -1,7 +1,14 @@
-"""Figures in the spirit of the paper: 3-D views, joint series with their limits, errors, comparisons."""
+"""Figures in the layout of the paper's: 3-D views, joint series with their limits, errors, paths, comparisons.
+
+Each figure says which of the paper's figures it corresponds to (:data:`PAPER_FIGURES`, panel
+letters in :func:`paper_panel`). Joints keep one colour everywhere (:data:`JOINT_COLOURS`) and
+their limit lines are drawn in it; where a run breaks a limit by a small amount, an inset zooms
+on the largest excess with the limit drawn (:func:`excess_inset`).
+"""
 
 from __future__ import annotations
 
+import io
 import os
 
 import matplotlib
@@ -9,37 +16,103 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.ticker import MaxNLocator  # noqa: E402
 
+from ..outcome import EXCESS_TOL  # noqa: E402
 from ..result import SimulationResult, atomic_write  # noqa: E402
 from ..robot import MultiArm  # noqa: E402
+from .scene import pedestal, scene_points  # noqa: E402
 
-__all__ = ["figure_3d", "figure_joints", "figure_error", "figure_compare", "save", "draw_arms"]
+__all__ = ["figure_3d", "figure_joints", "figure_error", "figure_path", "figure_compare", "save", "draw_arms",
+           "excess_inset", "drawing_plane", "paper_panel", "PAPER_FIGURES", "JOINT_COLOURS", "ARM_COLOURS"]  # fmt: skip
 
 ARM_COLOURS = {"L": "tab:blue", "R": "tab:red"}
+#: one colour per joint (joint j of every arm), the same in every figure
+JOINT_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown", "tab:pink",
+                 "tab:gray", "tab:olive", "tab:cyan")  # fmt: skip
+
+#: experiment id → figure kind → the paper's figure showing the same quantities
+PAPER_FIGURES: dict[str, dict[str, str]] = {
+    "4.1-set1": {"3d": "Fig. 3A"},
+    "4.1-set2": {"joints": "Fig. 4 (E, F: accelerations)"},
+    "4.1-set3": {"error": "Fig. 6A, B"},
+    "4.1-set4": {"3d": "Fig. 3B", "joints": "Fig. 5 (E, F: accelerations)", "error": "Fig. 7A, B"},
+    "4.2": {"3d": "Fig. 8A", "path": "Fig. 8A", "joints": "Fig. 8B–G", "error": "Fig. 8H, I"},
+    "4.3": {"3d": "Fig. 9A", "path": "Fig. 9A", "joints": "Fig. 9B–G", "error": "Fig. 9H, I"},
+    "4.4": {"joints": "Fig. 10A (arm L's accelerations)", "error": "Fig. 10C (arm L)"},
+    "4.5": {"joints": "Fig. 12A, B (accelerations)", "error": "Fig. 12C, D"},
+}
+#: the paper's panel letters: experiment id → {(kind, quantity, arm): panel}
+_PANELS: dict[str, dict[tuple[str, str, str], str]] = {
+    "4.1-set2": {("joints", "ddq", "L"): "4E", ("joints", "ddq", "R"): "4F", ("compare", "ddq", "L"): "4E"},
+    "4.1-set3": {("error", "error", "L"): "6A", ("error", "error", "R"): "6B", ("compare", "error", "L"): "6A"},
+    "4.1-set4": {("joints", "ddq", "L"): "5E", ("joints", "ddq", "R"): "5F",
+                 ("error", "error", "L"): "7A", ("error", "error", "R"): "7B",
+                 ("compare", "ddq", "L"): "5E", ("compare", "error", "L"): "7A"},
+    "4.4": {("joints", "ddq", "L"): "10A", ("error", "error", "L"): "10C",
+            ("compare", "ddq", "L"): "10A", ("compare", "error", "L"): "10C"},
+    "4.3": {("compare", "ddq", "L"): "10B", ("compare", "error", "L"): "10D"},
+    "4.5": {("joints", "ddq", "L"): "12A", ("joints", "ddq", "R"): "12B",
+            ("error", "error", "L"): "12C", ("error", "error", "R"): "12D"},
+}  # fmt: skip
+for _exp, _fig in (("4.2", "8"), ("4.3", "9")):
+    _rows = [(q, a) for q in ("q", "dq", "ddq") for a in ("L", "R")] + [("error", "L"), ("error", "R")]
+    for (_q, _a), _c in zip(_rows, "BCDEFGHI", strict=True):
+        _PANELS.setdefault(_exp, {})[("error" if _q == "error" else "joints", _q, _a)] = f"{_fig}{_c}"
+
+
+def paper_panel(exp_id: str, kind: str, quantity: str, arm: str) -> str:
+    """The paper's panel (e.g. "Fig. 8F") showing ``quantity`` of ``arm`` in a figure of ``kind``; "" if none."""
+    p = _PANELS.get(exp_id, {}).get((kind, quantity, arm))
+    return f"Fig. {p}" if p else ""
+
+
+def _with_paper(text: str, panel: str) -> str:
+    return f"{text}  [paper {panel}]" if panel else text
 
 
 def save(fig, path: str) -> str:
-    """Save atomically and close; returns the path."""
+    """Save atomically and close; returns the path. A PNG is stored with a 256-colour palette
+    (line plots look the same, the file is about a third: the report inlines every figure)."""
+    fmt = os.path.splitext(path)[1][1:]
 
     def write(tmp: str) -> None:
-        fig.savefig(tmp, dpi=110, bbox_inches="tight", format=os.path.splitext(path)[1][1:])
+        if fmt != "png":
+            fig.savefig(tmp, dpi=110, bbox_inches="tight", format=fmt)
+            return
+        from PIL import Image
+
+        buf = io.BytesIO()
+        fig.savefig(buf, dpi=110, bbox_inches="tight", format="png")
+        buf.seek(0)
+        with Image.open(buf) as im:
+            palette = im.convert("RGB").quantize(colors=256, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
+        palette.save(tmp, format="png", optimize=True)
 
     atomic_write(path, write)
     plt.close(fig)
     return path
 
 
-def draw_arms(ax, system: MultiArm, q: np.ndarray, alpha: float = 1.0, pedestal: float = 0.315) -> None:
-    """Draw every arm at the stacked configuration q [rad]: links, joints and a pedestal [m]."""
+def draw_arms(ax, system: MultiArm, q: np.ndarray, alpha: float = 1.0) -> None:
+    """Draw every arm at the stacked configuration q [rad]: links, joints, and the pedestal from the
+    floor (z = 0) up to its base (the base's height in the run's setup)."""
     for k, arm in enumerate(system.arms):
         pts = arm.frame_origins(q[system.arm_slice(k)])
-        base = arm.transform_base_to_world[:3, 3]
         col = ARM_COLOURS.get(arm.name, "k")
-        ax.plot([base[0], base[0]], [base[1], base[1]], [base[2] - pedestal, base[2]], color="0.4", lw=4, alpha=alpha)
+        ped = pedestal(arm)
+        ax.plot(ped[:, 0], ped[:, 1], ped[:, 2], color="0.4", lw=4, alpha=alpha)
         ax.plot(pts[:, 0], pts[:, 1], pts[:, 2], "-o", color=col, ms=2.5, lw=2, alpha=alpha)
 
 
-def figure_3d(res: SimulationResult, system: MultiArm, title: str, n_poses: int = 5):
+def _few_ticks(ax, n: int = 5) -> None:
+    """At most ``n`` ticks per axis (3-D axes crowd their tick labels otherwise)."""
+    for axis in (ax.xaxis, ax.yaxis, getattr(ax, "zaxis", None)):
+        if axis is not None:
+            axis.set_major_locator(MaxNLocator(n))
+
+
+def figure_3d(res: SimulationResult, system: MultiArm, title: str, n_poses: int = 5, paper: str = ""):
     """Both arms at a few instants and both paths, desired (dashed) and tracked (solid)."""
     fig = plt.figure(figsize=(7, 6))
     ax = fig.add_subplot(projection="3d")
@@ -54,108 +127,263 @@ def figure_3d(res: SimulationResult, system: MultiArm, title: str, n_poses: int 
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_zlabel("z [m]")
-    ax.set_title(title, fontsize=10)
+    ax.set_title(_with_paper(title, paper), fontsize=10)
     ax.legend(loc="upper left", fontsize=8)
-    _equal_box(
-        ax,
-        np.vstack(
-            [res.r.reshape(-1, 3)]
-            + [arm.frame_origins(res.q[i, system.arm_slice(k)]) for i in idx for k, arm in enumerate(system.arms)]
-        ),
-    )
+    _equal_box(ax, scene_points(res, system, n_poses))
+    _few_ticks(ax)
     return fig
 
 
-def _equal_box(ax, pts: np.ndarray) -> None:
-    """Axis limits that hold every point, with equal scale on x, y, z and the floor at z = 0."""
+def _equal_box(ax, pts: np.ndarray, floor: bool = True) -> None:
+    """Axis limits that hold every point, with equal scale on x, y, z (and the floor at z = 0)."""
     lo, hi = pts.min(axis=0), pts.max(axis=0)
-    lo[2] = 0.0
-    c, span = (lo + hi) / 2, float(np.max(hi - lo)) * 1.05
+    if floor:
+        lo[2] = 0.0
+    c, span = (lo + hi) / 2, max(float(np.max(hi - lo)), 1e-6) * 1.05
     ax.set_xlim(c[0] - span / 2, c[0] + span / 2)
     ax.set_ylim(c[1] - span / 2, c[1] + span / 2)
-    ax.set_zlim(0.0, span)
+    ax.set_zlim(*((0.0, span) if floor else (c[2] - span / 2, c[2] + span / 2)))
     ax.set_box_aspect((1, 1, 1))
     ax.view_init(elev=18, azim=-78)
 
 
-def figure_joints(res: SimulationResult, title: str):
-    """θ, θ̇, θ̈ of every joint over time (rows), one column per arm, limits dashed."""
+def _limit_lines(ax, lo: np.ndarray, hi: np.ndarray, unit: str) -> None:
+    """Dashed limit lines in their joint's colour; a value every joint shares is one black line, so no
+    joint seems to cross another joint's limit (joints sharing a value take turns along its dashes)."""
+    n = len(lo)
+    for vals in (lo, hi):
+        for v in np.unique(vals):
+            js = np.flatnonzero(vals == v)
+            if len(js) == n:
+                ax.axhline(v, color="k", ls="--", lw=0.7)
+                ax.annotate(f"{v:+g} {unit}, every joint", (1.0, v), xycoords=("axes fraction", "data"),
+                            xytext=(-2, 2 if v > 0 else -8), textcoords="offset points", ha="right",
+                            fontsize=6)  # fmt: skip
+                continue
+            for m, j in enumerate(js):
+                ls = "--" if len(js) == 1 else (4 * m, (4, 4 * (len(js) - 1)))
+                ax.axhline(v, color=JOINT_COLOURS[j % len(JOINT_COLOURS)], ls=ls, lw=0.9)
+
+
+def excess_inset(ax, t: np.ndarray, data: np.ndarray, lo: np.ndarray, hi: np.ndarray, ylabel: str, unit: str,
+                 prefix: str = "") -> float:  # fmt: skip
+    """Where a joint of ``data`` (k, n) leaves [lo, hi] by more than round-off, an inset zoomed on
+    the largest excess, the limit drawn in that joint's colour; returns the excess (0 if none).
+
+    Room is made above (or below) the curves for the inset, so it hides none of them.
+    """
+    over, under = data - hi, lo - data
+    ex = np.maximum(over, under)
+    i, j = np.unravel_index(int(np.argmax(ex)), ex.shape)
+    e = float(ex[i, j])
+    if e <= EXCESS_TOL:
+        return 0.0
+    upper = over[i, j] >= under[i, j]
+    v, s = (hi[j], 1.0) if upper else (lo[j], -1.0)
+    col = JOINT_COLOURS[j % len(JOINT_COLOURS)]
+    # the stretch around the peak within 4 excesses of the limit, padded on both sides
+    near = s * (data[:, j] - v) > -4 * e
+    a = b = i
+    while a > 0 and near[a - 1]:
+        a -= 1
+    while b < len(t) - 1 and near[b + 1]:
+        b += 1
+    pad = max(t[b] - t[a], 5 * (t[1] - t[0]) if len(t) > 1 else 1e-3)
+    t0, t1 = t[a] - pad, t[b] + pad
+    side = "above" if upper else "below"
+    if getattr(ax, "_ndso_room", None) != side:  # once per group of axes sharing y
+        y_lo, y_hi = ax.get_ylim()
+        span = y_hi - y_lo
+        ax.set_ylim(*((y_lo, y_hi + 0.9 * span) if upper else (y_lo - 0.9 * span, y_hi)))
+        for sib in ax.get_shared_y_axes().get_siblings(ax):
+            sib._ndso_room = side
+    box = (0.1, 0.6, 0.5, 0.36) if upper else (0.1, 0.1, 0.5, 0.36)
+    ins = ax.inset_axes(box)
+    w = (t >= t0) & (t <= t1)
+    for k in range(data.shape[1]):
+        ins.plot(t[w], data[w, k], lw=1.2 if k == j else 0.8, color=JOINT_COLOURS[k % len(JOINT_COLOURS)])
+    ins.axhline(v, color=col, ls="--", lw=1.0)
+    ins.fill_between(t[w], data[w, j], v, where=s * (data[w, j] - v) > 0, color=col, alpha=0.35, lw=0)
+    ins.set_xlim(t0, t1)
+    ins.set_ylim(*sorted((v - s * 4 * e, v + s * 1.8 * e)))
+    ins.set_xlabel("t [s]", fontsize=6, labelpad=0)
+    ins.set_ylabel(ylabel, fontsize=6, labelpad=0)
+    ins.tick_params(labelsize=6, pad=1)
+    ins.xaxis.set_major_locator(MaxNLocator(3))
+    ins.yaxis.set_major_locator(MaxNLocator(3))
+    ins.text(0.02, 0.97 if not upper else 0.03, f"{prefix}{j + 1} exceeds its {v:+g} {unit}\nlimit by {e:.3f} {unit}",
+             transform=ins.transAxes, va="top" if not upper else "bottom", fontsize=7, color=col,
+             bbox={"facecolor": "white", "edgecolor": "none", "alpha": 0.8, "pad": 1})  # fmt: skip
+    ax.indicate_inset_zoom(ins, edgecolor="0.3")
+    return e
+
+
+def figure_joints(res: SimulationResult, title: str, exp_id: str = ""):
+    """θ, θ̇, θ̈ of every joint over time (rows), one column per arm, rows on shared scales; limits
+    dashed in their joint's colour; an inset on a velocity or acceleration limit's largest excess."""
     arms = res.arm_names
-    fig, axes = plt.subplots(3, len(arms), figsize=(5 * len(arms), 8), sharex=True, squeeze=False)
-    labels = [("q", "θ [rad]", "angle"), ("dq", "θ̇ [rad/s]", "velocity"), ("ddq", "θ̈ [rad/s²]", "acceleration")]
+    fig, axes = plt.subplots(3, len(arms), figsize=(5 * len(arms), 8.5), sharex=True, sharey="row", squeeze=False)
+    labels = [("q", "θ [rad]", "angle", "rad"), ("dq", "θ̇ [rad/s]", "velocity", "rad/s"),
+              ("ddq", "θ̈ [rad/s²]", "acceleration", "rad/s²")]  # fmt: skip
     for c, name in enumerate(arms):
         s = res.arm_slice(name)
         lim = res.limits[c]
-        for r_i, (key, lab, level) in enumerate(labels):
+        for r_i, (key, lab, level, unit) in enumerate(labels):
             ax = axes[r_i, c]
             data = getattr(res, key)[:, s]
             lo, hi = getattr(lim, f"{level}_lower"), getattr(lim, f"{level}_upper")
             for j in range(data.shape[1]):
-                (line,) = ax.plot(res.t, data[:, j], lw=1, label=f"{name}{j + 1}")
+                col = JOINT_COLOURS[j % len(JOINT_COLOURS)]
+                ax.plot(res.t, data[:, j], lw=1, color=col, label=f"{name}{j + 1}")
                 if level == "angle":  # per-joint limits, drawn where a joint comes within 0.3 rad
                     for v in (lo[j], hi[j]):
                         if np.min(np.abs(data[:, j] - v)) < 0.3:
-                            ax.axhline(v, color=line.get_color(), ls="--", lw=0.7)
+                            ax.axhline(v, color=col, ls="--", lw=0.7)
             if level != "angle":
-                for v in np.unique(np.concatenate([lo, hi])):
-                    ax.axhline(v, color="k", ls="--", lw=0.6)
+                _limit_lines(ax, lo, hi, unit)
             ax.set_ylabel(lab)
             ax.grid(alpha=0.3)
-            if r_i == 0:
-                ax.set_title(f"{title} — arm {name}", fontsize=9)
+            panel = paper_panel(exp_id, "joints", key, name)
+            if panel:
+                ax.set_title(f"arm {name}: {lab.split(' ')[0]}  [paper {panel}]", fontsize=8)
+            elif r_i == 0:
+                ax.set_title(f"arm {name}", fontsize=9)
         axes[0, c].legend(fontsize=6, ncol=4, loc="best")
         axes[-1, c].set_xlabel("t [s]")
+    # insets last: the rows' shared y-limits are final only once every column is drawn
+    for c, name in enumerate(arms):
+        s, lim = res.arm_slice(name), res.limits[c]
+        for r_i, (key, lab, level, unit) in enumerate(labels[1:], start=1):
+            excess_inset(axes[r_i, c], res.t, getattr(res, key)[:, s], getattr(lim, f"{level}_lower"),
+                         getattr(lim, f"{level}_upper"), lab, unit, name)  # fmt: skip
+    _suptitle(fig, title, PAPER_FIGURES.get(exp_id, {}).get("joints", ""))
+    fig.tight_layout()
     return fig
 
 
-def figure_error(res: SimulationResult, title: str):
-    """Position error ε = r_d − f(θ) per axis, one panel per arm [m]."""
+def _suptitle(fig, title: str, paper: str) -> None:
+    fig.suptitle(f"{title}" + (f" — the paper's {paper}" if paper else " — not shown in the paper"), fontsize=10)
+
+
+def figure_error(res: SimulationResult, title: str, exp_id: str = ""):
+    """Position error ε = r_d − f(θ) per axis, one panel per arm on a shared scale [m]."""
     arms = res.arm_names
-    fig, axes = plt.subplots(1, len(arms), figsize=(5 * len(arms), 3.2), squeeze=False)
+    fig, axes = plt.subplots(1, len(arms), figsize=(5 * len(arms), 3.4), squeeze=False, sharey=True)
     for c, name in enumerate(arms):
         eps = res.position_error(name)
         ax = axes[0, c]
         for a, axis in enumerate("xyz"):
-            ax.plot(res.t, eps[:, a], lw=1, label=f"ε_{axis}")
-        ax.set_title(f"{title} — arm {name}", fontsize=9)
+            ax.plot(res.t, eps[:, a], lw=1, label=f"ε_{axis}{name}")
+        ax.set_title(_with_paper(f"arm {name}: ε_{name}", paper_panel(exp_id, "error", "error", name)), fontsize=9)
         ax.set_xlabel("t [s]")
         ax.set_ylabel("ε [m]")
         ax.ticklabel_format(axis="y", style="sci", scilimits=(-3, 3))
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
+    _suptitle(fig, title, PAPER_FIGURES.get(exp_id, {}).get("error", ""))
+    fig.tight_layout()
     return fig
 
 
-def figure_compare(a: SimulationResult, b: SimulationResult, label_a: str, label_b: str, what: str, arm: str = "L"):
+def drawing_plane(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(centre, u, v) of the plane a path is drawn in [m]: the normal is the path's direction of least
+    spread; u is world x projected on the plane (y where x is normal to it), v = n × u points up."""
+    c = points.mean(axis=0)
+    n = np.linalg.svd(points - c, full_matrices=False)[2][-1]
+    for ref in np.eye(3)[[0, 1]]:
+        u = ref - (ref @ n) * n
+        if np.linalg.norm(u) > 0.1:
+            break
+    u /= np.linalg.norm(u)
+    v = np.cross(n, u)
+    if v[2] < 0 or (abs(v[2]) < 1e-12 and v[1] < 0):
+        v = -v
+    return c, u, v
+
+
+def figure_path(res: SimulationResult, title: str, exp_id: str = ""):
+    """Per arm (columns): desired against tracked path in its drawing plane (top, with an inset at the
+    largest error), and a 3-D close-up of both paths (bottom) [m]."""
+    arms = res.arm_names
+    fig = plt.figure(figsize=(5 * len(arms), 9))
+    for k, name in enumerate(arms):
+        col = ARM_COLOURS.get(name, "k")
+        rd, r = res.rd[:, 3 * k : 3 * k + 3], res.r[:, 3 * k : 3 * k + 3]
+        c, u, v = drawing_plane(rd)
+        pd, pa = np.c_[(rd - c) @ u, (rd - c) @ v], np.c_[(r - c) @ u, (r - c) @ v]
+        ax = fig.add_subplot(2, len(arms), k + 1)
+        ax.plot(pd[:, 0], pd[:, 1], "k--", lw=1.0, label="desired r_d")
+        ax.plot(pa[:, 0], pa[:, 1], color=col, lw=1.0, alpha=0.8, label="tracked f(θ)")
+        ax.plot(*pd[0], "ko", ms=4, label="start")
+        ax.set_aspect("equal", adjustable="datalim")
+        _few_ticks(ax)
+        err = float(np.max(np.linalg.norm(rd - r, axis=1)))
+        size = float(np.max(np.ptp(pd, axis=0)))
+        note = f"largest error {err:.2e} m" + (" (the curves coincide at this scale)" if err < 2e-3 * size else "")
+        ax.set_xlabel(f"u [m], along {_vec(u)}")
+        ax.set_ylabel(f"v [m], along {_vec(v)}")
+        head = _with_paper(f"arm {name}: in the drawing plane", PAPER_FIGURES.get(exp_id, {}).get("path", ""))
+        ax.set_title(f"{head}\n{note}", fontsize=8)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=6, loc="upper left")
+        ax3 = fig.add_subplot(2, len(arms), len(arms) + k + 1, projection="3d")
+        ax3.plot(rd[:, 0], rd[:, 1], rd[:, 2], "k--", lw=0.9, label="desired r_d")
+        ax3.plot(r[:, 0], r[:, 1], r[:, 2], color=col, lw=1.2, alpha=0.8, label="tracked f(θ)")
+        ax3.set_xlabel("x [m]")
+        ax3.set_ylabel("y [m]")
+        ax3.set_zlabel("z [m]")
+        ax3.set_title(f"arm {name}: close-up in 3-D", fontsize=9)
+        _equal_box(ax3, np.vstack([rd, r]), floor=False)
+        _few_ticks(ax3, 4)
+        ax3.tick_params(labelsize=7)
+        ax3.legend(fontsize=7, loc="upper left")
+    _suptitle(fig, title, PAPER_FIGURES.get(exp_id, {}).get("path", ""))
+    fig.tight_layout()
+    return fig
+
+
+def _vec(x: np.ndarray) -> str:
+    return "(" + ", ".join(f"{c:.2f}" for c in np.round(x, 2) + 0.0) + ")"
+
+
+def figure_compare(a: SimulationResult, b: SimulationResult, label_a: str, label_b: str, what: str, arm: str = "L",
+                   paper: str = ""):  # fmt: skip
     """Side-by-side comparison of one quantity: ``ddq`` (with ±limits), ``error`` or ``drift``.
 
     Both panels share one y-scale (so a small error next to a large one looks small); the title says so.
     """
-    fig, axes = plt.subplots(1, 2, figsize=(11, 3.6), sharey=True)
+    fig, axes = plt.subplots(1, 2, figsize=(11, 3.8), sharey=True)
     for ax, res, lab in zip(axes, (a, b), (label_a, label_b), strict=True):
         s = res.arm_slice(arm)
         if what == "ddq":
             for j in range(s.stop - s.start):
-                ax.plot(res.t, res.ddq[:, s][:, j], lw=1, label=f"{arm}{j + 1}")
+                ax.plot(res.t, res.ddq[:, s][:, j], lw=1, color=JOINT_COLOURS[j % len(JOINT_COLOURS)],
+                        label=f"{arm}{j + 1}")  # fmt: skip
             lim = res.limits[res.arm_names.index(arm)]
-            ax.axhline(lim.acceleration_upper.max(), color="k", ls="--", lw=0.7)
-            ax.axhline(lim.acceleration_lower.min(), color="k", ls="--", lw=0.7)
+            _limit_lines(ax, lim.acceleration_lower, lim.acceleration_upper, "rad/s²")
             ax.set_ylabel("θ̈ [rad/s²]")
         elif what == "error":
             eps = res.position_error(arm)
             for k, axis in enumerate("xyz"):
-                ax.plot(res.t, eps[:, k], lw=1, label=f"ε_{axis}")
+                ax.plot(res.t, eps[:, k], lw=1, label=f"ε_{axis}{arm}")
             ax.set_ylabel("ε [m]")
             ax.ticklabel_format(axis="y", style="sci", scilimits=(-3, 3))
         else:  # drift: θ(t) − θ(0)
             d = res.q[:, s] - res.q[0, s]
             for j in range(d.shape[1]):
-                ax.plot(res.t, d[:, j], lw=1, label=f"{arm}{j + 1}")
+                ax.plot(res.t, d[:, j], lw=1, color=JOINT_COLOURS[j % len(JOINT_COLOURS)], label=f"{arm}{j + 1}")
             ax.set_ylabel("θ(t) − θ(0) [rad]")
-        ax.set_title(f"{lab} — arm {arm}", fontsize=9)
+        ax.set_title(_with_paper(f"{lab} — arm {arm}", paper_panel(lab, "compare", what, arm)), fontsize=9)
         ax.set_xlabel("t [s]")
         ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=6, ncol=4)
+    if what == "ddq":  # after both panels: the shared y-limits are final
+        for ax, res in zip(axes, (a, b), strict=True):
+            lim = res.limits[res.arm_names.index(arm)]
+            excess_inset(ax, res.t, res.ddq[:, res.arm_slice(arm)], lim.acceleration_lower, lim.acceleration_upper,
+                         "θ̈ [rad/s²]", "rad/s²", arm)  # fmt: skip
+    axes[0].legend(fontsize=6, ncol=4, loc="lower right")
     names = {"ddq": "joint accelerations", "error": "position error", "drift": "joint drift"}
-    fig.suptitle(f"{label_a} vs {label_b}: {names.get(what, what)}, arm {arm} (shared y-scale)", fontsize=10)
+    head = f"{label_a} vs {label_b}: {names.get(what, what)}, arm {arm} (shared y-scale)"
+    fig.suptitle(head + (f" — the paper's {paper}" if paper else ""), fontsize=10)
+    fig.tight_layout()
     return fig

@@ -23,8 +23,27 @@ def _fmt(v: object) -> str:
     return json.dumps(v)
 
 
-def write_report(folder: Path, summary: dict, figures: dict, tables: dict, comparisons: dict) -> None:
-    """Write report.md and the self-contained report.html (images inlined) into ``folder``."""
+#: what each figure of an experiment shows (its caption; the paper's figure is added beside it)
+CAPTIONS = {
+    "joints": "joint angles θ, velocities θ̇ and accelerations θ̈ (rows) of each arm (columns), each row on one "
+              "scale; limits dashed in their joint's colour (black: a limit every joint shares); an inset zooms "
+              "on the largest excess over a limit, where there is one",
+    "3d": "the arms at five instants, desired paths dashed and tracked paths solid",
+    "path": "desired against tracked path in the plane it is drawn in, and a close-up of each path in 3-D",
+    "error": "position error ε = r_d − f(θ) of each arm, on one scale",
+}  # fmt: skip
+
+
+def write_report(folder: Path, summary: dict, figures: dict, tables: dict, comparisons: dict,
+                 viewers: dict[str, str] | None = None) -> None:  # fmt: skip
+    """Write report.md and the self-contained report.html (images inlined) into ``folder``.
+
+    ``viewers``: experiment id → the HTML fragment of its interactive 3-D view
+    (:func:`ndso.report.viewer.viewer_div`), placed in report.html with the library embedded once.
+    """
+    from .figures import PAPER_FIGURES
+
+    viewers = viewers or {}
     n_claims = sum(c["holds"] is not None for s in summary.values() for c in s["claims"])
     n_hold = sum(c["holds"] is True for s in summary.values() for c in s["claims"])
     md = [
@@ -71,10 +90,22 @@ def write_report(folder: Path, summary: dict, figures: dict, tables: dict, compa
         if i in tables:
             md += [(folder / tables[i]).read_text(encoding="utf-8"), ""]
         for key, rel in figures.get(i, {}).items():
-            md.append(f"![{i} {key}]({rel})")
+            theirs = PAPER_FIGURES.get(i, {}).get(key)
+            md += [f"![{i} {key}]({rel})", "",
+                   f"{i} {key}: {CAPTIONS.get(key, key)}. " + (f"The paper's: {theirs}." if theirs else
+                                                                "Not shown in the paper."), ""]  # fmt: skip
+        if i in viewers:
+            md += [f"Interactive 3-D view (report.html, or `ndso view RUN_DIR/{i}`):", "", _VIEWER.format(i), ""]
         md.append("")
     if comparisons:
-        md += ["## Comparisons", ""] + [f"![{k}]({v})" for k, v in comparisons.items()] + [""]
+        from .reproduce import COMPARISONS
+
+        paper = {c[0]: c[4] for c in COMPARISONS}
+        md += ["## Comparisons", ""]
+        for k, v in comparisons.items():
+            md += [f"![{k}]({v})", ""]
+            if k in paper:
+                md += [f"{k}: the paper's {paper[k]}, on one shared scale.", ""]
     md += [
         "## Beyond the paper: a real control loop",
         "",
@@ -86,7 +117,11 @@ def write_report(folder: Path, summary: dict, figures: dict, tables: dict, compa
     ]
     text = "\n".join(md)
     (folder / "report.md").write_text(text, encoding="utf-8")
-    (folder / "report.html").write_text(_html(text, folder), encoding="utf-8")
+    (folder / "report.html").write_text(_html(text, folder, viewers), encoding="utf-8")
+
+
+#: the line of report.md where report.html places an experiment's 3-D view (an HTML comment in Markdown)
+_VIEWER = "<!-- ndso-viewer: {} -->"
 
 
 def _cell(text: str) -> str:
@@ -126,10 +161,17 @@ def _cycles_md(c: dict) -> list[str]:
     ]
 
 
-def _html(md: str, folder: Path) -> str:
-    """A small Markdown subset to HTML, images inlined as data URIs."""
-    out, in_table = [], False
+def _html(md: str, folder: Path, viewers: dict[str, str] | None = None) -> str:
+    """A small Markdown subset to HTML, images inlined as data URIs, one <section id=...> per ``## ``
+    heading, the 3-D views at their markers with the Plotly library embedded once in the page."""
+    viewers = viewers or {}
+    out, in_table, in_section = [], False, False
     for line in md.splitlines():
+        v = re.fullmatch(r"<!-- ndso-viewer: (.+) -->", line)
+        if v:
+            if v.group(1) in viewers:
+                out.append(f'<div class="viewer">{viewers[v.group(1)]}</div>')
+            continue
         if line.startswith("|"):
             cells = [c.strip().replace("\\|", "|") for c in _split_row(line)]
             if all(re.fullmatch(r"-+", c) for c in cells):
@@ -154,19 +196,30 @@ def _html(md: str, folder: Path) -> str:
             else:
                 out.append(f'<p><a href="{html.escape(m.group(2))}">{html.escape(m.group(1))}</a></p>')
         elif line.startswith("## "):
-            out.append(f"<h2>{html.escape(line[3:])}</h2>")
+            if in_section:
+                out.append("</section>")
+            sid = re.sub(r"[^\w.-]+", "-", line[3:].split(":")[0].strip()).strip("-").lower()
+            out.append(f'<section id="{html.escape(sid)}"><h2>{html.escape(line[3:])}</h2>')
+            in_section = True
         elif line.startswith("# "):
             out.append(f"<h1>{html.escape(line[2:])}</h1>")
         elif line.strip():
             out.append(f"<p>{_inline(line)}</p>")
     if in_table:
         out.append("</table>")
+    if in_section:
+        out.append("</section>")
     style = (
         "body{font-family:sans-serif;max-width:1100px;margin:auto;padding:1em}"
         "table{border-collapse:collapse;margin:0.5em 0}td,th{border:1px solid #bbb;padding:3px 6px;"
         "font-size:0.9em}th{background:#eee}"
     )
-    head = f"<head><meta charset='utf-8'><title>ndso report</title><style>{style}</style></head>"
+    library = ""
+    if viewers:
+        from .viewer import plotly_script
+
+        library = plotly_script()
+    head = f"<head><meta charset='utf-8'><title>ndso report</title><style>{style}</style>{library}</head>"
     return f"<!doctype html><html>{head}<body>{''.join(out)}</body></html>"
 
 

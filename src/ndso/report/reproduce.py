@@ -14,11 +14,11 @@ from typing import Any
 
 from ..config import Experiment, load_experiment, shipped_ids
 from ..exceptions import ConfigError
-from ..outcome import classify
+from ..outcome import EXCESS_TOL, classify
 from ..result import SimulationResult, atomic_write
 from .claims import judge, monte_carlo_claims
 from .cycles import cycle_drift, cycle_table, cycles_of, figure_cycles
-from .figures import figure_3d, figure_compare, figure_error, figure_joints, save
+from .figures import PAPER_FIGURES, figure_3d, figure_compare, figure_error, figure_joints, figure_path, save
 from .robustness import (
     CHECK_SEEDS,
     check_seeds,
@@ -31,18 +31,18 @@ from .robustness import (
 from .tables import PAPER_TABLE_OF, drift_table
 
 __all__ = ["reproduce", "run_experiments", "summary_entry", "ProgressLine", "COMPARISONS", "MONTE_CARLO_OF",
-           "default_jobs"]  # fmt: skip
+           "default_jobs", "kernels_cached"]  # fmt: skip
 
 #: experiment id → the sweep file of its stored Monte Carlo study (rows in ndso/data)
 MONTE_CARLO_OF = {"4.5": "examples/sweeps/robustness_4.5.yaml"}
 
-#: (name, experiment a, experiment b, quantity): the paper's comparison figures
+#: (name, experiment a, experiment b, quantity, the paper's figures): the paper's comparisons
 COMPARISONS = (
-    ("set1_vs_set4_drift", "4.1-set1", "4.1-set4", "drift"),
-    ("set2_vs_set4_acceleration", "4.1-set2", "4.1-set4", "ddq"),
-    ("set3_vs_set4_error", "4.1-set3", "4.1-set4", "error"),
-    ("pinv_vs_ndso_acceleration", "4.4", "4.3", "ddq"),
-    ("pinv_vs_ndso_error", "4.4", "4.3", "error"),
+    ("set1_vs_set4_drift", "4.1-set1", "4.1-set4", "drift", "Fig. 3A vs 3B (there in 3-D)"),
+    ("set2_vs_set4_acceleration", "4.1-set2", "4.1-set4", "ddq", "Fig. 4E vs 5E"),
+    ("set3_vs_set4_error", "4.1-set3", "4.1-set4", "error", "Fig. 6A vs 7A"),
+    ("pinv_vs_ndso_acceleration", "4.4", "4.3", "ddq", "Fig. 10A vs 10B"),
+    ("pinv_vs_ndso_error", "4.4", "4.3", "error", "Fig. 10C vs 10D"),
 )
 
 
@@ -78,6 +78,15 @@ def _writable(out: Path) -> None:
         os.unlink(probe)
     except OSError as exc:
         raise ConfigError(f"cannot write to output folder {os.fspath(out)!r}: {exc.strerror or exc}") from exc
+
+
+def kernels_cached() -> bool:
+    """Whether Numba has cached compiled kernels of this installation (``*.nbi`` index files in the
+    package's ``__pycache__`` folders, or in NUMBA_CACHE_DIR): False on a first run, which compiles."""
+    roots = [Path(__file__).resolve().parents[1]]
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        roots.append(Path(os.environ["NUMBA_CACHE_DIR"]))
+    return any(next(root.rglob("*.nbi"), None) is not None for root in roots if root.is_dir())
 
 
 def default_jobs() -> int:
@@ -213,11 +222,15 @@ def write_experiment(stage: Path, exp: Experiment, res: SimulationResult, fmt: s
     res.save(d / "result.npz")
     _write_json(d / "setup.json", _setup(res))
     title = f"{exp.id}: {exp.spec.get('title', '')}"
+    paper = PAPER_FIGURES.get(exp.id, {})
     figs = {
-        "3d": save(figure_3d(res, exp.task.system, title), os.fspath(d / f"3d.{fmt}")),
-        "joints": save(figure_joints(res, exp.id), os.fspath(d / f"joints.{fmt}")),
-        "error": save(figure_error(res, exp.id), os.fspath(d / f"error.{fmt}")),
+        "3d": save(figure_3d(res, exp.task.system, title, paper=paper.get("3d", "")), os.fspath(d / f"3d.{fmt}")),
+        "path": save(figure_path(res, title, exp.id), os.fspath(d / f"path.{fmt}")),
+        "joints": save(figure_joints(res, title, exp.id), os.fspath(d / f"joints.{fmt}")),
+        "error": save(figure_error(res, title, exp.id), os.fspath(d / f"error.{fmt}")),
     }
+    if res.metrics.max_limit_excess.max() > EXCESS_TOL:  # a run that breaks a limit shows it first
+        figs = {"joints": figs.pop("joints"), **figs}
     return {k: os.path.relpath(v, stage) for k, v in figs.items()}
 
 
@@ -265,6 +278,9 @@ def reproduce(
         study = _load_study() if shipped and "4.5" in ids else None
         n_each = CHECK_SEEDS if check_seeds_each is None else check_seeds_each
         rerun = [(by_id["4.5"].spec, int(r["seed"])) for r in seeds_to_check(study, n_each)] if study else []
+        if progress is not None and not kernels_cached():
+            progress("first run: compiling the numerical kernels (once, about 10-30 s; cached afterwards)", None,
+                     done=True)  # fmt: skip
         results = run_experiments(
             experiments, progress, default_jobs() if jobs is None else jobs, rerun, (stage, fmt, ids)
         )
@@ -289,12 +305,16 @@ def reproduce(
         if shipped and "4.5" in summary:
             _add_monte_carlo(summary["4.5"], study, by_id["4.5"].spec, results, n_each, comp_dir, fmt, comparisons)
         _add_cycles(summary, results, stage, tables, comp_dir, fmt, comparisons)
-        for name, a, b, what in COMPARISONS:
+        for name, a, b, what, paper in COMPARISONS:
             if a in results and b in results and (a in ids or b in ids):
-                fig = figure_compare(results[a], results[b], a, b, what)
+                fig = figure_compare(results[a], results[b], a, b, what, paper=paper)
                 save(fig, os.fspath(comp_dir / f"{name}.{fmt}"))
                 comparisons[name] = f"comparisons/{name}.{fmt}"
-        write_report(stage, summary, figures, tables, comparisons)
+        from .viewer import viewer_div
+
+        viewers = {i: viewer_div(results[i], by_id[i].task.system, f"{i}: {by_id[i].spec.get('title', '')}",
+                                 f"view-{i}") for i in ids}  # fmt: skip
+        write_report(stage, summary, figures, tables, comparisons, viewers)
         for item in sorted(stage.iterdir()):
             target = out / item.name
             if target.is_dir() and not target.is_symlink():
