@@ -166,30 +166,34 @@ def _limit_lines(ax, lo: np.ndarray, hi: np.ndarray, unit: str) -> None:
 
 
 def excess_inset(ax, t: np.ndarray, data: np.ndarray, lo: np.ndarray, hi: np.ndarray, ylabel: str, unit: str,
-                 prefix: str = "") -> float:  # fmt: skip
+                 prefix: str = "", focus: tuple | None = None) -> tuple | None:  # fmt: skip
     """Where a joint of ``data`` (k, n) leaves [lo, hi] by more than round-off, an inset zoomed on
-    the largest excess, the limit drawn in that joint's colour; returns the excess (0 if none).
+    the largest excess, the limit drawn in that joint's colour. Returns the inset's focus
+    (joint, limit, side ±1, excess, t0, t1), or None where nothing exceeds.
 
-    Room is made above (or below) the curves for the inset, so it hides none of them.
+    With ``focus`` (another run's), the same window is drawn whatever this run does: a run that
+    stays inside shows how close it comes. Room is made above (or below) the curves for the inset.
     """
-    over, under = data - hi, lo - data
-    ex = np.maximum(over, under)
-    i, j = np.unravel_index(int(np.argmax(ex)), ex.shape)
-    e = float(ex[i, j])
-    if e <= EXCESS_TOL:
-        return 0.0
-    upper = over[i, j] >= under[i, j]
-    v, s = (hi[j], 1.0) if upper else (lo[j], -1.0)
+    if focus is None:
+        over, under = data - hi, lo - data
+        ex = np.maximum(over, under)
+        i, j = np.unravel_index(int(np.argmax(ex)), ex.shape)
+        e = float(ex[i, j])
+        if e <= EXCESS_TOL:
+            return None
+        v, s = (float(hi[j]), 1.0) if over[i, j] >= under[i, j] else (float(lo[j]), -1.0)
+        # the stretch around the peak within 4 excesses of the limit, padded on both sides
+        near = s * (data[:, j] - v) > -4 * e
+        a = b = i
+        while a > 0 and near[a - 1]:
+            a -= 1
+        while b < len(t) - 1 and near[b + 1]:
+            b += 1
+        pad = max(t[b] - t[a], 5 * (t[1] - t[0]) if len(t) > 1 else 1e-3)
+        focus = (int(j), v, s, e, float(t[a] - pad), float(t[b] + pad))
+    j, v, s, e, t0, t1 = focus
+    upper = s > 0
     col = JOINT_COLOURS[j % len(JOINT_COLOURS)]
-    # the stretch around the peak within 4 excesses of the limit, padded on both sides
-    near = s * (data[:, j] - v) > -4 * e
-    a = b = i
-    while a > 0 and near[a - 1]:
-        a -= 1
-    while b < len(t) - 1 and near[b + 1]:
-        b += 1
-    pad = max(t[b] - t[a], 5 * (t[1] - t[0]) if len(t) > 1 else 1e-3)
-    t0, t1 = t[a] - pad, t[b] + pad
     side = "above" if upper else "below"
     if getattr(ax, "_ndso_room", None) != side:  # once per group of axes sharing y
         y_lo, y_hi = ax.get_ylim()
@@ -211,11 +215,13 @@ def excess_inset(ax, t: np.ndarray, data: np.ndarray, lo: np.ndarray, hi: np.nda
     ins.tick_params(labelsize=6, pad=1)
     ins.xaxis.set_major_locator(MaxNLocator(3))
     ins.yaxis.set_major_locator(MaxNLocator(3))
-    ins.text(0.02, 0.97 if not upper else 0.03, f"{prefix}{j + 1} exceeds its {v:+g} {unit}\nlimit by {e:.3f} {unit}",
-             transform=ins.transAxes, va="top" if not upper else "bottom", fontsize=7, color=col,
-             bbox={"facecolor": "white", "edgecolor": "none", "alpha": 0.8, "pad": 1})  # fmt: skip
+    mine = float(np.max(s * (data[w, j] - v))) if w.any() else float("-inf")
+    text = (f"{prefix}{j + 1} exceeds its {v:+g} {unit}\nlimit by {mine:.3f} {unit}" if mine > EXCESS_TOL
+            else f"{prefix}{j + 1} reaches its {v:+g} {unit}\nlimit, never beyond")  # fmt: skip
+    ins.text(0.02, 0.97 if not upper else 0.03, text, transform=ins.transAxes, va="top" if not upper else "bottom",
+             fontsize=7, color=col, bbox={"facecolor": "white", "edgecolor": "none", "alpha": 0.8, "pad": 1})  # fmt: skip
     ax.indicate_inset_zoom(ins, edgecolor="0.3")
-    return e
+    return focus
 
 
 def figure_joints(res: SimulationResult, title: str, exp_id: str = ""):
@@ -376,11 +382,14 @@ def figure_compare(a: SimulationResult, b: SimulationResult, label_a: str, label
         ax.set_title(_with_paper(f"{lab} — arm {arm}", paper_panel(lab, "compare", what, arm)), fontsize=9)
         ax.set_xlabel("t [s]")
         ax.grid(alpha=0.3)
-    if what == "ddq":  # after both panels: the shared y-limits are final
-        for ax, res in zip(axes, (a, b), strict=True):
+    if what == "ddq":  # after both panels (the shared y-limits are final): the excess, and the other run there
+        focus = None
+        for ax, res in (*zip(axes, (a, b), strict=True), (axes[0], a)):
             lim = res.limits[res.arm_names.index(arm)]
-            excess_inset(ax, res.t, res.ddq[:, res.arm_slice(arm)], lim.acceleration_lower, lim.acceleration_upper,
-                         "θ̈ [rad/s²]", "rad/s²", arm)  # fmt: skip
+            if focus is None or not ax.child_axes:
+                f = excess_inset(ax, res.t, res.ddq[:, res.arm_slice(arm)], lim.acceleration_lower,
+                                 lim.acceleration_upper, "θ̈ [rad/s²]", "rad/s²", arm, focus)  # fmt: skip
+                focus = focus or f
     axes[0].legend(fontsize=6, ncol=4, loc="lower right")
     names = {"ddq": "joint accelerations", "error": "position error", "drift": "joint drift"}
     head = f"{label_a} vs {label_b}: {names.get(what, what)}, arm {arm} (shared y-scale)"
