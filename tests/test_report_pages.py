@@ -138,11 +138,14 @@ def test_a_small_excess_gets_an_inset_with_its_limit_in_the_joints_colour(drawn)
         assert (hi - lo) < 10 * excess
         curve_colours = {ln.get_color() for ln in ins.get_lines() if ln.get_linewidth() > 1.0 and ln not in limit}
         assert limit[0].get_color() in curve_colours  # the limit drawn in the colour of the joint that crosses it
-    # a run inside its limits has none
-    ok = F.figure_joints(SimulationResult.load(out / "4.3" / "result.npz"), "4.3", "4.3") if (
-        out / "4.3" / "result.npz").exists() else None  # fmt: skip
-    if ok is not None:
-        assert not [c for ax in ok.axes for c in ax.child_axes]
+    # data inside its limits gets none
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots()
+    inside = np.clip(res.ddq[:, :7], -6.0, 6.0)
+    assert F.excess_inset(ax, res.t, inside, -6.0 * np.ones(7), 6.0 * np.ones(7), "θ̈", "rad/s²") is None
+    assert not ax.child_axes
+    plt.close(fig)
 
 
 def test_limit_lines_take_their_joints_colour():

@@ -218,8 +218,9 @@ def excess_inset(ax, t: np.ndarray, data: np.ndarray, lo: np.ndarray, hi: np.nda
     mine = float(np.max(s * (data[w, j] - v))) if w.any() else float("-inf")
     text = (f"{prefix}{j + 1} exceeds its {v:+g} {unit}\nlimit by {mine:.3f} {unit}" if mine > EXCESS_TOL
             else f"{prefix}{j + 1} reaches its {v:+g} {unit}\nlimit, never beyond")  # fmt: skip
+    box_style = {"facecolor": "white", "edgecolor": "none", "alpha": 0.8, "pad": 1}
     ins.text(0.02, 0.97 if not upper else 0.03, text, transform=ins.transAxes, va="top" if not upper else "bottom",
-             fontsize=7, color=col, bbox={"facecolor": "white", "edgecolor": "none", "alpha": 0.8, "pad": 1})  # fmt: skip
+             fontsize=7, color=col, bbox=box_style)  # fmt: skip
     ax.indicate_inset_zoom(ins, edgecolor="0.3")
     return focus
 
