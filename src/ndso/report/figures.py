@@ -216,7 +216,8 @@ def excess_inset(ax, t: np.ndarray, data: np.ndarray, lo: np.ndarray, hi: np.nda
     ins.xaxis.set_major_locator(MaxNLocator(3))
     ins.yaxis.set_major_locator(MaxNLocator(3))
     mine = float(np.max(s * (data[w, j] - v))) if w.any() else float("-inf")
-    text = (f"{prefix}{j + 1} exceeds its {v:+g} {unit}\nlimit by {mine:.3f} {unit}" if mine > EXCESS_TOL
+    by = f"{mine:.3f}" if mine >= 1e-3 else f"{mine:.2e}"
+    text = (f"{prefix}{j + 1} exceeds its {v:+g} {unit}\nlimit by {by} {unit}" if mine > EXCESS_TOL
             else f"{prefix}{j + 1} reaches its {v:+g} {unit}\nlimit, never beyond")  # fmt: skip
     box_style = {"facecolor": "white", "edgecolor": "none", "alpha": 0.8, "pad": 1}
     ins.text(0.02, 0.97 if not upper else 0.03, text, transform=ins.transAxes, va="top" if not upper else "bottom",
@@ -227,7 +228,8 @@ def excess_inset(ax, t: np.ndarray, data: np.ndarray, lo: np.ndarray, hi: np.nda
 
 def figure_joints(res: SimulationResult, title: str, exp_id: str = ""):
     """θ, θ̇, θ̈ of every joint over time (rows), one column per arm, rows on shared scales; limits
-    dashed in their joint's colour; an inset on a velocity or acceleration limit's largest excess."""
+    dashed in their joint's colour; an inset on the largest excess over an angle, velocity or
+    acceleration limit."""
     arms = res.arm_names
     fig, axes = plt.subplots(3, len(arms), figsize=(5 * len(arms), 8.5), sharex=True, sharey="row", squeeze=False)
     labels = [("q", "θ [rad]", "angle", "rad"), ("dq", "θ̇ [rad/s]", "velocity", "rad/s"),
@@ -260,7 +262,7 @@ def figure_joints(res: SimulationResult, title: str, exp_id: str = ""):
     # insets last: the rows' shared y-limits are final only once every column is drawn
     for c, name in enumerate(arms):
         s, lim = res.arm_slice(name), res.limits[c]
-        for r_i, (key, lab, level, unit) in enumerate(labels[1:], start=1):
+        for r_i, (key, lab, level, unit) in enumerate(labels):
             excess_inset(axes[r_i, c], res.t, getattr(res, key)[:, s], getattr(lim, f"{level}_lower"),
                          getattr(lim, f"{level}_upper"), lab, unit, name)  # fmt: skip
     _suptitle(fig, title, PAPER_FIGURES.get(exp_id, {}).get("joints", ""))
