@@ -116,7 +116,7 @@ def test_the_other_report_figures_have_labelled_axes():
              "settle": 2.0, "after_settle": 1e-3}  # fmt: skip
     figs.append(figure_cycles({"4.1-cycles": drift}))
     for fig in figs:
-        assert not unlabelled(fig)
+        assert not unlabelled(fig) + overlapping_ticks(fig)
 
 
 def test_a_small_excess_gets_an_inset_with_its_limit_in_the_joints_colour(drawn):
