@@ -1,9 +1,14 @@
 """Speed and memory of ndso against baselines measured in the same process.
 
 Run:  python benchmarks/bench_speed.py [--repeat 5] [--skip-reproduce]
+      python benchmarks/bench_speed.py --against REV [--rounds 12]
 
 Prints one table (median, min, max, ratio to the baseline). Not part of the test suite:
 machines here are shared and noisy, so read medians and ratios, not single numbers.
+
+With ``--against REV`` only the controller step is timed, on this tree and on the source tree
+of git revision REV (checked out into a temporary worktree), in fresh interpreters that
+alternate round by round: the before/after of a change measured in one session.
 
 Baselines:
   (a) the coupled state [θ; θ̇; u] of (61) integrated by SciPy's solve_ivp (LSODA, rtol 1e-6,
@@ -15,6 +20,7 @@ Baselines:
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import statistics
 import subprocess
@@ -143,12 +149,89 @@ def row(name: str, times: list[float], unit: str, base: float | None, note: str 
     )
 
 
+#: the controller step timed in a fresh interpreter on one source tree (argv: src, states.npz, passes)
+CONTROLLER_CHILD = r"""
+import inspect, json, sys, time
+import numpy as np
+sys.path.insert(0, sys.argv[1])
+from ndso.controller import Controller
+from ndso.paths import MirroredPath, pentagram
+from ndso.robot import dual_arm, paper_initial_state, paper_limits
+from ndso.task import Task
+arms = dual_arm()
+q0 = paper_initial_state("s4.1")
+start = arms.positions(np.concatenate([q0["L"], q0["R"]]))
+left = pentagram(start[:3])
+task = Task(arms, {"L": left, "R": MirroredPath(left, start[3:])}, paper_limits("table1"), q0)
+data = np.load(sys.argv[2])
+states = [(float(t), q.copy(), dq.copy()) for t, q, dq in zip(data["t"], data["q"], data["dq"])]
+buf = np.empty(task.system.n_joints)
+out = {"into": [], "own": []}
+has_out = "out" in inspect.signature(Controller.step).parameters  # before out=, step returned its own buffer
+for rep in range(2 * int(sys.argv[3]) + 1):
+    ctl = Controller(task)
+    into = rep % 2 == 1 and has_out
+    times = []
+    for t, q, dq in states:
+        t0 = time.perf_counter()
+        if into:
+            ctl.step(t, q, dq, out=buf)
+        else:
+            ctl.step(t, q, dq)
+        times.append(time.perf_counter() - t0)
+    if rep:  # the first pass compiles and warms up
+        out["into" if rep % 2 == 1 else "own"].append(float(np.median(times)))
+print(json.dumps(out))
+"""
+
+
+def controller_against(rev: str, rounds: int, passes: int) -> None:
+    """Median controller step on this tree and on ``rev``, alternating fresh interpreters."""
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    task = paper_pentagram()
+    ref = simulate(task, None, "exact", SimulationOptions(duration=task.duration))
+    tmp = tempfile.mkdtemp(prefix="ndso-bench-")
+    subprocess.run(["git", "-C", root, "worktree", "add", "--detach", tmp, rev], check=True, capture_output=True)
+    trees = {rev: os.path.join(tmp, "src"), "this tree": os.path.join(root, "src")}
+    medians: dict[str, dict[str, list[float]]] = {name: {"into": [], "own": []} for name in trees}
+    try:
+        states = os.path.join(tmp, "states.npz")
+        np.savez(states, t=ref.t, q=ref.q, dq=ref.dq)
+        for r in range(rounds):
+            for name in list(trees)[:: 1 if r % 2 == 0 else -1]:  # alternate which tree goes first
+                cmd = [sys.executable, "-c", CONTROLLER_CHILD, trees[name], states, str(passes)]
+                res = subprocess.run(cmd, capture_output=True, text=True)
+                if res.returncode != 0:
+                    raise SystemExit(f"controller timing failed on {name}:\n{res.stderr[-2000:]}")
+                got = json.loads(res.stdout.strip().splitlines()[-1])
+                for k in ("into", "own"):
+                    medians[name][k] += got[k]
+                into, own = (1e6 * statistics.median(got[k]) for k in ("into", "own"))
+                print(f"  round {r + 1}/{rounds}, {name}: out= {into:.2f} µs, new array {own:.2f} µs", file=sys.stderr)
+    finally:
+        subprocess.run(["git", "-C", root, "worktree", "remove", "--force", tmp], capture_output=True)
+    print(f"| controller step ({len(ref.t)} states of the 4 s pentagram, in order) | {rev} [µs] | this tree [µs] "
+          f"| this tree / {rev} |")  # fmt: skip
+    print("|---|---|---|---|")
+    for k, label in (("into", "step(t, q, dq, out=buf)"), ("own", "step(t, q, dq), a new array")):
+        a, b = statistics.median(medians[rev][k]), statistics.median(medians["this tree"][k])
+        print(f"| {label} | {1e6 * a:.2f} | {1e6 * b:.2f} | {b / a:.3f} |")
+    print(f"\nmedians over {rounds} rounds × {passes} passes per tree; per-pass medians "
+          f"this tree {min(medians['this tree']['into']) * 1e6:.2f}–{max(medians['this tree']['into']) * 1e6:.2f} µs, "
+          f"{rev} {min(medians[rev]['into']) * 1e6:.2f}–{max(medians[rev]['into']) * 1e6:.2f} µs (out=)")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--horizon", type=float, default=0.02, help="solve_ivp baseline horizon [s]")
     ap.add_argument("--skip-reproduce", action="store_true")
+    ap.add_argument("--against", help="time only the controller step, here and on this git revision")
+    ap.add_argument("--rounds", type=int, default=12, help="alternating rounds for --against")
     args = ap.parse_args()
+    if args.against:
+        controller_against(args.against, args.rounds, args.repeat)
+        return
     task = paper_pentagram()
     T = task.duration
     rows = ["| what | median | min | max | ratio to baseline | notes |", "|---|---|---|---|---|---|"]

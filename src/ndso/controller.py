@@ -25,6 +25,8 @@ from .task import Task
 
 __all__ = ["Controller"]
 
+_F64 = np.dtype(np.float64)
+
 
 class _Rows(NamedTuple):
     """The task rows' column ranges, the part of :class:`ndso.scheme.terms.Sparsity` qp_terms reads."""
@@ -34,7 +36,7 @@ class _Rows(NamedTuple):
 
 
 @njit(cache=True)
-def _core(q, dq, rd, drd, ddrd, rows, flat, zo, Ttmp, frames, ints):
+def _core(q, dq, rd, drd, ddrd, rows, flat, zo, Ttmp, frames, ints, x):
     """One step on packed arrays.
 
     The controller is the one kernel called from Python at 1 kHz, so it keeps its arguments
@@ -45,9 +47,10 @@ def _core(q, dq, rd, drd, ddrd, rows, flat, zo, Ttmp, frames, ints):
     frames (n + 2K, 4, 4): the joints' constant transforms, the K tip transforms, the K bases
     (the fields pre, tip, bases of :class:`ndso.robot.kernels.Chains`).
     flat: path node spacing, the scheme's 11 scalars (the order of :class:`ndso.scheme.terms.SchemeParams`),
-    then f (m), d (n), h (m), ζ⁻ (n), ζ⁺ (n), x (n), η (m), η one step back (m), the times of
+    then f (m), d (n), h (m), ζ⁻ (n), ζ⁺ (n), η (m), η one step back (m), the times of
     the last two steps (2); η is the warm start (see :func:`_step_at`).
     ints: starts (K+1), rlo (m), rhi (m), joint kinds (n). zo: z over o (2n, 3); Ttmp: T over tmp (8, 4).
+    x (n): θ̈ is written here, the caller's array (no copy on the way out).
     Packing by shape, not by reshaping one buffer: Numba's reshape costs more than it saves.
     """
     n = q.shape[0]
@@ -70,8 +73,7 @@ def _core(q, dq, rd, drd, ddrd, rows, flat, zo, Ttmp, frames, ints):
     h = flat[o + m + n : o + 2 * m + n]
     lo = flat[o + 2 * m + n : o + 2 * m + 2 * n]
     hi = flat[o + 2 * m + 2 * n : o + 2 * m + 3 * n]
-    x = flat[o + 2 * m + 3 * n : o + 2 * m + 4 * n]
-    eta = flat[o + 2 * m + 4 * n : o + 3 * m + 4 * n]
+    eta = flat[o + 2 * m + 3 * n : o + 3 * m + 3 * n]
     multi_kinematics_into(
         Chains(frames[:n], ints[K + 1 + 2 * m :], frames[n : n + K], rows[0], frames[n + K :], starts), q, dq, f, J, Jd,
         KinematicsScratch(zo[:n], zo[n:], Ttmp[:4], Ttmp[4:]),
@@ -83,7 +85,7 @@ def _core(q, dq, rd, drd, ddrd, rows, flat, zo, Ttmp, frames, ints):
 
 
 @njit(cache=True)
-def _step_at(t, q, dq, paths, ref, rows, flat, zo, Ttmp, frames, ints):
+def _step_at(t, q, dq, paths, ref, rows, flat, zo, Ttmp, frames, ints, x):
     """Interpolate the sampled path (3, nodes, m) at t into ref (3, m), then :func:`_core`.
 
     The warm start η is extrapolated linearly from the last two steps' multipliers (at most
@@ -93,7 +95,7 @@ def _step_at(t, q, dq, paths, ref, rows, flat, zo, Ttmp, frames, ints):
         return -1  # the caller raises
     m = ref.shape[1]
     n = q.shape[0]
-    o = 12 + 2 * m + 4 * n  # η, then η one step back, then t_last, t_prev
+    o = 12 + 2 * m + 3 * n  # η, then η one step back, then t_last, t_prev
     t_last = flat[o + 2 * m]
     t_prev = flat[o + 2 * m + 1]
     ratio = 0.0
@@ -111,7 +113,7 @@ def _step_at(t, q, dq, paths, ref, rows, flat, zo, Ttmp, frames, ints):
     for i in range(3):
         for r in range(paths.shape[2]):
             ref[i, r] = (1.0 - wgt) * paths[i, k, r] + wgt * paths[i, k + 1, r]
-    return _core(q, dq, ref[0], ref[1], ref[2], rows, flat, zo, Ttmp, frames, ints)
+    return _core(q, dq, ref[0], ref[1], ref[2], rows, flat, zo, Ttmp, frames, ints, x)
 
 
 class Controller:
@@ -142,7 +144,7 @@ class Controller:
         consts = np.vstack([offset, *args[12:], task.q0, np.diag(W)])
         self._rows = np.ascontiguousarray(np.vstack([consts, np.zeros((2 * m, n))]))  # + J, J̇
         self._flat = np.concatenate(
-            [[self.path_node_dt], np.array(args[:11], float), np.zeros(4 * m + 4 * n), [-np.inf, -np.inf]]
+            [[self.path_node_dt], np.array(args[:11], float), np.zeros(4 * m + 3 * n), [-np.inf, -np.inf]]
         )
         self._ints = np.concatenate([starts, sp.rlo, sp.rhi, kind]).astype(np.int64)
         self._frames = np.ascontiguousarray(np.concatenate([pre, tip, bases]))
@@ -155,8 +157,8 @@ class Controller:
         self._J = self._rows[9 : 9 + m]
         self._d, self._h = v[m : m + n], v[m + n : 2 * m + n]
         self._lo, self._hi = v[2 * m + n : 2 * m + 2 * n], v[2 * m + 2 * n : 2 * m + 3 * n]
-        self._x, self._eta = v[2 * m + 3 * n : 2 * m + 4 * n], v[2 * m + 4 * n : 3 * m + 4 * n]
-        self._history = v[3 * m + 4 * n :]  # η one step back, t_last, t_prev
+        self._eta = v[2 * m + 3 * n : 3 * m + 3 * n]
+        self._history = v[3 * m + 3 * n :]  # η one step back, t_last, t_prev
         self._fallback = ExactQPSolver()
         self.last_status = "ok"
         self.n, self.m = n, m
@@ -165,16 +167,27 @@ class Controller:
     def step(self, t: float, q: np.ndarray, dq: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """θ̈ [rad/s²] (N,) at time t [s] and stacked state q [rad], dq [rad/s] (float64, shape (N,)).
 
-        Returns a new array, or ``out`` (float64, shape (N,)) filled with θ̈ when given.
+        Returns a new array, or ``out`` (float64, shape (N,), not q or dq) filled with θ̈ when
+        given. The compiled step writes θ̈ straight into that array (no copy on the way out).
         """
         if q.shape != self._shape or dq.shape != self._shape:
             raise ShapeError(f"q and dq must have shape {self._shape}, got {q.shape} and {dq.shape}")
+        if out is None:
+            x = np.empty(self.n)
+        elif out.shape != self._shape or (out.dtype is not _F64 and out.dtype != _F64):
+            raise self._bad_out(out)
+        else:
+            x = out
         t = float(t)
         it = _step_at(t, q, dq, self._paths, self._ref, self._rows, self._flat, self._zo, self._Ttmp,
-                      self._frames, self._ints)  # fmt: skip
-        if it < 0 and not math.isfinite(t):
-            raise ShapeError(f"t must be a finite time [s], got {t!r}")
-        return self._finish(it, q, dq, self._ref, out)
+                      self._frames, self._ints, x)  # fmt: skip
+        if it < 0:
+            if not math.isfinite(t):
+                raise ShapeError(f"t must be a finite time [s], got {t!r}")
+            self._fall_back(q, dq, self._ref, x)
+        else:
+            self.last_status = "ok"
+        return x
 
     def step_reference(self, q: np.ndarray, dq: np.ndarray, rd: np.ndarray, drd: np.ndarray, ddrd: np.ndarray,
                        out: np.ndarray | None = None) -> np.ndarray:  # fmt: skip
@@ -183,24 +196,21 @@ class Controller:
             raise ShapeError(f"q, dq must have shape {self._shape} and r_d, ṙ_d, r̈_d shape ({self.m},)")
         if rd.shape != (self.m,):
             raise ShapeError(f"r_d, ṙ_d, r̈_d must have shape ({self.m},), got {rd.shape}")
+        x = np.empty(self.n) if out is None else out
+        if x.shape != self._shape or (x.dtype is not _F64 and x.dtype != _F64):
+            raise self._bad_out(x)
         self._history[-2:] = -np.inf  # no time here: the next step() does not extrapolate η
-        it = _core(q, dq, rd, drd, ddrd, self._rows, self._flat, self._zo, self._Ttmp, self._frames, self._ints)
-        return self._finish(it, q, dq, np.stack([rd, drd, ddrd]) if it < 0 else None, out)
-
-    def _finish(self, it: int, q: np.ndarray, dq: np.ndarray, ref: np.ndarray | None,
-                out: np.ndarray | None) -> np.ndarray:  # fmt: skip
-        if it < 0 and ref is not None:
-            self._fall_back(q, dq, ref)
+        it = _core(q, dq, rd, drd, ddrd, self._rows, self._flat, self._zo, self._Ttmp, self._frames, self._ints, x)
+        if it < 0:
+            self._fall_back(q, dq, np.stack([rd, drd, ddrd]), x)
         else:
             self.last_status = "ok"
-        if out is None:
-            return self._x.copy()
-        if out.shape != self._shape:
-            raise ShapeError(f"out must have shape {self._shape}, got {out.shape}")
-        out[:] = self._x
-        return out
+        return x
 
-    def _fall_back(self, q: np.ndarray, dq: np.ndarray, ref: np.ndarray) -> None:
+    def _bad_out(self, out: np.ndarray) -> ShapeError:
+        return ShapeError(f"out must have shape {self._shape} and dtype float64, got {out.shape} {out.dtype}")
+
+    def _fall_back(self, q: np.ndarray, dq: np.ndarray, ref: np.ndarray, x: np.ndarray) -> None:
         finite_array("q", q, (self.n,))
         finite_array("dq", dq, (self.n,))
         finite_array("reference r_d, ṙ_d, r̈_d", ref, (3, self.m))
@@ -209,5 +219,5 @@ class Controller:
         )
         self._eta[:] = 0.0  # the next step starts the dual iteration afresh, without extrapolation
         self._history[-2:] = -np.inf
-        self._x[:] = sol.x
+        x[:] = sol.x
         self.last_status = f"fallback: {sol.status}"
