@@ -294,7 +294,7 @@ def main() -> None:
                 ctl.step(t, q, dq)
             if rep:  # the first pass compiles and warms up
                 (ctl_times if into else own_times).append(time.perf_counter() - t0)
-                fallbacks += into and ctl.last_status != "ok"
+        fallbacks += ctl.fallbacks if rep else 0
     for t, q, dq in states[::20]:
         t0 = time.perf_counter()
         baseline_step(task, t, q, dq)
@@ -307,7 +307,7 @@ def main() -> None:
             ctl_times,
             "µs",
             bmed,
-            f"14 joints, {len(states)} steps in order; {fallbacks} fell back to DAQP",
+            f"14 joints, {len(states)} steps in order; {fallbacks} fell back to Python (DAQP)",
         )
     )
     rows.append(row("controller step returning a new array (step(t, q, dq))", own_times, "µs", bmed))

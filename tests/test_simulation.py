@@ -172,7 +172,7 @@ def test_block_structured_kernels_match_dense_algebra():
 def test_controller_step_matches_the_exact_solver_along_a_trajectory():
     from ndso.controller import Controller
     from ndso.scheme import SchemeSettings, build_qp
-    from ndso.solvers import get_solver
+    from ndso.solvers import SolveStatus, get_solver
 
     ref = simulate(TASK, None, "exact", SimulationOptions(duration=1.0))
     ctl, exact = Controller(TASK), get_solver("exact")
@@ -186,7 +186,7 @@ def test_controller_step_matches_the_exact_solver_along_a_trajectory():
         x = ctl.step(ref.t[i], ref.q[i].copy(), ref.dq[i].copy())
         qp = build_qp(TASK, SchemeSettings(), ref.t[i], ref.q[i], ref.dq[i])
         np.testing.assert_allclose(x, exact.solve(qp).x, atol=1e-9)
-        assert ctl.last_status == "ok"
+        assert ctl.last_status == SolveStatus.SOLVED and ctl.fallbacks == 0
     rd, drd, ddrd = (a[0] for a in TASK.sample_paths(np.array([0.5])))
     x = ctl.step_reference(ref.q[500].copy(), ref.dq[500].copy(), rd, drd, ddrd)
     qp = build_qp(TASK, SchemeSettings(), 0.5, ref.q[500], ref.dq[500])

@@ -344,7 +344,7 @@ def test_limit_missing_from_urdf_and_file(tmp_path, capsys):
 def test_controller_on_urdf_chains_with_prismatic_joints_matches_the_exact_solver(tmp_path):
     from ndso.controller import Controller
     from ndso.scheme import SchemeSettings, build_qp
-    from ndso.solvers import get_solver
+    from ndso.solvers import SolveStatus, get_solver
 
     (tmp_path / "mixed.urdf").write_text(MIXED)
     text = """id: mixed
@@ -370,4 +370,4 @@ paths: {A: {shape: circle, radius: 0.02, duration: 1.0}, B: {mirror_of: A}}
         x = ctl.step(ref.t[i], ref.q[i].copy(), ref.dq[i].copy()).copy()
         qp = build_qp(task, SchemeSettings(), ref.t[i], ref.q[i], ref.dq[i])
         np.testing.assert_allclose(x, exact.solve(qp).x, atol=1e-9)
-        assert ctl.last_status == "ok"
+        assert ctl.last_status == SolveStatus.SOLVED and ctl.fallbacks == 0

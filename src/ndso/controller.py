@@ -1,7 +1,8 @@
 """The NDSO controller step for a real control loop: state and time in, θ̈ out, compiled.
 
 :class:`Controller` folds kinematics, the scheme's QP and its exact solution (the compiled
-dual Newton solver, :mod:`ndso.solvers.dual_newton`) into one Numba function. The path is
+dual Newton solver, :mod:`ndso.solvers.dual_newton`, and for an infeasible QP the compiled
+least-violation solve, :mod:`ndso.solvers.least_violation`) into one Numba function. The path is
 sampled once on a uniform grid (``path_node_dt``) and interpolated linearly, as in the network
 simulation; :meth:`Controller.step_reference` takes r_d, ṙ_d, r̈_d from the caller instead.
 """
@@ -19,13 +20,16 @@ from .exceptions import ConfigError, ShapeError
 from .robot.kernels import Chains, KinematicsScratch, multi_kinematics_into
 from .scheme import QP, SchemeSettings, scheme_params
 from .scheme.terms import QPTerms, Reference, SchemeParams, qp_terms, structure
+from .solvers.base import SolveStatus
 from .solvers.dual_newton import dual_newton_solve
-from .solvers.exact import ExactQPSolver
+from .solvers.exact import INFEASIBLE_TOL, ExactQPSolver
+from .solvers.least_violation import least_violation_solve
 from .task import Task
 
 __all__ = ["Controller"]
 
 _F64 = np.dtype(np.float64)
+_SOLVED, _INFEASIBLE = SolveStatus.SOLVED, SolveStatus.INFEASIBLE
 
 
 class _Rows(NamedTuple):
@@ -48,7 +52,8 @@ def _core(q, dq, rd, drd, ddrd, rows, flat, zo, Ttmp, frames, ints, x):
     (the fields pre, tip, bases of :class:`ndso.robot.kernels.Chains`).
     flat: path node spacing, the scheme's 11 scalars (the order of :class:`ndso.scheme.terms.SchemeParams`),
     then f (m), d (n), h (m), ζ⁻ (n), ζ⁺ (n), η (m), η one step back (m), the times of
-    the last two steps (2); η is the warm start (see :func:`_step_at`).
+    the last two steps (2); η is the warm start (see :func:`_step_at`); then the arms' rescue
+    flags (K) and last least-violation θ̈ (n) (see :func:`_rescue`).
     ints: starts (K+1), rlo (m), rhi (m), joint kinds (n). zo: z over o (2n, 3); Ttmp: T over tmp (8, 4).
     x (n): θ̈ is written here, the caller's array (no copy on the way out).
     Packing by shape, not by reshaping one buffer: Numba's reshape costs more than it saves.
@@ -81,7 +86,79 @@ def _core(q, dq, rd, drd, ddrd, rows, flat, zo, Ttmp, frames, ints, x):
     scheme = SchemeParams(flat[1], flat[2], flat[3], flat[4], flat[5] != 0.0, flat[6] != 0.0, flat[7], flat[8],
                           flat[9], flat[10], flat[11], rows[7], rows[1], rows[2], rows[3], rows[4], rows[5], rows[6])
     qp_terms(q, dq, f, J, Jd, Reference(rd, drd, ddrd), scheme, _Rows(rlo, rhi), QPTerms(dvec, h, lo, hi))
-    return dual_newton_solve(rows[8], dvec, J, h, lo, hi, starts, x, eta, 1e-12, 60)
+    w = rows[8]
+    held = o + 4 * m + 3 * n + 2  # per arm 1.0 while its QP was infeasible, then each arm's last such θ̈
+    flags = flat[held : held + K]
+    first = -1
+    rescued = False
+    for k in range(K):
+        rescued = rescued or flags[k] != 0.0
+    if not rescued:
+        it = dual_newton_solve(w, dvec, J, h, lo, hi, starts, x, eta, 1e-12, 60)
+        if it >= 0:
+            return it
+        first = 0
+        while first < K - 1 and _met(J[3 * first : 3 * first + 3], h[3 * first : 3 * first + 3], starts[first],
+                                     starts[first + 1], x):  # fmt: skip
+            first += 1  # the arms before the first unmet one converged
+    flat[o + 4 * m + 3 * n] = -np.inf  # the next step starts the dual iteration afresh, without extrapolation
+    flat[o + 4 * m + 3 * n + 1] = -np.inf
+    return _rescue(w, dvec, J, h, lo, hi, starts, x, eta, flags, flat[held + K : held + K + n], first)
+
+
+@njit(cache=True)
+def _met(C, h, s, e, x):
+    """True when one arm's C x = h holds to dual Newton's own tolerance (C, h: the arm's 3 rows)."""
+    hn = 1.0 + max(abs(h[0]), max(abs(h[1]), abs(h[2])))
+    gmax = 0.0
+    for a in range(3):
+        cx = 0.0
+        for j in range(s, e):
+            cx += C[a, j] * x[j]
+        gmax = max(gmax, abs(h[a] - cx))
+    return gmax <= 1e-12 * hn  # False for NaN
+
+
+@njit(cache=True)
+def _rescue(w, d, C, h, lo, hi, starts, x, eta, flags, xlast, first):
+    """Each arm's answer when dual Newton gave up on one (an infeasible or degenerate QP).
+
+    ``first`` ≥ 0: dual Newton ran on all arms and stopped at arm ``first`` (the arms before it
+    converged); −1: it has not run. An arm it gave up on gets :func:`least_violation_solve`
+    (its η reset to 0) and is flagged in ``flags``; while flagged, later steps try the
+    least-violation solve first, warm-started from ``xlast``, and return to dual Newton (from
+    η = 0, as after any rescue) once the arm's QP is feasible again. Returns 0 (solved), −3
+    (answered, and the QP is infeasible as the exact solver counts it: ‖Cx − h‖₂ >
+    INFEASIBLE_TOL·(1 + ‖h‖₂)) or −2 (the least-violation kernel hit its cap).
+    """
+    K = starts.shape[0] - 1
+    for k in range(max(first, 0), K):
+        r = 3 * k
+        s, e = starts[k], starts[k + 1]
+        Ck, hk, ek, sk = C[r : r + 3], h[r : r + 3], eta[r : r + 3], starts[k : k + 2]
+        if k == first or flags[k] == 0.0:
+            if k != first and dual_newton_solve(w, d, Ck, hk, lo, hi, sk, x, ek, 1e-12, 60) >= 0:
+                continue
+        else:
+            x[s:e] = xlast[s:e]
+        if least_violation_solve(w, d, Ck, hk, lo, hi, sk, x, ek, 100) < 0:
+            return -2
+        ek[:] = 0.0
+        xlast[s:e] = x[s:e]
+        flags[k] = 0.0 if _met(Ck, hk, s, e, x) else 1.0
+        if flags[k] == 0.0 and k != first:  # feasible again: dual Newton answers, as it did before the rescue
+            if dual_newton_solve(w, d, Ck, hk, lo, hi, sk, x, ek, 1e-12, 60) < 0:
+                x[s:e] = xlast[s:e]  # a degenerate QP: the least-violation answer stands
+                ek[:] = 0.0
+    viol = 0.0
+    hh = 0.0
+    for r in range(h.shape[0]):
+        cx = 0.0
+        for j in range(x.shape[0]):
+            cx += C[r, j] * x[j]
+        viol += (cx - h[r]) ** 2
+        hh += h[r] ** 2
+    return -3 if np.sqrt(viol) > INFEASIBLE_TOL * (1.0 + np.sqrt(hh)) else 0
 
 
 @njit(cache=True)
@@ -122,9 +199,12 @@ class Controller:
     ``step(t, q, dq)`` returns a new array the caller owns; ``step(t, q, dq, out=buf)`` writes
     into the caller's ``buf`` (N,) instead and returns it (no allocation, for the tightest
     loops). The controller takes any t, in any order and at any period: the path is
-    interpolated at t. The scheme's weight must be diagonal. Where the compiled solver cannot
-    answer (an infeasible QP, a singular free set), the exact qpsolvers solver does, and
-    ``last_status`` says so.
+    interpolated at t. The scheme's weight must be diagonal. An infeasible QP (no θ̈ in the
+    box meets the task) gets the exact solver's answer, θ̈ of least task violation
+    (:mod:`ndso.solvers.least_violation`), still compiled; ``last_status`` (a
+    :class:`ndso.solvers.SolveStatus`) says SOLVED or INFEASIBLE. Should the compiled solvers
+    both give up (a degenerate QP), the exact qpsolvers solver answers in Python and
+    ``fallbacks`` counts it.
     """
 
     def __init__(self, task: Task, settings: SchemeSettings | None = None, path_node_dt: float = 1e-4):
@@ -143,9 +223,11 @@ class Controller:
         args = scheme_params(self.settings, task.stacked_limits, task.q0)
         consts = np.vstack([offset, *args[12:], task.q0, np.diag(W)])
         self._rows = np.ascontiguousarray(np.vstack([consts, np.zeros((2 * m, n))]))  # + J, J̇
+        K = len(starts) - 1
         self._flat = np.concatenate(
-            [[self.path_node_dt], np.array(args[:11], float), np.zeros(4 * m + 3 * n), [-np.inf, -np.inf]]
-        )
+            [[self.path_node_dt], np.array(args[:11], float), np.zeros(4 * m + 3 * n), [-np.inf, -np.inf],
+             np.zeros(K + n)]
+        )  # fmt: skip
         self._ints = np.concatenate([starts, sp.rlo, sp.rhi, kind]).astype(np.int64)
         self._frames = np.ascontiguousarray(np.concatenate([pre, tip, bases]))
         nodes = np.arange(int(np.ceil(task.duration / self.path_node_dt)) + 2) * self.path_node_dt
@@ -158,9 +240,12 @@ class Controller:
         self._d, self._h = v[m : m + n], v[m + n : 2 * m + n]
         self._lo, self._hi = v[2 * m + n : 2 * m + 2 * n], v[2 * m + 2 * n : 2 * m + 3 * n]
         self._eta = v[2 * m + 3 * n : 3 * m + 3 * n]
-        self._history = v[3 * m + 3 * n :]  # η one step back, t_last, t_prev
+        self._history = v[3 * m + 3 * n : 4 * m + 3 * n + 2]  # η one step back, t_last, t_prev
         self._fallback = ExactQPSolver()
-        self.last_status = "ok"
+        #: how the last step's answer came about: SOLVED, or INFEASIBLE (θ̈ of least violation, physical limits first)
+        self.last_status = _SOLVED
+        #: steps answered in Python by the exact qpsolvers solver (the compiled solvers could not)
+        self.fallbacks = 0
         self.n, self.m = n, m
         self._shape = (n,)
 
@@ -181,12 +266,14 @@ class Controller:
         t = float(t)
         it = _step_at(t, q, dq, self._paths, self._ref, self._rows, self._flat, self._zo, self._Ttmp,
                       self._frames, self._ints, x)  # fmt: skip
-        if it < 0:
+        if it >= 0:
+            self.last_status = _SOLVED
+        elif it == -3:
+            self.last_status = _INFEASIBLE
+        else:
             if not math.isfinite(t):
                 raise ShapeError(f"t must be a finite time [s], got {t!r}")
             self._fall_back(q, dq, self._ref, x)
-        else:
-            self.last_status = "ok"
         return x
 
     def step_reference(self, q: np.ndarray, dq: np.ndarray, rd: np.ndarray, drd: np.ndarray, ddrd: np.ndarray,
@@ -201,10 +288,12 @@ class Controller:
             raise self._bad_out(x)
         self._history[-2:] = -np.inf  # no time here: the next step() does not extrapolate η
         it = _core(q, dq, rd, drd, ddrd, self._rows, self._flat, self._zo, self._Ttmp, self._frames, self._ints, x)
-        if it < 0:
-            self._fall_back(q, dq, np.stack([rd, drd, ddrd]), x)
+        if it >= 0:
+            self.last_status = _SOLVED
+        elif it == -3:
+            self.last_status = _INFEASIBLE
         else:
-            self.last_status = "ok"
+            self._fall_back(q, dq, np.stack([rd, drd, ddrd]), x)
         return x
 
     def _bad_out(self, out: np.ndarray) -> ShapeError:
@@ -220,4 +309,5 @@ class Controller:
         self._eta[:] = 0.0  # the next step starts the dual iteration afresh, without extrapolation
         self._history[-2:] = -np.inf
         x[:] = sol.x
-        self.last_status = f"fallback: {sol.status}"
+        self.last_status = sol.status
+        self.fallbacks += 1
