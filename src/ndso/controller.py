@@ -2,7 +2,7 @@
 
 :class:`Controller` folds kinematics, the scheme's QP and its exact solution (the compiled
 dual Newton solver, :mod:`ndso.solvers.dual_newton`, and for an infeasible QP the compiled
-least-violation solve, :mod:`ndso.solvers.least_violation`) into one Numba function. The path is
+least-violation solve, :mod:`ndso.solvers.lexicographic`) into one Numba function. The path is
 sampled once on a uniform grid (``path_node_dt``) and interpolated linearly, as in the network
 simulation; :meth:`Controller.step_reference` takes r_d, ṙ_d, r̈_d from the caller instead.
 """
@@ -23,7 +23,7 @@ from .scheme.terms import QPTerms, Reference, SchemeParams, qp_terms, structure
 from .solvers.base import SolveStatus
 from .solvers.dual_newton import dual_newton_solve
 from .solvers.exact import INFEASIBLE_TOL, ExactQPSolver
-from .solvers.least_violation import least_violation_solve
+from .solvers.lexicographic import least_violation_solve
 from .task import Task
 
 __all__ = ["Controller"]
@@ -201,7 +201,7 @@ class Controller:
     loops). The controller takes any t, in any order and at any period: the path is
     interpolated at t. The scheme's weight must be diagonal. An infeasible QP (no θ̈ in the
     box meets the task) gets the exact solver's answer, θ̈ of least task violation
-    (:mod:`ndso.solvers.least_violation`), still compiled; ``last_status`` (a
+    (:mod:`ndso.solvers.lexicographic`), still compiled; ``last_status`` (a
     :class:`ndso.solvers.SolveStatus`) says SOLVED or INFEASIBLE. Should the compiled solvers
     both give up (a degenerate QP), the exact qpsolvers solver answers in Python and
     ``fallbacks`` counts it.
