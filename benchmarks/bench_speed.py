@@ -149,7 +149,8 @@ def row(name: str, times: list[float], unit: str, base: float | None, note: str 
     )
 
 
-#: the controller step timed in a fresh interpreter on one source tree (argv: src, states.npz, passes)
+#: the controller step timed in a fresh interpreter on one source tree (argv: src, states.npz, passes,
+#: hard.npz): the 4 s pentagram's states in order, then those of the 3.5 s one (infeasible instants)
 CONTROLLER_CHILD = r"""
 import inspect, json, sys, time
 import numpy as np
@@ -158,17 +159,25 @@ from ndso.controller import Controller
 from ndso.paths import MirroredPath, pentagram
 from ndso.robot import dual_arm, paper_initial_state, paper_limits
 from ndso.task import Task
-arms = dual_arm()
-q0 = paper_initial_state("s4.1")
-start = arms.positions(np.concatenate([q0["L"], q0["R"]]))
-left = pentagram(start[:3])
-task = Task(arms, {"L": left, "R": MirroredPath(left, start[3:])}, paper_limits("table1"), q0)
-data = np.load(sys.argv[2])
-states = [(float(t), q.copy(), dq.copy()) for t, q, dq in zip(data["t"], data["q"], data["dq"])]
+
+def pentagram_task(duration):
+    arms = dual_arm()
+    q0 = paper_initial_state("s4.1")
+    start = arms.positions(np.concatenate([q0["L"], q0["R"]]))
+    left = pentagram(start[:3], duration=duration)
+    return Task(arms, {"L": left, "R": MirroredPath(left, start[3:])}, paper_limits("table1"), q0)
+
+def load(path):
+    data = np.load(path)
+    return [(float(t), q.copy(), dq.copy()) for t, q, dq in zip(data["t"], data["q"], data["dq"])], data
+
+task = pentagram_task(4.0)
+states, _ = load(sys.argv[2])
 buf = np.empty(task.system.n_joints)
-out = {"into": [], "own": []}
+out = {"into": [], "own": [], "hard_feasible": [], "hard_infeasible": []}
 has_out = "out" in inspect.signature(Controller.step).parameters  # before out=, step returned its own buffer
-for rep in range(2 * int(sys.argv[3]) + 1):
+passes = int(sys.argv[3])
+for rep in range(2 * passes + 1):
     ctl = Controller(task)
     into = rep % 2 == 1 and has_out
     times = []
@@ -181,8 +190,20 @@ for rep in range(2 * int(sys.argv[3]) + 1):
         times.append(time.perf_counter() - t0)
     if rep:  # the first pass compiles and warms up
         out["into" if rep % 2 == 1 else "own"].append(float(np.median(times)))
+hard = pentagram_task(3.5)
+states, data = load(sys.argv[4])
+for rep in range(passes + 1):
+    ctl = Controller(hard)
+    for (t, q, dq), bad in zip(states, data["infeasible"]):
+        t0 = time.perf_counter()
+        ctl.step(t, q, dq)
+        if rep:
+            out["hard_infeasible" if bad else "hard_feasible"].append(time.perf_counter() - t0)
 print(json.dumps(out))
 """
+
+#: the pentagram drawn in 3.5 s instead of 4: about a fifth of its instants are infeasible
+HARD_DURATION = 3.5
 
 
 def controller_against(rev: str, rounds: int, passes: int) -> None:
@@ -190,21 +211,24 @@ def controller_against(rev: str, rounds: int, passes: int) -> None:
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     task = paper_pentagram()
     ref = simulate(task, None, "exact", SimulationOptions(duration=task.duration))
+    hard = simulate(paper_pentagram(duration=HARD_DURATION), None, "exact", SimulationOptions(duration=HARD_DURATION))
     tmp = tempfile.mkdtemp(prefix="ndso-bench-")
     subprocess.run(["git", "-C", root, "worktree", "add", "--detach", tmp, rev], check=True, capture_output=True)
     trees = {rev: os.path.join(tmp, "src"), "this tree": os.path.join(root, "src")}
-    medians: dict[str, dict[str, list[float]]] = {name: {"into": [], "own": []} for name in trees}
+    keys = ("into", "own", "hard_feasible", "hard_infeasible")
+    medians: dict[str, dict[str, list[float]]] = {name: {k: [] for k in keys} for name in trees}
     try:
-        states = os.path.join(tmp, "states.npz")
+        states, hard_states = os.path.join(tmp, "states.npz"), os.path.join(tmp, "hard.npz")
         np.savez(states, t=ref.t, q=ref.q, dq=ref.dq)
+        np.savez(hard_states, t=hard.t, q=hard.q, dq=hard.dq, infeasible=hard.infeasible)
         for r in range(rounds):
             for name in list(trees)[:: 1 if r % 2 == 0 else -1]:  # alternate which tree goes first
-                cmd = [sys.executable, "-c", CONTROLLER_CHILD, trees[name], states, str(passes)]
+                cmd = [sys.executable, "-c", CONTROLLER_CHILD, trees[name], states, str(passes), hard_states]
                 res = subprocess.run(cmd, capture_output=True, text=True)
                 if res.returncode != 0:
                     raise SystemExit(f"controller timing failed on {name}:\n{res.stderr[-2000:]}")
                 got = json.loads(res.stdout.strip().splitlines()[-1])
-                for k in ("into", "own"):
+                for k in keys:
                     medians[name][k] += got[k]
                 into, own = (1e6 * statistics.median(got[k]) for k in ("into", "own"))
                 print(f"  round {r + 1}/{rounds}, {name}: out= {into:.2f} µs, new array {own:.2f} µs", file=sys.stderr)
@@ -216,6 +240,14 @@ def controller_against(rev: str, rounds: int, passes: int) -> None:
     for k, label in (("into", "step(t, q, dq, out=buf)"), ("own", "step(t, q, dq), a new array")):
         a, b = statistics.median(medians[rev][k]), statistics.median(medians["this tree"][k])
         print(f"| {label} | {1e6 * a:.2f} | {1e6 * b:.2f} | {b / a:.3f} |")
+    bad = int(np.sum(hard.infeasible))
+    print(f"\n| {HARD_DURATION} s pentagram, {bad} of {len(hard.t)} instants infeasible | {rev} [µs] | this tree [µs] "
+          f"| this tree / {rev} |")  # fmt: skip
+    print("|---|---|---|---|")
+    for k, label in (("hard_feasible", "feasible steps"), ("hard_infeasible", "infeasible steps")):
+        for stat, fn in (("median", np.median), ("p99", lambda a: np.percentile(a, 99)), ("max", np.max)):
+            a, b = float(fn(medians[rev][k])), float(fn(medians["this tree"][k]))
+            print(f"| {label}, {stat} | {1e6 * a:.1f} | {1e6 * b:.1f} | {b / a:.3f} |")
     print(f"\nmedians over {rounds} rounds × {passes} passes per tree; per-pass medians "
           f"this tree {min(medians['this tree']['into']) * 1e6:.2f}–{max(medians['this tree']['into']) * 1e6:.2f} µs, "
           f"{rev} {min(medians[rev]['into']) * 1e6:.2f}–{max(medians[rev]['into']) * 1e6:.2f} µs (out=)")
