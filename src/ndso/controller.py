@@ -40,7 +40,7 @@ class _Rows(NamedTuple):
 
 
 @njit(cache=True)
-def _core(q, dq, rd, drd, ddrd, rows, flat, zo, Ttmp, frames, ints, x):
+def _core(q, dq, rd, drd, ddrd, rows, flat, zo, frames, ints, x):
     """One step on packed arrays.
 
     The controller is the one kernel called from Python at 1 kHz, so it keeps its arguments
@@ -48,13 +48,13 @@ def _core(q, dq, rd, drd, ddrd, rows, flat, zo, Ttmp, frames, ints, x):
     Python ~2 µs more; inside, the arrays are unpacked into the bundles the shared kernels take.
 
     rows (9 + 2m, n): joint offsets, 6 limit rows, q_ref, w, then J and J̇ (scratch).
-    frames (n + 2K, 4, 4): the joints' constant transforms, the K tip transforms, the K bases
+    frames (n + 2K + 2, 4, 4): the joints' constant transforms, the K tip transforms, the K bases
     (the fields pre, tip, bases of :class:`ndso.robot.kernels.Chains`).
     flat: path node spacing, the scheme's 11 scalars (the order of :class:`ndso.scheme.terms.SchemeParams`),
     then f (m), d (n), h (m), ζ⁻ (n), ζ⁺ (n), η (m), η one step back (m), the times of
     the last two steps (2); η is the warm start (see :func:`_step_at`); then the arms' rescue
     flags (K) and last least-violation θ̈ (n) (see :func:`_rescue`).
-    ints: starts (K+1), rlo (m), rhi (m), joint kinds (n). zo: z over o (2n, 3); Ttmp: T over tmp (8, 4).
+    ints: starts (K+1), rlo (m), rhi (m), joint kinds (n). zo: z over o (2n, 3).
     x (n): θ̈ is written here, the caller's array (no copy on the way out).
     Packing by shape, not by reshaping one buffer: Numba's reshape costs more than it saves.
     """
@@ -66,7 +66,7 @@ def _core(q, dq, rd, drd, ddrd, rows, flat, zo, Ttmp, frames, ints, x):
     for r in range(m):
         if not (np.isfinite(rd[r]) and np.isfinite(drd[r]) and np.isfinite(ddrd[r])):
             return -1
-    K = (frames.shape[0] - n) // 2
+    K = (frames.shape[0] - n - 2) // 2
     starts = ints[: K + 1]
     rlo = ints[K + 1 : K + 1 + m]
     rhi = ints[K + 1 + m : K + 1 + 2 * m]
@@ -80,8 +80,8 @@ def _core(q, dq, rd, drd, ddrd, rows, flat, zo, Ttmp, frames, ints, x):
     hi = flat[o + 2 * m + 2 * n : o + 2 * m + 3 * n]
     eta = flat[o + 2 * m + 3 * n : o + 3 * m + 3 * n]
     multi_kinematics_into(
-        Chains(frames[:n], ints[K + 1 + 2 * m :], frames[n : n + K], rows[0], frames[n + K :], starts), q, dq, f, J, Jd,
-        KinematicsScratch(zo[:n], zo[n:], Ttmp[:4], Ttmp[4:]),
+        Chains(frames[:n], ints[K + 1 + 2 * m :], frames[n : n + K], rows[0], frames[n + K : n + 2 * K], starts), q, dq,
+        f, J, Jd, KinematicsScratch(zo[:n], zo[n:], frames[n + 2 * K], frames[n + 2 * K + 1]),
     )  # fmt: skip
     scheme = SchemeParams(flat[1], flat[2], flat[3], flat[4], flat[5] != 0.0, flat[6] != 0.0, flat[7], flat[8],
                           flat[9], flat[10], flat[11], rows[7], rows[1], rows[2], rows[3], rows[4], rows[5], rows[6])
@@ -162,15 +162,15 @@ def _rescue(w, d, C, h, lo, hi, starts, x, eta, flags, xlast, first):
 
 
 @njit(cache=True)
-def _step_at(t, q, dq, paths, ref, rows, flat, zo, Ttmp, frames, ints, x):
-    """Interpolate the sampled path (3, nodes, m) at t into ref (3, m), then :func:`_core`.
+def _step_at(t, q, dq, paths, rows, flat, zo, frames, ints, x):
+    """Interpolate the sampled path (3, nodes + 1, m) at t into its last node, then :func:`_core`.
 
     The warm start η is extrapolated linearly from the last two steps' multipliers (at most
     twice their spacing ahead), which saves about one Newton iteration per arm at 1 kHz.
     """
     if not np.isfinite(t):
         return -1  # the caller raises
-    m = ref.shape[1]
+    m = paths.shape[2]
     n = q.shape[0]
     o = 12 + 2 * m + 3 * n  # η, then η one step back, then t_last, t_prev
     t_last = flat[o + 2 * m]
@@ -185,12 +185,13 @@ def _step_at(t, q, dq, paths, ref, rows, flat, zo, Ttmp, frames, ints, x):
     flat[o + 2 * m + 1] = t_last
     flat[o + 2 * m] = t
     u = max(t / flat[0], 0.0)
-    k = min(int(u), paths.shape[1] - 2)
+    last = paths.shape[1] - 1  # the reference r_d, ṙ_d, r̈_d at t goes into the last node
+    k = min(int(u), last - 2)
     wgt = min(u - k, 1.0)
     for i in range(3):
         for r in range(paths.shape[2]):
-            ref[i, r] = (1.0 - wgt) * paths[i, k, r] + wgt * paths[i, k + 1, r]
-    return _core(q, dq, ref[0], ref[1], ref[2], rows, flat, zo, Ttmp, frames, ints, x)
+            paths[i, last, r] = (1.0 - wgt) * paths[i, k, r] + wgt * paths[i, k + 1, r]
+    return _core(q, dq, paths[0, last], paths[1, last], paths[2, last], rows, flat, zo, frames, ints, x)
 
 
 class Controller:
@@ -229,12 +230,12 @@ class Controller:
              np.zeros(K + n)]
         )  # fmt: skip
         self._ints = np.concatenate([starts, sp.rlo, sp.rhi, kind]).astype(np.int64)
-        self._frames = np.ascontiguousarray(np.concatenate([pre, tip, bases]))
+        self._frames = np.ascontiguousarray(np.concatenate([pre, tip, bases, np.zeros((2, 4, 4))]))  # + scratch
         nodes = np.arange(int(np.ceil(task.duration / self.path_node_dt)) + 2) * self.path_node_dt
-        self._paths = np.ascontiguousarray(np.stack(task.sample_paths(nodes)))
-        self._ref = np.empty((3, m))
+        sampled = np.stack(task.sample_paths(nodes))  # (3, nodes, m), then one node for the reference at t
+        self._paths = np.ascontiguousarray(np.concatenate([sampled, np.zeros((3, 1, m))], axis=1))
+        self._ref = self._paths[:, -1, :]
         self._zo = np.empty((2 * n, 3))
-        self._Ttmp = np.empty((8, 4))
         v = self._flat[12:]  # views of the kernel's outputs, for the fallback and the caller
         self._J = self._rows[9 : 9 + m]
         self._d, self._h = v[m : m + n], v[m + n : 2 * m + n]
@@ -264,8 +265,7 @@ class Controller:
         else:
             x = out
         t = float(t)
-        it = _step_at(t, q, dq, self._paths, self._ref, self._rows, self._flat, self._zo, self._Ttmp,
-                      self._frames, self._ints, x)  # fmt: skip
+        it = _step_at(t, q, dq, self._paths, self._rows, self._flat, self._zo, self._frames, self._ints, x)
         if it >= 0:
             self.last_status = _SOLVED
         elif it == -3:
@@ -287,7 +287,7 @@ class Controller:
         if x.shape != self._shape or (x.dtype is not _F64 and x.dtype != _F64):
             raise self._bad_out(x)
         self._history[-2:] = -np.inf  # no time here: the next step() does not extrapolate η
-        it = _core(q, dq, rd, drd, ddrd, self._rows, self._flat, self._zo, self._Ttmp, self._frames, self._ints, x)
+        it = _core(q, dq, rd, drd, ddrd, self._rows, self._flat, self._zo, self._frames, self._ints, x)
         if it >= 0:
             self.last_status = _SOLVED
         elif it == -3:
