@@ -343,6 +343,24 @@ def main() -> None:
         )
     )
     rows.append(row("controller step returning a new array (step(t, q, dq))", own_times, "µs", bmed))
+    # the pentagram in 3.5 s: about a fifth of its instants are infeasible (least violation, compiled)
+    hard_task = paper_pentagram(duration=HARD_DURATION)
+    hard = simulate(hard_task, None, "exact", SimulationOptions(duration=HARD_DURATION))
+    feasible_t, infeasible_t, fallbacks = [], [], 0
+    for rep in range(args.repeat + 1):
+        ctl = Controller(hard_task)
+        for i in range(len(hard.t)):
+            q, dq = hard.q[i].copy(), hard.dq[i].copy()
+            t0 = time.perf_counter()
+            ctl.step(float(hard.t[i]), q, dq, out=buf)
+            if rep:
+                (infeasible_t if hard.infeasible[i] else feasible_t).append(time.perf_counter() - t0)
+        fallbacks += ctl.fallbacks if rep else 0
+    p99 = 1e6 * float(np.percentile(infeasible_t, 99))
+    rows.append(row(f"controller step, {HARD_DURATION} s pentagram: its {int(hard.infeasible.sum())} infeasible "
+                    "instants (least violation, compiled)", infeasible_t, "µs", bmed,
+                    f"p99 {p99:.1f} µs; {fallbacks} fell back to Python"))  # fmt: skip
+    rows.append(row(f"controller step, {HARD_DURATION} s pentagram: its feasible instants", feasible_t, "µs", bmed))
 
     tracemalloc.start()
     simulate(task, None, "lvi-pdnn", **FAST)
