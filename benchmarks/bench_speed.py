@@ -1,9 +1,14 @@
 """Speed and memory of ndso against baselines measured in the same process.
 
 Run:  python benchmarks/bench_speed.py [--repeat 5] [--skip-reproduce]
+      python benchmarks/bench_speed.py --against REV [--rounds 12]
 
 Prints one table (median, min, max, ratio to the baseline). Not part of the test suite:
 machines here are shared and noisy, so read medians and ratios, not single numbers.
+
+With ``--against REV`` only the controller step is timed, on this tree and on the source tree
+of git revision REV (checked out into a temporary worktree), in fresh interpreters that
+alternate round by round: the before/after of a change measured in one session.
 
 Baselines:
   (a) the coupled state [θ; θ̇; u] of (61) integrated by SciPy's solve_ivp (LSODA, rtol 1e-6,
@@ -15,6 +20,7 @@ Baselines:
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import statistics
 import subprocess
@@ -143,12 +149,121 @@ def row(name: str, times: list[float], unit: str, base: float | None, note: str 
     )
 
 
+#: the controller step timed in a fresh interpreter on one source tree (argv: src, states.npz, passes,
+#: hard.npz): the 4 s pentagram's states in order, then those of the 3.5 s one (infeasible instants)
+CONTROLLER_CHILD = r"""
+import inspect, json, sys, time
+import numpy as np
+sys.path.insert(0, sys.argv[1])
+from ndso.controller import Controller
+from ndso.paths import MirroredPath, pentagram
+from ndso.robot import dual_arm, paper_initial_state, paper_limits
+from ndso.task import Task
+
+def pentagram_task(duration):
+    arms = dual_arm()
+    q0 = paper_initial_state("s4.1")
+    start = arms.positions(np.concatenate([q0["L"], q0["R"]]))
+    left = pentagram(start[:3], duration=duration)
+    return Task(arms, {"L": left, "R": MirroredPath(left, start[3:])}, paper_limits("table1"), q0)
+
+def load(path):
+    data = np.load(path)
+    return [(float(t), q.copy(), dq.copy()) for t, q, dq in zip(data["t"], data["q"], data["dq"])], data
+
+task = pentagram_task(4.0)
+states, _ = load(sys.argv[2])
+buf = np.empty(task.system.n_joints)
+out = {"into": [], "own": [], "hard_feasible": [], "hard_infeasible": []}
+has_out = "out" in inspect.signature(Controller.step).parameters  # before out=, step returned its own buffer
+passes = int(sys.argv[3])
+for rep in range(2 * passes + 1):
+    ctl = Controller(task)
+    into = rep % 2 == 1 and has_out
+    times = []
+    for t, q, dq in states:
+        t0 = time.perf_counter()
+        if into:
+            ctl.step(t, q, dq, out=buf)
+        else:
+            ctl.step(t, q, dq)
+        times.append(time.perf_counter() - t0)
+    if rep:  # the first pass compiles and warms up
+        out["into" if rep % 2 == 1 else "own"].append(float(np.median(times)))
+hard = pentagram_task(3.5)
+states, data = load(sys.argv[4])
+for rep in range(passes + 1):
+    ctl = Controller(hard)
+    for (t, q, dq), bad in zip(states, data["infeasible"]):
+        t0 = time.perf_counter()
+        ctl.step(t, q, dq)
+        if rep:
+            out["hard_infeasible" if bad else "hard_feasible"].append(time.perf_counter() - t0)
+print(json.dumps(out))
+"""
+
+#: the pentagram drawn in 3.5 s instead of 4: about a fifth of its instants are infeasible
+HARD_DURATION = 3.5
+
+
+def controller_against(rev: str, rounds: int, passes: int) -> None:
+    """Median controller step on this tree and on ``rev``, alternating fresh interpreters."""
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    task = paper_pentagram()
+    ref = simulate(task, None, "exact", SimulationOptions(duration=task.duration))
+    hard = simulate(paper_pentagram(duration=HARD_DURATION), None, "exact", SimulationOptions(duration=HARD_DURATION))
+    tmp = tempfile.mkdtemp(prefix="ndso-bench-")
+    subprocess.run(["git", "-C", root, "worktree", "add", "--detach", tmp, rev], check=True, capture_output=True)
+    trees = {rev: os.path.join(tmp, "src"), "this tree": os.path.join(root, "src")}
+    keys = ("into", "own", "hard_feasible", "hard_infeasible")
+    medians: dict[str, dict[str, list[float]]] = {name: {k: [] for k in keys} for name in trees}
+    try:
+        states, hard_states = os.path.join(tmp, "states.npz"), os.path.join(tmp, "hard.npz")
+        np.savez(states, t=ref.t, q=ref.q, dq=ref.dq)
+        np.savez(hard_states, t=hard.t, q=hard.q, dq=hard.dq, infeasible=hard.infeasible)
+        for r in range(rounds):
+            for name in list(trees)[:: 1 if r % 2 == 0 else -1]:  # alternate which tree goes first
+                cmd = [sys.executable, "-c", CONTROLLER_CHILD, trees[name], states, str(passes), hard_states]
+                res = subprocess.run(cmd, capture_output=True, text=True)
+                if res.returncode != 0:
+                    raise SystemExit(f"controller timing failed on {name}:\n{res.stderr[-2000:]}")
+                got = json.loads(res.stdout.strip().splitlines()[-1])
+                for k in keys:
+                    medians[name][k] += got[k]
+                into, own = (1e6 * statistics.median(got[k]) for k in ("into", "own"))
+                print(f"  round {r + 1}/{rounds}, {name}: out= {into:.2f} µs, new array {own:.2f} µs", file=sys.stderr)
+    finally:
+        subprocess.run(["git", "-C", root, "worktree", "remove", "--force", tmp], capture_output=True)
+    print(f"| controller step ({len(ref.t)} states of the 4 s pentagram, in order) | {rev} [µs] | this tree [µs] "
+          f"| this tree / {rev} |")  # fmt: skip
+    print("|---|---|---|---|")
+    for k, label in (("into", "step(t, q, dq, out=buf)"), ("own", "step(t, q, dq), a new array")):
+        a, b = statistics.median(medians[rev][k]), statistics.median(medians["this tree"][k])
+        print(f"| {label} | {1e6 * a:.2f} | {1e6 * b:.2f} | {b / a:.3f} |")
+    bad = int(np.sum(hard.infeasible))
+    print(f"\n| {HARD_DURATION} s pentagram, {bad} of {len(hard.t)} instants infeasible | {rev} [µs] | this tree [µs] "
+          f"| this tree / {rev} |")  # fmt: skip
+    print("|---|---|---|---|")
+    for k, label in (("hard_feasible", "feasible steps"), ("hard_infeasible", "infeasible steps")):
+        for stat, fn in (("median", np.median), ("p99", lambda a: np.percentile(a, 99)), ("max", np.max)):
+            a, b = float(fn(medians[rev][k])), float(fn(medians["this tree"][k]))
+            print(f"| {label}, {stat} | {1e6 * a:.1f} | {1e6 * b:.1f} | {b / a:.3f} |")
+    print(f"\nmedians over {rounds} rounds × {passes} passes per tree; per-pass medians "
+          f"this tree {min(medians['this tree']['into']) * 1e6:.2f}–{max(medians['this tree']['into']) * 1e6:.2f} µs, "
+          f"{rev} {min(medians[rev]['into']) * 1e6:.2f}–{max(medians[rev]['into']) * 1e6:.2f} µs (out=)")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--horizon", type=float, default=0.02, help="solve_ivp baseline horizon [s]")
     ap.add_argument("--skip-reproduce", action="store_true")
+    ap.add_argument("--against", help="time only the controller step, here and on this git revision")
+    ap.add_argument("--rounds", type=int, default=12, help="alternating rounds for --against")
     args = ap.parse_args()
+    if args.against:
+        controller_against(args.against, args.rounds, args.repeat)
+        return
     task = paper_pentagram()
     T = task.duration
     rows = ["| what | median | min | max | ratio to baseline | notes |", "|---|---|---|---|---|---|"]
@@ -211,7 +326,7 @@ def main() -> None:
                 ctl.step(t, q, dq)
             if rep:  # the first pass compiles and warms up
                 (ctl_times if into else own_times).append(time.perf_counter() - t0)
-                fallbacks += into and ctl.last_status != "ok"
+        fallbacks += ctl.fallbacks if rep else 0
     for t, q, dq in states[::20]:
         t0 = time.perf_counter()
         baseline_step(task, t, q, dq)
@@ -224,10 +339,28 @@ def main() -> None:
             ctl_times,
             "µs",
             bmed,
-            f"14 joints, {len(states)} steps in order; {fallbacks} fell back to DAQP",
+            f"14 joints, {len(states)} steps in order; {fallbacks} fell back to Python (DAQP)",
         )
     )
     rows.append(row("controller step returning a new array (step(t, q, dq))", own_times, "µs", bmed))
+    # the pentagram in 3.5 s: about a fifth of its instants are infeasible (least violation, compiled)
+    hard_task = paper_pentagram(duration=HARD_DURATION)
+    hard = simulate(hard_task, None, "exact", SimulationOptions(duration=HARD_DURATION))
+    feasible_t, infeasible_t, fallbacks = [], [], 0
+    for rep in range(args.repeat + 1):
+        ctl = Controller(hard_task)
+        for i in range(len(hard.t)):
+            q, dq = hard.q[i].copy(), hard.dq[i].copy()
+            t0 = time.perf_counter()
+            ctl.step(float(hard.t[i]), q, dq, out=buf)
+            if rep:
+                (infeasible_t if hard.infeasible[i] else feasible_t).append(time.perf_counter() - t0)
+        fallbacks += ctl.fallbacks if rep else 0
+    p99 = 1e6 * float(np.percentile(infeasible_t, 99))
+    rows.append(row(f"controller step, {HARD_DURATION} s pentagram: its {int(hard.infeasible.sum())} infeasible "
+                    "instants (least violation, compiled)", infeasible_t, "µs", bmed,
+                    f"p99 {p99:.1f} µs; {fallbacks} fell back to Python"))  # fmt: skip
+    rows.append(row(f"controller step, {HARD_DURATION} s pentagram: its feasible instants", feasible_t, "µs", bmed))
 
     tracemalloc.start()
     simulate(task, None, "lvi-pdnn", **FAST)
