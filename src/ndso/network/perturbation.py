@@ -82,28 +82,37 @@ def fill_waves(t, waves):
 
 
 @njit(cache=True)
-def perturbation_field(t, gamma, work, table, waves):
+def perturbation_field(t, gamma, work, table, waves, ineq=None):
     """Add γ ΔD(t) e + ΔS(t) of (62) to the field in ``work`` (:class:`ndso.network.field.FieldWork`).
 
     ``work.e_x``, ``work.e_eta`` hold the projection error e; the sum goes into ``work.dx``,
-    ``work.deta``.
+    ``work.deta``. With ``ineq`` (:class:`ndso.network.field.InequalityTerms`) the state is
+    [x; η; μ] (L = N + M + P): ``ineq.e_mu`` joins e and the last P rows go into ``ineq.dmu``.
     """
     e_x, e_eta = work.e_x, work.e_eta
     n = e_x.shape[0]
     m = e_eta.shape[0]
+    p = 0
+    if ineq is not None:
+        p = ineq.e_mu.shape[0]
     fill_waves(t, waves)
     D_amp, D_idx = table.D_amp, table.D_idx
-    for a in range(n + m):
+    for a in range(n + m + p):
         s = 0.0
         for b in range(n):
             s += D_amp[a, b] * waves[D_idx[a, b]] * e_x[b]
         for b in range(m):
             s += D_amp[a, n + b] * waves[D_idx[a, n + b]] * e_eta[b]
+        if ineq is not None:
+            for b in range(p):
+                s += D_amp[a, n + m + b] * waves[D_idx[a, n + m + b]] * ineq.e_mu[b]
         add = gamma * s + table.S_amp[a] * waves[table.S_idx[a]]
         if a < n:
             work.dx[a] += add
-        else:
+        elif a < n + m:
             work.deta[a - n] += add
+        elif ineq is not None:
+            ineq.dmu[a - n - m] += add
 
 
 @njit(cache=True)

@@ -119,11 +119,18 @@ TABLE2_SETS: dict[int, SchemeSettings] = {
 
 @dataclass(frozen=True)
 class QP:
-    """The standard QP (56)–(58): min ½xᵀWx + dᵀx s.t. Cx = h, lower ≤ x ≤ upper.
+    """The standard QP (56)–(58), with optional general inequalities (ndso's extension).
+
+    min ½xᵀWx + dᵀx  s.t.  Cx = h,  Ax ≤ b,  lower ≤ x ≤ upper.
 
     ``crossed`` counts joints whose converted bounds crossed and were collapsed to a point.
     ``blocks`` (optional): the first variable of each arm and the total, when C is block-diagonal
     with 3 rows per arm (the scheme's QP always is); solvers may exploit it.
+    ``A`` (P, N), ``b`` (P,): the inequality rows (default: none, P = 0, the paper's QP);
+    ``labels``: one name per inequality row, used when a row cannot be met (default
+    ``"inequality k"``). Multipliers: η (M,) of Cx = h and μ (P,) ≥ 0 of Ax ≤ b, with
+    stationarity Wx + d − Cᵀη + Aᵀμ + (box terms) = 0 (docs/equations.md, "General
+    inequalities").
     """
 
     W: np.ndarray
@@ -134,6 +141,9 @@ class QP:
     upper: np.ndarray
     crossed: int = 0
     blocks: tuple[int, ...] | None = None
+    A: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    b: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    labels: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         if self.blocks is not None:
@@ -146,6 +156,27 @@ class QP:
             ):
                 raise ShapeError(f"QP blocks {b} must split the {self.d.shape[0]} variables into one block per 3 rows")
             object.__setattr__(self, "blocks", b)
+        self._check_inequalities()
+
+    def _check_inequalities(self) -> None:
+        n = self.d.shape[0]
+        A = np.asarray(self.A, dtype=float)
+        if A.size == 0 and A.ndim == 2 and A.shape[1] == 0:
+            A = np.zeros((0, n))
+        b = np.asarray(self.b, dtype=float)
+        if A.ndim != 2 or A.shape[1] != n:
+            raise ShapeError(f"inequality matrix A must have shape (P, {n}), got {A.shape}")
+        p = A.shape[0]
+        if b.shape != (p,):
+            raise ShapeError(f"inequality bound b must have shape ({p},) for A of shape {A.shape}, got {b.shape}")
+        if not (np.all(np.isfinite(A)) and np.all(np.isfinite(b))):
+            raise ShapeError("inequality rows A, b must be finite")
+        labels = tuple(str(v) for v in self.labels) or tuple(f"inequality {k}" for k in range(p))
+        if len(labels) != p:
+            raise ShapeError(f"{len(labels)} inequality labels for {p} rows")
+        object.__setattr__(self, "A", np.ascontiguousarray(A))
+        object.__setattr__(self, "b", b)
+        object.__setattr__(self, "labels", labels)
 
     @property
     def n_vars(self) -> int:
@@ -157,28 +188,52 @@ class QP:
         """M, the number of task equalities."""
         return int(self.h.shape[0])
 
+    @property
+    def n_ineq(self) -> int:
+        """P, the number of inequality rows Ax ≤ b (0: the paper's QP)."""
+        return int(self.b.shape[0])
+
     def objective(self, x: np.ndarray) -> float:
         """½ xᵀWx + dᵀx."""
         return float(0.5 * x @ self.W @ x + self.d @ x)
 
     def lvi(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """``(M, q, u⁻, u⁺)`` of the LVI (59): M = [[W, −Cᵀ], [C, 0]], q = [d; −h]."""
-        m = self.n_eq
-        M = np.block([[self.W, -self.C.T], [self.C, np.zeros((m, m))]])
-        q = np.concatenate([self.d, -self.h])
-        return M, q, self.lower, self.upper
+        """``(M, q, u⁻, u⁺)`` of the LVI (59): M = [[W, −Cᵀ], [C, 0]], q = [d; −h].
 
-    def kkt_residual(self, x: np.ndarray, eta: np.ndarray) -> float:
-        """max of ‖Cx − h‖∞, box violation and the natural stationarity residual ‖x − P(x − g)‖∞.
+        With inequalities, u = [x; η; μ], M = [[W, −Cᵀ, Aᵀ], [C, 0, 0], [−A, 0, 0]] and
+        q = [d; −h; b]. u⁻, u⁺ are the bounds of x only; η lies in [−ϖ, ϖ] and μ in [0, ϖ].
+        """
+        m, p = self.n_eq, self.n_ineq
+        if p == 0:
+            M = np.block([[self.W, -self.C.T], [self.C, np.zeros((m, m))]])
+            return M, np.concatenate([self.d, -self.h]), self.lower, self.upper
+        zmm, zmp, zpp = np.zeros((m, m)), np.zeros((m, p)), np.zeros((p, p))
+        M = np.block([[self.W, -self.C.T, self.A.T], [self.C, zmm, zmp], [-self.A, zmp.T, zpp]])
+        return M, np.concatenate([self.d, -self.h, self.b]), self.lower, self.upper
 
-        g = Wx + d − Cᵀη is the Lagrangian gradient; the natural residual is zero exactly
-        when the box multipliers exist with the right signs (complementarity).
+    def inequality_violation(self, x: np.ndarray) -> np.ndarray:
+        """max(Ax − b, 0) (P,): by how much x misses each inequality row."""
+        return np.maximum(self.A @ x - self.b, 0.0)
+
+    def kkt_residual(self, x: np.ndarray, eta: np.ndarray, mu: np.ndarray | None = None) -> float:
+        """max of ‖Cx − h‖∞, box violation, the natural stationarity residual ‖x − P(x − g)‖∞ and,
+        with inequalities, the natural residual ‖min(μ, b − Ax)‖∞ of Ax ≤ b.
+
+        g = Wx + d − Cᵀη + Aᵀμ is the Lagrangian gradient; the natural residuals are zero exactly
+        when the box multipliers exist with the right signs and μ ≥ 0, Ax ≤ b, μᵀ(b − Ax) = 0
+        (complementarity). ``mu`` may be omitted when the QP has no inequalities (NaN otherwise).
         """
         g = self.W @ x + self.d - self.C.T @ eta
+        ineq = 0.0
+        if self.n_ineq:
+            if mu is None:
+                return float("nan")
+            g = g + self.A.T @ mu
+            ineq = float(np.max(np.abs(np.minimum(mu, self.b - self.A @ x))))
         stat = np.max(np.abs(x - np.clip(x - g, self.lower, self.upper)), initial=0.0)
         eq = np.max(np.abs(self.C @ x - self.h), initial=0.0)
         box = max(np.max(self.lower - x, initial=0.0), np.max(x - self.upper, initial=0.0), 0.0)
-        return float(max(stat, eq, box))
+        return float(max(stat, eq, box, ineq))
 
     def task_residual(self, x: np.ndarray) -> float:
         """‖Cx − h‖₂ [m/s²]: how far x is from the task equality."""

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from enum import StrEnum
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
@@ -16,15 +16,17 @@ if TYPE_CHECKING:
     from ..scheme import SchemeSettings
     from ..task import Task
 
-__all__ = ["Solver", "ContinuousSolver", "QPSolution", "SolveStatus"]
+__all__ = ["Solver", "ContinuousSolver", "QPSolution", "SolveStatus", "Violation"]
 
 
 class SolveStatus(StrEnum):
     """How a solver's answer came about.
 
     SOLVED: the solver's own criterion of a solution was met. NOT_CONVERGED: it stopped at its
-    iteration cap (see ``detail``). INFEASIBLE: no x satisfies both Cx = h and the box; x
-    minimises ‖Cx − h‖ over the box and is the QP's solution for that reachable h.
+    iteration cap (see ``detail``). INFEASIBLE: no x satisfies Cx = h, Ax ≤ b and the box
+    together; the box is kept, then the inequalities are met as nearly as the box allows
+    (least ‖max(Ax − b, 0)‖₂), then ‖Cx − h‖ is minimised, and x is the QP's solution for
+    those relaxed b and reachable h (:attr:`QPSolution.violations` names what was given up).
     LEAST_VIOLATION: as INFEASIBLE, but the backend could not refine the least-violation
     point, so there are no multipliers.
     """
@@ -33,6 +35,21 @@ class SolveStatus(StrEnum):
     NOT_CONVERGED = "not-converged"
     INFEASIBLE = "infeasible"
     LEAST_VIOLATION = "least-violation"
+
+
+class Violation(NamedTuple):
+    """A constraint an infeasible QP's answer could not meet: its label and by how much.
+
+    ``constraint``: the inequality's label (``QP.labels``) or ``"task row k"``; ``amount``:
+    (Ax − b)_k ≥ 0 in the row's units, or |Cx − h|_k [m/s²] for a task row.
+    """
+
+    constraint: str
+    amount: float
+
+
+def _no_rows() -> np.ndarray:
+    return np.zeros(0)
 
 
 @dataclass(frozen=True)
@@ -44,7 +61,9 @@ class QPSolution:
     none; iterations: solver iterations or network steps; infeasible: True when no x satisfies
     both Cx = h and the box, in which case x minimises ‖Cx − h‖ over the box; kkt: the QP's
     KKT residual at (x, eta) (NaN when eta is unknown); status, detail: how the answer came
-    about; fell_back: answered by a fallback solver, not by the one asked.
+    about; fell_back: answered by a fallback solver, not by the one asked; mu: multipliers
+    (P,) ≥ 0 of the inequalities Ax ≤ b (empty when the QP has none, NaN where a solver has
+    none); violations: for an infeasible QP, the constraints not met and by how much.
     """
 
     x: np.ndarray
@@ -55,16 +74,19 @@ class QPSolution:
     status: SolveStatus = SolveStatus.SOLVED
     detail: str = ""
     fell_back: bool = False
+    mu: np.ndarray = field(default_factory=_no_rows)
+    violations: tuple[Violation, ...] = ()
 
     def primal_residual(self, qp: QP) -> float:
-        """max(‖Cx − h‖∞, box violation) of ``qp`` at x: zero for a feasible answer."""
+        """max(‖Cx − h‖∞, box violation, max(Ax − b, 0)) of ``qp`` at x: zero for a feasible answer."""
         eq = np.max(np.abs(qp.C @ self.x - qp.h), initial=0.0)
         box = max(np.max(qp.lower - self.x, initial=0.0), np.max(self.x - qp.upper, initial=0.0), 0.0)
-        return float(max(eq, box))
+        ineq = np.max(qp.inequality_violation(self.x), initial=0.0)
+        return float(max(eq, box, ineq))
 
     def kkt_residual(self, qp: QP) -> float:
-        """``qp.kkt_residual(x, eta)``: primal feasibility and stationarity together (NaN without eta)."""
-        return qp.kkt_residual(self.x, self.eta)
+        """``qp.kkt_residual(x, eta, mu)``: primal feasibility and stationarity together (NaN without multipliers)."""
+        return qp.kkt_residual(self.x, self.eta, self.mu if qp.n_ineq else None)
 
 
 class Solver(ABC):

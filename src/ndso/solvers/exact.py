@@ -1,4 +1,11 @@
-"""Exact QP solutions through qpsolvers (DAQP by default), with an infeasibility fallback."""
+"""Exact QP solutions through qpsolvers (DAQP by default), with an infeasibility fallback.
+
+An infeasible QP is answered lexicographically: the box ζ⁻ ≤ x ≤ ζ⁺ is kept; then the
+inequalities Ax ≤ b are met as nearly as the box allows (the least ‖max(Ax − b, 0)‖₂, whose
+excess s is unique); then ‖Cx − h‖₂ is minimised over the box and Ax ≤ b + s (the reachable
+Cx is unique); then the QP objective among those points. The rows given up are reported as
+:class:`ndso.solvers.base.Violation`.
+"""
 
 from __future__ import annotations
 
@@ -10,21 +17,64 @@ from scipy.optimize import lsq_linear
 
 from ..exceptions import ConfigError, SolverError
 from ..scheme import QP
-from .base import QPSolution, Solver, SolveStatus
+from .base import QPSolution, Solver, SolveStatus, Violation
 
-__all__ = ["ExactQPSolver", "least_violation", "is_infeasible", "INFEASIBLE_TOL"]
+__all__ = ["ExactQPSolver", "least_violation", "inequality_excess", "is_infeasible", "violations", "INFEASIBLE_TOL"]
 
 #: A QP counts as infeasible when even the best x in the box leaves ‖Cx − h‖ above
-#: INFEASIBLE_TOL·(1 + ‖h‖) [m/s²].
+#: INFEASIBLE_TOL·(1 + ‖h‖) [m/s²], or a row of Ax ≤ b above INFEASIBLE_TOL·(1 + ‖b‖∞).
 INFEASIBLE_TOL = 1e-9
 
+#: DAQP's proximal-point weight for the least-violation problems, whose Hessians are only
+#: semi-definite (the proximal iterations converge to the exact minimiser).
+_EPS_PROX = 1e-6
 
-def least_violation(qp: QP) -> np.ndarray:
-    """argmin ‖Cx − h‖₂ over the box (bounded least squares, SciPy's ``lsq_linear``).
 
-    Joints whose box is a single point (collapsed bounds) are fixed there.
+def _daqp(problem: qpsolvers.Problem, backend: str, eps_prox: float = 0.0):
+    settings = {"eps_prox": eps_prox} if eps_prox else {}  # the paper's QPs keep the backend's defaults
+    try:
+        sol = qpsolvers.solve_problem(problem, solver=backend, **settings)  # type: ignore[arg-type]  # backend settings
+    except Exception as exc:  # backend errors become ours
+        raise SolverError(f"{backend} failed: {type(exc).__name__}: {exc}") from exc
+    if sol.x is None or not sol.found or not np.all(np.isfinite(sol.x)):
+        return None
+    return sol
+
+
+def inequality_excess(qp: QP, backend: str = "daqp") -> np.ndarray:
+    """s (P,) ≥ 0: the least ‖s‖₂ such that some x in the box has Ax ≤ b + s (zero when feasible).
+
+    Solves min ½‖s‖² s.t. Ax − s ≤ b, s ≥ 0, ζ⁻ ≤ x ≤ ζ⁺ (s is unique, x need not be).
+    """
+    n, p = qp.n_vars, qp.n_ineq
+    if p == 0:
+        return np.zeros(0)
+    H = np.zeros((n + p, n + p))
+    H[n:, n:] = np.eye(p)
+    G = np.hstack([qp.A, -np.eye(p)])
+    lo = np.concatenate([qp.lower, np.zeros(p)])
+    hi = np.concatenate([qp.upper, np.full(p, np.inf)])
+    sol = _daqp(qpsolvers.Problem(H, np.zeros(n + p), G, qp.b, None, None, lo, hi), backend, eps_prox=_EPS_PROX)
+    if sol is None:
+        raise SolverError(f"{backend} could not find the least inequality violation of a QP with {p} rows")
+    x = np.clip(sol.x[:n], qp.lower, qp.upper)
+    return qp.inequality_violation(x)
+
+
+def least_violation(qp: QP, backend: str = "daqp") -> np.ndarray:
+    """argmin ‖Cx − h‖₂ over the box and Ax ≤ b.
+
+    Without inequalities: bounded least squares (SciPy's ``lsq_linear``), joints whose box is a
+    single point (collapsed bounds) fixed there. With them: a QP in x (DAQP, proximal
+    iterations: CᵀC is only semi-definite); the caller relaxes b first if box ∩ {Ax ≤ b} is empty.
     """
     x = np.clip(np.zeros(qp.n_vars), qp.lower, qp.upper)
+    if qp.n_ineq:
+        problem = qpsolvers.Problem(qp.C.T @ qp.C, -qp.C.T @ qp.h, qp.A, qp.b, None, None, qp.lower, qp.upper)
+        sol = _daqp(problem, backend, eps_prox=_EPS_PROX)
+        if sol is None:
+            raise SolverError(f"{backend} could not minimise the task residual of a QP with {qp.n_ineq} inequalities")
+        return np.clip(sol.x, qp.lower, qp.upper)
     free = qp.upper - qp.lower > 1e-12
     if not np.any(free):
         return x
@@ -39,17 +89,41 @@ def _violates(qp: QP, x: np.ndarray, tol: float) -> bool:
     return bool(qp.task_residual(x) > tol * (1.0 + np.linalg.norm(qp.h)))
 
 
+def _ineq_tol(qp: QP, tol: float) -> float:
+    return tol * (1.0 + float(np.max(np.abs(qp.b), initial=0.0)))
+
+
 def is_infeasible(qp: QP, tol: float = INFEASIBLE_TOL) -> bool:
-    """True when no x in the box satisfies Cx = h (to ``tol``, relative to ‖h‖)."""
+    """True when no x in the box satisfies Cx = h and Ax ≤ b (to ``tol``, relative to ‖h‖ and ‖b‖∞)."""
+    if qp.n_ineq:
+        s = inequality_excess(qp)
+        if np.any(s > _ineq_tol(qp, tol)):
+            return True
+        qp = replace(qp, b=qp.b + s)
     return _violates(qp, least_violation(qp), tol)
 
 
-class ExactQPSolver(Solver):
-    """Solves (56)–(58) to solver precision with a qpsolvers ``backend``.
+def violations(qp: QP, x: np.ndarray, tol: float = INFEASIBLE_TOL) -> tuple[Violation, ...]:
+    """The inequality rows and task rows that x misses by more than ``tol`` (relative), largest first."""
+    excess = qp.inequality_violation(x)
+    out = [Violation(qp.labels[k], float(v)) for k, v in enumerate(excess) if v > _ineq_tol(qp, tol)]
+    r = np.abs(qp.C @ x - qp.h)
+    task_tol = tol * (1.0 + np.linalg.norm(qp.h))
+    if qp.task_residual(x) > task_tol:
+        out += [Violation(f"task row {k}", float(v)) for k, v in enumerate(r) if v > task_tol]
+    return tuple(sorted(out, key=lambda v: -v.amount))
 
-    If the QP is infeasible (no x with Cx = h inside the box), the physical limits win: x is
-    chosen lexicographically, first minimising ‖Cx − h‖ over the box, then the QP objective
-    among those minimisers, and the solution is flagged ``infeasible``.
+
+def _describe(found: tuple[Violation, ...]) -> str:
+    return "could not meet " + ", ".join(f"{v.constraint!r} (by {v.amount:.3g})" for v in found)
+
+
+class ExactQPSolver(Solver):
+    """Solves (56)–(58), with the QP's inequalities Ax ≤ b if it has any, to solver precision.
+
+    If the QP is infeasible, the physical limits win, then the inequalities, then the task
+    (see the module docstring); the solution is flagged ``infeasible`` and names the
+    constraints it could not meet (``violations``, ``detail``).
     """
 
     def __init__(self, backend: str = "daqp", infeasible_tol: float = INFEASIBLE_TOL):
@@ -65,33 +139,43 @@ class ExactQPSolver(Solver):
         """The settings that, with the name, rebuild this solver exactly."""
         return {"backend": self.backend}
 
-    def _solve(self, qp: QP, h: np.ndarray):
-        problem = qpsolvers.Problem(qp.W, qp.d, None, None, qp.C, h, qp.lower, qp.upper)
-        try:
-            sol = qpsolvers.solve_problem(problem, solver=self.backend)
-        except Exception as exc:  # backend errors become ours
-            raise SolverError(f"{self.backend} failed: {type(exc).__name__}: {exc}") from exc
-        if sol.x is None or not sol.found or not np.all(np.isfinite(sol.x)):
-            return None
-        return sol
+    def _solve(self, qp: QP, h: np.ndarray, b: np.ndarray):
+        G, g = (qp.A, b) if qp.n_ineq else (None, None)
+        return _daqp(qpsolvers.Problem(qp.W, qp.d, G, g, qp.C, h, qp.lower, qp.upper), self.backend)
+
+    def _meets_rows(self, qp: QP, x: np.ndarray) -> bool:
+        return not np.any(qp.inequality_violation(x) > _ineq_tol(qp, self.infeasible_tol))
 
     def solve(self, qp: QP, warm_start: np.ndarray | None = None) -> QPSolution:
         """Solve one QP (see :meth:`ndso.solvers.Solver.solve`)."""
-        sol = self._solve(qp, qp.h)
+        sol = self._solve(qp, qp.h, qp.b)
         infeasible = False
+        relaxed = qp
         if sol is not None:
             x = np.clip(sol.x, qp.lower, qp.upper)
-            if _violates(qp, x, self.infeasible_tol):
+            if _violates(qp, x, self.infeasible_tol) or not self._meets_rows(qp, x):
                 sol = None
         if sol is None:
-            x_ls = least_violation(qp)
-            infeasible = _violates(qp, x_ls, self.infeasible_tol)
-            sol = self._solve(qp, qp.C @ x_ls)
+            if qp.n_ineq:
+                s = inequality_excess(qp, self.backend)
+                relaxed = replace(qp, b=qp.b + s)
+                infeasible = bool(np.any(s > _ineq_tol(qp, self.infeasible_tol)))
+            x_ls = least_violation(relaxed, self.backend)
+            infeasible = infeasible or _violates(qp, x_ls, self.infeasible_tol)
+            relaxed = replace(relaxed, h=qp.C @ x_ls)
+            sol = self._solve(relaxed, relaxed.h, relaxed.b)
             x = x_ls if sol is None else np.clip(sol.x, qp.lower, qp.upper)
+            found = violations(qp, x, self.infeasible_tol) if infeasible and qp.n_ineq else ()
+            detail = _describe(found) if found else ""
             if sol is None:
-                return QPSolution(x, np.full(qp.n_eq, np.nan), 0, infeasible, float("nan"), SolveStatus.LEAST_VIOLATION)
-        eta = -np.asarray(sol.y, dtype=float)  # qpsolvers: Px + q + Aᵀy + z_box = 0
-        h_used = qp.h if not infeasible else qp.C @ x
-        kkt = replace(qp, h=h_used).kkt_residual(x, eta)
+                return QPSolution(x, np.full(qp.n_eq, np.nan), 0, infeasible, float("nan"), SolveStatus.LEAST_VIOLATION,
+                                  detail, mu=np.full(qp.n_ineq, np.nan), violations=found)  # fmt: skip
+        else:
+            found, detail = (), ""
+        eta = -np.asarray(sol.y, dtype=float)  # qpsolvers: Px + q + Gᵀz + Aᵀy + z_box = 0
+        mu = np.asarray(sol.z, dtype=float) if qp.n_ineq else np.zeros(0)
+        used = replace(relaxed, h=qp.C @ x) if infeasible else qp  # the reachable h, the relaxed b
+        kkt = used.kkt_residual(x, eta, mu if qp.n_ineq else None)
         status = SolveStatus.INFEASIBLE if infeasible else SolveStatus.SOLVED
-        return QPSolution(x, eta, int(getattr(sol, "iter", 0) or 0), infeasible, kkt, status)
+        return QPSolution(x, eta, int(getattr(sol, "iter", 0) or 0), infeasible, kkt, status, detail, mu=mu,
+                          violations=found)  # fmt: skip

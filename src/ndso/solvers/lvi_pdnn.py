@@ -8,7 +8,7 @@ import numpy as np
 
 from .._validate import positive
 from ..exceptions import ConfigError
-from ..network.field import NetworkParams
+from ..network.field import NetworkParams, inequality_terms
 from ..network.integrate import NetworkIntegration, integrate_network
 from ..network.perturbation import Perturbation, perturbation_table
 from ..network.relax import euler_step_size, network_relax
@@ -16,7 +16,7 @@ from ..scheme import QP, VARPI, SchemeSettings
 from ..scheme.terms import QPTerms, structure
 from ..task import Task
 from .base import ContinuousSolver, QPSolution, SolveStatus
-from .exact import is_infeasible
+from .exact import is_infeasible, violations
 
 __all__ = ["LVIPDNNSolver", "PerturbedLVIPDNNSolver"]
 
@@ -31,7 +31,8 @@ class LVIPDNNSolver(ContinuousSolver):
     :meth:`solve` runs the network on one frozen QP from ``warm_start`` (or 0) by explicit Euler
     until the projection error ‖e‖∞ falls below ``tol``·max(1, ‖u‖∞) (its equilibrium is the QP's
     solution); a run that stops at ``max_steps`` says so in its status and is flagged infeasible
-    when the QP has no feasible point.
+    when the QP has no feasible point. A QP with inequalities Ax ≤ b adds their multipliers μ to
+    the state, u = [x; η; μ], projected onto [0, ϖ] (docs/equations.md, "General inequalities").
     """
 
     name = "lvi-pdnn"
@@ -74,33 +75,44 @@ class LVIPDNNSolver(ContinuousSolver):
         return integrate_network(task, settings, self.gamma, pert, self.integration, duration, record_dt, progress)
 
     def _relax(self, qp: QP, warm_start: np.ndarray | None, tol: float, duration: float | None) -> tuple:
-        """Run the network on ``qp`` by explicit Euler: (x, η, steps, relative ‖e‖∞).
+        """Run the network on ``qp`` by explicit Euler: (x, η, μ, steps, relative ‖e‖∞).
 
         ``duration`` [s] of network time (None: up to ``max_steps``, stopping at equilibrium).
+        ``warm_start``: u = [x; η] (or [x; η; μ]), shorter is padded with zeros.
         """
-        n, m = qp.n_vars, qp.n_eq
-        u = np.zeros(n + m)
+        n, m, p = qp.n_vars, qp.n_eq, qp.n_ineq
+        u = np.zeros(n + m + p)
         if warm_start is not None:
             w = np.asarray(warm_start, dtype=float)
-            u[: min(len(w), n + m)] = w[: n + m]
-        x, eta = u[:n].copy(), u[n:].copy()
-        dt = euler_step_size(self.gamma, qp.W, qp.C)
+            u[: min(len(w), n + m + p)] = w[: n + m + p]
+        x, eta, mu = u[:n].copy(), u[n : n + m].copy(), np.maximum(u[n + m :], 0.0)
+        dt = euler_step_size(self.gamma, qp.W, qp.C, A=qp.A)
         steps = self.max_steps if duration is None else int(np.ceil(duration / dt))
-        pert = perturbation_table(self.perturbation(n + m))
+        pert = perturbation_table(self.perturbation(n + m + p))
         net = NetworkParams(qp.W, self.gamma, VARPI)
         terms = QPTerms(qp.d, qp.h, qp.lower, qp.upper)
-        steps, err = network_relax(qp.C, terms, net, structure(qp.W, qp.C), pert, dt, tol, steps, x, eta)
-        return x, eta, int(steps), err
+        sp = structure(qp.W, qp.C)
+        if p == 0:
+            steps, err = network_relax(qp.C, terms, net, sp, pert, dt, tol, steps, x, eta)
+        else:
+            ineq = inequality_terms(qp.A, qp.b, mu)
+            steps, err = network_relax(qp.C, terms, net, sp, pert, dt, tol, steps, x, eta, ineq)
+        return x, eta, mu, int(steps), err
 
     def solve(self, qp: QP, warm_start: np.ndarray | None = None) -> QPSolution:
         """Solve one QP (see :meth:`ndso.solvers.Solver.solve`)."""
-        x, eta, steps, err = self._relax(qp, warm_start, self.tol, None)
+        x, eta, mu, steps, err = self._relax(qp, warm_start, self.tol, None)
         x_box = np.clip(x, qp.lower, qp.upper)
+        kkt = qp.kkt_residual(x_box, eta, mu)
         if err <= self.tol:
-            return QPSolution(x_box, eta, steps, False, qp.kkt_residual(x_box, eta))
+            return QPSolution(x_box, eta, steps, False, kkt, mu=mu)
         infeasible = is_infeasible(qp)
-        return QPSolution(x_box, eta, steps, infeasible, qp.kkt_residual(x_box, eta), SolveStatus.NOT_CONVERGED,
-                          f"relative |e| = {err:.2e} after {steps} steps")  # fmt: skip
+        detail = f"relative |e| = {err:.2e} after {steps} steps"
+        found = violations(qp, x_box) if infeasible and qp.n_ineq else ()
+        if found:
+            detail += "; " + ", ".join(f"{v.constraint!r} missed by {v.amount:.3g}" for v in found)
+        return QPSolution(x_box, eta, steps, infeasible, kkt, SolveStatus.NOT_CONVERGED, detail, mu=mu,
+                          violations=found)  # fmt: skip
 
 
 class PerturbedLVIPDNNSolver(LVIPDNNSolver):
@@ -124,6 +136,6 @@ class PerturbedLVIPDNNSolver(LVIPDNNSolver):
 
     def solve(self, qp: QP, warm_start: np.ndarray | None = None) -> QPSolution:
         """Integrate (62) over 1 ms of network time on a frozen QP and report the end state."""
-        x, eta, steps, _ = self._relax(qp, warm_start, 0.0, 1e-3)
+        x, eta, mu, steps, _ = self._relax(qp, warm_start, 0.0, 1e-3)
         x_box = np.clip(x, qp.lower, qp.upper)
-        return QPSolution(x_box, eta, steps, False, qp.kkt_residual(x_box, eta))
+        return QPSolution(x_box, eta, steps, False, qp.kkt_residual(x_box, eta, mu), mu=mu)
