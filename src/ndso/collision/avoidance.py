@@ -1,0 +1,93 @@
+r"""Acceleration-level avoidance: one row of Ax ≤ b per close pair, a second-order barrier on its distance.
+
+For a pair at distance d [m] with d̈ = J_d θ̈ + J̇_d θ̇, the barrier
+
+    d̈ + k₁ ḋ + k₂ (d − d_safe) ≥ 0
+
+keeps e = d − d_safe above the solution of ë + k₁ė + k₂e = 0 from the same start (comparison
+lemma); with k₁ = 2ω, k₂ = ω² (critically damped) that solution never crosses zero while
+ė + ωe ≥ 0 when the pair enters the influence distance, i.e. while the pair approaches slower
+than ω (d_influence − d_safe). With x = θ̈ the barrier is the row
+
+    −J_d x ≤ J̇_d θ̇ + k₁ ḋ + k₂ (d − d_safe).
+
+Defaults (:class:`AvoidanceSettings`): ω = 10 1/s (k₁ = 20 1/s, k₂ = 100 1/s²), d_safe = 0.05 m,
+influence 0.3 m, so approach speeds up to 2.5 m/s are caught; docs/collision.md explains them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from .._validate import finite_array, non_negative, positive
+from ..exceptions import ConfigError, ShapeError
+from ..robot import MultiArm
+from ..scheme import QP
+from .broadphase import close_pairs
+from .model import CollisionModel
+
+__all__ = ["AvoidanceSettings", "AvoidanceRows", "avoidance_rows", "with_rows"]
+
+
+@dataclass(frozen=True)
+class AvoidanceSettings:
+    """Margin d_safe [m] ≥ 0, influence distance [m] > d_safe, barrier gains k₁ [1/s], k₂ [1/s²] > 0."""
+
+    margin: float = 0.05
+    influence: float = 0.3
+    k1: float = 20.0
+    k2: float = 100.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "margin", non_negative("collision margin d_safe [m]", self.margin))
+        object.__setattr__(self, "influence", positive("collision influence distance [m]", self.influence))
+        for name in ("k1", "k2"):
+            object.__setattr__(self, name, positive(f"barrier gain {name}", getattr(self, name)))
+        if self.influence <= self.margin:
+            raise ConfigError(f"collision influence distance ({self.influence} m) must exceed the margin "
+                              f"d_safe ({self.margin} m): rows must appear before the margin is reached")  # fmt: skip
+
+
+@dataclass(frozen=True)
+class AvoidanceRows:
+    """The barrier rows at one state: A (P, N), b (P,), labels, and per row its pair's index, d [m], ḋ [m/s]."""
+
+    A: np.ndarray
+    b: np.ndarray
+    labels: tuple[str, ...]
+    pairs: np.ndarray
+    d: np.ndarray
+    d_dot: np.ndarray
+
+    @property
+    def n_rows(self) -> int:
+        """P, the number of rows (close pairs)."""
+        return int(self.b.shape[0])
+
+
+def avoidance_rows(
+    system: MultiArm, model: CollisionModel, q: object, dq: object, settings: AvoidanceSettings | None = None
+) -> AvoidanceRows:
+    """The rows −J_d x ≤ J̇_dθ̇ + k₁ḋ + k₂(d − d_safe) of the pairs of ``model`` within the influence distance.
+
+    ``system`` must be the model's; q [rad], dq [rad/s] stacked (N,).
+    """
+    s = AvoidanceSettings() if settings is None else settings
+    if model.system is not system:
+        raise ConfigError("the collision model was built for another system; build it with CollisionModel(system, ...)")
+    n = system.n_joints
+    qv = finite_array("q", q, (n,))
+    dqv = finite_array("dq", dq, (n,))
+    idx, t = close_pairs(model, qv, dqv, s.influence)
+    b = t.jdot + s.k1 * t.dd + s.k2 * (t.d - s.margin)
+    names = model.pair_names
+    return AvoidanceRows(-t.Jd, b, tuple(names[k] for k in idx), idx, t.d, t.dd)
+
+
+def with_rows(qp: QP, rows: AvoidanceRows) -> QP:
+    """``qp`` with the avoidance rows appended to its inequalities."""
+    if rows.A.shape[1] != qp.n_vars:
+        raise ShapeError(f"avoidance rows have {rows.A.shape[1]} columns, the QP has {qp.n_vars} variables")
+    return replace(qp, A=np.vstack([qp.A, rows.A]), b=np.concatenate([qp.b, rows.b]), labels=qp.labels + rows.labels)

@@ -1,0 +1,220 @@
+r"""Distances of the pairs, their gradient w.r.t. θ and their J̇θ̇ term (compiled).
+
+For a pair with witness points p₁ (on a link) and p₂ (on a link or an obstacle),
+r = p₁ − p₂, n̂ = r/‖r‖ and the distance of the surfaces d = ‖r‖ − ρ₁ − ρ₂ (ρ the radii;
+for a plane, d = n_πᵀp₁ − c − ρ₁, signed). With J_p the Jacobian of a witness held at its
+parameter on its segment and c_p = J̇_p θ̇ (both interpolated from the segment's endpoints)::
+
+    ∂d/∂θ = J_d = n̂ᵀ (J_p₁ − J_p₂)                   (1×N; envelope theorem)
+    ḋ = J_d θ̇,   d̈ = J_d θ̈ + J̇_d θ̇
+    J̇_d θ̇ = ṅᵀ w + n̂ᵀ (α + Ė_F ż_F)
+
+with w = (J_p₁ − J_p₂) θ̇, α = c_p₁ − c_p₂, E_F the columns ∂r/∂z of the free witness
+parameters z_F (s, t strictly inside [0, 1]; a box coordinate strictly inside its slab),
+ż_F = −(E_FᵀE_F)⁺ (Ė_Fᵀ r + E_Fᵀ w) from differentiating E_Fᵀ r = 0, ṙ = w + E_F ż_F and
+ṅ = (I − n̂n̂ᵀ) ṙ / ‖r‖. A clamped parameter does not move (ż = 0). docs/collision.md
+derives it. When ‖r‖ = 0 (the cores touch) n̂ is undefined: d = −ρ₁ − ρ₂ and the row is zero.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+from .closest import segment_box, segment_plane, segment_point, segment_segment
+
+__all__ = ["LinkPoints", "Geometry", "PairTerms", "pair_terms", "all_pair_terms", "pair_terms_buffers",
+           "SPHERE", "CAPSULE", "BOX", "PLANE", "LINK_LINK", "LINK_OBSTACLE"]  # fmt: skip
+
+#: Obstacle kinds (``Geometry.obs_kind``) and the layout of their row of ``Geometry.obs_data``:
+#: sphere [center (3), radius]; capsule [a (3), b (3), radius]; box [R row-major (9), center (3),
+#: half extents (3)]; plane [unit normal (3), offset c, 0] (the half-space normalᵀx ≥ c is free).
+SPHERE, CAPSULE, BOX, PLANE = 0, 1, 2, 3
+#: Pair kinds (``Geometry.pair_kind``).
+LINK_LINK, LINK_OBSTACLE = 0, 1
+
+
+class LinkPoints(NamedTuple):
+    """The chain points (joint origins, then the end-effector, of every arm) at (θ, θ̇).
+
+    P (K_p, 3) [m]; J (K_p, 3, N) their Jacobians w.r.t. the stacked θ; c (K_p, 3) = J̇θ̇ [m/s²].
+    """
+
+    P: np.ndarray
+    J: np.ndarray
+    c: np.ndarray
+
+
+class Geometry(NamedTuple):
+    """A compiled collision model.
+
+    link_a, link_b (L,) int64: the chain points a link capsule's segment runs between;
+    link_radius (L,) [m]; obs_kind (O,) int64 and obs_data (O, 15): the obstacles (layout at
+    :data:`SPHERE`); pair_kind (Q,) int64 (:data:`LINK_LINK` or :data:`LINK_OBSTACLE`),
+    pair_i (Q,) the link, pair_j (Q,) the other link or the obstacle.
+    """
+
+    link_a: np.ndarray
+    link_b: np.ndarray
+    link_radius: np.ndarray
+    obs_kind: np.ndarray
+    obs_data: np.ndarray
+    pair_kind: np.ndarray
+    pair_i: np.ndarray
+    pair_j: np.ndarray
+
+
+class PairTerms(NamedTuple):
+    """Per pair: d (Q,) [m], J_d (Q, N) [m/rad], ḋ (Q,) [m/s], J̇_dθ̇ (Q,) [m/s²]."""
+
+    d: np.ndarray
+    Jd: np.ndarray
+    dd: np.ndarray
+    jdot: np.ndarray
+
+
+@njit(cache=True)
+def pair_terms_buffers(q_pairs, n):
+    """Uninitialised :class:`PairTerms` for q_pairs pairs and n joints."""
+    return PairTerms(np.empty(q_pairs), np.empty((q_pairs, n)), np.empty(q_pairs), np.empty(q_pairs))
+
+
+@njit(cache=True)
+def _blend(pts, i0, i1, s, sign, Jrel, alpha, vel, dq):
+    """Add sign·[(1 − s)·point i0 + s·point i1] to Jrel (3, N) and α; return the edge velocity ė (3,)."""
+    n = dq.shape[0]
+    for k in range(3):
+        for j in range(n):
+            Jrel[k, j] += sign * ((1.0 - s) * pts.J[i0, k, j] + s * pts.J[i1, k, j])
+        alpha[k] += sign * ((1.0 - s) * pts.c[i0, k] + s * pts.c[i1, k])
+    for k in range(3):
+        v = 0.0
+        for j in range(n):
+            v += (pts.J[i1, k, j] - pts.J[i0, k, j]) * dq[j]
+        vel[k] = v
+
+
+@njit(cache=True)
+def _finish(r, Jrel, alpha, E, Ed, nfree, dq, row, out, signed):
+    """d, J_d, ḋ, J̇_dθ̇ of one pair from r = p₁ − p₂ and the free columns E, Ė (3, nfree); return ‖r‖."""
+    n = dq.shape[0]
+    dc = np.sqrt(r @ r)
+    if dc <= 1e-12 and not signed:
+        out.Jd[row, :] = 0.0
+        out.dd[row] = 0.0
+        out.jdot[row] = 0.0
+        return 0.0
+    nh = r / dc if not signed else r
+    w = Jrel @ dq
+    for j in range(n):
+        out.Jd[row, j] = nh[0] * Jrel[0, j] + nh[1] * Jrel[1, j] + nh[2] * Jrel[2, j]
+    out.dd[row] = nh @ w
+    if signed:  # a plane: n̂ constant, the witness an endpoint
+        out.jdot[row] = nh @ alpha
+        return 0.0
+    rdot = w.copy()
+    acc = alpha.copy()
+    if nfree > 0:
+        Ef = np.ascontiguousarray(E[:, :nfree])
+        Edf = np.ascontiguousarray(Ed[:, :nfree])
+        zdot = -np.linalg.pinv(Ef.T @ Ef, 1e-10) @ (Edf.T @ r + Ef.T @ w)
+        rdot += Ef @ zdot
+        acc += Edf @ zdot
+    ndot = (rdot - nh * (nh @ rdot)) / dc
+    out.jdot[row] = ndot @ w + nh @ acc
+    return dc
+
+
+@njit(cache=True)
+def pair_terms(geom, pts, dq, k, out):
+    """Fill row k of ``out`` (:class:`PairTerms`) for pair k of ``geom`` at the points ``pts``."""
+    n = dq.shape[0]
+    i = geom.pair_i[k]
+    ia, ib = geom.link_a[i], geom.link_b[i]
+    pa, pb = pts.P[ia], pts.P[ib]
+    Jrel = np.zeros((3, n))
+    alpha = np.zeros(3)
+    e1dot = np.empty(3)
+    e2dot = np.zeros(3)
+    slide = np.zeros((3, 3))  # box axes along which the witness on the box slides
+    n_slide = 0
+    rho = geom.link_radius[i]
+    signed = False
+    j = geom.pair_j[k]
+    if geom.pair_kind[k] == LINK_LINK:
+        jc, jd = geom.link_a[j], geom.link_b[j]
+        pc, pd = pts.P[jc], pts.P[jd]
+        s, t = segment_segment(pa, pb, pc, pd)
+        p2 = pc + t * (pd - pc)
+        _blend(pts, jc, jd, t, -1.0, Jrel, alpha, e2dot, dq)
+        rho += geom.link_radius[j]
+        e2 = pd - pc
+        t_free = 0.0 < t < 1.0
+    else:
+        kind = geom.obs_kind[j]
+        o = geom.obs_data[j]
+        t_free = False
+        if kind == SPHERE:
+            s = segment_point(pa, pb, o[0:3])
+            p2 = o[0:3].copy()
+            rho += o[3]
+            e2 = np.zeros(3)
+        elif kind == CAPSULE:
+            s, t = segment_segment(pa, pb, o[0:3], o[3:6])
+            e2 = o[3:6] - o[0:3]
+            p2 = o[0:3] + t * e2
+            rho += o[6]
+            t_free = 0.0 < t < 1.0
+        elif kind == BOX:
+            R = o[0:9].copy().reshape((3, 3))
+            c, half = o[9:12], o[12:15]
+            s = segment_box(pa, pb, R, c, half)
+            y = R.T @ (pa + s * (pb - pa) - c)
+            e2 = np.zeros(3)
+            for a in range(3):
+                if y[a] > half[a]:
+                    y[a] = half[a]
+                elif y[a] < -half[a]:
+                    y[a] = -half[a]
+                else:  # inside this slab: the witness slides along the face
+                    slide[:, n_slide] = -R[:, a]
+                    n_slide += 1
+            p2 = R @ y + c
+        else:  # PLANE
+            s = segment_plane(pa, pb, o[0:3], o[3])
+            p2 = np.zeros(3)
+            signed = True
+            e2 = np.zeros(3)
+    _blend(pts, ia, ib, s, 1.0, Jrel, alpha, e1dot, dq)
+    e1 = pb - pa
+    p1 = pa + s * e1
+    nfree = 0
+    cols = np.zeros((3, 4))
+    dcols = np.zeros((3, 4))
+    if 0.0 < s < 1.0 and e1 @ e1 > 1e-18:
+        cols[:, 0] = e1
+        dcols[:, 0] = e1dot
+        nfree = 1
+    if t_free and e2 @ e2 > 1e-18:
+        cols[:, nfree] = -e2
+        dcols[:, nfree] = -e2dot
+        nfree += 1
+    for a in range(n_slide):  # static: their Ė columns are zero
+        cols[:, nfree] = slide[:, a]
+        nfree += 1
+    if signed:
+        o = geom.obs_data[j]
+        out.d[k] = o[0:3] @ p1 - o[3] - rho
+        _finish(o[0:3].copy(), Jrel, alpha, cols, dcols, 0, dq, k, out, True)
+    else:
+        dc = _finish(p1 - p2, Jrel, alpha, cols, dcols, nfree, dq, k, out, False)
+        out.d[k] = dc - rho
+
+
+@njit(cache=True)
+def all_pair_terms(geom, pts, dq, out):
+    """Fill ``out`` (:class:`PairTerms`) for every pair of ``geom``."""
+    for k in range(geom.pair_i.shape[0]):
+        pair_terms(geom, pts, dq, k, out)
