@@ -357,3 +357,34 @@ def test_avoidance_settings_are_checked():
         AvoidanceSettings(margin=0.3, influence=0.2)
     with pytest.raises(ConfigError, match="barrier gain k1"):
         AvoidanceSettings(k1=0.0)
+
+
+# --- set-up checks that need the robot
+
+
+def test_validation_functions_give_one_clear_line():
+    from ndso.collision import check_bases_clear, check_initial_clearance, check_margin, check_pair_names, check_radius
+    from ndso.collision.validate import point_clearance
+
+    base = SYSTEM.arms[0].frame_origins(np.zeros(7))[0]
+    with pytest.raises(ConfigError, match=r"obstacle 'block' encloses the base of arm 'L'.*0.1 m inside"):
+        check_bases_clear(SYSTEM, [Box(base, [0.1, 0.2, 0.3], name="block")])
+    check_bases_clear(SYSTEM, OBSTACLES)  # the shipped scene is clear of both bases
+    with pytest.raises(ConfigError, match=r"collision margin d_safe \[m\].*got -0.01"):
+        check_margin(-0.01)
+    assert check_margin(0.02) == 0.02
+    with pytest.raises(ConfigError, match=r"unknown link or obstacle 'R.link4'.*known: L.link3"):
+        check_pair_names(MODEL.link_names + MODEL.obstacle_names, [("R.link4", "ball")])
+    with pytest.raises(ConfigError, match=r"capsule 'x': radius must be a finite number >= 0 \[m\], got -1.0"):
+        check_radius("capsule 'x'", -1)
+    q0 = np.zeros(SYSTEM.n_joints)  # both PA10s upright, 0.6 m apart
+    check_initial_clearance(MODEL, q0, 0.02)
+    with pytest.raises(ConfigError, match=r"at θ\(0\) the pair 'L.link3 / R.link3' is 0.5 m apart"):
+        check_initial_clearance(CollisionModel(SYSTEM, pairs=[("L.link3", "R.link3")]), q0, 0.6)
+    # the signed point distance of every kind
+    assert point_clearance(Sphere([0, 0, 0], 0.5), [1.0, 0, 0]) == pytest.approx(0.5)
+    assert point_clearance(Box([0, 0, 0], [1, 1, 1]), [0.5, 0, 0]) == pytest.approx(-0.5)
+    assert point_clearance(Box([0, 0, 0], [1, 1, 1]), [2.0, 2.0, 0]) == pytest.approx(np.sqrt(2))
+    assert point_clearance(Plane([0, 0, 1], 0.2), [0, 0, 0.0]) == pytest.approx(-0.2)
+    post = CapsuleObstacle([0, 0, 0], [0, 0, 1], 0.1)
+    assert point_clearance(post, [0.5, 0, 2.0]) == pytest.approx(np.hypot(0.5, 1) - 0.1)

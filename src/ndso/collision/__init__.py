@@ -2,14 +2,20 @@
 
 robot state (θ, θ̇) → chain points (:mod:`.points`) → pairs kept by the broad phase
 (:mod:`.broadphase`) → distance d, J_d, J̇_dθ̇ (:mod:`.distance`, :mod:`.closest`) → rows
-of Ax ≤ b for the QP (:mod:`.avoidance`). docs/collision.md has the maths.
+of Ax ≤ b for the QP (:mod:`.avoidance`); set-up checks in :mod:`.validate`.
+docs/collision.md has the maths.
 """
 
+from .avoidance import AvoidanceRows, AvoidanceSettings, avoidance_rows, with_rows
+from .broadphase import close_pairs, measure
 from .distance import LinkPoints, PairTerms
 from .geometry import Box, CapsuleObstacle, LinkCapsule, Obstacle, Plane, Sphere
 from .model import DEFAULT_LINK_RADIUS, CollisionModel, chain_links
+from .validate import check_bases_clear, check_initial_clearance, check_margin, check_pair_names, check_radius
 
 __all__ = [
+    "AvoidanceRows",
+    "AvoidanceSettings",
     "Box",
     "CapsuleObstacle",
     "CollisionModel",
@@ -20,5 +26,14 @@ __all__ = [
     "PairTerms",
     "Plane",
     "Sphere",
+    "avoidance_rows",
     "chain_links",
+    "check_bases_clear",
+    "check_initial_clearance",
+    "check_margin",
+    "check_pair_names",
+    "check_radius",
+    "close_pairs",
+    "measure",
+    "with_rows",
 ]

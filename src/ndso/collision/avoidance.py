@@ -28,7 +28,10 @@ from ..scheme import QP
 from .broadphase import close_pairs
 from .model import CollisionModel
 
-__all__ = ["AvoidanceSettings", "AvoidanceRows", "avoidance_rows", "with_rows"]
+__all__ = ["AvoidanceSettings", "AvoidanceRows", "avoidance_rows", "with_rows", "MARGIN_NAME"]
+
+#: How messages name the margin.
+MARGIN_NAME = "collision margin d_safe [m]"
 
 
 @dataclass(frozen=True)
@@ -41,7 +44,7 @@ class AvoidanceSettings:
     k2: float = 100.0
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "margin", non_negative("collision margin d_safe [m]", self.margin))
+        object.__setattr__(self, "margin", non_negative(MARGIN_NAME, self.margin))
         object.__setattr__(self, "influence", positive("collision influence distance [m]", self.influence))
         for name in ("k1", "k2"):
             object.__setattr__(self, name, positive(f"barrier gain {name}", getattr(self, name)))

@@ -17,7 +17,7 @@ from .distance import LINK_LINK, LINK_OBSTACLE, Geometry
 from .geometry import OBS_DATA_WIDTH, LinkCapsule, Obstacle
 from .points import point_index
 
-__all__ = ["CollisionModel", "chain_links", "DEFAULT_LINK_RADIUS"]
+__all__ = ["CollisionModel", "chain_links", "check_pair_names", "DEFAULT_LINK_RADIUS"]
 
 #: Default capsule radius of a link [m]: the PA10's upper arm and forearm are about 0.1 m across.
 DEFAULT_LINK_RADIUS = 0.05
@@ -47,6 +47,16 @@ def chain_links(system: MultiArm, radius: float = DEFAULT_LINK_RADIUS, radii: di
         known = ", ".join(c.name for c in out)
         raise ConfigError(f"radii given for unknown links {sorted(radii)}; links: {known}")
     return out
+
+
+def check_pair_names(names: Sequence[str], pairs: Sequence[tuple[str, str]]) -> None:
+    """ConfigError for the first pair naming something not in ``names`` (the message lists them)."""
+    known = set(names)
+    for a, b in pairs:
+        for name in (a, b):
+            if name not in known:
+                raise ConfigError(f"unknown link or obstacle {name!r} in pair ({a!r}, {b!r}); "
+                                  f"known: {', '.join(names)}")  # fmt: skip
 
 
 class CollisionModel:
@@ -124,12 +134,9 @@ class CollisionModel:
         return abs(ia - ib) == 1
 
     def _pairs(self, pairs: Sequence[tuple[str, str]] | None, exclude: Sequence[tuple[str, str]]) -> tuple:
-        links, obstacles = set(self.link_names), set(self.obstacle_names)
-        valid = ", ".join(self.link_names + self.obstacle_names)
+        links = set(self.link_names)
+        check_pair_names(self.link_names + self.obstacle_names, list(pairs or ()) + list(exclude))
         for a, b in list(pairs or ()) + list(exclude):
-            for name in (a, b):
-                if name not in links and name not in obstacles:
-                    raise ConfigError(f"unknown link or obstacle {name!r} in pair ({a!r}, {b!r}); known: {valid}")
             if a not in links and b not in links:
                 raise ConfigError(f"pair ({a!r}, {b!r}) has no link: obstacles do not move, name at least one link")
             if a == b:

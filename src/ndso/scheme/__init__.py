@@ -160,6 +160,9 @@ class QP:
 
     def _check_inequalities(self) -> None:
         n = self.d.shape[0]
+        if np.shape(self.A) == (0, 0) and np.shape(self.b) == (0,) and not self.labels:  # no rows: the paper's QP
+            object.__setattr__(self, "A", np.zeros((0, n)))
+            return
         A = np.asarray(self.A, dtype=float)
         if A.size == 0 and A.ndim == 2 and A.shape[1] == 0:
             A = np.zeros((0, n))
