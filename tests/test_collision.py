@@ -6,12 +6,24 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from scipy.optimize import minimize, minimize_scalar
 
-from ndso.collision import Box, CapsuleObstacle, CollisionModel, LinkCapsule, Plane, Sphere
+from ndso.collision import (
+    AvoidanceSettings,
+    Box,
+    CapsuleObstacle,
+    CollisionModel,
+    LinkCapsule,
+    Plane,
+    Sphere,
+    avoidance_rows,
+    with_rows,
+)
 from ndso.collision.broadphase import close_pairs, measure
 from ndso.collision.distance import LINK_LINK, LINK_OBSTACLE, Geometry, LinkPoints, pair_terms, pair_terms_buffers
 from ndso.collision.geometry import OBS_DATA_WIDTH
 from ndso.exceptions import ConfigError
-from ndso.robot import dual_arm
+from ndso.robot import MultiArm, dual_arm, pa10_chain
+from ndso.scheme import QP
+from ndso.solvers import ExactQPSolver
 
 K = 4  # generalised coordinates of the synthetic motions
 FD_H = 1e-6
@@ -312,45 +324,62 @@ def test_model_refuses_bad_names_and_geometry():
 
 # --- the barrier rows in a sampled closed loop (exact solver)
 
+ARM = MultiArm([pa10_chain()])
+Q0 = np.array([0, -np.pi / 4, 0, np.pi / 2, 0, -np.pi / 4, 0])
+F0 = ARM.arms[0].position(Q0)
+
+
+def drive(model, target, avoid, duration=2.0, dt=1e-3):
+    """A PD pull of the end-effector to ``target`` with θ̈ held over each period: (min d, miss, rows given up).
+
+    ``avoid`` None runs without rows. min d is over every pair and sampling instant.
+    """
+    solver = ExactQPSolver()
+    q, dq, d_min, given_up = Q0.copy(), np.zeros(7), np.inf, set()
+    for _ in range(int(round(duration / dt))):
+        f, J, Jd = ARM.kinematics(q, dq)
+        h = 9.0 * (target - f) - 6.0 * (J @ dq) - Jd @ dq  # r̈ wanted
+        qp = QP(np.eye(7), 2.0 * dq, J, h, np.full(7, -6.0), np.full(7, 6.0))
+        if avoid is not None:
+            qp = with_rows(qp, avoidance_rows(ARM, model, q, dq, avoid))
+        sol = solver.solve(qp)
+        given_up |= {v.constraint for v in sol.violations if not v.constraint.startswith("task row")}
+        q, dq = q + dt * dq + 0.5 * dt * dt * sol.x, dq + dt * sol.x
+        d_min = min(d_min, float(measure(model, q, dq).d.min()))
+    return d_min, float(np.linalg.norm(ARM.arms[0].position(q) - target)), given_up
+
 
 def test_barrier_stops_an_arm_commanded_into_a_sphere():
     """The end-effector is driven straight through a sphere: without rows it penetrates, with them d ≥ d_safe."""
-    from ndso.collision.avoidance import AvoidanceSettings, avoidance_rows, with_rows
-    from ndso.robot import MultiArm, pa10_chain
-    from ndso.scheme import QP
-    from ndso.solvers import ExactQPSolver
-
-    system = MultiArm([pa10_chain()])
-    q0 = np.array([0, -np.pi / 4, 0, np.pi / 2, 0, -np.pi / 4, 0])
-    f0 = system.arms[0].position(q0)
-    target = f0 + np.array([0.4, 0.0, 0.0])
-    model = CollisionModel(system, [Sphere(f0 + np.array([0.2, 0.0, 0.0]), 0.05, "ball")])
-    avoid = AvoidanceSettings()
-    solver = ExactQPSolver()
-
-    def run(with_avoidance: bool, duration: float = 2.0, dt: float = 1e-3) -> tuple[float, float]:
-        q, dq, d_min = q0.copy(), np.zeros(7), np.inf
-        for _ in range(int(round(duration / dt))):
-            f, J, Jd = system.kinematics(q, dq)
-            h = 9.0 * (target - f) - 6.0 * (J @ dq) - Jd @ dq  # r̈ wanted, a PD pull to the target
-            qp = QP(np.eye(7), 2.0 * dq, J, h, np.full(7, -6.0), np.full(7, 6.0))
-            if with_avoidance:
-                qp = with_rows(qp, avoidance_rows(system, model, q, dq, avoid))
-            x = solver.solve(qp).x
-            q, dq = q + dt * dq + 0.5 * dt * dt * x, dq + dt * x  # θ̈ held over the period
-            d_min = min(d_min, float(measure(model, q, dq).d.min()))
-        return d_min, float(np.linalg.norm(system.arms[0].position(q) - target))
-
-    free_min, free_miss = run(False)
+    target = F0 + np.array([0.4, 0.0, 0.0])
+    model = CollisionModel(ARM, [Sphere(F0 + np.array([0.2, 0.0, 0.0]), 0.05, "ball")])
+    free_min, free_miss, _ = drive(model, target, None)
     assert free_min < 0.0 and free_miss < 0.05  # reaches the target, through the ball
-    safe_min, safe_miss = run(True)
+    avoid = AvoidanceSettings()
+    safe_min, safe_miss, given_up = drive(model, target, avoid)
+    assert not given_up
     assert safe_min >= avoid.margin - 1e-6
     assert safe_miss > 0.1  # the ball is in the way: the task gives way, the margin does not
 
 
-def test_avoidance_settings_are_checked():
-    from ndso.collision.avoidance import AvoidanceSettings
+@settings(max_examples=4, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    along=st.floats(0.28, 0.38),
+    off=st.tuples(st.floats(-0.06, 0.06), st.floats(-0.06, 0.06)),
+    radius=st.floats(0.02, 0.08),
+)
+def test_random_obstacle_placements_are_never_penetrated(along, off, radius):
+    """A sphere anywhere near the straight path: held at d_safe, or the instants it is given up are named."""
+    center = F0 + np.array([along, off[0], off[1]])
+    model = CollisionModel(ARM, [Sphere(center, radius, "ball")])
+    avoid = AvoidanceSettings(influence=0.15)
+    if measure(model, Q0, np.zeros(7)).d.min() < avoid.influence:
+        return  # starts inside the influence distance: not this test's question
+    d_min, _, given_up = drive(model, F0 + np.array([0.5, 0.0, 0.0]), avoid, duration=1.0)
+    assert d_min >= avoid.margin - 1e-6 or given_up <= set(model.pair_names) and given_up
 
+
+def test_avoidance_settings_are_checked():
     with pytest.raises(ConfigError, match="margin d_safe"):
         AvoidanceSettings(margin=-0.01)
     with pytest.raises(ConfigError, match="must exceed the margin"):

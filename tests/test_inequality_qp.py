@@ -170,3 +170,26 @@ def test_inequality_shapes_are_checked():
         QP(qp.W, qp.d, qp.C, qp.h, qp.lower, qp.upper, A=np.ones((2, 7)), b=np.ones(3))
     with pytest.raises(ShapeError, match="1 inequality labels for 2 rows"):
         QP(qp.W, qp.d, qp.C, qp.h, qp.lower, qp.upper, A=np.ones((2, 7)), b=np.ones(2), labels=("a",))
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_unreachable_task_never_relaxes_rows_that_can_be_met(seed):
+    """Task far out of reach, rows feasible: the answer meets every row (none reported), gives up only task rows."""
+    qp = random_qp(seed)
+    far = QP(qp.W, qp.d, qp.C, 50.0 * qp.h + 10.0, qp.lower, qp.upper, A=qp.A, b=qp.b)
+    sol = ExactQPSolver().solve(far)
+    assert sol.infeasible
+    assert sol.violations and all(v.constraint.startswith("task row") for v in sol.violations)
+    assert np.max(far.A @ sol.x - far.b) <= 1e-9
+    assert np.all(sol.x >= far.lower) and np.all(sol.x <= far.upper)
+
+
+def test_rows_are_met_below_the_backends_default_tolerance():
+    """x₀ ≥ 1e-7 (a collision row just inside its margin): met exactly, not within DAQP's default 1e-6."""
+    n = 3
+    qp = QP(np.eye(n), np.zeros(n), np.zeros((0, n)), np.zeros(0), -np.ones(n), np.ones(n), A=-np.eye(n)[:1],
+            b=np.array([-1e-7]))  # fmt: skip
+    sol = ExactQPSolver().solve(qp)
+    assert sol.status is SolveStatus.SOLVED and not sol.violations
+    assert sol.x[0] == pytest.approx(1e-7, rel=1e-9)
+    assert sol.kkt_residual(qp) < 1e-12

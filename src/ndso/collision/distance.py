@@ -11,7 +11,7 @@ parameter on its segment and c_p = J̇_p θ̇ (both interpolated from the segmen
 
 with w = (J_p₁ − J_p₂) θ̇, α = c_p₁ − c_p₂, E_F the columns ∂r/∂z of the free witness
 parameters z_F (s, t strictly inside [0, 1]; a box coordinate strictly inside its slab),
-ż_F = −(E_FᵀE_F)⁺ (Ė_Fᵀ r + E_Fᵀ w) from differentiating E_Fᵀ r = 0, ṙ = w + E_F ż_F and
+ż_F = −(E_FᵀE_F)⁺ (Ė_Fᵀ r + E_Fᵀ w) (least norm) from differentiating E_Fᵀ r = 0, ṙ = w + E_F ż_F and
 ṅ = (I − n̂n̂ᵀ) ṙ / ‖r‖. A clamped parameter does not move (ż = 0). docs/collision.md
 derives it. When ‖r‖ = 0 (the cores touch) n̂ is undefined: d = −ρ₁ − ρ₂ and the row is zero.
 """
@@ -97,6 +97,41 @@ def _blend(pts, i0, i1, s, sign, Jrel, alpha, vel, dq):
 
 
 @njit(cache=True)
+def _min_norm_solve(G, rhs):
+    """G⁺ rhs for a symmetric positive semi-definite G (k×k, k ≤ 3); closed form up to k = 2."""
+    k = rhs.shape[0]
+    out = np.zeros(k)
+    if k == 1:
+        if G[0, 0] > 1e-12:
+            out[0] = rhs[0] / G[0, 0]
+        return out
+    if k == 2:
+        a, b, c = G[0, 0], G[0, 1], G[1, 1]
+        det = a * c - b * b
+        scale = max(a + c, 1e-300)
+        if det > 1e-10 * scale * scale:
+            out[0] = (c * rhs[0] - b * rhs[1]) / det
+            out[1] = (a * rhs[1] - b * rhs[0]) / det
+            return out
+        # rank one (parallel columns): G ≈ λ v vᵀ with λ = a + c
+        if scale <= 1e-12:
+            return out
+        if a >= c:
+            v0, v1 = a, b
+        else:
+            v0, v1 = b, c
+        nv = np.sqrt(v0 * v0 + v1 * v1)
+        v0 /= nv
+        v1 /= nv
+        lam = a + c
+        proj = (v0 * rhs[0] + v1 * rhs[1]) / lam
+        out[0] = v0 * proj
+        out[1] = v1 * proj
+        return out
+    return np.linalg.pinv(G, 1e-10) @ rhs
+
+
+@njit(cache=True)
 def _finish(r, Jrel, alpha, E, Ed, nfree, dq, row, out, signed):
     """d, J_d, ḋ, J̇_dθ̇ of one pair from r = p₁ − p₂ and the free columns E, Ė (3, nfree); return ‖r‖."""
     n = dq.shape[0]
@@ -119,7 +154,7 @@ def _finish(r, Jrel, alpha, E, Ed, nfree, dq, row, out, signed):
     if nfree > 0:
         Ef = np.ascontiguousarray(E[:, :nfree])
         Edf = np.ascontiguousarray(Ed[:, :nfree])
-        zdot = -np.linalg.pinv(Ef.T @ Ef, 1e-10) @ (Edf.T @ r + Ef.T @ w)
+        zdot = -_min_norm_solve(Ef.T @ Ef, Edf.T @ r + Ef.T @ w)
         rdot += Ef @ zdot
         acc += Edf @ zdot
     ndot = (rdot - nh * (nh @ rdot)) / dc

@@ -25,15 +25,19 @@ __all__ = ["ExactQPSolver", "least_violation", "inequality_excess", "is_infeasib
 #: INFEASIBLE_TOL·(1 + ‖h‖) [m/s²], or a row of Ax ≤ b above INFEASIBLE_TOL·(1 + ‖b‖∞).
 INFEASIBLE_TOL = 1e-9
 
-#: DAQP's proximal-point weight for the least-violation problems, whose Hessians are only
-#: semi-definite (the proximal iterations converge to the exact minimiser).
-_EPS_PROX = 1e-6
+#: DAQP settings for QPs with inequality rows. DAQP accepts rows violated by up to its
+#: ``primal_tol`` (default 1e-6), which would let a collision row sit 1e-6 m inside its margin;
+#: the least-violation problems have semi-definite Hessians, solved by proximal-point
+#: iterations (``eps_prox``) run to ``eta_prox`` so that they reach the exact minimiser.
+_ROWS_SETTINGS = {"primal_tol": 1e-12}
+_PROX_SETTINGS = {"primal_tol": 1e-12, "eps_prox": 1e-6, "eta_prox": 1e-14}
 
 
-def _daqp(problem: qpsolvers.Problem, backend: str, eps_prox: float = 0.0):
-    settings = {"eps_prox": eps_prox} if eps_prox else {}  # the paper's QPs keep the backend's defaults
+def _daqp(problem: qpsolvers.Problem, backend: str, settings: dict | None = None):
+    """Solve with ``backend`` (``settings`` apply to DAQP only; the paper's QPs keep its defaults)."""
+    extra = settings if settings and backend == "daqp" else {}
     try:
-        sol = qpsolvers.solve_problem(problem, solver=backend, **settings)  # type: ignore[arg-type]  # backend settings
+        sol = qpsolvers.solve_problem(problem, solver=backend, **extra)
     except Exception as exc:  # backend errors become ours
         raise SolverError(f"{backend} failed: {type(exc).__name__}: {exc}") from exc
     if sol.x is None or not sol.found or not np.all(np.isfinite(sol.x)):
@@ -44,17 +48,25 @@ def _daqp(problem: qpsolvers.Problem, backend: str, eps_prox: float = 0.0):
 def inequality_excess(qp: QP, backend: str = "daqp") -> np.ndarray:
     """s (P,) ≥ 0: the least ‖s‖₂ such that some x in the box has Ax ≤ b + s (zero when feasible).
 
-    Solves min ½‖s‖² s.t. Ax − s ≤ b, s ≥ 0, ζ⁻ ≤ x ≤ ζ⁺ (s is unique, x need not be).
+    Solves min ½‖s‖² s.t. Ax − s ≤ b, s ≥ 0, ζ⁻ ≤ x ≤ ζ⁺ (s is unique, x need not be), after
+    a strictly convex feasibility problem (min ½‖x‖² over the box and Ax ≤ b) has failed: when the
+    rows can be met, s is exactly zero.
     """
     n, p = qp.n_vars, qp.n_ineq
     if p == 0:
         return np.zeros(0)
+    problem = qpsolvers.Problem(np.eye(n), np.zeros(n), qp.A, qp.b, None, None, qp.lower, qp.upper)
+    feasible = _daqp(problem, backend, _ROWS_SETTINGS)
+    if feasible is not None:
+        x = np.clip(feasible.x, qp.lower, qp.upper)
+        if not np.any(qp.inequality_violation(x) > _ineq_tol(qp, INFEASIBLE_TOL)):
+            return np.zeros(p)
     H = np.zeros((n + p, n + p))
     H[n:, n:] = np.eye(p)
     G = np.hstack([qp.A, -np.eye(p)])
     lo = np.concatenate([qp.lower, np.zeros(p)])
     hi = np.concatenate([qp.upper, np.full(p, np.inf)])
-    sol = _daqp(qpsolvers.Problem(H, np.zeros(n + p), G, qp.b, None, None, lo, hi), backend, eps_prox=_EPS_PROX)
+    sol = _daqp(qpsolvers.Problem(H, np.zeros(n + p), G, qp.b, None, None, lo, hi), backend, _PROX_SETTINGS)
     if sol is None:
         raise SolverError(f"{backend} could not find the least inequality violation of a QP with {p} rows")
     x = np.clip(sol.x[:n], qp.lower, qp.upper)
@@ -71,7 +83,7 @@ def least_violation(qp: QP, backend: str = "daqp") -> np.ndarray:
     x = np.clip(np.zeros(qp.n_vars), qp.lower, qp.upper)
     if qp.n_ineq:
         problem = qpsolvers.Problem(qp.C.T @ qp.C, -qp.C.T @ qp.h, qp.A, qp.b, None, None, qp.lower, qp.upper)
-        sol = _daqp(problem, backend, eps_prox=_EPS_PROX)
+        sol = _daqp(problem, backend, _PROX_SETTINGS)
         if sol is None:
             raise SolverError(f"{backend} could not minimise the task residual of a QP with {qp.n_ineq} inequalities")
         return np.clip(sol.x, qp.lower, qp.upper)
@@ -140,8 +152,9 @@ class ExactQPSolver(Solver):
         return {"backend": self.backend}
 
     def _solve(self, qp: QP, h: np.ndarray, b: np.ndarray):
-        G, g = (qp.A, b) if qp.n_ineq else (None, None)
-        return _daqp(qpsolvers.Problem(qp.W, qp.d, G, g, qp.C, h, qp.lower, qp.upper), self.backend)
+        if not qp.n_ineq:
+            return _daqp(qpsolvers.Problem(qp.W, qp.d, None, None, qp.C, h, qp.lower, qp.upper), self.backend)
+        return _daqp(qpsolvers.Problem(qp.W, qp.d, qp.A, b, qp.C, h, qp.lower, qp.upper), self.backend, _ROWS_SETTINGS)
 
     def _meets_rows(self, qp: QP, x: np.ndarray) -> bool:
         return not np.any(qp.inequality_violation(x) > _ineq_tol(qp, self.infeasible_tol))
