@@ -23,7 +23,7 @@ from ndso.collision.geometry import OBS_DATA_WIDTH
 from ndso.exceptions import ConfigError
 from ndso.robot import MultiArm, dual_arm, pa10_chain
 from ndso.scheme import QP
-from ndso.solvers import ExactQPSolver
+from ndso.solvers import ExactQPSolver, SolveStatus
 
 K = 4  # generalised coordinates of the synthetic motions
 FD_H = 1e-6
@@ -417,3 +417,21 @@ def test_validation_functions_give_one_clear_line():
     assert point_clearance(Plane([0, 0, 1], 0.2), [0, 0, 0.0]) == pytest.approx(-0.2)
     post = CapsuleObstacle([0, 0, 0], [0, 0, 1], 0.1)
     assert point_clearance(post, [0.5, 0, 2.0]) == pytest.approx(np.hypot(0.5, 1) - 0.1)
+
+
+def test_network_solves_an_avoidance_qp_like_the_exact_solver():
+    """A PA10 pushed towards a sphere already inside the margin, height held: the barrier binds; LVI-PDNN = exact."""
+    from ndso.solvers import LVIPDNNSolver
+
+    model = CollisionModel(ARM, [Sphere(F0 + np.array([0.13, 0.0, 0.02]), 0.05, "ball")])
+    dq = np.linalg.pinv(ARM.kinematics(Q0)[1]) @ np.array([0.1, 0.0, 0.0])  # 0.1 m/s towards the ball
+    f, J, Jd = ARM.kinematics(Q0, dq)
+    rows = avoidance_rows(ARM, model, Q0, dq)
+    push = 10.0 * -rows.A.sum(axis=0)  # the objective's dᵀx rewards d̈ < 0: straight at the ball
+    qp = with_rows(QP(np.eye(7), push, J[2:], -(Jd @ dq)[2:], np.full(7, -6.0), np.full(7, 6.0)), rows)
+    exact = ExactQPSolver().solve(qp)
+    assert exact.status is SolveStatus.SOLVED and np.any(exact.mu > 1e-3)  # a row binds
+    net = LVIPDNNSolver().solve(qp)
+    assert net.status is SolveStatus.SOLVED
+    assert np.max(np.abs(net.x - exact.x)) < 1e-6 and np.max(np.abs(net.mu - exact.mu)) < 1e-6
+    assert net.kkt_residual(qp) < 1e-8

@@ -193,3 +193,11 @@ def test_rows_are_met_below_the_backends_default_tolerance():
     assert sol.status is SolveStatus.SOLVED and not sol.violations
     assert sol.x[0] == pytest.approx(1e-7, rel=1e-9)
     assert sol.kkt_residual(qp) < 1e-12
+
+
+def test_which_solvers_honour_rows():
+    from ndso.solvers import get_solver
+
+    assert ExactQPSolver.supports_inequalities and LVIPDNNSolver.supports_inequalities
+    assert PerturbedLVIPDNNSolver.supports_inequalities
+    assert not get_solver("pinv").supports_inequalities  # must refuse QPs with rows until extended

@@ -93,10 +93,13 @@ class Solver(ABC):
     """A method that turns the scheme's QP into θ̈: one :meth:`solve` per control period.
 
     A solver used in the sampled-data loop of the simulator answers each QP on its own (warm
-    started from the previous answer if it likes).
+    started from the previous answer if it likes). ``supports_inequalities``: whether
+    :meth:`solve` honours the QP's rows Ax ≤ b; a caller must not hand a QP with rows to a
+    solver without it.
     """
 
     name: str = "solver"
+    supports_inequalities: bool = False
 
     @abstractmethod
     def solve(self, qp: QP, warm_start: np.ndarray | None = None) -> QPSolution:

@@ -138,6 +138,8 @@ class ExactQPSolver(Solver):
     constraints it could not meet (``violations``, ``detail``).
     """
 
+    supports_inequalities = True
+
     def __init__(self, backend: str = "daqp", infeasible_tol: float = INFEASIBLE_TOL):
         if backend not in qpsolvers.available_solvers:
             raise ConfigError(

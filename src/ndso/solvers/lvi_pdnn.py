@@ -36,6 +36,7 @@ class LVIPDNNSolver(ContinuousSolver):
     """
 
     name = "lvi-pdnn"
+    supports_inequalities = True
 
     def __init__(
         self,
