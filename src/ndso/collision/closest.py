@@ -11,10 +11,29 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["segment_segment", "segment_point", "segment_box", "segment_plane", "EPS"]
+__all__ = ["segment_segment", "segment_point", "segment_box", "segment_plane", "dot", "tmatvec", "EPS"]
 
 #: Squared lengths below EPS [m²] make a segment a point; relative tolerance of parallelism.
 EPS = 1e-18
+
+
+@njit(cache=True)
+def dot(a, b):
+    """aᵀb by a loop (Numba's ``@`` calls BLAS, slow for 3-vectors)."""
+    s = 0.0
+    for i in range(a.shape[0]):
+        s += a[i] * b[i]
+    return s
+
+
+@njit(cache=True)
+def tmatvec(R, x):
+    """Rᵀx for R (k, m) by loops."""
+    out = np.zeros(R.shape[1])
+    for i in range(R.shape[0]):
+        for j in range(R.shape[1]):
+            out[j] += R[i, j] * x[i]
+    return out
 
 
 @njit(cache=True)
@@ -28,17 +47,17 @@ def segment_segment(p1, q1, p2, q2):
     d1 = q1 - p1
     d2 = q2 - p2
     r = p1 - p2
-    a = d1 @ d1
-    e = d2 @ d2
-    f = d2 @ r
+    a = dot(d1, d1)
+    e = dot(d2, d2)
+    f = dot(d2, r)
     if a <= EPS and e <= EPS:
         return 0.0, 0.0
     if a <= EPS:
         return 0.0, _clamp01(f / e)
-    c = d1 @ r
+    c = dot(d1, r)
     if e <= EPS:
         return _clamp01(-c / a), 0.0
-    b = d1 @ d2
+    b = dot(d1, d2)
     denom = a * e - b * b
     if denom > 1e-12 * a * e:
         s = _clamp01((b * f - c * e) / denom)
@@ -62,10 +81,10 @@ def segment_segment(p1, q1, p2, q2):
 def segment_point(p, q, c):
     """s of the point of p + s(q − p) closest to c."""
     d = q - p
-    a = d @ d
+    a = dot(d, d)
     if a <= EPS:
         return 0.0
-    return _clamp01((c - p) @ d / a)
+    return _clamp01(dot(c - p, d) / a)
 
 
 @njit(cache=True)
@@ -86,8 +105,8 @@ def segment_box(p, q, R, center, half):
     The squared distance to the box is convex and piecewise quadratic in s, with breakpoints
     where the segment crosses a slab face; it is minimised exactly on each piece.
     """
-    u = R.T @ (p - center)
-    v = R.T @ (q - p)
+    u = tmatvec(R, p - center)
+    v = tmatvec(R, q - p)
     cuts = np.empty(8)
     cuts[0] = 0.0
     cuts[1] = 1.0
@@ -126,8 +145,8 @@ def segment_box(p, q, R, center, half):
 @njit(cache=True)
 def segment_plane(p, q, normal, offset):
     """s of the lowest point of p + s(q − p) above the plane normalᵀx = offset (0.5 when parallel)."""
-    ha = normal @ p - offset
-    hb = normal @ q - offset
+    ha = dot(normal, p) - offset
+    hb = dot(normal, q) - offset
     if abs(ha - hb) <= 1e-12 * max(1.0, abs(ha)):
         return 0.5
     return 0.0 if ha < hb else 1.0

@@ -23,7 +23,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from .closest import segment_box, segment_plane, segment_point, segment_segment
+from .closest import dot, segment_box, segment_plane, segment_point, segment_segment, tmatvec
 
 __all__ = ["LinkPoints", "Geometry", "PairTerms", "pair_terms", "all_pair_terms", "pair_terms_buffers",
            "SPHERE", "CAPSULE", "BOX", "PLANE", "LINK_LINK", "LINK_OBSTACLE"]  # fmt: skip
@@ -97,6 +97,35 @@ def _blend(pts, i0, i1, s, sign, Jrel, alpha, vel, dq):
 
 
 @njit(cache=True)
+def _matvec(A, x):
+    """Ax for A (k, m) by loops (no BLAS call for tiny sizes)."""
+    out = np.zeros(A.shape[0])
+    for i in range(A.shape[0]):
+        for j in range(A.shape[1]):
+            out[i] += A[i, j] * x[j]
+    return out
+
+
+@njit(cache=True)
+def _gram(E, k):
+    """E[:, :k]ᵀ E[:, :k]."""
+    G = np.empty((k, k))
+    for a in range(k):
+        for b in range(k):
+            G[a, b] = E[0, a] * E[0, b] + E[1, a] * E[1, b] + E[2, a] * E[2, b]
+    return G
+
+
+@njit(cache=True)
+def _tcols(E, k, x):
+    """E[:, :k]ᵀ x for x (3,)."""
+    out = np.empty(k)
+    for a in range(k):
+        out[a] = E[0, a] * x[0] + E[1, a] * x[1] + E[2, a] * x[2]
+    return out
+
+
+@njit(cache=True)
 def _min_norm_solve(G, rhs):
     """G⁺ rhs for a symmetric positive semi-definite G (k×k, k ≤ 3); closed form up to k = 2."""
     k = rhs.shape[0]
@@ -135,30 +164,30 @@ def _min_norm_solve(G, rhs):
 def _finish(r, Jrel, alpha, E, Ed, nfree, dq, row, out, signed):
     """d, J_d, ḋ, J̇_dθ̇ of one pair from r = p₁ − p₂ and the free columns E, Ė (3, nfree); return ‖r‖."""
     n = dq.shape[0]
-    dc = np.sqrt(r @ r)
+    dc = np.sqrt(dot(r, r))
     if dc <= 1e-12 and not signed:
         out.Jd[row, :] = 0.0
         out.dd[row] = 0.0
         out.jdot[row] = 0.0
         return 0.0
     nh = r / dc if not signed else r
-    w = Jrel @ dq
+    w = _matvec(Jrel, dq)
     for j in range(n):
         out.Jd[row, j] = nh[0] * Jrel[0, j] + nh[1] * Jrel[1, j] + nh[2] * Jrel[2, j]
-    out.dd[row] = nh @ w
+    out.dd[row] = dot(nh, w)
     if signed:  # a plane: n̂ constant, the witness an endpoint
-        out.jdot[row] = nh @ alpha
+        out.jdot[row] = dot(nh, alpha)
         return 0.0
     rdot = w.copy()
     acc = alpha.copy()
     if nfree > 0:
-        Ef = np.ascontiguousarray(E[:, :nfree])
-        Edf = np.ascontiguousarray(Ed[:, :nfree])
-        zdot = -_min_norm_solve(Ef.T @ Ef, Edf.T @ r + Ef.T @ w)
-        rdot += Ef @ zdot
-        acc += Edf @ zdot
-    ndot = (rdot - nh * (nh @ rdot)) / dc
-    out.jdot[row] = ndot @ w + nh @ acc
+        zdot = -_min_norm_solve(_gram(E, nfree), _tcols(Ed, nfree, r) + _tcols(E, nfree, w))
+        for a in range(nfree):
+            for c in range(3):
+                rdot[c] += E[c, a] * zdot[a]
+                acc[c] += Ed[c, a] * zdot[a]
+    ndot = (rdot - nh * dot(nh, rdot)) / dc
+    out.jdot[row] = dot(ndot, w) + dot(nh, acc)
     return dc
 
 
@@ -206,7 +235,7 @@ def pair_terms(geom, pts, dq, k, out):
             R = o[0:9].copy().reshape((3, 3))
             c, half = o[9:12], o[12:15]
             s = segment_box(pa, pb, R, c, half)
-            y = R.T @ (pa + s * (pb - pa) - c)
+            y = tmatvec(R, pa + s * (pb - pa) - c)
             e2 = np.zeros(3)
             for a in range(3):
                 if y[a] > half[a]:
@@ -216,7 +245,7 @@ def pair_terms(geom, pts, dq, k, out):
                 else:  # inside this slab: the witness slides along the face
                     slide[:, n_slide] = -R[:, a]
                     n_slide += 1
-            p2 = R @ y + c
+            p2 = _matvec(R, y) + c
         else:  # PLANE
             s = segment_plane(pa, pb, o[0:3], o[3])
             p2 = np.zeros(3)
@@ -228,11 +257,11 @@ def pair_terms(geom, pts, dq, k, out):
     nfree = 0
     cols = np.zeros((3, 4))
     dcols = np.zeros((3, 4))
-    if 0.0 < s < 1.0 and e1 @ e1 > 1e-18:
+    if 0.0 < s < 1.0 and dot(e1, e1) > 1e-18:
         cols[:, 0] = e1
         dcols[:, 0] = e1dot
         nfree = 1
-    if t_free and e2 @ e2 > 1e-18:
+    if t_free and dot(e2, e2) > 1e-18:
         cols[:, nfree] = -e2
         dcols[:, nfree] = -e2dot
         nfree += 1
@@ -241,7 +270,7 @@ def pair_terms(geom, pts, dq, k, out):
         nfree += 1
     if signed:
         o = geom.obs_data[j]
-        out.d[k] = o[0:3] @ p1 - o[3] - rho
+        out.d[k] = dot(o[0:3], p1) - o[3] - rho
         _finish(o[0:3].copy(), Jrel, alpha, cols, dcols, 0, dq, k, out, True)
     else:
         dc = _finish(p1 - p2, Jrel, alpha, cols, dcols, nfree, dq, k, out, False)
