@@ -435,3 +435,34 @@ def test_network_solves_an_avoidance_qp_like_the_exact_solver():
     assert net.status is SolveStatus.SOLVED
     assert np.max(np.abs(net.x - exact.x)) < 1e-6 and np.max(np.abs(net.mu - exact.mu)) < 1e-6
     assert net.kkt_residual(qp) < 1e-8
+
+
+def test_barrier_keeps_two_arms_apart_when_their_paths_cross():
+    """Two PA10s told to swap end-effector positions: without rows their hands meet, with them d ≥ d_safe."""
+    from ndso.robot import mirror_configuration
+
+    system = dual_arm(separation=1.0)
+    q0 = np.concatenate([Q0, mirror_configuration(Q0)])
+    f0 = system.positions(q0)
+    target = np.concatenate([f0[3:] + [0, 0, 0.05], f0[:3] - [0, 0, 0.05]])
+    model = CollisionModel(system, pairs=[(a, b) for a in ("L.link5", "L.link7") for b in ("R.link5", "R.link7")])
+    solver, dt = ExactQPSolver(), 1e-3
+
+    def run(avoid):
+        q, dq, d_min, given_up = q0.copy(), np.zeros(14), np.inf, set()
+        for _ in range(2000):
+            f, J, Jd = system.kinematics(q, dq)
+            qp = QP(np.eye(14), 2.0 * dq, J, 3.0 * (target - f) - 4.0 * (J @ dq) - Jd @ dq, np.full(14, -6.0),
+                    np.full(14, 6.0), 0, (0, 7, 14))  # fmt: skip
+            if avoid is not None:
+                qp = with_rows(qp, avoidance_rows(system, model, q, dq, avoid))
+            sol = solver.solve(qp)
+            given_up |= {v.constraint for v in sol.violations if not v.constraint.startswith("task row")}
+            q, dq = q + dt * dq + 0.5 * dt * dt * sol.x, dq + dt * sol.x
+            d_min = min(d_min, float(measure(model, q, dq).d.min()))
+        return d_min, given_up
+
+    assert run(None)[0] < 0.0
+    avoid = AvoidanceSettings()
+    d_min, given_up = run(avoid)
+    assert not given_up and d_min >= avoid.margin - 1e-6
