@@ -466,3 +466,19 @@ def test_barrier_keeps_two_arms_apart_when_their_paths_cross():
     avoid = AvoidanceSettings()
     d_min, given_up = run(avoid)
     assert not given_up and d_min >= avoid.margin - 1e-6
+
+
+def test_rows_are_the_barrier_of_the_close_pairs():
+    """Row r of A x ≤ b is −J_d x ≤ J̇_dθ̇ + k₁ḋ + k₂(d − d_safe) for exactly the pairs with d ≤ influence."""
+    rng = np.random.default_rng(11)
+    q, dq = rng.uniform(-1.5, 1.5, SYSTEM.n_joints), rng.normal(size=SYSTEM.n_joints)
+    avoid = AvoidanceSettings(margin=0.03, influence=0.4, k1=7.0, k2=30.0)
+    rows = avoidance_rows(SYSTEM, MODEL, q, dq, avoid)
+    t = measure(MODEL, q, dq)
+    near = np.flatnonzero(t.d <= avoid.influence)
+    assert rows.n_rows == len(near) > 0 and rows.pairs.tolist() == near.tolist()
+    assert np.allclose(rows.A, -t.Jd[near], atol=1e-15)
+    assert np.allclose(rows.b, t.jdot[near] + 7.0 * t.dd[near] + 30.0 * (t.d[near] - 0.03), atol=1e-12)
+    assert rows.labels == tuple(MODEL.pair_names[k] for k in near)
+    with pytest.raises(ConfigError, match="built for another system"):
+        avoidance_rows(dual_arm(), MODEL, q, dq)

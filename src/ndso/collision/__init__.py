@@ -2,7 +2,8 @@
 
 robot state (θ, θ̇) → chain points (:mod:`.points`) → pairs kept by the broad phase
 (:mod:`.broadphase`) → distance d, J_d, J̇_dθ̇ (:mod:`.distance`, :mod:`.closest`) → rows
-of Ax ≤ b for the QP (:mod:`.avoidance`); set-up checks in :mod:`.validate`.
+of Ax ≤ b for the QP (:mod:`.avoidance`; in one compiled call :mod:`.rows`); set-up checks in
+:mod:`.validate`.
 docs/collision.md has the maths.
 """
 

@@ -25,8 +25,8 @@ from .._validate import finite_array, non_negative, positive
 from ..exceptions import ConfigError, ShapeError
 from ..robot import MultiArm
 from ..scheme import QP
-from .broadphase import close_pairs
 from .model import CollisionModel
+from .rows import BarrierParams, barrier_rows, collision_scratch
 
 __all__ = ["AvoidanceSettings", "AvoidanceRows", "avoidance_rows", "with_rows", "MARGIN_NAME"]
 
@@ -83,10 +83,14 @@ def avoidance_rows(
     n = system.n_joints
     qv = finite_array("q", q, (n,))
     dqv = finite_array("dq", dq, (n,))
-    idx, t = close_pairs(model, qv, dqv, s.influence)
-    b = t.jdot + s.k1 * t.dd + s.k2 * (t.d - s.margin)
+    scratch = collision_scratch(model)
+    q_pairs = len(model.pairs)
+    A, b, idx = np.empty((q_pairs, n)), np.empty(q_pairs), np.empty(q_pairs, np.int64)
+    params = BarrierParams(s.margin, s.influence, s.k1, s.k2)
+    p = barrier_rows(system.chains, model.geometry, params, qv, dqv, scratch, A, b, idx)
+    idx = idx[:p]
     names = model.pair_names
-    return AvoidanceRows(-t.Jd, b, tuple(names[k] for k in idx), idx, t.d, t.dd)
+    return AvoidanceRows(A[:p], b[:p], tuple(names[k] for k in idx), idx, scratch.terms.d[idx], scratch.terms.dd[idx])
 
 
 def with_rows(qp: QP, rows: AvoidanceRows) -> QP:
