@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .distance import LINK_LINK, PairTerms, pair_terms, pair_terms_buffers
+from .distance import LINK_LINK, PairTerms, pair_scratch, pair_terms, pair_terms_buffers
 from .model import CollisionModel
 from .points import link_points, link_points_buffers
 
@@ -50,8 +50,9 @@ def candidate_pairs(geom, P, obs_center, obs_radius, influence, keep):
 
 @njit(cache=True)
 def _measure_rows(geom, pts, dq, rows, out):
+    sc = pair_scratch(dq.shape[0])
     for r in range(rows.shape[0]):
-        pair_terms(geom, pts, dq, rows[r], out)  # pair rows[r] into row rows[r]
+        pair_terms(geom, pts, dq, rows[r], out, sc)  # pair rows[r] into row rows[r]
 
 
 def measure(model: CollisionModel, q: np.ndarray, dq: np.ndarray) -> PairTerms:

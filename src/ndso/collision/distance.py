@@ -25,7 +25,8 @@ from numba import njit
 
 from .closest import dot, segment_box, segment_plane, segment_point, segment_segment, tmatvec
 
-__all__ = ["LinkPoints", "Geometry", "PairTerms", "pair_terms", "all_pair_terms", "pair_terms_buffers",
+__all__ = ["LinkPoints", "Geometry", "PairTerms", "PairScratch", "pair_scratch", "pair_terms", "all_pair_terms",
+           "pair_terms_buffers",
            "SPHERE", "CAPSULE", "BOX", "PLANE", "LINK_LINK", "LINK_OBSTACLE"]  # fmt: skip
 
 #: Obstacle kinds (``Geometry.obs_kind``) and the layout of their row of ``Geometry.obs_data``:
@@ -73,6 +74,29 @@ class PairTerms(NamedTuple):
     Jd: np.ndarray
     dd: np.ndarray
     jdot: np.ndarray
+
+
+class PairScratch(NamedTuple):
+    """Work arrays of :func:`pair_terms`: J_p₁ − J_p₂ (3, N); α, ė₁, ė₂, w, ṙ and the acceleration (3,);
+    the box's sliding axes (3, 3); the free columns E_F and Ė_F (3, 4)."""
+
+    Jrel: np.ndarray
+    alpha: np.ndarray
+    e1dot: np.ndarray
+    e2dot: np.ndarray
+    w: np.ndarray
+    rdot: np.ndarray
+    acc: np.ndarray
+    slide: np.ndarray
+    cols: np.ndarray
+    dcols: np.ndarray
+
+
+@njit(cache=True)
+def pair_scratch(n):
+    """A :class:`PairScratch` for n joints."""
+    return PairScratch(np.empty((3, n)), np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty(3),
+                       np.empty((3, 3)), np.empty((3, 4)), np.empty((3, 4)))  # fmt: skip
 
 
 @njit(cache=True)
@@ -161,9 +185,10 @@ def _min_norm_solve(G, rhs):
 
 
 @njit(cache=True)
-def _finish(r, Jrel, alpha, E, Ed, nfree, dq, row, out, signed):
-    """d, J_d, ḋ, J̇_dθ̇ of one pair from r = p₁ − p₂ and the free columns E, Ė (3, nfree); return ‖r‖."""
+def _finish(r, sc, nfree, dq, row, out, signed):
+    """d, J_d, ḋ, J̇_dθ̇ of one pair from r = p₁ − p₂ and ``sc`` (:class:`PairScratch`, nfree columns); return ‖r‖."""
     n = dq.shape[0]
+    Jrel, alpha, E, Ed = sc.Jrel, sc.alpha, sc.cols, sc.dcols
     dc = np.sqrt(dot(r, r))
     if dc <= 1e-12 and not signed:
         out.Jd[row, :] = 0.0
@@ -171,15 +196,21 @@ def _finish(r, Jrel, alpha, E, Ed, nfree, dq, row, out, signed):
         out.jdot[row] = 0.0
         return 0.0
     nh = r / dc if not signed else r
-    w = _matvec(Jrel, dq)
+    w = sc.w
+    for c in range(3):
+        v = 0.0
+        for j in range(n):
+            v += Jrel[c, j] * dq[j]
+        w[c] = v
     for j in range(n):
         out.Jd[row, j] = nh[0] * Jrel[0, j] + nh[1] * Jrel[1, j] + nh[2] * Jrel[2, j]
     out.dd[row] = dot(nh, w)
     if signed:  # a plane: n̂ constant, the witness an endpoint
         out.jdot[row] = dot(nh, alpha)
         return 0.0
-    rdot = w.copy()
-    acc = alpha.copy()
+    rdot, acc = sc.rdot, sc.acc
+    rdot[:] = w
+    acc[:] = alpha
     if nfree > 0:
         zdot = -_min_norm_solve(_gram(E, nfree), _tcols(Ed, nfree, r) + _tcols(E, nfree, w))
         for a in range(nfree):
@@ -192,18 +223,24 @@ def _finish(r, Jrel, alpha, E, Ed, nfree, dq, row, out, signed):
 
 
 @njit(cache=True)
-def pair_terms(geom, pts, dq, k, out):
-    """Fill row k of ``out`` (:class:`PairTerms`) for pair k of ``geom`` at the points ``pts``."""
+def pair_terms(geom, pts, dq, k, out, scratch=None):
+    """Fill row k of ``out`` (:class:`PairTerms`) for pair k of ``geom`` at the points ``pts``.
+
+    ``scratch``: a :class:`PairScratch` (omitted: allocated here).
+    """
     n = dq.shape[0]
+    if scratch is None:
+        sc = pair_scratch(n)
+    else:
+        sc = scratch
     i = geom.pair_i[k]
     ia, ib = geom.link_a[i], geom.link_b[i]
     pa, pb = pts.P[ia], pts.P[ib]
-    Jrel = np.zeros((3, n))
-    alpha = np.zeros(3)
-    e1dot = np.empty(3)
-    e2dot = np.zeros(3)
-    slide = np.zeros((3, 3))  # box axes along which the witness on the box slides
-    n_slide = 0
+    Jrel, alpha, e1dot, e2dot, slide = sc.Jrel, sc.alpha, sc.e1dot, sc.e2dot, sc.slide
+    Jrel[:, :] = 0.0
+    alpha[:] = 0.0
+    e2dot[:] = 0.0
+    n_slide = 0  # box axes along which the witness on the box slides
     rho = geom.link_radius[i]
     signed = False
     j = geom.pair_j[k]
@@ -255,8 +292,8 @@ def pair_terms(geom, pts, dq, k, out):
     e1 = pb - pa
     p1 = pa + s * e1
     nfree = 0
-    cols = np.zeros((3, 4))
-    dcols = np.zeros((3, 4))
+    cols, dcols = sc.cols, sc.dcols
+    dcols[:, :] = 0.0
     if 0.0 < s < 1.0 and dot(e1, e1) > 1e-18:
         cols[:, 0] = e1
         dcols[:, 0] = e1dot
@@ -271,14 +308,15 @@ def pair_terms(geom, pts, dq, k, out):
     if signed:
         o = geom.obs_data[j]
         out.d[k] = dot(o[0:3], p1) - o[3] - rho
-        _finish(o[0:3].copy(), Jrel, alpha, cols, dcols, 0, dq, k, out, True)
+        _finish(o[0:3].copy(), sc, 0, dq, k, out, True)
     else:
-        dc = _finish(p1 - p2, Jrel, alpha, cols, dcols, nfree, dq, k, out, False)
+        dc = _finish(p1 - p2, sc, nfree, dq, k, out, False)
         out.d[k] = dc - rho
 
 
 @njit(cache=True)
 def all_pair_terms(geom, pts, dq, out):
     """Fill ``out`` (:class:`PairTerms`) for every pair of ``geom``."""
+    sc = pair_scratch(dq.shape[0])
     for k in range(geom.pair_i.shape[0]):
-        pair_terms(geom, pts, dq, k, out)
+        pair_terms(geom, pts, dq, k, out, sc)

@@ -14,7 +14,7 @@ import numpy as np
 from numba import njit
 
 from .broadphase import candidate_pairs
-from .distance import LinkPoints, PairTerms, pair_terms
+from .distance import LinkPoints, PairScratch, PairTerms, pair_scratch, pair_terms
 from .model import CollisionModel
 from .points import link_points
 
@@ -32,13 +32,14 @@ class BarrierParams(NamedTuple):
 
 class CollisionScratch(NamedTuple):
     """Caller-owned work of :func:`barrier_rows`: the chain points, every pair's terms, candidate indices,
-    the obstacles' bounding spheres (O, 3) and (O,)."""
+    the obstacles' bounding spheres (O, 3) and (O,), the per-pair work."""
 
     pts: LinkPoints
     terms: PairTerms
     keep: np.ndarray
     obs_center: np.ndarray
     obs_radius: np.ndarray
+    pair: PairScratch
 
 
 def collision_scratch(model: CollisionModel) -> CollisionScratch:
@@ -50,7 +51,7 @@ def collision_scratch(model: CollisionModel) -> CollisionScratch:
     radii = np.array([r for _, r in spheres], float)
     pts = LinkPoints(np.empty((k, 3)), np.zeros((k, 3, n)), np.empty((k, 3)))
     terms = PairTerms(np.empty(q), np.empty((q, n)), np.empty(q), np.empty(q))
-    return CollisionScratch(pts, terms, np.empty(q, np.int64), centers, radii)
+    return CollisionScratch(pts, terms, np.empty(q, np.int64), centers, radii, pair_scratch(n))
 
 
 @njit(cache=True)
@@ -67,7 +68,7 @@ def barrier_rows(chains, geom, params, q, dq, scratch, A_out, b_out, pair_out):
     rows = 0
     for c in range(count):
         k = scratch.keep[c]
-        pair_terms(geom, pts, dq, k, terms)
+        pair_terms(geom, pts, dq, k, terms, scratch.pair)
         if terms.d[k] <= params.influence:
             for j in range(n):
                 A_out[rows, j] = -terms.Jd[k, j]
