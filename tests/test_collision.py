@@ -482,3 +482,25 @@ def test_rows_are_the_barrier_of_the_close_pairs():
     assert rows.labels == tuple(MODEL.pair_names[k] for k in near)
     with pytest.raises(ConfigError, match="built for another system"):
         avoidance_rows(dual_arm(), MODEL, q, dq)
+
+
+@HYP
+@given(
+    centre=st.tuples(st.floats(-1, 1), st.floats(-1, 1), st.floats(0, 1.5)).map(np.array),
+    size=st.floats(0.02, 0.4),
+    influence=st.floats(0.01, 0.8),
+    seed=st.integers(0, 10_000),
+)
+def test_broad_phase_never_drops_a_close_pair(centre, size, influence, seed):
+    """Random obstacles of every kind and random configurations: the kept pairs are exactly those with d ≤ influence."""
+    obstacles = [
+        Sphere(centre, size, "s"),
+        Box(centre[::-1], [size, 0.5 * size, 2 * size], name="b"),
+        CapsuleObstacle(centre, centre + size, 0.5 * size, "c"),
+        Plane([0, 0, 1], centre[2] - 1.0, "p"),
+    ]
+    model = CollisionModel(SYSTEM, obstacles)
+    q = np.random.default_rng(seed).uniform(-2.0, 2.0, SYSTEM.n_joints)
+    every = measure(model, q, np.zeros_like(q)).d
+    idx, _ = close_pairs(model, q, np.zeros_like(q), influence)
+    assert idx.tolist() == np.flatnonzero(every <= influence).tolist()
