@@ -86,6 +86,8 @@ class Metrics:
     duration_s: float
     limits_active_steps: int | None = None
     finite: bool = True
+    max_orientation_error_rad: Mapping[str, float] | None = None
+    final_orientation_error_rad: Mapping[str, float] | None = None
 
     @property
     def max_error_m(self) -> float:
@@ -118,6 +120,14 @@ class Metrics:
             "final_position_error_axis_m": {a: v.to_dict() for a, v in self.final_position_error_axis_m.items()},
             "limit_excess": {a: v.to_dict() for a, v in self.limit_excess.items()},
             "max_limit_excess": self.max_limit_excess.to_dict(),
+            **(
+                {}
+                if self.max_orientation_error_rad is None
+                else {
+                    "max_orientation_error_rad": dict(self.max_orientation_error_rad),
+                    "final_orientation_error_rad": dict(self.final_orientation_error_rad or {}),
+                }
+            ),
             "max_abs_drift_rad": self.max_abs_drift_rad,
             "infeasible_steps": self.infeasible_steps,
             "duration_s": self.duration_s,
@@ -138,6 +148,7 @@ def compute_metrics(
     lower: np.ndarray | None = None,
     upper: np.ndarray | None = None,
     box: bool = True,
+    orientation_error: Mapping[str, np.ndarray] | None = None,
 ) -> Metrics:
     """Per-arm drift, position error and limit excess of a run.
 
@@ -147,7 +158,13 @@ def compute_metrics(
     infeasible_steps: recorded instants at which the QP had no feasible point; limits_active_steps:
     recorded instants at which some θ̈ lies on a finite bound of the recorded box ``lower``/``upper``
     (within :data:`ACTIVE_TOL`). Both are None when ``box`` is False (the solver has no box).
+    A position axis an arm does not track is NaN in both ``rd`` and ``r`` and counts as zero error.
+    ``orientation_error``: arm → e_R (k, 3) [rad] for the arms with orientation rows (untracked
+    axes NaN): gives max/final_orientation_error_rad (the norm of e_R: the angle to R_d).
     """
+    untracked = np.isnan(rd) & np.isnan(r)
+    rd = np.where(untracked, 0.0, rd)
+    r = np.where(untracked, 0.0, r)
     names = tuple(arm_names)
     drift_rad, drift_deg, emax, efin, emax_ax, efin_ax, excess = {}, {}, {}, {}, {}, {}, {}
     for k, name in enumerate(names):
@@ -170,6 +187,13 @@ def compute_metrics(
         on = on_hi | ((np.abs(lo) < _NO_BOUND) & (ddq <= lo + ACTIVE_TOL))
         active = int(np.count_nonzero(on.any(axis=1)))
     finite = bool(all(np.isfinite(x).all() for x in (t, q, dq, ddq, rd, r)))
+    omax = ofin = None
+    if orientation_error:
+        onorm = {a: np.linalg.norm(np.nan_to_num(e, nan=0.0, posinf=np.inf), axis=1)
+                 for a, e in orientation_error.items()}  # fmt: skip
+        omax = {a: float(v.max()) for a, v in onorm.items()}
+        ofin = {a: float(v[-1]) for a, v in onorm.items()}
+        finite = finite and all(np.isfinite(v).all() for v in onorm.values())
     return Metrics(
         arm_names=names,
         drift_rad=drift_rad,
@@ -185,4 +209,6 @@ def compute_metrics(
         duration_s=float(t[-1] - t[0]),
         limits_active_steps=active,
         finite=finite,
+        max_orientation_error_rad=omax,
+        final_orientation_error_rad=ofin,
     )

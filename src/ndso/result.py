@@ -44,12 +44,17 @@ def atomic_write(path: str | os.PathLike, write) -> None:
 class SimulationResult:
     """Recorded series of a run (arrays with one row per recorded instant), its config and metrics.
 
-    Series (N joints, M = 3K task rows): ``t`` (k,) [s]; ``q``, ``dq``, ``ddq`` (k, N) in
-    [rad], [rad/s], [rad/s²]; ``rd``, ``r`` (k, M) desired and actual end-effector positions
-    in the world frame [m]; ``lower``, ``upper`` (k, N) the box ζ± [rad/s²]; ``residual`` (k,)
+    Series (N joints, M task rows): ``t`` (k,) [s]; ``q``, ``dq``, ``ddq`` (k, N) in
+    [rad], [rad/s], [rad/s²]; ``rd``, ``r`` (k, M) the task rows, desired and actual: on position
+    rows the end-effector position in the world frame [m], on orientation rows 0 and
+    log(R R_dᵀ) [rad] (so r_d − r is the orientation error e_R); ``lower``, ``upper`` (k, N) the
+    box ζ± [rad/s²]; ``residual`` (k,)
     ‖Cθ̈ − h‖ [m/s²]; ``solver_error`` (k,) the network's ‖e‖∞ or the exact solver's KKT
     residual; ``iterations`` (k,) the solver's iterations at that step (for the networks: micro-steps
     since the previous sample); ``crossed`` (k,) joints whose converted bounds crossed; ``infeasible`` (k,).
+    ``task_axes``: per arm the task axes of its rows (see :class:`ndso.robot.MultiArm`; None:
+    x, y, z for every arm). The attributes ``rd``, ``r`` are the positions only, (k, 3K) [m]
+    (NaN on a position axis an arm does not track); ``series["rd"]`` holds every task row.
     """
 
     def __init__(
@@ -60,6 +65,7 @@ class SimulationResult:
         limits: Sequence[JointLimits],
         config: dict,
         wall_time_s: float = float("nan"),
+        task_axes: Sequence[Sequence[int]] | None = None,
     ):
         missing = [s for s in SERIES if s not in series]
         if missing:
@@ -70,7 +76,45 @@ class SimulationResult:
         self.limits = tuple(limits)
         self.config = config
         self.wall_time_s = float(wall_time_s)
+        K = len(self.arm_names)
+        self.task_axes = tuple(tuple(int(a) for a in ax) for ax in task_axes) if task_axes else ((0, 1, 2),) * K
+        if len(self.task_axes) != K:
+            raise ConfigError(f"task_axes has {len(self.task_axes)} entries for {K} arms")
+        self.task_starts = [0, *np.cumsum([len(a) for a in self.task_axes]).tolist()]
+        if self.series["rd"].shape[1:] != (self.task_starts[-1],):
+            raise ConfigError(
+                f"series rd has shape {self.series['rd'].shape}, the task has {self.task_starts[-1]} rows"
+            )
         self._metrics: Metrics | None = None
+
+    def _axis_view(self, key: str, k: int, axes: Sequence[int]) -> np.ndarray:
+        """Columns of series ``key`` for arm k's task axes ``axes`` (k, len(axes)); NaN where not tracked."""
+        s = self.series[key]
+        out = np.full((s.shape[0], len(axes)), np.nan)
+        for c, a in enumerate(axes):
+            if a in self.task_axes[k]:
+                out[:, c] = s[:, self.task_starts[k] + self.task_axes[k].index(a)]
+        return out
+
+    @property
+    def rd(self) -> np.ndarray:
+        """Desired end-effector positions (k, 3K) [m] (NaN on an untracked axis)."""
+        return np.hstack([self._axis_view("rd", k, (0, 1, 2)) for k in range(len(self.arm_names))])
+
+    @property
+    def r(self) -> np.ndarray:
+        """Actual end-effector positions (k, 3K) [m] (NaN on an untracked axis)."""
+        return np.hstack([self._axis_view("r", k, (0, 1, 2)) for k in range(len(self.arm_names))])
+
+    @property
+    def has_orientation(self) -> bool:
+        """True when some arm tracks an orientation axis."""
+        return any(a >= 3 for ax in self.task_axes for a in ax)
+
+    def orientation_error(self, name: str) -> np.ndarray:
+        """e_R = log(R_d Rᵀ) (k, 3) [rad] of one arm (world frame; NaN on an untracked axis)."""
+        k = self.arm_names.index(name)
+        return self._axis_view("rd", k, (3, 4, 5)) - self._axis_view("r", k, (3, 4, 5))
 
     def __getattr__(self, name: str) -> np.ndarray:
         series = self.__dict__.get("series", {})
@@ -91,12 +135,17 @@ class SimulationResult:
                 s["q"],
                 s["dq"],
                 s["ddq"],
-                s["rd"],
-                s["r"],
+                self.rd,
+                self.r,
                 s["infeasible"],
                 s["lower"],
                 s["upper"],
                 box=self.config.get("solver", {}).get("name") not in BOXLESS_SOLVERS,
+                orientation_error={
+                    a: self.orientation_error(a)
+                    for k, a in enumerate(self.arm_names)
+                    if any(x >= 3 for x in self.task_axes[k])
+                },
             )
         return self._metrics
 
@@ -108,9 +157,9 @@ class SimulationResult:
         return slice(self.starts[k], self.starts[k + 1])
 
     def position_error(self, name: str) -> np.ndarray:
-        """ε = r_d − f(θ) (k, 3) [m] of one arm."""
+        """ε = r_d − f(θ) (k, 3) [m] of one arm (NaN on an untracked axis)."""
         k = self.arm_names.index(name)
-        return self.series["rd"][:, 3 * k : 3 * k + 3] - self.series["r"][:, 3 * k : 3 * k + 3]
+        return self._axis_view("rd", k, (0, 1, 2)) - self._axis_view("r", k, (0, 1, 2))
 
     # --- persistence -------------------------------------------------------------------
     def save(self, path: str | os.PathLike) -> None:
@@ -121,6 +170,7 @@ class SimulationResult:
             "config": self.config,
             "limits": [{"name": lim.name, **lim.to_dict()} for lim in self.limits],
             "wall_time_s": self.wall_time_s,
+            "task_axes": self.task_axes,
         }
 
         def write(tmp: str) -> None:
@@ -142,16 +192,26 @@ class SimulationResult:
         limits = [
             JointLimits.from_dict({k: v for k, v in d.items() if k != "name"}, name=d["name"]) for d in meta["limits"]
         ]
-        return cls(series, meta["arm_names"], meta["starts"], limits, meta["config"], meta["wall_time_s"])
+        return cls(series, meta["arm_names"], meta["starts"], limits, meta["config"], meta["wall_time_s"],
+                   meta.get("task_axes"))  # fmt: skip
 
     def csv_columns(self) -> list[str]:
-        """The header of :meth:`to_csv`: t, then per arm its q, dq, ddq, r_d and r columns."""
+        """The header of :meth:`to_csv`: t, then per arm its q, dq, ddq, r_d and r columns.
+
+        r_d and r have one column per task axis of the arm: ``rd_x`` … ``rd_z``, ``r_x`` … ``r_z``
+        [m] for position axes; for orientation axes ``e_rx``, ``e_ry``, ``e_rz``: the components
+        of the orientation error e_R = log(R_d Rᵀ) [rad] (after the position columns).
+        """
+        from .robot.chain import TASK_AXIS_NAMES
+
         cols = ["t"]
         for k, name in enumerate(self.arm_names):
             nk = self.starts[k + 1] - self.starts[k]
             for pre in ("q", "dq", "ddq"):
                 cols += [f"{name}.{pre}{i + 1}" for i in range(nk)]
-            cols += [f"{name}.rd_{a}" for a in "xyz"] + [f"{name}.r_{a}" for a in "xyz"]
+            pos = [TASK_AXIS_NAMES[a] for a in self.task_axes[k] if a < 3]
+            cols += [f"{name}.rd_{a}" for a in pos] + [f"{name}.r_{a}" for a in pos]
+            cols += [f"{name}.e_{TASK_AXIS_NAMES[a]}" for a in self.task_axes[k] if a >= 3]
         return cols
 
     def csv_matrix(self) -> np.ndarray:
@@ -160,13 +220,11 @@ class SimulationResult:
         blocks = [s["t"][:, None]]
         for k in range(len(self.arm_names)):
             sl = slice(self.starts[k], self.starts[k + 1])
-            blocks += [
-                s["q"][:, sl],
-                s["dq"][:, sl],
-                s["ddq"][:, sl],
-                s["rd"][:, 3 * k : 3 * k + 3],
-                s["r"][:, 3 * k : 3 * k + 3],
-            ]
+            axes = np.asarray(self.task_axes[k])
+            rows = np.arange(self.task_starts[k], self.task_starts[k + 1])
+            pos, rot = rows[axes < 3], rows[axes >= 3]
+            blocks += [s["q"][:, sl], s["dq"][:, sl], s["ddq"][:, sl], s["rd"][:, pos], s["r"][:, pos],
+                       s["rd"][:, rot] - s["r"][:, rot]]  # fmt: skip
         return np.hstack(blocks)
 
     def to_csv(self, path: str | os.PathLike) -> None:

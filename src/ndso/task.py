@@ -9,7 +9,7 @@ import numpy as np
 from ._validate import finite_array
 from .exceptions import ConfigError, ShapeError
 from .limits import JointLimits
-from .paths import Path
+from .paths import ConstantOrientation, OrientationPath, Path
 from .robot import MultiArm
 
 __all__ = ["Task", "START_TOL_M"]
@@ -26,6 +26,11 @@ class Task:
     the initial velocity is zero. On construction: every arm has a path and limits of its
     size, q0 lies inside the angle limits (naming the arm and joint otherwise), and each path
     starts at its arm's initial end-effector position.
+
+    ``orientations`` (per arm, as ``paths``; None entries allowed): the
+    :class:`ndso.paths.OrientationPath` of arms whose task axes (``system.task_axes``) include
+    orientation; such an arm without one holds its initial orientation. It must start at the
+    arm's initial orientation.
     """
 
     def __init__(
@@ -35,6 +40,7 @@ class Task:
         limits: Sequence[JointLimits] | Mapping[str, JointLimits],
         q0: object,
         dq0: object | None = None,
+        orientations: Sequence[OrientationPath | None] | Mapping[str, OrientationPath | None] | None = None,
     ):
         self.system = system
         self.paths: tuple[Path, ...] = tuple(self._per_arm("path", paths))
@@ -62,6 +68,36 @@ class Task:
         for k, (arm, p) in enumerate(zip(system.arms, self.paths, strict=True)):
             p.check_starts_at(f0[3 * k : 3 * k + 3], START_TOL_M, arm.name)
         self.stacked_limits = JointLimits.concatenate(self.limits)
+        self.orientations: tuple[OrientationPath | None, ...] = self._orientation_paths(orientations)
+
+    def _orientation_paths(self, given: object) -> tuple[OrientationPath | None, ...]:
+        sys = self.system
+        if given is None:
+            listed: list = [None] * sys.n_arms
+        elif isinstance(given, Mapping):
+            unknown = sorted(set(given) - set(sys.names))
+            if unknown:
+                raise ConfigError(f"orientation given for unknown arms {unknown}; arms: {', '.join(sys.names)}")
+            listed = [given.get(n) for n in sys.names]
+        elif isinstance(given, Sequence):
+            listed = self._per_arm("orientation", given)
+        else:
+            raise ConfigError(f"orientations must be a sequence or a mapping by arm name, got {type(given).__name__}")
+        out: list[OrientationPath | None] = []
+        for k, (arm, o) in enumerate(zip(sys.arms, listed, strict=True)):
+            rotates = any(a >= 3 for a in sys.task_axes[k])
+            R0 = arm.frame(self.q0[sys.arm_slice(k)])[:3, :3]
+            if o is None:
+                out.append(ConstantOrientation(R0, self.paths[k].duration) if rotates else None)
+                continue
+            if not isinstance(o, OrientationPath):
+                raise ConfigError(f"orientation of arm {arm.name!r} must be an OrientationPath, got {type(o).__name__}")
+            if not rotates:
+                raise ConfigError(f"arm {arm.name!r} has an orientation path but its task has no orientation axis; "
+                                  "use task 'pose' or list rx, ry, rz")  # fmt: skip
+            o.check_starts_at(R0, arm=arm.name)
+            out.append(o)
+        return tuple(out)
 
     def _per_arm(self, what: str, values: Mapping | Sequence) -> list:
         names = self.system.names
@@ -83,10 +119,42 @@ class Task:
 
     @property
     def duration(self) -> float:
-        """The longest path duration T [s]."""
-        return max(p.duration for p in self.paths)
+        """The longest path duration T [s] (position and orientation paths)."""
+        return max([p.duration for p in self.paths] + [o.duration for o in self.orientations if o is not None])
 
     def sample_paths(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Stacked ``(r_d, ṙ_d, r̈_d)`` at times t (k,) → three (k, 3K) arrays."""
-        parts = [p.evaluate(np.asarray(t, dtype=float).reshape(-1)) for p in self.paths]
-        return tuple(np.concatenate([pp[i] for pp in parts], axis=1) for i in range(3))  # type: ignore[return-value]  # three arrays: mypy cannot count a generator
+        """Stacked ``(r_d, ṙ_d, r̈_d)`` of the task rows at times t (k,) → three (k, M) arrays.
+
+        Position rows: the path's r_d [m], ṙ_d, r̈_d; orientation rows: 0, ω_d [rad/s], ω̇_d
+        [rad/s²] (the orientation itself is :meth:`sample_orientations`; see
+        :func:`ndso.robot.kernels.task_kinematics_into` for why r_d is 0 there).
+        """
+        tv = np.asarray(t, dtype=float).reshape(-1)
+        sys = self.system
+        out = [np.zeros((tv.shape[0], sys.n_task)) for _ in range(3)]
+        for k, p in enumerate(self.paths):
+            axes = np.asarray(sys.task_axes[k])
+            cols = np.arange(sys.task_starts[k], sys.task_starts[k + 1])
+            pos = axes < 3
+            if np.any(pos):
+                for i, x in enumerate(p.evaluate(tv)):
+                    out[i][:, cols[pos]] = x[:, axes[pos]]
+            o = self.orientations[k]
+            if o is not None and np.any(~pos):
+                _, w, dw = o.evaluate(tv)
+                out[1][:, cols[~pos]] = w[:, axes[~pos] - 3]
+                out[2][:, cols[~pos]] = dw[:, axes[~pos] - 3]
+        return out[0], out[1], out[2]
+
+    def sample_orientations(self, t: np.ndarray) -> np.ndarray:
+        """Desired orientations of every arm at times t (k,) as quaternions (k, K, 4).
+
+        Arms without an orientation path get the identity (their kinematics do not read it).
+        """
+        tv = np.asarray(t, dtype=float).reshape(-1)
+        out = np.zeros((tv.shape[0], self.system.n_arms, 4))
+        out[:, :, 0] = 1.0
+        for k, o in enumerate(self.orientations):
+            if o is not None:
+                out[:, k] = o.evaluate(tv)[0]
+        return out

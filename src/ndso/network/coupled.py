@@ -11,7 +11,8 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from ..robot.kernels import KinematicsScratch, kinematics_scratch, multi_kinematics_into
+from .._linalg import spd_solve_inplace
+from ..robot.kernels import PoseScratch, pose_scratch, task_kinematics_into
 
 __all__ = [
     "HeldKinematics",
@@ -54,12 +55,13 @@ def held_kinematics_buffers(q: np.ndarray, m: int) -> HeldKinematics:
 
 
 class PathTable(NamedTuple):
-    """r_d, ṙ_d, r̈_d sampled at nodes k·node_dt [s]: R, dR, ddR (nodes, M)."""
+    """r_d, ṙ_d, r̈_d sampled at nodes k·node_dt [s]: R, dR, ddR (nodes, M); Q (nodes, K, 4) the desired orientations."""
 
     node_dt: float
     R: np.ndarray
     dR: np.ndarray
     ddR: np.ndarray
+    Q: np.ndarray
 
 
 class StepRange(NamedTuple):
@@ -107,30 +109,32 @@ class RecordScratch(NamedTuple):
     f: np.ndarray
     J: np.ndarray
     Jd: np.ndarray
-    kin: KinematicsScratch
+    kin: PoseScratch
 
 
 @njit(cache=True)
 def record_scratch(n, m):
     """A :class:`RecordScratch` for N = n joints and M = m task rows."""
-    return RecordScratch(np.empty(m), np.zeros((m, n)), np.zeros((m, n)), kinematics_scratch(n))
+    return RecordScratch(np.empty(m), np.zeros((m, n)), np.zeros((m, n)), pose_scratch(n))
 
 
 @njit(cache=True)
-def held_kinematics(chains, q, dq, t, exact, held, rows, scratch):
+def held_kinematics(chains, q, dq, t, exact, held, rows, quat_d, scratch):
     """f and J at (q, dq) and time t [s] into ``held.f``, ``held.J``: exact, or expanded.
 
     With ``exact`` the exact f, J, J̇ go to held.f_k, held.J_k, held.Jd, and (q, t) to
     held.q_kin, held.t_kin[0]. Otherwise, with τ = t − t_kin[0], J ≈ J_k + τ J̇_k and
-    f ≈ f_k + (J_k + ½τ J̇_k)(q − q_kin), J̇ held. ``rows``: the task rows' column ranges
-    (:class:`ndso.scheme.terms.Sparsity`); ``scratch``: :class:`KinematicsScratch`.
+    f ≈ f_k + (J_k + ½τ J̇_k)(q − q_kin), J̇ held (pose tasks are refused with kin_every > 1:
+    their orientation rows also move with R_d). ``rows``: the task layout and the rows' column
+    ranges (:class:`ndso.scheme.terms.Sparsity`); ``quat_d`` (K, 4): the desired orientations
+    at t; ``scratch``: :class:`ndso.robot.kernels.PoseScratch`.
     """
     f_k, J_k, Jd, q_kin, t_kin, J, f = held
     rlo, rhi = rows.rlo, rows.rhi
     m = f.shape[0]
     n = q.shape[0]
     if exact:
-        multi_kinematics_into(chains, q, dq, f_k, J_k, Jd, scratch)
+        task_kinematics_into(chains, rows, q, dq, quat_d, f_k, J_k, Jd, scratch)
         for j in range(n):
             q_kin[j] = q[j]
         t_kin[0] = t
@@ -149,10 +153,11 @@ def held_kinematics(chains, q, dq, t, exact, held, rows, scratch):
 
 
 @njit(cache=True)
-def path_at(t, path, ref):
-    """Write r_d, ṙ_d, r̈_d at t [s] into ``ref`` (:class:`ndso.scheme.terms.Reference`).
+def path_at(t, path, ref, quat_d):
+    """Write r_d, ṙ_d, r̈_d at t [s] into ``ref`` (:class:`ndso.scheme.terms.Reference`), R_d into quat_d (K, 4).
 
-    Linearly interpolated between the nodes of ``path`` (:class:`PathTable`).
+    Linearly interpolated between the nodes of ``path`` (:class:`PathTable`); the quaternions
+    too, then normalised (nlerp: within O((ω node_dt)³) of slerp between adjacent nodes).
     """
     R, dR, ddR = path.R, path.dR, path.ddR
     n_nodes = R.shape[0]
@@ -167,20 +172,54 @@ def path_at(t, path, ref):
         ref.rd[r] = (1.0 - w) * R[k, r] + w * R[k + 1, r]
         ref.drd[r] = (1.0 - w) * dR[k, r] + w * dR[k + 1, r]
         ref.ddrd[r] = (1.0 - w) * ddR[k, r] + w * ddR[k + 1, r]
+    Q = path.Q
+    for a in range(Q.shape[1]):
+        nrm = 0.0
+        for c in range(4):
+            v = (1.0 - w) * Q[k, a, c] + w * Q[k + 1, a, c]
+            quat_d[a, c] = v
+            nrm += v * v
+        nrm = np.sqrt(nrm)
+        for c in range(4):
+            quat_d[a, c] /= nrm
 
 
 @njit(cache=True)
-def certify_feasible(x, J, h, lo, hi, starts):
+def certify_feasible(x, J, h, lo, hi, starts, tstarts):
     """True if projecting x onto {J x = h} (per arm, x + J_kᵀ(J_k J_kᵀ)⁻¹(h_k − J_k x)) lands in the box.
 
     A cheap sufficient test that the QP is feasible; False means "not certified", not infeasible.
-    Allocation-free: the 3×3 system is solved by cofactors.
+    Arm k owns joints starts[k]:starts[k+1] and task rows tstarts[k]:tstarts[k+1] (at most 6).
+    Allocation-free for 3-row arms (solved by cofactors, as before); others use a small Cholesky.
     """
     K = starts.shape[0] - 1
+    G = np.empty((6, 6))
+    y = np.empty(6)
     for k in range(K):
         s = starts[k]
         e = starts[k + 1]
-        R = 3 * k
+        R = tstarts[k]
+        mk = tstarts[k + 1] - R
+        if mk != 3:
+            for a in range(mk):
+                y[a] = h[R + a]
+                for j in range(s, e):
+                    y[a] -= J[R + a, j] * x[j]
+                for b in range(a + 1):
+                    g = 0.0
+                    for j in range(s, e):
+                        g += J[R + a, j] * J[R + b, j]
+                    G[a, b] = g
+                    G[b, a] = g
+            if not spd_solve_inplace(G, y, mk):
+                return False
+            for j in range(s, e):
+                xc = x[j]
+                for a in range(mk):
+                    xc += J[R + a, j] * y[a]
+                if xc < lo[j] - 1e-12 or xc > hi[j] + 1e-12:
+                    return False
+            continue
         r0 = h[R]
         r1 = h[R + 1]
         r2 = h[R + 2]
@@ -219,28 +258,29 @@ def raise_stiffness(J, starts, rows, gamma, stiffness):
     """Raise ``stiffness[0]`` to γ(2 + ‖J_k‖_F²) over the arms k: a bound of the network's fastest rate."""
     for arm in range(starts.shape[0] - 1):
         fro = 0.0
-        for r in range(3 * arm, 3 * arm + 3):
+        for r in range(rows.tstarts[arm], rows.tstarts[arm + 1]):
             for j in range(rows.rlo[r], rows.rhi[r]):
                 fro += J[r, j] * J[r, j]
         stiffness[0] = max(stiffness[0], gamma * (2.0 + fro))
 
 
 @njit(cache=True)
-def record_sample(rec, ri, t, q, dq, acc, ref, J, terms, err, crossed, chains, rows, scratch):
+def record_sample(rec, ri, t, q, dq, acc, ref, J, terms, err, crossed, chains, rows, quat_d, scratch):
     """Write sample ``ri`` of ``rec`` (:class:`Recorder`) at time t [s].
 
     The sample is the state, θ̈ = acc, the box, the exact f(θ), the task residual ‖J θ̈ − h‖ and
     the feasibility certificate.
 
     ``ref``: the path sample (only r_d is recorded); ``terms``: the QP's
-    :class:`ndso.scheme.terms.QPTerms`; ``err``: the network's ‖e‖∞; ``scratch``:
+    :class:`ndso.scheme.terms.QPTerms`; ``err``: the network's ‖e‖∞; ``rows``:
+    :class:`ndso.scheme.terms.Sparsity`; ``quat_d`` (K, 4): R_d at t; ``scratch``:
     :class:`RecordScratch`.
     """
     n = q.shape[0]
     h = terms.h
     m = h.shape[0]
     rec.t[ri] = t
-    multi_kinematics_into(chains, q, dq, scratch.f, scratch.J, scratch.Jd, scratch.kin)
+    task_kinematics_into(chains, rows, q, dq, quat_d, scratch.f, scratch.J, scratch.Jd, scratch.kin)
     res = 0.0
     for r in range(m):
         cx = 0.0
@@ -250,7 +290,7 @@ def record_sample(rec, ri, t, q, dq, acc, ref, J, terms, err, crossed, chains, r
         rec.rd[ri, r] = ref.rd[r]
         rec.r[ri, r] = scratch.f[r]
     rec.residual[ri] = np.sqrt(res)
-    rec.certified[ri] = certify_feasible(acc, J, h, terms.lower, terms.upper, chains.starts)
+    rec.certified[ri] = certify_feasible(acc, J, h, terms.lower, terms.upper, chains.starts, rows.tstarts)
     rec.solver_error[ri] = err
     rec.crossed[ri] = crossed
     for j in range(n):

@@ -20,7 +20,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from ..robot.kernels import kinematics_scratch
+from ..robot.kernels import pose_scratch
 from ..scheme.terms import Reference, qp_terms, qp_terms_buffers
 from .coupled import held_kinematics, path_at, raise_stiffness, record_sample, record_scratch
 from .field import field_work, network_field
@@ -61,17 +61,18 @@ def network_run(chains, sp, state, held, steps, path, scheme, net, pert, rec, st
     work = field_work(n, m)
     acc = np.empty(n)
     waves = np.empty(N_WAVES)
-    kin = kinematics_scratch(n)
+    kin = pose_scratch(n)
+    quat = np.empty((path.Q.shape[1], 4))
     rscratch = record_scratch(n, m)
     i1 = steps.i1
     end = i1 + 1 if steps.last_chunk else i1
     for i in range(steps.i0, end):
         t = i * dt
         exact = i % steps.kin_every == 0
-        held_kinematics(chains, q, dq, t, exact, held, sp, kin)
+        path_at(t, path, ref, quat)
+        held_kinematics(chains, q, dq, t, exact, held, sp, quat, kin)
         if exact:
             raise_stiffness(held.J_k, chains.starts, sp, net.gamma, stiffness)
-        path_at(t, path, ref)
         crossed = qp_terms(q, dq, held.f, held.J, held.Jd, ref, scheme, sp, terms)
         err = network_field(x, eta, held.J, net, sp, terms, work)
         if pert.perturbed:
@@ -79,7 +80,7 @@ def network_run(chains, sp, state, held, steps, path, scheme, net, pert, rec, st
         for j in range(n):
             acc[j] = min(max(x[j], terms.lower[j]), terms.upper[j])
         if i % rec.every == 0:
-            record_sample(rec, rec_idx, t, q, dq, acc, ref, held.J, terms, err, crossed, chains, sp, rscratch)
+            record_sample(rec, rec_idx, t, q, dq, acc, ref, held.J, terms, err, crossed, chains, sp, quat, rscratch)
             rec_idx += 1
         if i == i1:
             break

@@ -31,7 +31,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from ..robot.kernels import kinematics_scratch
+from ..robot.kernels import pose_scratch
 from ..scheme.terms import Reference, qp_terms, qp_terms_buffers
 from .coupled import held_kinematics, path_at, record_sample, record_scratch
 from .perturbation import N_WAVES, perturbation_matrices_into
@@ -326,12 +326,13 @@ def network_run_implicit(chains, sp, state, held, steps, path, scheme, W, blocks
         Lmax = max(Lmax, bstart[b + 1] - bstart[b])
     scratch = step_scratch(Lmax)
     act_b = np.empty(Lmax, np.int64)
-    kin = kinematics_scratch(n)
+    kin = pose_scratch(n)
+    quat = np.empty((path.Q.shape[1], 4))
     rscratch = record_scratch(n, m)
     # the QP data at t_i0 and the state, for the first record and the first active-set guess
     t = steps.i0 * dt
-    held_kinematics(chains, q, dq, t, steps.i0 % steps.kin_every == 0, held, sp, kin)
-    path_at(t, path, ref)
+    path_at(t, path, ref, quat)
+    held_kinematics(chains, q, dq, t, steps.i0 % steps.kin_every == 0, held, sp, quat, kin)
     crossed = qp_terms(q, dq, held.f, held.J, held.Jd, ref, scheme, sp, terms)
     lvi_data_sparse(W, held.J, terms, varpi, sp, wlo, whi, lvi)
     err = 0.0
@@ -347,7 +348,7 @@ def network_run_implicit(chains, sp, state, held, steps, path, scheme, W, blocks
     for i in range(steps.i0, end):
         t = i * dt
         if i % rec.every == 0:
-            record_sample(rec, rec_idx, t, q, dq, acc, ref, held.J, terms, err, crossed, chains, sp, rscratch)
+            record_sample(rec, rec_idx, t, q, dq, acc, ref, held.J, terms, err, crossed, chains, sp, quat, rscratch)
             rec_idx += 1
         if i == i1:
             break
@@ -365,8 +366,8 @@ def network_run_implicit(chains, sp, state, held, steps, path, scheme, W, blocks
                 dq_pred[j] = dq[j] + 0.5 * hs * (acc[j] + a_pred)
             # exact kinematics on the held schedule, and at every substep of a refined step
             exact = k_sub > 1 or (i + 1) % steps.kin_every == 0
-            held_kinematics(chains, q_pred, dq_pred, tn, exact, held, sp, kin)
-            path_at(tn, path, ref)
+            path_at(tn, path, ref, quat)
+            held_kinematics(chains, q_pred, dq_pred, tn, exact, held, sp, quat, kin)
             crossed = qp_terms(q_pred, dq_pred, held.f, held.J, held.Jd, ref, scheme, sp, terms)
             lvi_data_sparse(W, held.J, terms, varpi, sp, wlo, whi, lvi)
             if pert.perturbed:

@@ -99,7 +99,13 @@ def integrate_network(
     n_steps, rec_every, n_rec, dt = time_grid(T, integration.network_dt, record_dt)
     node_dt = integration.path_node_dt
     n_nodes = int(np.ceil(T / node_dt)) + 2
-    path = PathTable(node_dt, *task.sample_paths(np.arange(n_nodes) * node_dt))
+    if sys.has_orientation and integration.kin_every != 1:
+        raise ConfigError(
+            f"kin_every = {integration.kin_every} holds the kinematics between evaluations, which pose tasks "
+            "(orientation rows) do not support; use kin_every 1"
+        )
+    nodes = np.arange(n_nodes) * node_dt
+    path = PathTable(node_dt, *task.sample_paths(nodes), np.ascontiguousarray(task.sample_orientations(nodes)))
     scheme = scheme_params(settings, task.stacked_limits, task.q0)
     pert = perturbation_table(perturbation)
     q, dq = task.q0.copy(), task.dq0.copy()
@@ -110,14 +116,14 @@ def integrate_network(
                    series["lower"], series["upper"], series["residual"], series["solver_error"], series["crossed"],
                    certified)  # fmt: skip
     W = settings.weight_matrix(n)
-    sp = structure(W, held.J, sys.starts)
+    sp = structure(W, held.J, sys.starts, sys.rows)
     implicit = integration.network_integrator != "euler"
     if implicit:
         state = ImplicitState(q, dq, np.zeros(n + m), np.full(n + m, np.nan), np.full(n, np.nan),
                               np.zeros(n + m, np.int64), np.array([dt]))  # fmt: skip
         x = state.u[:n]
         counts = np.zeros(3, np.int64)
-        blocks = network_blocks(sys.starts, W, perturbation is not None)
+        blocks = network_blocks(sys.starts, W, perturbation is not None, sys.task_starts)
         opts = ImplicitOptions(float(gamma), MAX_ACTIVE_SETS, integration.network_integrator == "bdf2", REFINE,
                                REFINE_ERROR)  # fmt: skip
     else:
@@ -158,8 +164,13 @@ def integrate_network(
     return series
 
 
-def network_blocks(starts: np.ndarray, W: np.ndarray, perturbed: bool) -> tuple[np.ndarray, ...]:
+def network_blocks(
+    starts: np.ndarray, W: np.ndarray, perturbed: bool, task_starts: np.ndarray | None = None
+) -> tuple[np.ndarray, ...]:
     """Blocks of u = [x; η] that the implicit step may solve apart: one per arm, unless coupled.
+
+    Arm k owns joints starts[k]:starts[k+1] and task rows task_starts[k]:task_starts[k+1]
+    (None: 3 per arm).
 
     The arms' networks are coupled by a perturbation ΔD (dense) or by entries of W between arms.
     Returns (bidx, bstart, wlo, whi): block b is u[bidx[bstart[b]:bstart[b + 1]]]; row i of W is
@@ -167,6 +178,8 @@ def network_blocks(starts: np.ndarray, W: np.ndarray, perturbed: bool) -> tuple[
     """
     n = int(starts[-1])
     K = len(starts) - 1
+    ts = 3 * np.arange(K + 1) if task_starts is None else np.asarray(task_starts, np.int64)
+    m = int(ts[-1])
     mask = np.zeros_like(W, dtype=bool)
     for k in range(K):
         mask[starts[k] : starts[k + 1], starts[k] : starts[k + 1]] = True
@@ -175,7 +188,7 @@ def network_blocks(starts: np.ndarray, W: np.ndarray, perturbed: bool) -> tuple[
     wlo = np.zeros(n, np.int64) if w_coupled else starts[arm_of].astype(np.int64)
     whi = np.full(n, n, np.int64) if w_coupled else starts[arm_of + 1].astype(np.int64)
     if perturbed or w_coupled:
-        return np.arange(n + 3 * K, dtype=np.int64), np.array([0, n + 3 * K], np.int64), wlo, whi
-    idx = [np.r_[np.arange(starts[k], starts[k + 1]), n + 3 * k + np.arange(3)] for k in range(K)]
+        return np.arange(n + m, dtype=np.int64), np.array([0, n + m], np.int64), wlo, whi
+    idx = [np.r_[np.arange(starts[k], starts[k + 1]), n + np.arange(ts[k], ts[k + 1])] for k in range(K)]
     bidx = np.concatenate(idx).astype(np.int64)
     return bidx, np.cumsum([0] + [len(i) for i in idx]).astype(np.int64), wlo, whi

@@ -2,6 +2,7 @@
 
 from .base import CLOSURE_TOL_M, Path
 from .derived import FunctionPath, MirroredPath, RepeatedPath, ScaledPath
+from .orientation import START_TOL_RAD, ConstantOrientation, OrientationPath, SlerpOrientation
 from .shapes import (
     NUMBER_47_HEIGHT_M,
     PENTAGRAM_RADIUS_M,
@@ -27,6 +28,10 @@ __all__ = [
     "plane_axes",
     "WaypointPath",
     "cycloidal",
+    "OrientationPath",
+    "ConstantOrientation",
+    "SlerpOrientation",
+    "START_TOL_RAD",
     "NUMBER_47_HEIGHT_M",
     "PENTAGRAM_RADIUS_M",
 ]

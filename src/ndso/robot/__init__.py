@@ -1,6 +1,16 @@
 """Robot models: DH chains, multi-arm systems, compiled kinematics and shipped presets."""
 
-from .chain import PRISMATIC, REVOLUTE, DHTable, JointModel, MultiArm, SerialChain, transform_from_xyz_rpy
+from .chain import (
+    PRISMATIC,
+    REVOLUTE,
+    TASK_AXIS_NAMES,
+    DHTable,
+    JointModel,
+    MultiArm,
+    SerialChain,
+    parse_task_axes,
+    transform_from_xyz_rpy,
+)
 from .presets import (
     DEFAULT_SEPARATION_M,
     ROBOTS,
@@ -17,6 +27,8 @@ __all__ = [
     "JointModel",
     "PRISMATIC",
     "REVOLUTE",
+    "TASK_AXIS_NAMES",
+    "parse_task_axes",
     "MultiArm",
     "SerialChain",
     "transform_from_xyz_rpy",

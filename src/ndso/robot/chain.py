@@ -18,9 +18,61 @@ import numpy as np
 
 from .._validate import finite_array
 from ..exceptions import ConfigError, ShapeError
-from .kernels import Chains, chain_kinematics, chain_position, multi_kinematics
+from .kernels import (
+    POSITION_AXES,
+    Chains,
+    TaskRows,
+    chain_frame,
+    chain_kinematics,
+    chain_position,
+    pose_scratch,
+    task_kinematics,
+    task_kinematics_into,
+)
+from .orientation import quat_from_matrix
 
-__all__ = ["DHTable", "JointModel", "SerialChain", "MultiArm", "transform_from_xyz_rpy", "REVOLUTE", "PRISMATIC"]
+__all__ = [
+    "DHTable",
+    "JointModel",
+    "SerialChain",
+    "MultiArm",
+    "transform_from_xyz_rpy",
+    "parse_task_axes",
+    "REVOLUTE",
+    "PRISMATIC",
+    "TASK_AXIS_NAMES",
+]
+
+#: The names of the 6 task axes of an arm, in the order of :class:`ndso.robot.kernels.TaskRows`:
+#: position x, y, z [m] and orientation about world x, y, z [rad].
+TASK_AXIS_NAMES = ("x", "y", "z", "rx", "ry", "rz")
+
+
+def parse_task_axes(spec: object, arm: str = "arm") -> tuple[int, ...]:
+    """The task axes of one arm from ``"position"`` (x, y, z), ``"pose"`` (all 6) or a list of axis names.
+
+    Axis names: :data:`TASK_AXIS_NAMES`; a list is returned in that order, each axis once.
+    """
+    if spec is None or spec == "position":
+        return POSITION_AXES
+    if spec == "pose":
+        return tuple(range(6))
+    if isinstance(spec, str) or not isinstance(spec, Sequence) or not spec:
+        raise ConfigError(
+            f"task of arm {arm!r} must be 'position', 'pose' or a list of axes from {list(TASK_AXIS_NAMES)}, "
+            f"got {spec!r}"
+        )
+    out = set()
+    for a in spec:
+        if isinstance(a, str) and a in TASK_AXIS_NAMES:
+            out.add(TASK_AXIS_NAMES.index(a))
+        elif isinstance(a, int) and not isinstance(a, bool) and 0 <= a < 6:
+            out.add(a)
+        else:
+            raise ConfigError(f"task of arm {arm!r}: unknown axis {a!r}; axes: {', '.join(TASK_AXIS_NAMES)}")
+    if len(out) != len(spec):
+        raise ConfigError(f"task of arm {arm!r} names an axis twice: {list(spec)!r}")
+    return tuple(sorted(out))
 
 REVOLUTE = 0
 PRISMATIC = 1
@@ -276,6 +328,12 @@ class SerialChain:
         chain_kinematics(*self._args(), qv, dqv, p, J, Jd)
         return p, J, Jd
 
+    def frame(self, q: object) -> np.ndarray:
+        """The end-effector frame (4, 4) in the world: rotation [:3, :3], position [:3, 3] [m]."""
+        out = np.empty((4, 4))
+        chain_frame(*self._args(), self._q(q), out)
+        return out
+
     def frame_origins(self, q: object) -> np.ndarray:
         """World positions [m] of every joint origin, then f(q): (n + 1, 3).
 
@@ -302,11 +360,13 @@ class MultiArm:
     """Several serial chains in one world frame, seen as one stacked system.
 
     The stacked joint vector is ``q = [q_arm0; q_arm1; ...]`` (N = Σ n_k joints), the task
-    vector stacks each arm's end-effector position (3K,), and J, J̇ are block-diagonal
-    (3K, N). This is the form the NDSO scheme (53)–(58) uses.
+    vector stacks each arm's task rows (M,), and J, J̇ are block-diagonal (M, N). This is the
+    form the NDSO scheme (53)–(58) uses. ``task_axes`` (one entry per arm, see :func:`parse_task_axes`;
+    None: position for every arm, M = 3K) says which of the arm's 6 axes [x, y, z, rx, ry, rz]
+    are task rows; ``rows`` (:class:`ndso.robot.kernels.TaskRows`) is that layout as the kernels take it.
     """
 
-    def __init__(self, arms: Sequence[SerialChain]):
+    def __init__(self, arms: Sequence[SerialChain], task_axes: Sequence[object] | None = None):
         arms = list(arms)
         if not arms:
             raise ConfigError("a MultiArm needs at least one arm")
@@ -318,7 +378,20 @@ class MultiArm:
         counts = [a.n_joints for a in arms]
         self.starts = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
         self.n_joints = int(self.starts[-1])
-        self.n_task = 3 * len(arms)
+        specs = [None] * len(arms) if task_axes is None else list(task_axes)
+        if len(specs) != len(arms):
+            raise ConfigError(f"task_axes has {len(specs)} entries for {len(arms)} arms")
+        self.task_axes: tuple[tuple[int, ...], ...] = tuple(
+            parse_task_axes(sp, a.name) for sp, a in zip(specs, arms, strict=True)
+        )
+        counts_t = [len(a) for a in self.task_axes]
+        self.task_starts = np.concatenate([[0], np.cumsum(counts_t)]).astype(np.int64)
+        self.rows = TaskRows(self.task_starts, np.array([x for a in self.task_axes for x in a], np.int64))
+        """The task layout as the kernels take it: one definition, used by every stage."""
+        self.n_task = int(self.task_starts[-1])
+        self.has_orientation = bool(np.any(self.rows.axis >= 3))
+        """True when some arm tracks an orientation axis (the kinematics then need R_d)."""
+        self._position_rows = TaskRows(3 * np.arange(len(arms) + 1, dtype=np.int64), np.tile(np.arange(3), len(arms)))
         self.chains = Chains(
             np.ascontiguousarray(np.concatenate([a.joints.pre for a in arms])),
             np.concatenate([a.joints.kind for a in arms]).astype(np.int64),
@@ -338,22 +411,59 @@ class MultiArm:
         """Slice of the stacked joint vector owned by arm ``k``."""
         return slice(int(self.starts[k]), int(self.starts[k + 1]))
 
+    def task_slice(self, k: int) -> slice:
+        """Slice of the stacked task vector owned by arm ``k``."""
+        return slice(int(self.task_starts[k]), int(self.task_starts[k + 1]))
+
     def index(self, name: str) -> int:
         """Index of the arm called ``name``."""
         if name not in self.names:
             raise ConfigError(f"unknown arm {name!r}; arms: {', '.join(self.names)}")
         return self.names.index(name)
 
-    def kinematics(self, q: object, dq: object | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Stacked ``(f (3K,), J (3K, N), J̇ (3K, N))`` at stacked ``(q, dq)``."""
+    def kinematics(
+        self, q: object, dq: object | None = None, quat_d: object | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Stacked task ``(f (M,), J (M, N), J̇ (M, N))`` at stacked ``(q, dq)``.
+
+        ``quat_d`` (K, 4): desired orientations (quaternions w, x, y, z) for the orientation
+        rows, whose f is −log(R_d Rᵀ) (see :func:`ndso.robot.kernels.task_kinematics_into`);
+        None means R_d = R(q), so those f are 0.
+        """
+        return self._kinematics(self.rows, q, dq, quat_d)
+
+    def _kinematics(self, rows: TaskRows, q: object, dq: object | None, quat_d: object | None) -> tuple:
         qv = finite_array("stacked q", q, (self.n_joints,))
         dqv = np.zeros(self.n_joints) if dq is None else finite_array("stacked dq", dq, (self.n_joints,))
-        f = np.empty(self.n_task)
-        J = np.empty((self.n_task, self.n_joints))
-        Jd = np.empty((self.n_task, self.n_joints))
-        multi_kinematics(self.chains, qv, dqv, f, J, Jd)
+        if quat_d is None:
+            qd = self.orientations(qv)
+        else:
+            qd = finite_array("desired orientations quat_d", quat_d, (self.n_arms, 4))
+        m = int(rows.tstarts[-1])
+        f = np.empty(m)
+        J = np.empty((m, self.n_joints))
+        Jd = np.empty((m, self.n_joints))
+        task_kinematics(self.chains, rows, qv, dqv, np.ascontiguousarray(qd), f, J, Jd)
         return f, J, Jd
 
     def positions(self, q: object) -> np.ndarray:
-        """Stacked end-effector positions (3K,) [m]."""
-        return self.kinematics(q)[0]
+        """Stacked end-effector positions (3K,) [m], whatever the task axes."""
+        qv = finite_array("stacked q", q, (self.n_joints,))
+        f = np.empty(3 * self.n_arms)
+        J = np.zeros((3 * self.n_arms, self.n_joints))
+        task_kinematics_into(self.chains, self._position_rows, qv, np.zeros(self.n_joints), np.zeros((self.n_arms, 4)),
+                             f, J, J.copy(), pose_scratch(self.n_joints))  # fmt: skip
+        return f
+
+    def pose_kinematics(self, q: object, dq: object | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """All 6 rows of every arm: ``(f (6K,), J (6K, N), J̇ (6K, N))``, the 6×n geometric Jacobians.
+
+        f stacks per arm [p [m]; 0 0 0] (orientation rows relative to the current orientation).
+        """
+        K = self.n_arms
+        return self._kinematics(TaskRows(6 * np.arange(K + 1, dtype=np.int64), np.tile(np.arange(6), K)), q, dq, None)
+
+    def orientations(self, q: object) -> np.ndarray:
+        """End-effector orientations of every arm as quaternions (K, 4) (w, x, y, z)."""
+        qv = finite_array("stacked q", q, (self.n_joints,))
+        return np.stack([quat_from_matrix(a.frame(qv[self.arm_slice(k)])[:3, :3]) for k, a in enumerate(self.arms)])

@@ -25,6 +25,8 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from .orientation import orientation_error_into
+
 __all__ = [
     "Chains",
     "KinematicsScratch",
@@ -32,9 +34,19 @@ __all__ = [
     "chain_kinematics",
     "chain_kinematics_into",
     "chain_position",
+    "chain_frame",
     "multi_kinematics",
     "multi_kinematics_into",
+    "TaskRows",
+    "PoseScratch",
+    "pose_scratch",
+    "task_kinematics",
+    "task_kinematics_into",
+    "POSITION_AXES",
 ]
+
+#: The task axes of a position task: rows x, y, z of the arm's 6-vector [p; orientation].
+POSITION_AXES = (0, 1, 2)
 
 
 class Chains(NamedTuple):
@@ -51,8 +63,8 @@ class Chains(NamedTuple):
     revolute, 1 prismatic; tip (K, 4, 4): the constant transform from the last joint to the
     end-effector of chain k; offset (N,): added to q before the motion ([rad] or [m]);
     bases (K, 4, 4): transform_base_to_world of each chain; starts (K+1,): chain k owns joints
-    starts[k]:starts[k+1] and task rows 3k:3k+3. Only ``pre[i]`` and ``tip[k]`` rows 0..2 are
-    read (rigid transforms).
+    starts[k]:starts[k+1]; which task rows each chain owns is :class:`TaskRows`. Only ``pre[i]``
+    and ``tip[k]`` rows 0..2 are read (rigid transforms).
     """
 
     pre: np.ndarray
@@ -140,6 +152,24 @@ def chain_position(pre, kind, tip, offset, base, q, p_out):
     p = _frames(pre, kind, tip, offset, base, q, z, o)
     for k in range(3):
         p_out[k] = p[k]
+
+
+@njit(cache=True)
+def chain_frame(pre, kind, tip, offset, base, q, T_out):
+    """The end-effector frame (4, 4) of one chain in the world, written into T_out."""
+    n = q.shape[0]
+    z = np.empty((n, 3))
+    o = np.empty((n, 3))
+    T = np.empty((4, 4))
+    tmp = np.empty((4, 4))
+    p = np.empty(3)
+    _frames_block(pre, kind, tip, offset, base, q, 0, n, z, o, T, tmp, p, 0)
+    for r in range(3):
+        for c in range(3):
+            T_out[r, c] = T[r, 0] * tip[0, c] + T[r, 1] * tip[1, c] + T[r, 2] * tip[2, c]
+        T_out[r, 3] = p[r]
+    T_out[3, 0] = T_out[3, 1] = T_out[3, 2] = 0.0
+    T_out[3, 3] = 1.0
 
 
 @njit(cache=True)
@@ -254,3 +284,127 @@ def multi_kinematics_into(chains, q, dq, f_out, J_out, Jd_out, scratch):
     for k in range(c.bases.shape[0]):
         _chain_block(c.pre, c.kind, c.tip[k], c.offset, c.bases[k], q, dq, c.starts[k], c.starts[k + 1], 3 * k,
                      (f_out, J_out, Jd_out), scratch)  # fmt: skip
+
+
+class TaskRows(NamedTuple):
+    """Which task rows each arm owns and what each row is: the one definition of the task layout.
+
+    tstarts (K+1,) int64: arm k owns task rows tstarts[k]:tstarts[k+1] (M = tstarts[K]); axis (M,)
+    int64: row r is component axis[r] of its arm's 6-vector [p (0, 1, 2: x, y, z) [m]; orientation
+    (3, 4, 5: about world x, y, z) [rad]]. A position task is axes 0, 1, 2 (rows 3k:3k+3 when
+    every arm has one), a pose task 0…5.
+    """
+
+    tstarts: np.ndarray
+    axis: np.ndarray
+
+
+class PoseScratch(NamedTuple):
+    """Scratch of :func:`task_kinematics_into` for N joints.
+
+    kin: :class:`KinematicsScratch`; f3 (3,), J3, Jd3 (3, N): one arm's position rows; R (3, 3):
+    its end-effector rotation; e (3,): its orientation error; qt (4,).
+    """
+
+    kin: KinematicsScratch
+    f3: np.ndarray
+    J3: np.ndarray
+    Jd3: np.ndarray
+    R: np.ndarray
+    e: np.ndarray
+    qt: np.ndarray
+
+
+@njit(cache=True)
+def pose_scratch(n):
+    """A :class:`PoseScratch` for n joints."""
+    return PoseScratch(kinematics_scratch(n), np.empty(3), np.zeros((3, n)), np.zeros((3, n)), np.empty((3, 3)),
+                       np.empty(3), np.empty(4))  # fmt: skip
+
+
+@njit(cache=True)
+def task_kinematics(chains, rows, q, dq, quat_d, f_out, J_out, Jd_out):
+    """The task rows ``rows`` (:class:`TaskRows`, or any bundle with its fields) of the K chains.
+
+    As :func:`task_kinematics_into`; J_out and Jd_out are zeroed first.
+    """
+    J_out[:, :] = 0.0
+    Jd_out[:, :] = 0.0
+    task_kinematics_into(chains, rows, q, dq, quat_d, f_out, J_out, Jd_out, pose_scratch(q.shape[0]))
+
+
+@njit(cache=True)
+def task_kinematics_into(chains, rows, q, dq, quat_d, f_out, J_out, Jd_out, scratch):
+    """f, J, J̇ of every task row: position rows as :func:`multi_kinematics`, orientation rows below.
+
+    ``rows``: :class:`TaskRows`, or any bundle with its fields ``tstarts`` and ``axis`` (such as
+    :class:`ndso.scheme.terms.Sparsity`);
+    ``quat_d`` (K, 4): the desired end-effector orientation of every arm (read only for arms with
+    orientation rows); ``scratch``: :class:`PoseScratch`. For an orientation row of component c::
+
+        J[r, i] = z_i[c] (revolute), 0 (prismatic);   J̇[r, i] = (ω_i × z_i)[c] (revolute), 0
+        f[r] = −e_R[c],  e_R = log(R_d Rᵀ)                                             [rad]
+
+    so that the scheme's r_d − f, with r_d = 0 on orientation rows, is the orientation error
+    e_R (docs/equations.md, "Pose tasks"). An arm whose rows are exactly x, y, z is computed in
+    place, bit for bit as :func:`multi_kinematics_into`. Writes only the arms' own columns.
+    """
+    c = chains
+    tst = rows.tstarts
+    axis = rows.axis
+    kin = scratch.kin
+    for k in range(c.bases.shape[0]):
+        s = c.starts[k]
+        e = c.starts[k + 1]
+        r0 = tst[k]
+        r1 = tst[k + 1]
+        if r1 - r0 == 3 and axis[r0] == 0 and axis[r0 + 1] == 1 and axis[r0 + 2] == 2:
+            _chain_block(c.pre, c.kind, c.tip[k], c.offset, c.bases[k], q, dq, s, e, r0, (f_out, J_out, Jd_out), kin)
+            continue
+        _chain_block(c.pre, c.kind, c.tip[k], c.offset, c.bases[k], q, dq, s, e, 0,
+                     (scratch.f3, scratch.J3, scratch.Jd3), kin)  # fmt: skip
+        has_rot = False
+        for r in range(r0, r1):
+            a = axis[r]
+            if a < 3:
+                f_out[r] = scratch.f3[a]
+                for i in range(s, e):
+                    J_out[r, i] = scratch.J3[a, i]
+                    Jd_out[r, i] = scratch.Jd3[a, i]
+            else:
+                has_rot = True
+        if not has_rot:
+            continue
+        # R = T_n[:3, :3] · tip[:3, :3], T_n the last joint's moved frame (left in kin.T)
+        T = kin.T
+        tip = c.tip[k]
+        R = scratch.R
+        for i in range(3):
+            for j in range(3):
+                R[i, j] = T[i, 0] * tip[0, j] + T[i, 1] * tip[1, j] + T[i, 2] * tip[2, j]
+        orientation_error_into(quat_d[k], R, scratch.qt, scratch.e, 0)
+        z = kin.z
+        for r in range(r0, r1):
+            a = axis[r] - 3
+            if a < 0:
+                continue
+            f_out[r] = -scratch.e[a]
+            w0 = w1 = w2 = 0.0  # ω_i: the sum of q̇_j z_j over the revolute joints j before i
+            for i in range(s, e):
+                if c.kind[i] == 0:
+                    zx = z[i, 0]
+                    zy = z[i, 1]
+                    zz = z[i, 2]
+                    J_out[r, i] = z[i, a]
+                    if a == 0:
+                        Jd_out[r, i] = w1 * zz - w2 * zy
+                    elif a == 1:
+                        Jd_out[r, i] = w2 * zx - w0 * zz
+                    else:
+                        Jd_out[r, i] = w0 * zy - w1 * zx
+                    w0 += dq[i] * zx
+                    w1 += dq[i] * zy
+                    w2 += dq[i] * zz
+                else:
+                    J_out[r, i] = 0.0
+                    Jd_out[r, i] = 0.0

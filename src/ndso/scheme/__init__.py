@@ -123,7 +123,8 @@ class QP:
 
     ``crossed`` counts joints whose converted bounds crossed and were collapsed to a point.
     ``blocks`` (optional): the first variable of each arm and the total, when C is block-diagonal
-    with 3 rows per arm (the scheme's QP always is); solvers may exploit it.
+    (the scheme's QP always is); solvers may exploit it. ``task_blocks``: the first row of C
+    of each arm and the total (None: 3 rows per arm, a position task).
     """
 
     W: np.ndarray
@@ -134,18 +135,28 @@ class QP:
     upper: np.ndarray
     crossed: int = 0
     blocks: tuple[int, ...] | None = None
+    task_blocks: tuple[int, ...] | None = None
 
     def __post_init__(self) -> None:
         if self.blocks is not None:
             b = tuple(int(v) for v in self.blocks)
+            rb = 3 * np.arange(len(b)) if self.task_blocks is None else self.task_blocks
+            r = tuple(int(v) for v in rb)
             if (
                 b[0] != 0
                 or b[-1] != self.d.shape[0]
-                or len(b) - 1 != self.h.shape[0] // 3
+                or len(r) != len(b)
+                or r[0] != 0
+                or r[-1] != self.h.shape[0]
                 or any(x >= y for x, y in zip(b, b[1:], strict=False))
+                or any(x >= y for x, y in zip(r, r[1:], strict=False))
             ):
-                raise ShapeError(f"QP blocks {b} must split the {self.d.shape[0]} variables into one block per 3 rows")
+                raise ShapeError(
+                    f"QP blocks {b} (variables) and {r} (rows) must split the {self.d.shape[0]} variables and "
+                    f"{self.h.shape[0]} rows into one block per arm"
+                )
             object.__setattr__(self, "blocks", b)
+            object.__setattr__(self, "task_blocks", r)
 
     @property
     def n_vars(self) -> int:
@@ -210,10 +221,12 @@ def build_qp(task: Task, settings: SchemeSettings, t: float, q: object, dq: obje
     qv = finite_array("q", q, (n,))
     dqv = finite_array("dq", dq, (n,))
     qr = task.q0 if q_ref is None else finite_array("q_ref", q_ref, (n,))
-    f, J, Jd = sys.kinematics(qv, dqv)
-    ref = Reference(*(a[0] for a in task.sample_paths(np.array([float(t)]))))
+    tt = np.array([float(t)])
+    f, J, Jd = sys.kinematics(qv, dqv, task.sample_orientations(tt)[0])
+    ref = Reference(*(a[0] for a in task.sample_paths(tt)))
     terms = qp_terms_buffers(n, sys.n_task)
     W = settings.weight_matrix(n)
     scheme = scheme_params(settings, task.stacked_limits, qr)
-    crossed = qp_terms(qv, dqv, f, J, Jd, ref, scheme, structure(W, J, sys.starts), terms)
-    return QP(W, terms.d, J, terms.h, terms.lower, terms.upper, int(crossed), tuple(sys.starts.tolist()))
+    crossed = qp_terms(qv, dqv, f, J, Jd, ref, scheme, structure(W, J, sys.starts, sys.rows), terms)
+    return QP(W, terms.d, J, terms.h, terms.lower, terms.upper, int(crossed), tuple(sys.starts.tolist()),
+              tuple(sys.task_starts.tolist()))  # fmt: skip

@@ -13,6 +13,9 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from ..exceptions import ShapeError
+from ..robot.kernels import TaskRows
+
 __all__ = ["SchemeParams", "Reference", "Sparsity", "QPTerms", "qp_terms", "qp_terms_buffers", "structure"]
 
 
@@ -54,10 +57,12 @@ class Reference(NamedTuple):
 
 
 class Sparsity(NamedTuple):
-    """Where C = blockdiag(J_k) and W are non-zero (built by :func:`structure`).
+    """Where C = blockdiag(J_k) and W are non-zero, and the task layout (built by :func:`structure`).
 
     Row r of C is non-zero only in columns rlo[r]:rhi[r], column i only in rows clo[i]:chi[i];
-    if ``diag``, W = diag(w_diag) and W itself is not read.
+    if ``diag``, W = diag(w_diag) and W itself is not read. ``tstarts`` (K+1,), ``axis`` (M,): the
+    fields of :class:`ndso.robot.kernels.TaskRows` (arm k owns task rows tstarts[k]:tstarts[k+1],
+    row r is axis[r] of its arm's [p; orientation]).
     """
 
     w_diag: np.ndarray
@@ -66,6 +71,8 @@ class Sparsity(NamedTuple):
     rhi: np.ndarray
     clo: np.ndarray
     chi: np.ndarray
+    tstarts: np.ndarray
+    axis: np.ndarray
 
 
 class QPTerms(NamedTuple):
@@ -99,7 +106,9 @@ def qp_terms(q, dq, f, J, Jd, ref, scheme, rows, out):
     within the distance D to its critical area (negative D: move back out).
     Where the converted bounds cross (ζ⁻ > ζ⁺) both are set to
     their midpoint clipped to [θ̈⁻, θ̈⁺]; the return value counts such joints. Row r of J and
-    J̇ is read only in columns rlo[r]:rhi[r].
+    J̇ is read only in columns rlo[r]:rhi[r]. On orientation rows r_d = 0 and f = −e_R (see
+    :func:`ndso.robot.kernels.task_kinematics_into`), so the same formula is the pose form
+    h_ω = ω̇_d − J̇_ω θ̇ + ρ_v(ω_d − J_ω θ̇) + ρ_p e_R.
     """
     n = q.shape[0]
     rd, drd, ddrd = ref.rd, ref.drd, ref.ddrd
@@ -154,19 +163,33 @@ def qp_terms(q, dq, f, J, Jd, ref, scheme, rows, out):
 
 
 
-def structure(W: np.ndarray, C: np.ndarray, starts: np.ndarray | None = None) -> Sparsity:
+def structure(W: np.ndarray, C: np.ndarray, starts: np.ndarray | None = None, rows: TaskRows | None = None) -> Sparsity:
     """The :class:`Sparsity` of W and C = blockdiag(J_k).
 
-    With ``starts`` (K+1,), C is taken as block-diagonal with 3 rows per block; otherwise dense.
+    With ``starts`` (K+1,) (the arms' first joints), C is block-diagonal: arm k's task rows
+    ``rows`` (:class:`ndso.robot.kernels.TaskRows`; None: 3 position rows per arm) touch only
+    its own columns. Without ``starts`` C is taken as dense (one block).
     """
     m, n = C.shape
     diag = bool(np.count_nonzero(W - np.diag(np.diag(W))) == 0)
     if starts is None:
         rlo, rhi = np.zeros(m, np.int64), np.full(m, n, np.int64)
         clo, chi = np.zeros(n, np.int64), np.full(n, m, np.int64)
+        tst, axis = np.array([0, m], np.int64), np.zeros(m, np.int64)
     else:
         st = np.asarray(starts, np.int64)
-        rlo, rhi = np.repeat(st[:-1], 3), np.repeat(st[1:], 3)
-        arm_of = np.repeat(np.arange(len(st) - 1), np.diff(st))
-        clo, chi = 3 * arm_of, 3 * arm_of + 3
-    return Sparsity(np.diag(W).copy(), diag, rlo, rhi, clo.astype(np.int64), chi.astype(np.int64))
+        K = len(st) - 1
+        if rows is None:
+            rows = TaskRows(3 * np.arange(K + 1, dtype=np.int64), np.tile(np.arange(3, dtype=np.int64), K))
+        tst, axis = np.asarray(rows.tstarts, np.int64), np.asarray(rows.axis, np.int64)
+        if tst.shape != (K + 1,) or tst[-1] != m or axis.shape != (m,):
+            raise ShapeError(
+                f"C has {m} rows but the task layout has {int(tst[-1])} rows over {len(tst) - 1} arms "
+                f"({K} arms in starts); pass the system's task rows (MultiArm.rows)"
+            )
+        arm_of_row = np.repeat(np.arange(K), np.diff(tst))
+        rlo, rhi = st[arm_of_row], st[arm_of_row + 1]
+        arm_of = np.repeat(np.arange(K), np.diff(st))
+        clo, chi = tst[arm_of], tst[arm_of + 1]
+    return Sparsity(np.diag(W).copy(), diag, rlo.astype(np.int64), rhi.astype(np.int64), clo.astype(np.int64),
+                    chi.astype(np.int64), tst.copy(), axis.copy())  # fmt: skip

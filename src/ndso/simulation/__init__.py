@@ -60,6 +60,9 @@ def simulate(
     wall0 = time.perf_counter()
     if (disturbances is not None and disturbances.active) or plant is not None:
         refuse_disturbed_continuous(slv.name)
+        if task.system.has_orientation:
+            raise ConfigError("disturbances and a plant model support position tasks only; this task has orientation "
+                              "rows (task: pose)")  # fmt: skip
     if isinstance(slv, ContinuousSolver):
         series = slv.integrate(task, settings, T, options.record_dt, progress)
     else:
@@ -87,6 +90,7 @@ def simulate(
         limits=task.limits,
         config=config,
         wall_time_s=wall,
+        task_axes=task.system.task_axes,
     )
 
 

@@ -9,7 +9,7 @@ import numpy as np
 from ..disturbance import Disturbances, Measurement
 from ..exceptions import IntegrationError, ShapeError
 from ..robot import MultiArm
-from ..robot.kernels import multi_kinematics
+from ..robot.kernels import task_kinematics
 from ..scheme import QP, SchemeSettings, build_qp, scheme_params
 from ..scheme.terms import Reference, qp_terms, qp_terms_buffers, structure
 from ..solvers import Solver, is_infeasible
@@ -49,11 +49,12 @@ def run_sampled(
     rec_every = max(1, int(round(opt.record_dt / opt.control_dt)))
     recorded = [k for k in range(n_steps + 1) if k % rec_every == 0 or k == n_steps]
     R, dR, ddR = task.sample_paths(times)
+    Qd = task.sample_orientations(times)
     scheme = scheme_params(settings, task.stacked_limits, task.q0)
     W = settings.weight_matrix(n)
     q, dq = task.q0.copy(), task.dq0.copy()
     f, J, Jd = np.empty(m), np.empty((m, n)), np.empty((m, n))
-    sp = structure(W, J, sys.starts)
+    sp = structure(W, J, sys.starts, sys.rows)
     blocks = tuple(sys.starts.tolist())
     terms = qp_terms_buffers(n, m)
     d, h, lo, hi = terms
@@ -68,9 +69,9 @@ def run_sampled(
     warm = None
     for k in range(n_steps + 1):
         qm, dqm = (q, dq) if loop is None else loop.measure(q, dq)
-        multi_kinematics(sys.chains, qm, dqm, f, J, Jd)
+        task_kinematics(sys.chains, sp, qm, dqm, Qd[k], f, J, Jd)
         crossed = qp_terms(qm, dqm, f, J, Jd, Reference(R[k], dR[k], ddR[k]), scheme, sp, terms)
-        sol = slv.solve(QP(W, d, J, h, lo, hi, int(crossed), blocks), warm)
+        sol = slv.solve(QP(W, d, J, h, lo, hi, int(crossed), blocks, tuple(sys.task_starts.tolist())), warm)
         warm = sol.x
         if not np.all(np.isfinite(sol.x)):
             raise IntegrationError(f"solver {slv.name} returned a non-finite θ̈ at t = {times[k]:.4f} s")

@@ -1,11 +1,11 @@
 """A compiled exact solver for the scheme's QP when W is diagonal: semismooth Newton on the dual.
 
-With W = diag(w) > 0, a box and C block-diagonal (one 3-row block per arm), the QP (56)–(58)
+With W = diag(w) > 0, a box and C block-diagonal (one block of m_k rows per arm), the QP (56)–(58)
 separates into one small QP per arm::
 
     min ½ Σ w_i x_i² + d_i x_i   s.t.  C_k x_k = h_k,  lo ≤ x ≤ hi.
 
-Its dual in the multipliers η_k (3 per arm) is concave and smooth:
+Its dual in the multipliers η_k (m_k per arm) is concave and smooth:
 x(η) = clip(W⁻¹(Cᵀη − d), lo, hi), ∇q(η) = h − C x(η). Newton steps with the generalised
 Hessian −C_F W_F⁻¹ C_Fᵀ (F: the joints not at a bound), a small Levenberg term and an Armijo
 line search converge to ∇q = 0, i.e. C x = h with x in the box — the QP's KKT point. Warm-started
@@ -20,42 +20,29 @@ from dataclasses import replace
 import numpy as np
 from numba import njit
 
+from .._linalg import spd_solve_inplace
 from ..scheme import QP
 from .base import QPSolution, Solver
 
-__all__ = ["DualNewtonSolver", "dual_newton_solve"]
+__all__ = ["DualNewtonSolver", "dual_newton_solve", "dual_newton_solve_rows"]
 
 
 @njit(cache=True)
-def _x_of_eta(w, d, C, lo, hi, s, e, rows, y, x):
+def _x_of_eta(w, d, C, lo, hi, s, e, rows, mk, y, x):
     for j in range(s, e):
-        v = (C[rows, j] * y[0] + C[rows + 1, j] * y[1] + C[rows + 2, j] * y[2] - d[j]) / w[j]
+        v = 0.0
+        for a in range(mk):
+            v += C[rows + a, j] * y[a]
+        v = (v - d[j]) / w[j]
         x[j] = min(max(v, lo[j]), hi[j])
 
 
 @njit(cache=True)
-def _solve_spd3(G, g, out):
-    """out = G⁻¹ g for a symmetric positive definite 3 × 3 G, by Cholesky (no allocation)."""
-    l00 = np.sqrt(G[0, 0])
-    l10 = G[1, 0] / l00
-    l20 = G[2, 0] / l00
-    l11 = np.sqrt(G[1, 1] - l10 * l10)
-    l21 = (G[2, 1] - l20 * l10) / l11
-    l22 = np.sqrt(G[2, 2] - l20 * l20 - l21 * l21)
-    z0 = g[0] / l00
-    z1 = (g[1] - l10 * z0) / l11
-    z2 = (g[2] - l20 * z0 - l21 * z1) / l22
-    out[2] = z2 / l22
-    out[1] = (z1 - l21 * out[2]) / l11
-    out[0] = (z0 - l10 * out[1] - l20 * out[2]) / l00
-
-
-@njit(cache=True)
-def _dual_value(w, d, C, h, s, e, rows, y, x):
+def _dual_value(w, d, C, h, s, e, rows, mk, y, x):
     q = 0.0
     for j in range(s, e):
         q += 0.5 * w[j] * x[j] * x[j] + d[j] * x[j]
-    for a in range(3):
+    for a in range(mk):
         cx = 0.0
         for j in range(s, e):
             cx += C[rows + a, j] * x[j]
@@ -65,35 +52,57 @@ def _dual_value(w, d, C, h, s, e, rows, y, x):
 
 @njit(cache=True)
 def dual_newton_solve(w, d, C, h, lo, hi, starts, x, eta, tol, max_iter):
+    """:func:`dual_newton_solve_rows` with 3 task rows per arm (position tasks)."""
+    return dual_newton_solve_rows(w, d, C, h, lo, hi, starts, None, x, eta, tol, max_iter)
+
+
+@njit(cache=True)
+def dual_newton_solve_rows(w, d, C, h, lo, hi, starts, tstarts, x, eta, tol, max_iter):
     """Solve the separable QP in place (``eta`` is the warm start, then the multipliers).
 
+    Arm k owns variables starts[k]:starts[k+1] and rows tstarts[k]:tstarts[k+1] of C (None: 3
+    rows per arm); its m_k × m_k Newton system is solved by a small Cholesky.
     Returns the largest iteration count over the arms, or −1 if some arm did not reach
     ‖C_k x_k − h_k‖∞ ≤ tol·(1 + ‖h_k‖∞) within ``max_iter`` (infeasible or degenerate QP).
     """
     K = starts.shape[0] - 1
-    G = np.empty((3, 3))
-    g = np.empty(3)
-    step = np.empty(3)
-    y = np.empty(3)
-    y_try = np.empty(3)
+    mmax = 3
+    if tstarts is not None:
+        for k in range(K):
+            mmax = max(mmax, tstarts[k + 1] - tstarts[k])
+    G = np.empty((mmax, mmax))
+    g = np.empty(mmax)
+    step = np.empty(mmax)
+    y = np.empty(mmax)
+    y_try = np.empty(mmax)
     worst = 0
     for k in range(K):
         s = starts[k]
         e = starts[k + 1]
         rows = 3 * k
-        hn = 1.0 + max(abs(h[rows]), max(abs(h[rows + 1]), abs(h[rows + 2])))
+        mk = 3
+        if tstarts is not None:
+            rows = tstarts[k]
+            mk = tstarts[k + 1] - rows
+        hn = 0.0
+        for a in range(mk):
+            hn = max(hn, abs(h[rows + a]))
+        hn = 1.0 + hn
         lip = 0.0
         for j in range(s, e):
-            lip += (C[rows, j] ** 2 + C[rows + 1, j] ** 2 + C[rows + 2, j] ** 2) / w[j]
+            c2 = 0.0
+            for a in range(mk):
+                c2 += C[rows + a, j] ** 2
+            lip += c2 / w[j]
         lip = max(lip, 1e-300)
-        for a in range(3):
+        for a in range(mk):
             y[a] = eta[rows + a]
-        _x_of_eta(w, d, C, lo, hi, s, e, rows, y, x)
+        _x_of_eta(w, d, C, lo, hi, s, e, rows, mk, y, x)
         ok = False
         it = 0
         while it < max_iter:
             gmax = 0.0
-            for a in range(3):
+            for a in range(mk):
                 cx = 0.0
                 for j in range(s, e):
                     cx += C[rows + a, j] * x[j]
@@ -104,58 +113,65 @@ def dual_newton_solve(w, d, C, h, lo, hi, starts, x, eta, tol, max_iter):
                 break
             it += 1
             # generalised Hessian on the free set, plus a Levenberg term
-            for a in range(3):
-                for b in range(3):
+            for a in range(mk):
+                for b in range(mk):
                     G[a, b] = 0.0
             trace = 0.0
             for j in range(s, e):
-                v = (C[rows, j] * y[0] + C[rows + 1, j] * y[1] + C[rows + 2, j] * y[2] - d[j]) / w[j]
+                v = 0.0
+                for a in range(mk):
+                    v += C[rows + a, j] * y[a]
+                v = (v - d[j]) / w[j]
                 if lo[j] < v < hi[j]:
                     inv = 1.0 / w[j]
-                    for a in range(3):
-                        for b in range(3):
+                    for a in range(mk):
+                        for b in range(mk):
                             G[a, b] += C[rows + a, j] * C[rows + b, j] * inv
-            for a in range(3):
+            for a in range(mk):
                 trace += G[a, a]
             # Levenberg–Marquardt term ∝ the residual: bounded steps when the free set is
             # rank-deficient, full Newton (quadratic convergence) as the residual vanishes
             mu = 1e-12 * trace + 1e-2 * lip * min(1.0, gmax / hn) ** 2 + 1e-300
-            for a in range(3):
+            for a in range(mk):
                 G[a, a] += mu
-            _solve_spd3(G, g, step)
+                step[a] = g[a]
+            solved = spd_solve_inplace(G, step, mk)
             # Armijo line search on the concave dual
-            q0 = _dual_value(w, d, C, h, s, e, rows, y, x)
-            slope = g[0] * step[0] + g[1] * step[1] + g[2] * step[2]
-            t = 1.0
             accepted = False
-            for _ls in range(30):
-                for a in range(3):
-                    y_try[a] = y[a] + t * step[a]
-                _x_of_eta(w, d, C, lo, hi, s, e, rows, y_try, x)
-                # Armijo on the dual, or (near the solution, where round-off hides the change
-                # of q) a halving of the residual ‖h − Cx‖∞
-                if _dual_value(w, d, C, h, s, e, rows, y_try, x) >= q0 + 1e-4 * t * slope:
-                    accepted = True
-                    break
-                gnew = 0.0
-                for a in range(3):
-                    cx = 0.0
-                    for j in range(s, e):
-                        cx += C[rows + a, j] * x[j]
-                    gnew = max(gnew, abs(h[rows + a] - cx))
-                if gnew <= 0.5 * gmax:
-                    accepted = True
-                    break
-                t *= 0.5
+            if solved:
+                q0 = _dual_value(w, d, C, h, s, e, rows, mk, y, x)
+                slope = 0.0
+                for a in range(mk):
+                    slope += g[a] * step[a]
+                t = 1.0
+                for _ls in range(30):
+                    for a in range(mk):
+                        y_try[a] = y[a] + t * step[a]
+                    _x_of_eta(w, d, C, lo, hi, s, e, rows, mk, y_try, x)
+                    # Armijo on the dual, or (near the solution, where round-off hides the change
+                    # of q) a halving of the residual ‖h − Cx‖∞
+                    if _dual_value(w, d, C, h, s, e, rows, mk, y_try, x) >= q0 + 1e-4 * t * slope:
+                        accepted = True
+                        break
+                    gnew = 0.0
+                    for a in range(mk):
+                        cx = 0.0
+                        for j in range(s, e):
+                            cx += C[rows + a, j] * x[j]
+                        gnew = max(gnew, abs(h[rows + a] - cx))
+                    if gnew <= 0.5 * gmax:
+                        accepted = True
+                        break
+                    t *= 0.5
             if not accepted:
                 # a kink or a rank-deficient free set stalled Newton: take a gradient step of
                 # length 1/L (L ≥ λ_max(C W⁻¹ Cᵀ) bounds the Lipschitz constant of ∇q): it always ascends
-                for a in range(3):
+                for a in range(mk):
                     y_try[a] = y[a] + g[a] / lip
-                _x_of_eta(w, d, C, lo, hi, s, e, rows, y_try, x)
-            for a in range(3):
+                _x_of_eta(w, d, C, lo, hi, s, e, rows, mk, y_try, x)
+            for a in range(mk):
                 y[a] = y_try[a]
-        for a in range(3):
+        for a in range(mk):
             eta[rows + a] = y[a]
         if not ok:
             return -1
@@ -194,8 +210,14 @@ class DualNewtonSolver(Solver):
         blocks = self.starts if self.starts is not None else qp.blocks
         w = np.diag(qp.W).copy()
         starts = None if blocks is None else np.asarray(blocks, dtype=np.int64)
+        if starts is not None and qp.task_blocks is not None and self.starts is None:
+            tstarts = np.asarray(qp.task_blocks, dtype=np.int64)
+        elif starts is not None and m == 3 * (len(starts) - 1):
+            tstarts = 3 * np.arange(len(starts), dtype=np.int64)
+        else:
+            tstarts = None
         separable = (
-            starts is not None and starts[-1] == n and len(starts) - 1 == m // 3 and m % 3 == 0
+            tstarts is not None and starts is not None and starts[-1] == n and tstarts[-1] == m
             and not np.any(qp.W - np.diag(w)) and np.all(w > 0) and np.all(qp.lower <= qp.upper)
         )  # fmt: skip
         if not separable:
@@ -203,7 +225,8 @@ class DualNewtonSolver(Solver):
         if self._eta is None or self._eta.shape[0] != m:
             self._eta = np.zeros(m)
         x = np.empty(n)
-        it = dual_newton_solve(w, qp.d, qp.C, qp.h, qp.lower, qp.upper, starts, x, self._eta, self.tol, self.max_iter)
+        it = dual_newton_solve_rows(w, qp.d, qp.C, qp.h, qp.lower, qp.upper, starts, tstarts, x, self._eta, self.tol,
+                                    self.max_iter)  # fmt: skip
         if it < 0:
             self._eta[:] = 0.0
             return self._fall_back(qp)

@@ -1,0 +1,237 @@
+"""Rotations for pose tasks: unit quaternions, the SO(3) exponential and log maps, the orientation error.
+
+Quaternions are ``(w, x, y, z)`` with w the scalar part; ``R(q₁ ⊗ q₂) = R(q₁) R(q₂)``. All
+angular quantities are in the world frame.
+
+The orientation error of a pose task (docs/equations.md, "Pose tasks") is
+
+    e_R = log(R_d Rᵀ) ∈ ℝ³ [rad]     (the rotation vector taking R onto R_d, world frame)
+
+and its derivatives (``J_l``, ``J_r`` the left and right Jacobians of SO(3) at e_R, ω = J_ω θ̇)::
+
+    ∂e_R/∂θ = −J_r⁻¹(e_R) J_ω,        ė_R = J_l⁻¹(e_R) ω_d − J_r⁻¹(e_R) ω.
+
+Both reduce to −J_ω and ω_d − ω as e_R → 0, which is what the scheme's feedback uses.
+The compiled kernels (``*_into``) work on caller-owned arrays without allocating.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from .._validate import finite_array
+from ..exceptions import ConfigError
+
+__all__ = [
+    "quat_from_matrix",
+    "matrix_from_quat",
+    "quat_multiply",
+    "rotation_exp",
+    "rotation_log",
+    "orientation_error",
+    "orientation_error_jacobian",
+    "orientation_error_rate",
+    "left_jacobian_inverse",
+    "right_jacobian_inverse",
+    "skew",
+    "as_rotation",
+]
+
+
+@njit(cache=True)
+def quat_from_matrix_into(R, out):
+    """The unit quaternion (w, x, y, z) of a rotation matrix R (3, 3) into out (4,), with w ≥ 0.
+
+    Shepperd's method: divides by the largest of 4w², 4x², 4y², 4z², so it is accurate at every
+    rotation (including half turns, where the trace is −1).
+    """
+    tr = R[0, 0] + R[1, 1] + R[2, 2]
+    if tr >= R[0, 0] and tr >= R[1, 1] and tr >= R[2, 2]:
+        s = np.sqrt(1.0 + tr) * 2.0
+        w = 0.25 * s
+        x = (R[2, 1] - R[1, 2]) / s
+        y = (R[0, 2] - R[2, 0]) / s
+        z = (R[1, 0] - R[0, 1]) / s
+    elif R[0, 0] >= R[1, 1] and R[0, 0] >= R[2, 2]:
+        s = np.sqrt(1.0 + R[0, 0] - R[1, 1] - R[2, 2]) * 2.0
+        w = (R[2, 1] - R[1, 2]) / s
+        x = 0.25 * s
+        y = (R[0, 1] + R[1, 0]) / s
+        z = (R[0, 2] + R[2, 0]) / s
+    elif R[1, 1] >= R[2, 2]:
+        s = np.sqrt(1.0 + R[1, 1] - R[0, 0] - R[2, 2]) * 2.0
+        w = (R[0, 2] - R[2, 0]) / s
+        x = (R[0, 1] + R[1, 0]) / s
+        y = 0.25 * s
+        z = (R[1, 2] + R[2, 1]) / s
+    else:
+        s = np.sqrt(1.0 + R[2, 2] - R[0, 0] - R[1, 1]) * 2.0
+        w = (R[1, 0] - R[0, 1]) / s
+        x = (R[0, 2] + R[2, 0]) / s
+        y = (R[1, 2] + R[2, 1]) / s
+        z = 0.25 * s
+    if w < 0.0:
+        w, x, y, z = -w, -x, -y, -z
+    nrm = np.sqrt(w * w + x * x + y * y + z * z)
+    out[0] = w / nrm
+    out[1] = x / nrm
+    out[2] = y / nrm
+    out[3] = z / nrm
+
+
+@njit(cache=True)
+def matrix_from_quat_into(qt, R):
+    """The rotation matrix of the quaternion qt (4,) (normalised here) into R (3, 3)."""
+    nrm = np.sqrt(qt[0] * qt[0] + qt[1] * qt[1] + qt[2] * qt[2] + qt[3] * qt[3])
+    w, x, y, z = qt[0] / nrm, qt[1] / nrm, qt[2] / nrm, qt[3] / nrm
+    R[0, 0] = 1.0 - 2.0 * (y * y + z * z)
+    R[0, 1] = 2.0 * (x * y - w * z)
+    R[0, 2] = 2.0 * (x * z + w * y)
+    R[1, 0] = 2.0 * (x * y + w * z)
+    R[1, 1] = 1.0 - 2.0 * (x * x + z * z)
+    R[1, 2] = 2.0 * (y * z - w * x)
+    R[2, 0] = 2.0 * (x * z - w * y)
+    R[2, 1] = 2.0 * (y * z + w * x)
+    R[2, 2] = 1.0 - 2.0 * (x * x + y * y)
+
+
+@njit(cache=True)
+def quat_log_into(w, x, y, z, out, row):
+    """The rotation vector (3,) of the unit quaternion (w, x, y, z), the shorter way round, into out[row:row+3]."""
+    if w < 0.0:
+        w, x, y, z = -w, -x, -y, -z
+    s = np.sqrt(x * x + y * y + z * z)
+    if s > 1e-8:
+        k = 2.0 * np.arctan2(s, w) / s
+    else:  # 2 atan(s/w)/s = (2/w)(1 − s²/(3w²) + …)
+        k = 2.0 / w * (1.0 - s * s / (3.0 * w * w))
+    out[row] = k * x
+    out[row + 1] = k * y
+    out[row + 2] = k * z
+
+
+@njit(cache=True)
+def orientation_error_into(qd, R, qscratch, out, row):
+    """e_R = log(R_d Rᵀ) [rad] into out[row:row+3]: qd (4,) the quaternion of R_d, R (3, 3), qscratch (4,)."""
+    quat_from_matrix_into(R, qscratch)
+    # q_e = q_d ⊗ conj(q)
+    aw, ax, ay, az = qd[0], qd[1], qd[2], qd[3]
+    nrm = np.sqrt(aw * aw + ax * ax + ay * ay + az * az)
+    aw, ax, ay, az = aw / nrm, ax / nrm, ay / nrm, az / nrm
+    bw, bx, by, bz = qscratch[0], -qscratch[1], -qscratch[2], -qscratch[3]
+    w = aw * bw - ax * bx - ay * by - az * bz
+    x = aw * bx + bw * ax + ay * bz - az * by
+    y = aw * by + bw * ay + az * bx - ax * bz
+    z = aw * bz + bw * az + ax * by - ay * bx
+    quat_log_into(w, x, y, z, out, row)
+
+
+# --- Python API (for paths, tests, reports) -----------------------------------------------
+
+
+def as_rotation(name: str, value: object) -> np.ndarray:
+    """A rotation matrix (3, 3) from a matrix, a quaternion [w, x, y, z] or roll-pitch-yaw [rad].
+
+    Raises :class:`ConfigError` naming ``name`` when the value is none of these.
+    """
+    arr = finite_array(name, value)
+    if arr.shape == (3, 3):
+        if not np.allclose(arr.T @ arr, np.eye(3), atol=1e-9) or np.linalg.det(arr) < 0:
+            raise ConfigError(f"{name} must be a proper rotation matrix (orthonormal, det +1)")
+        return arr.copy()
+    if arr.shape == (4,):
+        if not np.linalg.norm(arr) > 0.0:
+            raise ConfigError(f"{name}: a quaternion [w, x, y, z] must not be zero")
+        return matrix_from_quat(arr)
+    if arr.shape == (3,):
+        from .chain import transform_from_xyz_rpy
+
+        return transform_from_xyz_rpy([0.0, 0.0, 0.0], arr.tolist())[:3, :3]
+    raise ConfigError(
+        f"{name} must be a 3×3 rotation matrix, a quaternion [w, x, y, z] or roll-pitch-yaw [r, p, y] in rad, "
+        f"got shape {arr.shape}"
+    )
+
+
+def quat_from_matrix(R: object) -> np.ndarray:
+    """The unit quaternion (w, x, y, z), w ≥ 0, of a rotation matrix (3, 3)."""
+    out = np.empty(4)
+    quat_from_matrix_into(np.ascontiguousarray(R, dtype=float), out)
+    return out
+
+
+def matrix_from_quat(qt: object) -> np.ndarray:
+    """The rotation matrix (3, 3) of a quaternion (w, x, y, z) (normalised first)."""
+    out = np.empty((3, 3))
+    matrix_from_quat_into(np.ascontiguousarray(qt, dtype=float), out)
+    return out
+
+
+def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a ⊗ b for quaternions (…, 4) (broadcast)."""
+    aw, ax, ay, az = np.moveaxis(np.asarray(a, float), -1, 0)
+    bw, bx, by, bz = np.moveaxis(np.asarray(b, float), -1, 0)
+    w = aw * bw - ax * bx - ay * by - az * bz
+    x = aw * bx + bw * ax + ay * bz - az * by
+    y = aw * by + bw * ay + az * bx - ax * bz
+    z = aw * bz + bw * az + ax * by - ay * bx
+    return np.stack([w, x, y, z], axis=-1)
+
+
+def skew(v: object) -> np.ndarray:
+    """[v]×, the matrix with [v]× u = v × u."""
+    x, y, z = np.asarray(v, dtype=float)
+    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+
+
+def rotation_exp(v: object) -> np.ndarray:
+    """Exp(v) = exp([v]×) (3, 3) of a rotation vector v [rad] (Rodrigues)."""
+    v = np.asarray(v, dtype=float)
+    th = float(np.linalg.norm(v))
+    K = skew(v)
+    if th < 1e-8:
+        return np.eye(3) + K + 0.5 * K @ K
+    return np.eye(3) + np.sin(th) / th * K + (1.0 - np.cos(th)) / th**2 * K @ K
+
+
+def rotation_log(R: object) -> np.ndarray:
+    """log(R) (3,) [rad], the rotation vector of angle in [0, π] (via the quaternion: exact at every angle)."""
+    qt = quat_from_matrix(R)
+    out = np.empty(3)
+    quat_log_into(qt[0], qt[1], qt[2], qt[3], out, 0)
+    return out
+
+
+def orientation_error(R_d: object, R: object) -> np.ndarray:
+    """e_R = log(R_d Rᵀ) (3,) [rad], world frame."""
+    out = np.empty(3)
+    orientation_error_into(quat_from_matrix(R_d), np.ascontiguousarray(R, dtype=float), np.empty(4), out, 0)
+    return out
+
+
+def left_jacobian_inverse(e: object) -> np.ndarray:
+    """J_l⁻¹(e) (3, 3): Exp(e + J_l⁻¹(e) δ) ≈ Exp(δ) Exp(e) for a small world-frame rotation δ."""
+    e = np.asarray(e, dtype=float)
+    th = float(np.linalg.norm(e))
+    K = skew(e)
+    if th < 1e-6:
+        return np.eye(3) - 0.5 * K + K @ K / 12.0
+    c = 1.0 / th**2 - (1.0 + np.cos(th)) / (2.0 * th * np.sin(th))
+    return np.eye(3) - 0.5 * K + c * K @ K
+
+
+def right_jacobian_inverse(e: object) -> np.ndarray:
+    """J_r⁻¹(e) = J_l⁻¹(−e) (3, 3): Exp(e + J_r⁻¹(e) δ) ≈ Exp(e) Exp(δ)."""
+    return left_jacobian_inverse(-np.asarray(e, dtype=float))
+
+
+def orientation_error_jacobian(R_d: object, R: object, J_omega: object) -> np.ndarray:
+    """∂e_R/∂θ = −J_r⁻¹(e_R) J_ω (3, n) at the configuration where R and J_ω (3, n) are taken."""
+    return -right_jacobian_inverse(orientation_error(R_d, R)) @ np.asarray(J_omega, dtype=float)
+
+
+def orientation_error_rate(R_d: object, R: object, omega_d: object, omega: object) -> np.ndarray:
+    """ė_R = J_l⁻¹(e_R) ω_d − J_r⁻¹(e_R) ω (3,) [rad/s] for world-frame angular velocities ω_d, ω."""
+    e = orientation_error(R_d, R)
+    return left_jacobian_inverse(e) @ np.asarray(omega_d, float) - right_jacobian_inverse(e) @ np.asarray(omega, float)

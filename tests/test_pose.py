@@ -1,0 +1,284 @@
+"""Pose tasks (m = 6): the 6×n Jacobian and J̇θ̇ against Pinocchio, the SO(3) orientation error and
+its derivatives against finite differences, slerp paths, and every solver closing the loop on a pose."""
+
+import os
+
+import numpy as np
+import pytest
+
+from ndso.limits import JointLimits
+from ndso.paths import CirclePath, ConstantOrientation, SlerpOrientation
+from ndso.robot import MultiArm, SerialChain, pa10_chain, parse_task_axes, transform_from_xyz_rpy
+from ndso.robot.orientation import (
+    matrix_from_quat,
+    orientation_error,
+    orientation_error_jacobian,
+    orientation_error_rate,
+    quat_from_matrix,
+    rotation_exp,
+    rotation_log,
+)
+from ndso.robot.urdf import UrdfArm, urdf_arms
+from ndso.scheme import SchemeSettings, build_qp
+from ndso.simulation import SimulationOptions, simulate
+from ndso.solvers import DualNewtonSolver
+from ndso.task import Task
+
+from .conftest import random_chain
+from .test_urdf import REAL_ROBOTS, _robots_dir
+
+
+def _random_rotation(rng):
+    return rotation_exp(rng.uniform(-np.pi, np.pi, 3) * 0.9)
+
+
+# --- the 6×n geometric Jacobian and J̇θ̇ against Pinocchio ----------------------------------
+
+
+@pytest.mark.parametrize("robot", ["panda-7dof", "ur5-6dof", "talos-two-arms-torso"])
+def test_pose_kinematics_match_pinocchio(robot):
+    pin = pytest.importorskip("pinocchio")
+    rel, arms, counts = REAL_ROBOTS[robot]
+    path = os.path.join(_robots_dir(), rel)
+    system, _ = urdf_arms(path, [UrdfArm(*a) for a in arms])
+    pose = MultiArm(system.arms, ["pose"] * system.n_arms)
+    model = pin.buildModelFromUrdf(path)
+    data = model.createData()
+    rng = np.random.default_rng(11)
+    for _ in range(6):
+        q = pin.neutral(model)
+        v = np.zeros(model.nv)
+        qs = rng.uniform(-2.5, 2.5, system.n_joints)
+        dqs = rng.uniform(-1.5, 1.5, system.n_joints)
+        names = [nm for arm in system.arms for nm in arm.joints.joint_names]
+        for nm, x, dx in zip(names, qs, dqs, strict=True):
+            jm = model.joints[model.getJointId(nm)]
+            q[jm.idx_q : jm.idx_q + jm.nq] = [x] if jm.nq == 1 else [np.cos(x), np.sin(x)]
+            v[jm.idx_v] = dx
+        f6, J6, Jd6 = system.pose_kinematics(qs, dqs)
+        quat = rng.normal(size=(system.n_arms, 4))
+        f, J, Jd = pose.kinematics(qs, dqs, quat)
+        pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        for k, arm in enumerate(arms):
+            fid = model.getFrameId(arm[2])
+            sl, rows = system.arm_slice(k), slice(6 * k, 6 * k + 6)
+            cols = [model.joints[model.getJointId(nm)].idx_v for nm in system.arms[k].joints.joint_names]
+            Jp = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[:, cols]
+            acc = pin.getFrameClassicalAcceleration(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
+            np.testing.assert_allclose(J6[rows, sl], Jp, rtol=0, atol=1e-9)
+            np.testing.assert_allclose(Jd6[rows, sl] @ dqs[sl], np.r_[acc.linear, acc.angular], rtol=0, atol=1e-9)
+            np.testing.assert_allclose(f6[rows][:3], data.oMf[fid].translation, rtol=0, atol=1e-9)
+            R = system.arms[k].frame(qs[sl])[:3, :3]
+            np.testing.assert_allclose(R, data.oMf[fid].rotation, rtol=0, atol=1e-9)
+            assert np.abs(Jp[3:]).max() > 0.5  # the angular rows are not trivially zero
+            # the task rows of a pose task are these rows; f on orientation rows is −log(R_d Rᵀ)
+            np.testing.assert_array_equal(J[rows], J6[rows])
+            np.testing.assert_array_equal(Jd[rows], Jd6[rows])
+            np.testing.assert_allclose(f[rows][3:], -orientation_error(matrix_from_quat(quat[k]), R), atol=1e-12)
+
+
+def test_axes_subset_selects_rows(rng):
+    arm = random_chain(rng, 6)
+    full = MultiArm([arm], ["pose"])
+    sub = MultiArm([arm], [["z", "rx", "x"]])
+    assert sub.task_axes == ((0, 2, 3),) and sub.n_task == 3
+    q, dq = rng.uniform(-2, 2, 6), rng.uniform(-1, 1, 6)
+    quat = quat_from_matrix(_random_rotation(rng))[None]
+    f6, J6, Jd6 = full.kinematics(q, dq, quat)
+    f, J, Jd = sub.kinematics(q, dq, quat)
+    np.testing.assert_array_equal(f, f6[[0, 2, 3]])
+    np.testing.assert_array_equal(J, J6[[0, 2, 3]])
+    np.testing.assert_array_equal(Jd, Jd6[[0, 2, 3]])
+    for bad in (["x", "x"], ["w"], "poses", []):
+        with pytest.raises(Exception, match="task of arm"):
+            parse_task_axes(bad, "A")
+
+
+def test_prismatic_joint_has_no_angular_column(rng):
+    from ndso.robot import JointModel
+
+    origins = np.tile(np.eye(4), (3, 1, 1))
+    origins[1, :3, 3] = [0.2, 0.0, 0.1]
+    jm = JointModel.from_joints(
+        origins, [[0, 0, 1], [1, 0, 0], [0, 1, 0]], [0, 1, 0], transform_from_xyz_rpy([0.1, 0, 0])
+    )
+    sys = MultiArm([SerialChain(jm, name="P")], ["pose"])
+    q, dq = rng.uniform(-1, 1, 3), rng.uniform(-1, 1, 3)
+    f, J, Jd = sys.kinematics(q, dq)
+    np.testing.assert_array_equal(J[3:, 1], 0.0)
+    np.testing.assert_array_equal(Jd[3:, 1], 0.0)
+    # J̇ by central differences along q(t) = q + t q̇
+    h = 1e-6
+    Jp = sys.kinematics(q + h * dq)[1]
+    Jm = sys.kinematics(q - h * dq)[1]
+    np.testing.assert_allclose(Jd, (Jp - Jm) / (2 * h), atol=1e-8)
+
+
+# --- the orientation error on SO(3) --------------------------------------------------------
+
+
+def test_log_and_exp_are_inverse_up_to_half_turns(rng):
+    for _ in range(50):
+        v = rng.normal(size=3)
+        v *= rng.uniform(0, np.pi - 1e-3) / np.linalg.norm(v)
+        np.testing.assert_allclose(rotation_log(rotation_exp(v)), v, atol=1e-12)
+    R = rotation_exp([np.pi, 0, 0])  # a gripper pointing down: a half turn, still exact
+    np.testing.assert_allclose(np.abs(rotation_log(R)), [np.pi, 0, 0], atol=1e-12)
+
+
+def test_orientation_error_jacobian_and_rate_by_finite_differences(rng):
+    arm = random_chain(rng, 7)
+    sys = MultiArm([arm], ["pose"])
+    for _ in range(10):
+        q, dq = rng.uniform(-2, 2, 7), rng.uniform(-1, 1, 7)
+        R = arm.frame(q)[:3, :3]
+        R_d = rotation_exp(rng.normal(size=3) * 0.8) @ R  # up to ≈ 2.5 rad away
+        J = sys.kinematics(q)[1]
+        Jw = J[3:]
+        De = orientation_error_jacobian(R_d, R, Jw)
+        h = 1e-6
+        fd = np.column_stack([
+            (orientation_error(R_d, arm.frame(q + h * e)[:3, :3])
+             - orientation_error(R_d, arm.frame(q - h * e)[:3, :3]))
+            / (2 * h)
+            for e in np.eye(7)
+        ])  # fmt: skip
+        np.testing.assert_allclose(De, fd, atol=1e-7)
+        # ė along q(t) = q + t q̇ with R_d(t) = Exp(t ω_d) R_d
+        w_d = rng.normal(size=3)
+        rate = orientation_error_rate(R_d, R, w_d, Jw @ dq)
+        ep = orientation_error(rotation_exp(h * w_d) @ R_d, arm.frame(q + h * dq)[:3, :3])
+        em = orientation_error(rotation_exp(-h * w_d) @ R_d, arm.frame(q - h * dq)[:3, :3])
+        np.testing.assert_allclose(rate, (ep - em) / (2 * h), atol=1e-7)
+        # the kernel's orientation rows: f = −e_R, and −J_ω is ∂e_R/∂θ to first order in e_R
+        f = sys.kinematics(q, dq, quat_from_matrix(R_d)[None])[0]
+        np.testing.assert_allclose(f[3:], -orientation_error(R_d, R), atol=1e-12)
+    small = rotation_exp([1e-4, -2e-4, 5e-5]) @ R
+    np.testing.assert_allclose(orientation_error_jacobian(small, R, Jw), -Jw, atol=1e-3 * np.abs(Jw).max())
+
+
+# --- orientation paths ---------------------------------------------------------------------
+
+
+def test_slerp_velocity_and_acceleration_by_finite_differences(rng):
+    rots = [_random_rotation(rng) for _ in range(4)]
+    path = SlerpOrientation([0.0, 0.7, 1.5, 2.0], rots)
+    for k, t in enumerate([0.0, 0.7, 1.5, 2.0]):
+        np.testing.assert_allclose(matrix_from_quat(path.evaluate(t)[0]), rots[k], atol=1e-12)
+    h = 1e-5
+    for t in rng.uniform(0.01, 1.99, 40):
+        qm, wm, _ = path.evaluate(t - h)
+        q0, w0, dw0 = path.evaluate(t)
+        qp, wp, _ = path.evaluate(t + h)
+        Rm, Rp = matrix_from_quat(qm), matrix_from_quat(qp)
+        np.testing.assert_allclose(w0, rotation_log(Rp @ Rm.T) / (2 * h), atol=1e-6)
+        np.testing.assert_allclose(dw0, (wp - wm) / (2 * h), atol=1e-5)
+    # at rest at every waypoint and held after the end
+    for t in (0.0, 0.7, 1.5, 2.0, 3.0):
+        np.testing.assert_allclose(path.evaluate(t)[1], 0.0, atol=1e-12)
+
+
+def test_constant_orientation_holds():
+    R = rotation_exp([np.pi, 0, 0])
+    qt, w, dw = ConstantOrientation(R, 2.0).evaluate(np.linspace(0, 3, 7))
+    np.testing.assert_allclose(matrix_from_quat(qt[3]), R, atol=1e-15)
+    assert not w.any() and not dw.any()
+
+
+# --- closed loop ---------------------------------------------------------------------------
+
+
+def _pose_task(duration=1.0, slerp=True, q0=None):
+    arm = pa10_chain("A", transform_from_xyz_rpy([0.0, 0.0, 0.315]))
+    sys = MultiArm([arm], ["pose"])
+    q0 = np.array([0.0, 0.6, 0.0, 1.2, 0.0, 0.9, 0.0]) if q0 is None else q0
+    T0 = arm.frame(q0)
+    pos = CirclePath(T0[:3, 3], 0.05, duration)
+    R0 = T0[:3, :3]
+    orient = (
+        SlerpOrientation([0.0, 0.5 * duration, duration], [R0, rotation_exp([0.0, 0.3, 0.2]) @ R0, R0])
+        if slerp
+        else ConstantOrientation(R0, duration)
+    )
+    lim = JointLimits.uniform(np.full(7, -3.0), np.full(7, 3.0), 2.0, 20.0, "A")
+    return Task(sys, [pos], [lim], q0, orientations=[orient])
+
+
+def test_pose_task_converges_from_an_error():
+    """From a state 0.1 rad off the path (position and orientation), θ̈ from the exact QP closes the loop.
+
+    With ρ_p = 100, ρ_v = 20 every task row obeys ë + 20ė + 100e = 0 to first order: from rest the
+    error follows (1 + 10t)e^{−10t}, down to the floor of the 1 ms sampled-data loop.
+    """
+    task = _pose_task(2.0)
+    settings = SchemeSettings(rho_p=100.0, rho_v=20.0)
+    q = task.q0 + 0.1 * np.sin(np.arange(7) + 1.0)
+    dq = np.zeros(7)
+    solver = DualNewtonSolver()
+    dt = 1e-3
+    errs, times = [], []
+    for i in range(2001):
+        t = i * dt
+        qp = build_qp(task, settings, t, q, dq)
+        sol = solver.solve(qp)
+        assert not sol.fell_back
+        assert qp.kkt_residual(sol.x, sol.eta) < 1e-9
+        if i % 250 == 0:
+            sys = task.system
+            f = sys.kinematics(q, dq, task.sample_orientations([t])[0])[0]
+            errs.append(np.linalg.norm(task.sample_paths([t])[0][0] - f))
+            times.append(t)
+        q = q + dt * dq + 0.5 * dt * dt * sol.x
+        dq = dq + dt * sol.x
+    assert errs[0] > 0.05
+    for t, e in zip(times, errs, strict=True):
+        assert e <= 1.2 * (1 + 10 * t) * np.exp(-10 * t) * errs[0] + 1e-4, (t, e)
+    assert max(errs[4:]) < 1e-3 * errs[0]
+
+
+@pytest.mark.parametrize(
+    "solver,opts",
+    [
+        ("dual-newton", {}),
+        ("exact", {}),
+        ("lvi-pdnn", {}),
+        ("lvi-pdnn", {"network_integrator": "backward-euler"}),
+        ("lvi-pdnn", {"network_integrator": "euler", "network_dt": 1e-6}),
+    ],
+)
+def test_every_solver_tracks_a_pose_path(solver, opts):
+    duration = 2.0 if opts.get("network_integrator") != "euler" else 0.02
+    task = _pose_task(2.0)
+    res = simulate(task, SchemeSettings(), solver, SimulationOptions(duration=duration), **opts)
+    m = res.metrics
+    assert res.series["rd"].shape[1] == 6 and res.rd.shape[1] == 3
+    assert m.max_position_error_m["A"] < 1e-5
+    assert m.max_orientation_error_rad["A"] < 1e-5
+    assert m.max_limit_excess.max() == 0.0
+    # the orientation really turned: R_d went 0.36 rad away from R(q0) and back
+    qt = task.sample_orientations(res.t)[:, 0]
+    turn = [np.linalg.norm(orientation_error(matrix_from_quat(x), matrix_from_quat(qt[0]))) for x in qt]
+    if duration == 2.0:
+        assert max(turn) > 0.3
+    rot = [
+        np.linalg.norm(orientation_error(matrix_from_quat(qt[i]), task.system.arms[0].frame(res.q[i])[:3, :3]))
+        for i in range(0, len(res.t), 20)
+    ]
+    assert max(rot) < 1e-5  # checked from θ directly, not only from the recorded rows
+    assert "max_orientation_error_rad" in m.to_dict()
+    assert "A.e_rx" in res.csv_columns()
+
+
+def test_position_task_unchanged_by_pose_support():
+    """A position task's QP equals the same rows of a pose task's QP at the same state."""
+    task = _pose_task(1.0)
+    pos = Task(MultiArm(task.system.arms), task.paths, task.limits, task.q0)
+    q = task.q0 + 0.01
+    dq = np.full(7, 0.1)
+    a = build_qp(task, SchemeSettings(), 0.3, q, dq)
+    b = build_qp(pos, SchemeSettings(), 0.3, q, dq)
+    np.testing.assert_array_equal(a.C[:3], b.C)
+    np.testing.assert_array_equal(a.h[:3], b.h)
+    assert a.task_blocks == (0, 6) and b.task_blocks == (0, 3)
