@@ -282,3 +282,85 @@ def test_position_task_unchanged_by_pose_support():
     np.testing.assert_array_equal(a.C[:3], b.C)
     np.testing.assert_array_equal(a.h[:3], b.h)
     assert a.task_blocks == (0, 6) and b.task_blocks == (0, 3)
+
+
+# --- experiment files ----------------------------------------------------------------------
+
+EXAMPLES = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "examples")
+
+
+def test_shipped_pose_example_runs_inside_every_limit(tmp_path):
+    import json
+
+    from ndso.cli import main
+
+    assert main(["run", os.path.join(EXAMPLES, "urdf", "panda_pose.yaml"), "--out", str(tmp_path), "--quiet"]) == 0
+    (s,) = json.loads((tmp_path / "summary.json").read_text()).values()
+    assert s["infeasible_steps"] == 0
+    assert s["max_limit_excess"] == {"angle": 0.0, "velocity": 0.0, "acceleration": 0.0}
+    assert s["outcome"]["max_orientation_error_rad"] < 1e-5
+    assert max(s["max_position_error_m"].values()) < 1e-5
+    for fig in ("3d.png", "error.png", "joints.png"):
+        assert (tmp_path / "panda-pose" / fig).stat().st_size > 1000
+    header = (tmp_path / "panda-pose" / "trajectory.csv").read_text().splitlines()[0].split(",")
+    assert header[-3:] == ["P.e_rx", "P.e_ry", "P.e_rz"]
+
+
+def _panda_file(tmp_path, path_lines: str) -> str:
+    src = os.path.join(EXAMPLES, "urdf", "panda.urdf")
+    (tmp_path / "panda.urdf").write_text(open(src).read())
+    text = f"""id: t
+robot:
+  urdf: panda.urdf
+  arms:
+    P: {{base: panda_link0, tip: panda_hand_tcp}}
+initial_state:
+  P: [0, -pi/4, 0, -3*pi/4, 0, pi/2, pi/4]
+paths:
+  P:
+    shape: circle
+    radius: 0.05
+    duration: 2.0
+{path_lines}
+simulation: {{duration: 2.0}}
+"""
+    (tmp_path / "t.yaml").write_text(text)
+    return str(tmp_path / "t.yaml")
+
+
+def test_task_axes_subset_from_a_file(tmp_path):
+    from ndso.config import load_experiment
+
+    exp = load_experiment(_panda_file(tmp_path, "    task: [x, y, z, rz]"))
+    assert exp.task.system.task_axes == ((0, 1, 2, 5),)
+    res = exp.run()
+    assert res.series["rd"].shape[1] == 4
+    assert res.metrics.max_position_error_m["P"] < 1e-5
+    assert np.all(np.isnan(res.orientation_error("P")[:, :2]))  # rx, ry are not tracked
+    # the tracked row is ω_z: it stays at ω_d,z = 0 while the hand turns freely about x and y (up to
+    # ω_z ≈ (ρ_p/ρ_v) e_z: e_z = log(R_d Rᵀ)_z also moves with the free turns, by a few mrad here)
+    sys = exp.task.system
+    w = np.array([sys.kinematics(q, dq)[1][3] @ dq for q, dq in zip(res.q, res.dq, strict=True)])
+    w_all = np.array([sys.pose_kinematics(q, dq)[1][3:5] @ dq for q, dq in zip(res.q, res.dq, strict=True)])
+    assert np.abs(w_all).max() > 0.1
+    assert np.abs(w).max() < 1e-4 * np.abs(w_all).max()
+
+
+@pytest.mark.parametrize(
+    "lines,message",
+    [
+        ("    task: poses", "task must be position, pose or a list"),
+        ("    task: [x, x]", "task must be position, pose or a list"),
+        ("    orientation: hold", "orientation needs a task with orientation axes"),
+        ("    task: pose\n    orientation: {waypoints: [[0, 0, 0], [0.2, 0, 0]]}", "needs times"),
+        ("    task: pose\n    orientation: {waypoints: [[0.1, 0, 0], [0.2, 0, 0]], times: [0, 2]}",
+         "starts 1.000e-01 rad away"),
+    ],
+)
+def test_bad_pose_input_is_one_line_exit_2(tmp_path, capsys, lines, message):
+    from ndso.cli import main
+
+    code = main(["run", _panda_file(tmp_path, lines), "--out", str(tmp_path / "o"), "--quiet"])
+    err = capsys.readouterr().err.strip()
+    assert code == 2
+    assert len(err.splitlines()) == 1 and message in err, err

@@ -13,7 +13,8 @@ Classes (``ndso run`` exit code in brackets):
   (the limits shaped the motion; see :data:`ndso.metrics.ACTIVE_TOL`).
 * ``infeasible`` [3] — the QP had no feasible point at some recorded instant (the limits won
   over the task there), even if the error stayed small.
-* ``not-tracked`` [3] — max position error above :data:`POSITION_TOL_M`.
+* ``not-tracked`` [3] — max position error above :data:`POSITION_TOL_M` (or, for a pose task,
+  max orientation error above :data:`ORIENTATION_TOL_RAD`).
 * ``limit-broken`` [3] — some angle, velocity or acceleration went beyond its limit by more
   than :data:`EXCESS_TOL` (round-off).
 * ``diverged`` [4] — the integration diverged (:class:`ndso.IntegrationError`) or a recorded
@@ -31,7 +32,7 @@ from .exceptions import IntegrationError
 __all__ = [
     "Outcome", "classify", "classify_values", "from_exception", "wilson_interval",
     "TRACKED", "TRACKED_LIMITS_ACTIVE", "INFEASIBLE", "NOT_TRACKED", "LIMIT_BROKEN", "DIVERGED", "ERROR",
-    "PRECEDENCE", "SUCCESS", "POSITION_TOL_M", "EXCESS_TOL", "EXIT_CODES",
+    "PRECEDENCE", "SUCCESS", "POSITION_TOL_M", "ORIENTATION_TOL_RAD", "EXCESS_TOL", "EXIT_CODES",
     "EXIT_OK", "EXIT_ERROR", "EXIT_BAD_INPUT", "EXIT_FAILED", "EXIT_DIVERGED", "EXIT_INTERRUPTED",
 ]  # fmt: skip
 
@@ -56,6 +57,9 @@ SUCCESS = (TRACKED, TRACKED_LIMITS_ACTIVE)
 #: 1 mm is the paper's own ceiling for the perturbed network and 70× the worst shipped run,
 #: so only a run that visibly left its path is "not-tracked".
 POSITION_TOL_M = 1e-3
+#: Largest max orientation error |e_R| [rad] of a tracked pose task: 1 mrad, the angle that moves
+#: a point 0.1 m from the tool centre by 0.1 mm (a tenth of :data:`POSITION_TOL_M`).
+ORIENTATION_TOL_RAD = 1e-3
 #: Largest limit excess still counted as inside (floating-point round-off of θ, θ̇ integrated
 #: over 4000 steps stays below 1e-12; the QP answers lie in the box to round-off).
 EXCESS_TOL = 1e-9
@@ -93,6 +97,7 @@ class Outcome:
     limits_active_steps: int | None = None
     message: str = ""
     tolerances: dict = field(default_factory=lambda: {"position_m": POSITION_TOL_M, "excess": EXCESS_TOL})
+    max_orientation_error_rad: float | None = None
 
     @property
     def ok(self) -> bool:
@@ -111,6 +116,8 @@ class Outcome:
         parts = [self.name]
         if self.max_position_error_m is not None:
             parts.append(f"max error {self.max_position_error_m:.3e} m")
+        if self.max_orientation_error_rad is not None:
+            parts.append(f"max orientation error {self.max_orientation_error_rad:.3e} rad")
         if self.worst_limit_excess is not None:
             lv, arm, v = self.worst_limit_excess
             parts.append(f"worst limit excess {v:.3e} ({lv}, arm {arm})")
@@ -121,6 +128,8 @@ class Outcome:
         """The outcome as written into summary.json."""
         d: dict = {"class": self.name, "flags": list(self.flags), "ok": self.ok}
         d["max_position_error_m"] = self.max_position_error_m
+        if self.max_orientation_error_rad is not None:
+            d["max_orientation_error_rad"] = self.max_orientation_error_rad
         if self.worst_limit_excess is not None:
             lv, arm, v = self.worst_limit_excess
             d["worst_limit_excess"] = {"level": lv, "arm": arm, "value": v}
@@ -146,15 +155,20 @@ def classify_values(
     finite: bool = True,
     position_tol: float = POSITION_TOL_M,
     excess_tol: float = EXCESS_TOL,
+    max_orientation_error_rad: float | None = None,
 ) -> tuple[str, tuple[str, ...]]:
     """(class, flags) from the numbers alone (so stored sweep rows can be classified again)."""
     flags: set[str] = set()
+    if max_orientation_error_rad is not None and not math.isfinite(max_orientation_error_rad):
+        finite = False
     if not finite or not (math.isfinite(max_error_m) and math.isfinite(worst_excess)):
         flags.add(DIVERGED)
     else:
         if worst_excess > excess_tol:
             flags.add(LIMIT_BROKEN)
-        if max_error_m > position_tol:
+        if max_error_m > position_tol or (
+            max_orientation_error_rad is not None and max_orientation_error_rad > ORIENTATION_TOL_RAD
+        ):
             flags.add(NOT_TRACKED)
         if infeasible_steps:
             flags.add(INFEASIBLE)
@@ -167,13 +181,16 @@ def classify(result, position_tol: float = POSITION_TOL_M, excess_tol: float = E
     """The outcome of a finished run (a :class:`ndso.result.SimulationResult`)."""
     m = result.metrics
     worst = m.worst_limit_excess()
+    rot = None if not m.max_orientation_error_rad else max(m.max_orientation_error_rad.values())
     name, flags = classify_values(
-        m.max_error_m, worst[2], m.infeasible_steps, m.limits_active_steps, m.finite, position_tol, excess_tol
+        m.max_error_m, worst[2], m.infeasible_steps, m.limits_active_steps, m.finite, position_tol, excess_tol, rot
     )
+    tolerances = {"position_m": position_tol, "excess": excess_tol}
+    if rot is not None:
+        tolerances["orientation_rad"] = ORIENTATION_TOL_RAD
     return Outcome(
         name, flags, m.max_error_m, worst, m.infeasible_steps, m.limits_active_steps,
-        "" if m.finite else "non-finite samples in the recorded series",
-        {"position_m": position_tol, "excess": excess_tol},
+        "" if m.finite else "non-finite samples in the recorded series", tolerances, rot,
     )  # fmt: skip
 
 

@@ -13,7 +13,18 @@ from ..disturbance import Disturbances, plant_with_errors
 from ..exceptions import ConfigError, NDSOError
 from ..limits import LIMIT_FIELDS, JointLimits
 from ..network.integrate import NetworkIntegration
-from ..paths import MirroredPath, Path, RepeatedPath, ScaledPath, WaypointPath, circle, number_47, pentagram
+from ..paths import (
+    MirroredPath,
+    OrientationPath,
+    Path,
+    RepeatedPath,
+    ScaledPath,
+    SlerpOrientation,
+    WaypointPath,
+    circle,
+    number_47,
+    pentagram,
+)
 from ..result import SimulationResult
 from ..robot import (
     PRISMATIC,
@@ -173,6 +184,24 @@ def _build_base_path(spec: dict, arm: str, start: np.ndarray, built: dict[str, P
     return ScaledPath(built[ref], p.get("scale", [1.0, 1.0, 1.0]), start)
 
 
+def _build_orientation(spec: dict, arm: str, system: MultiArm, q: np.ndarray) -> OrientationPath | None:
+    """paths.<arm>.orientation: None (hold the initial orientation) or a slerp through waypoint turns.
+
+    Waypoint i is roll-pitch-yaw [rad] of the turn from the initial orientation R0, in the
+    world frame: R_i = R(rpy_i) R0 (so the first is [0, 0, 0]).
+    """
+    o = spec["paths"][arm].get("orientation", "hold")
+    if o == "hold":
+        return None
+    k = system.index(arm)
+    R0 = system.arms[k].frame(q[system.arm_slice(k)])[:3, :3]
+    rots = [transform_from_xyz_rpy([0.0, 0.0, 0.0], r)[:3, :3] @ R0 for r in o["waypoints"]]
+    try:
+        return SlerpOrientation(o["times"], rots)
+    except ConfigError as exc:
+        raise ConfigError(f"{_where(spec, f'paths.{arm}')}: paths.{arm}.orientation: {exc}") from None
+
+
 def _named_or_given(spec: dict, key: str, shipped, per_arm) -> dict:
     """A shipped table by name (``shipped(name)``) or the file's own per-arm values (``per_arm``)."""
     if isinstance(spec[key], str):
@@ -258,7 +287,12 @@ def _build(spec: dict) -> Experiment:
     for a in order:
         k = system.index(a)
         built[a] = _build_path(spec, a, f0[3 * k : 3 * k + 3], built)
-    task = Task(system, built, limits, q0)
+    axes = [spec["paths"][a].get("task", "position") for a in names]
+    orientations = None
+    if any(x != "position" for x in axes):
+        system = MultiArm(system.arms, axes)
+        orientations = {a: _build_orientation(spec, a, system, q) for a in names}
+    task = Task(system, built, limits, q0, orientations=orientations)
     settings = SchemeSettings(**spec.get("scheme", {}))
     simulation = dict(spec.get("simulation", {}))
     # how the network is integrated belongs to the network solvers; the file may say it under

@@ -87,6 +87,12 @@ PATH_SHAPES = {
 }
 #: keys of a shape or waypoint path that repeat it: ``repeat`` cycles in a row, then ``settle`` [s] at rest
 PATH_REPEAT_KEYS = {"repeat": "posint", "settle": "nonneg"}
+#: keys of every path: which task axes the arm tracks, and (pose tasks) its orientation path
+PATH_TASK_KEYS = ("task", "orientation")
+#: task axes names accepted in ``paths.<arm>.task`` (a list of them, or position / pose)
+TASK_AXES = ("x", "y", "z", "rx", "ry", "rz")
+#: ``paths.<arm>.orientation``: ``hold`` (keep the initial orientation) or turns through waypoints
+ORIENTATION_KEYS = {"waypoints": "points", "times": "numvec"}
 PATH_FORMS = {
     "shape": None,  # plus the shape's own keys
     "waypoints": {"waypoints": "points", "duration": "pos", "durations": "posvec", "close": "bool"},
@@ -170,8 +176,54 @@ def _typed_mapping(node: Located, spec: dict[str, str], what: str) -> dict:
     return {k: _scalar(v, spec[k], f"{what}.{k}") for k, v in _keys(node, spec, what).items()}
 
 
+def _task(node: Located, what: str) -> str | list[str]:
+    v = node.value
+    if v in ("position", "pose"):
+        return v
+    if isinstance(v, list) and v and all(isinstance(e.value, str) and e.value in TASK_AXES for e in v):
+        names = [e.value for e in v]
+        if len(set(names)) == len(names):
+            return names
+    raise located_error(
+        node,
+        f"{what} must be position, pose or a list of distinct axes from {', '.join(TASK_AXES)}, got {_plain(node)!r}",
+    )
+
+
+def _orientation(node: Located, what: str) -> str | dict:
+    if node.value == "hold":
+        return "hold"
+    if not isinstance(node.value, dict):
+        raise located_error(node, f"{what} must be hold or a mapping with waypoints and times")
+    out = _typed_mapping(node, ORIENTATION_KEYS, what)
+    miss = [k for k in ORIENTATION_KEYS if k not in out]
+    if miss:
+        raise located_error(node, f"{what} needs {' and '.join(miss)}")
+    if len(out["times"]) != len(out["waypoints"]):
+        raise located_error(node, f"{what}: {len(out['waypoints'])} waypoints but {len(out['times'])} times")
+    return out
+
+
 def _path(node: Located, arm: str) -> dict:
     what = f"paths.{arm}"
+    if not isinstance(node.value, dict):
+        raise located_error(node, f"{what} must be a mapping")
+    extra = {k: node.value[k] for k in PATH_TASK_KEYS if k in node.value}
+    node = Located({k: v for k, v in node.value.items() if k not in PATH_TASK_KEYS}, node.file, node.line)
+    out = _path_form(node, arm, what)
+    if "task" in extra:
+        out["task"] = _task(extra["task"], f"{what}.task")
+    if "orientation" in extra:
+        out["orientation"] = _orientation(extra["orientation"], f"{what}.orientation")
+        if out.get("task", "position") == "position" or (
+            isinstance(out.get("task"), list) and not set(out["task"]) & {"rx", "ry", "rz"}
+        ):
+            raise located_error(extra["orientation"], f"{what}.orientation needs a task with orientation axes "
+                                "(task: pose, or a list with rx, ry, rz)")  # fmt: skip
+    return out
+
+
+def _path_form(node: Located, arm: str, what: str) -> dict:
     if not isinstance(node.value, dict):
         raise located_error(node, f"{what} must be a mapping")
     forms = [f for f in PATH_FORMS if f in node.value]
