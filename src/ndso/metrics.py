@@ -88,6 +88,8 @@ class Metrics:
     finite: bool = True
     max_orientation_error_rad: Mapping[str, float] | None = None
     final_orientation_error_rad: Mapping[str, float] | None = None
+    max_relative_position_error_m: Mapping[str, float] | None = None
+    max_relative_orientation_error_rad: Mapping[str, float] | None = None
 
     @property
     def max_error_m(self) -> float:
@@ -128,6 +130,14 @@ class Metrics:
                     "final_orientation_error_rad": dict(self.final_orientation_error_rad or {}),
                 }
             ),
+            **(
+                {}
+                if self.max_relative_position_error_m is None
+                else {
+                    "max_relative_position_error_m": dict(self.max_relative_position_error_m),
+                    "max_relative_orientation_error_rad": dict(self.max_relative_orientation_error_rad or {}),
+                }
+            ),
             "max_abs_drift_rad": self.max_abs_drift_rad,
             "infeasible_steps": self.infeasible_steps,
             "duration_s": self.duration_s,
@@ -149,6 +159,7 @@ def compute_metrics(
     upper: np.ndarray | None = None,
     box: bool = True,
     orientation_error: Mapping[str, np.ndarray] | None = None,
+    relative_error: Mapping[str, tuple[np.ndarray, np.ndarray]] | None = None,
 ) -> Metrics:
     """Per-arm drift, position error and limit excess of a run.
 
@@ -161,6 +172,8 @@ def compute_metrics(
     A position axis an arm does not track is NaN in both ``rd`` and ``r`` and counts as zero error.
     ``orientation_error``: arm → e_R (k, 3) [rad] for the arms with orientation rows (untracked
     axes NaN): gives max/final_orientation_error_rad (the norm of e_R: the angle to R_d).
+    ``relative_error``: arm → (position (k, 3) [m], orientation (k, 3) [rad]) errors of its
+    relative rows: gives max_relative_position_error_m, max_relative_orientation_error_rad.
     """
     untracked = np.isnan(rd) & np.isnan(r)
     rd = np.where(untracked, 0.0, rd)
@@ -194,6 +207,13 @@ def compute_metrics(
         omax = {a: float(v.max()) for a, v in onorm.items()}
         ofin = {a: float(v[-1]) for a, v in onorm.items()}
         finite = finite and all(np.isfinite(v).all() for v in onorm.values())
+    rpmax = rrmax = None
+    if relative_error:
+        rn = {a: [np.linalg.norm(np.nan_to_num(x, nan=0.0, posinf=np.inf), axis=1) for x in pr]
+              for a, pr in relative_error.items()}  # fmt: skip
+        rpmax = {a: float(v[0].max()) for a, v in rn.items()}
+        rrmax = {a: float(v[1].max()) for a, v in rn.items()}
+        finite = finite and all(np.isfinite(x).all() for v in rn.values() for x in v)
     return Metrics(
         arm_names=names,
         drift_rad=drift_rad,
@@ -211,4 +231,6 @@ def compute_metrics(
         finite=finite,
         max_orientation_error_rad=omax,
         final_orientation_error_rad=ofin,
+        max_relative_position_error_m=rpmax,
+        max_relative_orientation_error_rad=rrmax,
     )

@@ -98,6 +98,7 @@ class Outcome:
     message: str = ""
     tolerances: dict = field(default_factory=lambda: {"position_m": POSITION_TOL_M, "excess": EXCESS_TOL})
     max_orientation_error_rad: float | None = None
+    max_relative_pose_error: tuple[float, float] | None = None  # ([m], [rad]) of a relative task
 
     @property
     def ok(self) -> bool:
@@ -118,6 +119,9 @@ class Outcome:
             parts.append(f"max error {self.max_position_error_m:.3e} m")
         if self.max_orientation_error_rad is not None:
             parts.append(f"max orientation error {self.max_orientation_error_rad:.3e} rad")
+        if self.max_relative_pose_error is not None:
+            p, r = self.max_relative_pose_error
+            parts.append(f"max relative-pose error {p:.3e} m, {r:.3e} rad")
         if self.worst_limit_excess is not None:
             lv, arm, v = self.worst_limit_excess
             parts.append(f"worst limit excess {v:.3e} ({lv}, arm {arm})")
@@ -130,6 +134,8 @@ class Outcome:
         d["max_position_error_m"] = self.max_position_error_m
         if self.max_orientation_error_rad is not None:
             d["max_orientation_error_rad"] = self.max_orientation_error_rad
+        if self.max_relative_pose_error is not None:
+            d["max_relative_position_error_m"], d["max_relative_orientation_error_rad"] = self.max_relative_pose_error
         if self.worst_limit_excess is not None:
             lv, arm, v = self.worst_limit_excess
             d["worst_limit_excess"] = {"level": lv, "arm": arm, "value": v}
@@ -182,15 +188,22 @@ def classify(result, position_tol: float = POSITION_TOL_M, excess_tol: float = E
     m = result.metrics
     worst = m.worst_limit_excess()
     rot = None if not m.max_orientation_error_rad else max(m.max_orientation_error_rad.values())
+    relative = None
+    if m.max_relative_position_error_m:
+        relative = (max(m.max_relative_position_error_m.values()),
+                    max((m.max_relative_orientation_error_rad or {"": 0.0}).values()))  # fmt: skip
+    # a relative task is judged with the same tolerances as the absolute one
+    err = m.max_error_m if relative is None else max(m.max_error_m, relative[0])
+    rot_all = rot if relative is None else max(rot or 0.0, relative[1])
     name, flags = classify_values(
-        m.max_error_m, worst[2], m.infeasible_steps, m.limits_active_steps, m.finite, position_tol, excess_tol, rot
+        err, worst[2], m.infeasible_steps, m.limits_active_steps, m.finite, position_tol, excess_tol, rot_all
     )
     tolerances = {"position_m": position_tol, "excess": excess_tol}
-    if rot is not None:
+    if rot_all is not None:
         tolerances["orientation_rad"] = ORIENTATION_TOL_RAD
     return Outcome(
         name, flags, m.max_error_m, worst, m.infeasible_steps, m.limits_active_steps,
-        "" if m.finite else "non-finite samples in the recorded series", tolerances, rot,
+        "" if m.finite else "non-finite samples in the recorded series", tolerances, rot, relative,
     )  # fmt: skip
 
 

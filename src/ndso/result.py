@@ -88,13 +88,44 @@ class SimulationResult:
         self._metrics: Metrics | None = None
 
     def _axis_view(self, key: str, k: int, axes: Sequence[int]) -> np.ndarray:
-        """Columns of series ``key`` for arm k's task axes ``axes`` (k, len(axes)); NaN where not tracked."""
+        """Columns of series ``key`` for arm k's task axes ``axes`` (k, len(axes)); NaN where not tracked.
+
+        An arm that tracks no position axis at all (it only holds its pose relative to another)
+        gets its actual end-effector position from θ, for ``r`` and ``rd`` alike.
+        """
         s = self.series[key]
         out = np.full((s.shape[0], len(axes)), np.nan)
         for c, a in enumerate(axes):
             if a in self.task_axes[k]:
                 out[:, c] = s[:, self.task_starts[k] + self.task_axes[k].index(a)]
+        if tuple(axes) == (0, 1, 2) and not any(a < 3 for a in self.task_axes[k]):
+            chain = self._chain(k)
+            if chain is not None:
+                sl = slice(self.starts[k], self.starts[k + 1])
+                out = np.array([chain.position(q) for q in self.series["q"][:, sl]]).reshape(-1, 3)
         return out
+
+    def _chain(self, k: int):
+        """Arm k rebuilt from the run's config (``system.arms``), or None when the config has none."""
+        from .robot import DHTable, JointModel, SerialChain
+
+        try:
+            arm = self.config["system"]["arms"][k]
+            rows = np.asarray(arm["dh"], dtype=float)
+            model = DHTable.from_rows(rows) if rows.shape[1] == 4 else JointModel.from_rows(rows)
+            return SerialChain(model, np.asarray(arm["transform_base_to_world"], float), arm["name"])
+        except (KeyError, IndexError, TypeError, ValueError):
+            return None
+
+    def relative_error(self, name: str) -> tuple[np.ndarray, np.ndarray]:
+        """(position [m], orientation [rad]) errors (k, 3) each of an arm's relative rows (NaN where untracked).
+
+        Position: R_A c − (p_B − p_A), the hand's offset from where the partner's hand holds it;
+        orientation: log(R_A R_c R_Bᵀ) (docs/equations.md, "Relative tasks").
+        """
+        k = self.arm_names.index(name)
+        return (self._axis_view("rd", k, (6, 7, 8)) - self._axis_view("r", k, (6, 7, 8)),
+                self._axis_view("rd", k, (9, 10, 11)) - self._axis_view("r", k, (9, 10, 11)))  # fmt: skip
 
     @property
     def rd(self) -> np.ndarray:
@@ -144,7 +175,12 @@ class SimulationResult:
                 orientation_error={
                     a: self.orientation_error(a)
                     for k, a in enumerate(self.arm_names)
-                    if any(x >= 3 for x in self.task_axes[k])
+                    if any(3 <= x < 6 for x in self.task_axes[k])
+                },
+                relative_error={
+                    a: self.relative_error(a)
+                    for k, a in enumerate(self.arm_names)
+                    if any(x >= 6 for x in self.task_axes[k])
                 },
             )
         return self._metrics
@@ -200,7 +236,9 @@ class SimulationResult:
 
         r_d and r have one column per task axis of the arm: ``rd_x`` … ``rd_z``, ``r_x`` … ``r_z``
         [m] for position axes; for orientation axes ``e_rx``, ``e_ry``, ``e_rz``: the components
-        of the orientation error e_R = log(R_d Rᵀ) [rad] (after the position columns).
+        of the orientation error e_R = log(R_d Rᵀ) [rad] (after the position columns); for the
+        relative axes of a relative task ``e_rel_x`` … ``e_rel_z`` [m] and ``e_rel_rx`` …
+        ``e_rel_rz`` [rad], the errors of :meth:`relative_error`.
         """
         from .robot.chain import TASK_AXIS_NAMES
 
@@ -211,7 +249,7 @@ class SimulationResult:
                 cols += [f"{name}.{pre}{i + 1}" for i in range(nk)]
             pos = [TASK_AXIS_NAMES[a] for a in self.task_axes[k] if a < 3]
             cols += [f"{name}.rd_{a}" for a in pos] + [f"{name}.r_{a}" for a in pos]
-            cols += [f"{name}.e_{TASK_AXIS_NAMES[a]}" for a in self.task_axes[k] if a >= 3]
+            cols += [f"{name}.e_{TASK_AXIS_NAMES[a]}" for a in self.task_axes[k] if a >= 3]  # e_rx…, e_rel_x…
         return cols
 
     def csv_matrix(self) -> np.ndarray:

@@ -25,7 +25,8 @@ class Task:
     name. ``q0`` is the stacked initial joint vector [rad] (or a mapping arm name → angles);
     the initial velocity is zero. On construction: every arm has a path and limits of its
     size, q0 lies inside the angle limits (naming the arm and joint otherwise), and each path
-    starts at its arm's initial end-effector position.
+    starts at its arm's initial end-effector position. An arm whose task has no position axis
+    (one that only holds its pose relative to another) takes None as its path.
 
     ``orientations`` (per arm, as ``paths``; None entries allowed): the
     :class:`ndso.paths.OrientationPath` of arms whose task axes (``system.task_axes``) include
@@ -43,14 +44,16 @@ class Task:
         orientations: Sequence[OrientationPath | None] | Mapping[str, OrientationPath | None] | None = None,
     ):
         self.system = system
-        self.paths: tuple[Path, ...] = tuple(self._per_arm("path", paths))
+        self.paths: tuple[Path | None, ...] = tuple(self._per_arm("path", paths))
         self.limits: tuple[JointLimits, ...] = tuple(self._per_arm("limits", limits))
         for arm, lim in zip(system.arms, self.limits, strict=True):
             if not isinstance(lim, JointLimits):
                 raise ConfigError(f"limits of arm {arm.name!r} must be JointLimits, got {type(lim).__name__}")
             if lim.n_joints != arm.n_joints:
                 raise ShapeError(f"limits of arm {arm.name!r} cover {lim.n_joints} joints, the arm has {arm.n_joints}")
-        for arm, p in zip(system.arms, self.paths, strict=True):
+        for k, (arm, p) in enumerate(zip(system.arms, self.paths, strict=True)):
+            if p is None and not any(a < 3 for a in system.task_axes[k]):
+                continue  # an arm that only holds its pose relative to another needs no path
             if not isinstance(p, Path):
                 raise ConfigError(f"path of arm {arm.name!r} must be a Path, got {type(p).__name__}")
         if isinstance(q0, Mapping):
@@ -66,7 +69,8 @@ class Task:
             lim.check_state(self.q0[s], self.dq0[s])
         f0 = system.positions(self.q0)
         for k, (arm, p) in enumerate(zip(system.arms, self.paths, strict=True)):
-            p.check_starts_at(f0[3 * k : 3 * k + 3], START_TOL_M, arm.name)
+            if p is not None:
+                p.check_starts_at(f0[3 * k : 3 * k + 3], START_TOL_M, arm.name)
         self.stacked_limits = JointLimits.concatenate(self.limits)
         self.orientations: tuple[OrientationPath | None, ...] = self._orientation_paths(orientations)
 
@@ -85,10 +89,10 @@ class Task:
             raise ConfigError(f"orientations must be a sequence or a mapping by arm name, got {type(given).__name__}")
         out: list[OrientationPath | None] = []
         for k, (arm, o) in enumerate(zip(sys.arms, listed, strict=True)):
-            rotates = any(a >= 3 for a in sys.task_axes[k])
+            rotates = any(3 <= a < 6 for a in sys.task_axes[k])
             R0 = arm.frame(self.q0[sys.arm_slice(k)])[:3, :3]
             if o is None:
-                out.append(ConstantOrientation(R0, self.paths[k].duration) if rotates else None)
+                out.append(ConstantOrientation(R0, self.duration_of_paths()) if rotates else None)
                 continue
             if not isinstance(o, OrientationPath):
                 raise ConfigError(f"orientation of arm {arm.name!r} must be an OrientationPath, got {type(o).__name__}")
@@ -117,17 +121,23 @@ class Task:
             raise ConfigError(f"no {what} given for arm {name!r}")
         return values[name]
 
+    def duration_of_paths(self) -> float:
+        """The longest position-path duration [s] (1 s when no arm has a position path)."""
+        return max([p.duration for p in self.paths if p is not None], default=1.0)
+
     @property
     def duration(self) -> float:
         """The longest path duration T [s] (position and orientation paths)."""
-        return max([p.duration for p in self.paths] + [o.duration for o in self.orientations if o is not None])
+        return max([p.duration for p in self.paths if p is not None]
+                   + [o.duration for o in self.orientations if o is not None])  # fmt: skip
 
     def sample_paths(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Stacked ``(r_d, ṙ_d, r̈_d)`` of the task rows at times t (k,) → three (k, M) arrays.
 
         Position rows: the path's r_d [m], ṙ_d, r̈_d; orientation rows: 0, ω_d [rad/s], ω̇_d
         [rad/s²] (the orientation itself is :meth:`sample_orientations`; see
-        :func:`ndso.robot.kernels.task_kinematics_into` for why r_d is 0 there).
+        :func:`ndso.robot.kernels.task_kinematics_into` for why r_d is 0 there); relative rows:
+        0 (the relative pose is held).
         """
         tv = np.asarray(t, dtype=float).reshape(-1)
         sys = self.system
@@ -136,14 +146,15 @@ class Task:
             axes = np.asarray(sys.task_axes[k])
             cols = np.arange(sys.task_starts[k], sys.task_starts[k + 1])
             pos = axes < 3
-            if np.any(pos):
+            if np.any(pos) and p is not None:
                 for i, x in enumerate(p.evaluate(tv)):
                     out[i][:, cols[pos]] = x[:, axes[pos]]
             o = self.orientations[k]
-            if o is not None and np.any(~pos):
+            rot = (axes >= 3) & (axes < 6)
+            if o is not None and np.any(rot):
                 _, w, dw = o.evaluate(tv)
-                out[1][:, cols[~pos]] = w[:, axes[~pos] - 3]
-                out[2][:, cols[~pos]] = dw[:, axes[~pos] - 3]
+                out[1][:, cols[rot]] = w[:, axes[rot] - 3]
+                out[2][:, cols[rot]] = dw[:, axes[rot] - 3]
         return out[0], out[1], out[2]
 
     def sample_orientations(self, t: np.ndarray) -> np.ndarray:

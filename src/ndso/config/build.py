@@ -394,6 +394,8 @@ def check_before_running(task: Task, options: SimulationOptions, spec: dict | No
             f"set simulation.duration to at least {task.duration:g}"
         )
     for k, (arm, path) in enumerate(zip(task.system.arms, task.paths, strict=True)):
+        if path is None:
+            continue
         shoulder, reach = reach_bound(arm, task.limits[k])
         t = np.linspace(0.0, path.duration, REACH_SAMPLES)
         dist = np.linalg.norm(path.evaluate(t)[0] - shoulder, axis=1)

@@ -113,9 +113,9 @@ class RecordScratch(NamedTuple):
 
 
 @njit(cache=True)
-def record_scratch(n, m):
-    """A :class:`RecordScratch` for N = n joints and M = m task rows."""
-    return RecordScratch(np.empty(m), np.zeros((m, n)), np.zeros((m, n)), pose_scratch(n))
+def record_scratch(n, m, k):
+    """A :class:`RecordScratch` for N = n joints, M = m task rows and k arms."""
+    return RecordScratch(np.empty(m), np.zeros((m, n)), np.zeros((m, n)), pose_scratch(n, k))
 
 
 @njit(cache=True)
@@ -189,12 +189,13 @@ def certify_feasible(x, J, h, lo, hi, starts, tstarts):
     """True if projecting x onto {J x = h} (per arm, x + J_kᵀ(J_k J_kᵀ)⁻¹(h_k − J_k x)) lands in the box.
 
     A cheap sufficient test that the QP is feasible; False means "not certified", not infeasible.
-    Arm k owns joints starts[k]:starts[k+1] and task rows tstarts[k]:tstarts[k+1] (at most 6).
+    Block k (an arm, or an arm with its partner) owns joints starts[k]:starts[k+1] and task rows
+    tstarts[k]:tstarts[k+1] (at most 12).
     Allocation-free for 3-row arms (solved by cofactors, as before); others use a small Cholesky.
     """
     K = starts.shape[0] - 1
-    G = np.empty((6, 6))
-    y = np.empty(6)
+    G = np.empty((12, 12))
+    y = np.empty(12)
     for k in range(K):
         s = starts[k]
         e = starts[k + 1]
@@ -255,10 +256,10 @@ def certify_feasible(x, J, h, lo, hi, starts, tstarts):
 
 @njit(cache=True)
 def raise_stiffness(J, starts, rows, gamma, stiffness):
-    """Raise ``stiffness[0]`` to γ(2 + ‖J_k‖_F²) over the arms k: a bound of the network's fastest rate."""
-    for arm in range(starts.shape[0] - 1):
+    """Raise ``stiffness[0]`` to γ(2 + ‖J_k‖_F²) over the blocks k of J: a bound of the network's fastest rate."""
+    for arm in range(rows.gstarts.shape[0] - 1):
         fro = 0.0
-        for r in range(rows.tstarts[arm], rows.tstarts[arm + 1]):
+        for r in range(rows.gtstarts[arm], rows.gtstarts[arm + 1]):
             for j in range(rows.rlo[r], rows.rhi[r]):
                 fro += J[r, j] * J[r, j]
         stiffness[0] = max(stiffness[0], gamma * (2.0 + fro))
@@ -290,7 +291,7 @@ def record_sample(rec, ri, t, q, dq, acc, ref, J, terms, err, crossed, chains, r
         rec.rd[ri, r] = ref.rd[r]
         rec.r[ri, r] = scratch.f[r]
     rec.residual[ri] = np.sqrt(res)
-    rec.certified[ri] = certify_feasible(acc, J, h, terms.lower, terms.upper, chains.starts, rows.tstarts)
+    rec.certified[ri] = certify_feasible(acc, J, h, terms.lower, terms.upper, rows.gstarts, rows.gtstarts)
     rec.solver_error[ri] = err
     rec.crossed[ri] = crossed
     for j in range(n):

@@ -61,9 +61,9 @@ def network_run(chains, sp, state, held, steps, path, scheme, net, pert, rec, st
     work = field_work(n, m)
     acc = np.empty(n)
     waves = np.empty(N_WAVES)
-    kin = pose_scratch(n)
+    kin = pose_scratch(n, path.Q.shape[1])
     quat = np.empty((path.Q.shape[1], 4))
-    rscratch = record_scratch(n, m)
+    rscratch = record_scratch(n, m, path.Q.shape[1])
     i1 = steps.i1
     end = i1 + 1 if steps.last_chunk else i1
     for i in range(steps.i0, end):

@@ -326,9 +326,9 @@ def network_run_implicit(chains, sp, state, held, steps, path, scheme, W, blocks
         Lmax = max(Lmax, bstart[b + 1] - bstart[b])
     scratch = step_scratch(Lmax)
     act_b = np.empty(Lmax, np.int64)
-    kin = pose_scratch(n)
+    kin = pose_scratch(n, path.Q.shape[1])
     quat = np.empty((path.Q.shape[1], 4))
-    rscratch = record_scratch(n, m)
+    rscratch = record_scratch(n, m, path.Q.shape[1])
     # the QP data at t_i0 and the state, for the first record and the first active-set guess
     t = steps.i0 * dt
     path_at(t, path, ref, quat)

@@ -123,7 +123,7 @@ def integrate_network(
                               np.zeros(n + m, np.int64), np.array([dt]))  # fmt: skip
         x = state.u[:n]
         counts = np.zeros(3, np.int64)
-        blocks = network_blocks(sys.starts, W, perturbation is not None, sys.task_starts)
+        blocks = network_blocks(sys.rows.gstarts, W, perturbation is not None, sys.rows.gtstarts)
         opts = ImplicitOptions(float(gamma), MAX_ACTIVE_SETS, integration.network_integrator == "bdf2", REFINE,
                                REFINE_ERROR)  # fmt: skip
     else:
@@ -169,8 +169,8 @@ def network_blocks(
 ) -> tuple[np.ndarray, ...]:
     """Blocks of u = [x; η] that the implicit step may solve apart: one per arm, unless coupled.
 
-    Arm k owns joints starts[k]:starts[k+1] and task rows task_starts[k]:task_starts[k+1]
-    (None: 3 per arm).
+    Block k (an arm, or an arm with its partner in a relative task) owns joints
+    starts[k]:starts[k+1] and task rows task_starts[k]:task_starts[k+1] (None: 3 per block).
 
     The arms' networks are coupled by a perturbation ΔD (dense) or by entries of W between arms.
     Returns (bidx, bstart, wlo, whi): block b is u[bidx[bstart[b]:bstart[b + 1]]]; row i of W is

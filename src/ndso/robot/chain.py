@@ -11,7 +11,7 @@ constant rotation R_u takes z onto u (so the compiled axis is always z).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -28,6 +28,7 @@ from .kernels import (
     pose_scratch,
     task_kinematics,
     task_kinematics_into,
+    task_rows,
 )
 from .orientation import quat_from_matrix
 
@@ -43,13 +44,17 @@ __all__ = [
     "TASK_AXIS_NAMES",
 ]
 
-#: The names of the 6 task axes of an arm, in the order of :class:`ndso.robot.kernels.TaskRows`:
-#: position x, y, z [m] and orientation about world x, y, z [rad].
-TASK_AXIS_NAMES = ("x", "y", "z", "rx", "ry", "rz")
+#: The names of the 12 task axes of an arm, in the order of :class:`ndso.robot.kernels.TaskRows`:
+#: position x, y, z [m], orientation about world x, y, z [rad], then the same of the arm's hand
+#: relative to its partner's (a relative task, world-frame components).
+TASK_AXIS_NAMES = ("x", "y", "z", "rx", "ry", "rz", "rel_x", "rel_y", "rel_z", "rel_rx", "rel_ry", "rel_rz")
+#: The relative axes: hold the hand's pose relative to the partner's hand.
+RELATIVE_AXES = tuple(range(6, 12))
 
 
 def parse_task_axes(spec: object, arm: str = "arm") -> tuple[int, ...]:
-    """The task axes of one arm from ``"position"`` (x, y, z), ``"pose"`` (all 6) or a list of axis names.
+    """The task axes of one arm from ``"position"`` (x, y, z), ``"pose"`` (x … rz), ``"relative"``
+    (rel_x … rel_rz: the pose relative to a partner arm) or a list of axis names.
 
     Axis names: :data:`TASK_AXIS_NAMES`; a list is returned in that order, each axis once.
     """
@@ -57,6 +62,8 @@ def parse_task_axes(spec: object, arm: str = "arm") -> tuple[int, ...]:
         return POSITION_AXES
     if spec == "pose":
         return tuple(range(6))
+    if spec == "relative":
+        return RELATIVE_AXES
     if isinstance(spec, str) or not isinstance(spec, Sequence) or not spec:
         raise ConfigError(
             f"task of arm {arm!r} must be 'position', 'pose' or a list of axes from {list(TASK_AXIS_NAMES)}, "
@@ -66,7 +73,7 @@ def parse_task_axes(spec: object, arm: str = "arm") -> tuple[int, ...]:
     for a in spec:
         if isinstance(a, str) and a in TASK_AXIS_NAMES:
             out.add(TASK_AXIS_NAMES.index(a))
-        elif isinstance(a, int) and not isinstance(a, bool) and 0 <= a < 6:
+        elif isinstance(a, int) and not isinstance(a, bool) and 0 <= a < 12:
             out.add(a)
         else:
             raise ConfigError(f"task of arm {arm!r}: unknown axis {a!r}; axes: {', '.join(TASK_AXIS_NAMES)}")
@@ -260,6 +267,12 @@ def transform_from_xyz_rpy(xyz: Sequence[float], rpy: Sequence[float] = (0.0, 0.
     return T
 
 
+def _rigid(R: object) -> np.ndarray:
+    T = np.eye(4)
+    T[:3, :3] = finite_array("rotation", R, (3, 3))
+    return T
+
+
 def _check_transform(name: str, T: object) -> np.ndarray:
     arr = finite_array(name, T, (4, 4))
     R = arr[:3, :3]
@@ -364,9 +377,17 @@ class MultiArm:
     form the NDSO scheme (53)–(58) uses. ``task_axes`` (one entry per arm, see :func:`parse_task_axes`;
     None: position for every arm, M = 3K) says which of the arm's 6 axes [x, y, z, rx, ry, rz]
     are task rows; ``rows`` (:class:`ndso.robot.kernels.TaskRows`) is that layout as the kernels take it.
+    ``relative``: arm name → (partner name, c (3,) [m], R_c (3, 3)) for arms with relative axes:
+    the hand's pose to keep in the partner hand's frame (see :meth:`relative_pose`); the partner
+    must be the arm just before it. J then couples the two arms' columns (one block per pair).
     """
 
-    def __init__(self, arms: Sequence[SerialChain], task_axes: Sequence[object] | None = None):
+    def __init__(
+        self,
+        arms: Sequence[SerialChain],
+        task_axes: Sequence[object] | None = None,
+        relative: Mapping[str, tuple[str, object, object]] | None = None,
+    ):
         arms = list(arms)
         if not arms:
             raise ConfigError("a MultiArm needs at least one arm")
@@ -384,14 +405,33 @@ class MultiArm:
         self.task_axes: tuple[tuple[int, ...], ...] = tuple(
             parse_task_axes(sp, a.name) for sp, a in zip(specs, arms, strict=True)
         )
-        counts_t = [len(a) for a in self.task_axes]
-        self.task_starts = np.concatenate([[0], np.cumsum(counts_t)]).astype(np.int64)
-        self.rows = TaskRows(self.task_starts, np.array([x for a in self.task_axes for x in a], np.int64))
+        partner = [-1] * len(arms)
+        rel = np.tile([0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0], (len(arms), 1))
+        self.relative = dict(relative or {})
+        for k, (a, ax) in enumerate(zip(arms, self.task_axes, strict=True)):
+            wants = any(x >= 6 for x in ax)
+            if wants != (a.name in self.relative):
+                raise ConfigError(
+                    f"arm {a.name!r}: relative axes need a partner arm and its relative pose, and the other way round"
+                )
+            if not wants:
+                continue
+            other, c, Rc = self.relative[a.name]
+            if other not in names or names.index(other) != k - 1:
+                raise ConfigError(
+                    f"arm {a.name!r} holds its pose relative to {other!r}: that must be the arm just before it "
+                    f"(arms in order: {', '.join(names)})"
+                )
+            partner[k] = k - 1
+            rel[k, :3] = finite_array(f"relative position of arm {a.name!r}", c, (3,))
+            rel[k, 3:] = quat_from_matrix(_check_transform(f"relative rotation of arm {a.name!r}", _rigid(Rc))[:3, :3])
+        self.rows = task_rows(self.starts, list(self.task_axes), partner, rel)
         """The task layout as the kernels take it: one definition, used by every stage."""
+        self.task_starts = self.rows.tstarts
         self.n_task = int(self.task_starts[-1])
         self.has_orientation = bool(np.any(self.rows.axis >= 3))
-        """True when some arm tracks an orientation axis (the kinematics then need R_d)."""
-        self._position_rows = TaskRows(3 * np.arange(len(arms) + 1, dtype=np.int64), np.tile(np.arange(3), len(arms)))
+        """True when some task row is not a position row (orientation or relative)."""
+        self._position_rows = task_rows(self.starts, [POSITION_AXES] * len(arms))
         self.chains = Chains(
             np.ascontiguousarray(np.concatenate([a.joints.pre for a in arms])),
             np.concatenate([a.joints.kind for a in arms]).astype(np.int64),
@@ -452,7 +492,7 @@ class MultiArm:
         f = np.empty(3 * self.n_arms)
         J = np.zeros((3 * self.n_arms, self.n_joints))
         task_kinematics_into(self.chains, self._position_rows, qv, np.zeros(self.n_joints), np.zeros((self.n_arms, 4)),
-                             f, J, J.copy(), pose_scratch(self.n_joints))  # fmt: skip
+                             f, J, J.copy(), pose_scratch(self.n_joints, self.n_arms))  # fmt: skip
         return f
 
     def pose_kinematics(self, q: object, dq: object | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -461,7 +501,26 @@ class MultiArm:
         f stacks per arm [p [m]; 0 0 0] (orientation rows relative to the current orientation).
         """
         K = self.n_arms
-        return self._kinematics(TaskRows(6 * np.arange(K + 1, dtype=np.int64), np.tile(np.arange(6), K)), q, dq, None)
+        return self._kinematics(task_rows(self.starts, [tuple(range(6))] * K), q, dq, None)
+
+    @property
+    def blocks(self) -> tuple[tuple[int, ...], tuple[int, ...]]:
+        """(first joint, first task row) of each block of C: an arm, or an arm with its relative partner."""
+        return tuple(self.rows.gstarts.tolist()), tuple(self.rows.gtstarts.tolist())
+
+    def relative_pose(self, q: object, arm: str, partner: str) -> tuple[np.ndarray, np.ndarray]:
+        """(c (3,) [m], R_c (3, 3)): the pose of ``arm``'s hand in ``partner``'s hand frame at q."""
+        qv = finite_array("stacked q", q, (self.n_joints,))
+        Ta = self.arms[self.index(arm)].frame(qv[self.arm_slice(self.index(arm))])
+        Tp = self.arms[self.index(partner)].frame(qv[self.arm_slice(self.index(partner))])
+        Rp = Tp[:3, :3]
+        return Rp.T @ (Ta[:3, 3] - Tp[:3, 3]), Rp.T @ Ta[:3, :3]
+
+    def with_tasks(self, task_axes: Sequence[object], relative_to: dict[str, str] | None = None,
+                   q: object | None = None) -> MultiArm:  # fmt: skip
+        """The same arms with other task axes; ``relative_to`` (arm → partner) keeps the relative poses at q."""
+        rel = {a: (p, *self.relative_pose(q, a, p)) for a, p in (relative_to or {}).items()}
+        return MultiArm(self.arms, task_axes, rel)
 
     def orientations(self, q: object) -> np.ndarray:
         """End-effector orientations of every arm as quaternions (K, 4) (w, x, y, z)."""

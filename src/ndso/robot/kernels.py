@@ -25,7 +25,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from .orientation import orientation_error_into
+from .orientation import orientation_error_into, quat_from_matrix_into
 
 __all__ = [
     "Chains",
@@ -38,6 +38,7 @@ __all__ = [
     "multi_kinematics",
     "multi_kinematics_into",
     "TaskRows",
+    "task_rows",
     "PoseScratch",
     "pose_scratch",
     "task_kinematics",
@@ -290,36 +291,65 @@ class TaskRows(NamedTuple):
     """Which task rows each arm owns and what each row is: the one definition of the task layout.
 
     tstarts (K+1,) int64: arm k owns task rows tstarts[k]:tstarts[k+1] (M = tstarts[K]); axis (M,)
-    int64: row r is component axis[r] of its arm's 6-vector [p (0, 1, 2: x, y, z) [m]; orientation
-    (3, 4, 5: about world x, y, z) [rad]]. A position task is axes 0, 1, 2 (rows 3k:3k+3 when
-    every arm has one), a pose task 0…5.
+    int64: row r is component axis[r] of its arm's 12-vector [p (0, 1, 2: x, y, z) [m];
+    orientation (3, 4, 5: about world x, y, z) [rad]; relative position (6, 7, 8) [m]; relative
+    orientation (9, 10, 11) [rad]]. A position task is axes 0, 1, 2 (rows 3k:3k+3 when every arm
+    has one), a pose task 0…5. partner (K,) int64: for an arm with relative rows, the arm it
+    holds its pose relative to (always the arm just before it), else −1. rel (K, 7): for such an
+    arm, c (3,) [m], its hand's position in the partner's hand frame, and the quaternion (4,) of
+    R_c = R_partnerᵀ R_arm: the relative pose to keep (docs/equations.md, "Relative tasks").
+    gstarts, gtstarts (G+1,): the arms coupled by relative rows form groups (an arm with its
+    partner), group g owns joints gstarts[g]:gstarts[g+1] and rows gtstarts[g]:gtstarts[g+1].
     """
 
     tstarts: np.ndarray
     axis: np.ndarray
+    partner: np.ndarray
+    rel: np.ndarray
+    gstarts: np.ndarray
+    gtstarts: np.ndarray
+
+
+def task_rows(starts: np.ndarray, axes: list, partner: list | None = None, rel: np.ndarray | None = None) -> TaskRows:
+    """The :class:`TaskRows` of arms owning joints starts[k]:starts[k+1] with task axes ``axes[k]``.
+
+    ``partner`` (K,): −1 or the index k − 1 of the arm an arm's relative rows refer to; ``rel``
+    (K, 7): the relative poses to keep (zeros and the identity where unused).
+    """
+    K = len(axes)
+    st = np.asarray(starts, np.int64)
+    tst = np.concatenate([[0], np.cumsum([len(a) for a in axes])]).astype(np.int64)
+    part = np.full(K, -1, np.int64) if partner is None else np.asarray(partner, np.int64)
+    r = np.tile([0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0], (K, 1)) if rel is None else np.asarray(rel, float)
+    bounds = [0] + [k for k in range(1, K) if part[k] != k - 1] + [K]
+    return TaskRows(tst, np.array([x for a in axes for x in a], np.int64), part, np.ascontiguousarray(r),
+                    st[bounds].copy(), tst[bounds].copy())  # fmt: skip
 
 
 class PoseScratch(NamedTuple):
-    """Scratch of :func:`task_kinematics_into` for N joints.
+    """Scratch of :func:`task_kinematics_into` for N joints and K arms.
 
-    kin: :class:`KinematicsScratch`; f3 (3,), J3, Jd3 (3, N): one arm's position rows; R (3, 3):
-    its end-effector rotation; e (3,): its orientation error; qt (4,).
+    kin: :class:`KinematicsScratch`; P (K, 3), R (K, 3, 3): every arm's end-effector position
+    and rotation; J6, Jd6 (6, N): every arm's 6-row geometric Jacobian and its derivative in its
+    own columns; f3 (3,); e (3,); qt, qd (4,).
     """
 
     kin: KinematicsScratch
-    f3: np.ndarray
-    J3: np.ndarray
-    Jd3: np.ndarray
+    P: np.ndarray
     R: np.ndarray
+    J6: np.ndarray
+    Jd6: np.ndarray
+    f3: np.ndarray
     e: np.ndarray
     qt: np.ndarray
+    qd: np.ndarray
 
 
 @njit(cache=True)
-def pose_scratch(n):
-    """A :class:`PoseScratch` for n joints."""
-    return PoseScratch(kinematics_scratch(n), np.empty(3), np.zeros((3, n)), np.zeros((3, n)), np.empty((3, 3)),
-                       np.empty(3), np.empty(4))  # fmt: skip
+def pose_scratch(n, k):
+    """A :class:`PoseScratch` for n joints and k arms."""
+    return PoseScratch(kinematics_scratch(n), np.empty((k, 3)), np.empty((k, 3, 3)), np.zeros((6, n)),
+                       np.zeros((6, n)), np.empty(3), np.empty(3), np.empty(4), np.empty(4))  # fmt: skip
 
 
 @njit(cache=True)
@@ -330,81 +360,164 @@ def task_kinematics(chains, rows, q, dq, quat_d, f_out, J_out, Jd_out):
     """
     J_out[:, :] = 0.0
     Jd_out[:, :] = 0.0
-    task_kinematics_into(chains, rows, q, dq, quat_d, f_out, J_out, Jd_out, pose_scratch(q.shape[0]))
+    task_kinematics_into(chains, rows, q, dq, quat_d, f_out, J_out, Jd_out, pose_scratch(q.shape[0], quat_d.shape[0]))
+
+
+@njit(cache=True)
+def _full_block(c, k, q, dq, scratch):
+    """Arm k's position, rotation, 6-row J and J̇ into scratch.P[k], R[k], J6, Jd6 (its columns)."""
+    s = c.starts[k]
+    e = c.starts[k + 1]
+    kin = scratch.kin
+    J6 = scratch.J6
+    Jd6 = scratch.Jd6
+    _chain_block(c.pre, c.kind, c.tip[k], c.offset, c.bases[k], q, dq, s, e, 0, (scratch.f3, J6, Jd6), kin)
+    for a in range(3):
+        scratch.P[k, a] = scratch.f3[a]
+    # R = T_n[:3, :3] · tip[:3, :3], T_n the last joint's moved frame (left in kin.T)
+    T = kin.T
+    tip = c.tip[k]
+    for i in range(3):
+        for j in range(3):
+            scratch.R[k, i, j] = T[i, 0] * tip[0, j] + T[i, 1] * tip[1, j] + T[i, 2] * tip[2, j]
+    z = kin.z
+    w0 = w1 = w2 = 0.0  # ω_i: the sum of q̇_j z_j over the revolute joints j before i
+    for i in range(s, e):
+        if c.kind[i] == 0:
+            zx = z[i, 0]
+            zy = z[i, 1]
+            zz = z[i, 2]
+            J6[3, i] = zx
+            J6[4, i] = zy
+            J6[5, i] = zz
+            Jd6[3, i] = w1 * zz - w2 * zy
+            Jd6[4, i] = w2 * zx - w0 * zz
+            Jd6[5, i] = w0 * zy - w1 * zx
+            w0 += dq[i] * zx
+            w1 += dq[i] * zy
+            w2 += dq[i] * zz
+        else:
+            for a in range(3, 6):
+                J6[a, i] = 0.0
+                Jd6[a, i] = 0.0
+
+
+@njit(cache=True)
+def _relative_rows(c, rows, k, r, a, dq, f_out, J_out, Jd_out, scratch):
+    """Row r (relative axis a, 6…11) of arm k, whose partner is arm k − 1 (docs/equations.md)."""
+    A = rows.partner[k]
+    sA = c.starts[A]
+    eA = c.starts[A + 1]
+    s = c.starts[k]
+    e = c.starts[k + 1]
+    J6 = scratch.J6
+    Jd6 = scratch.Jd6
+    P = scratch.P
+    RA = scratch.R[A]
+    rel = rows.rel[k]
+    if a < 9:
+        x = a - 6
+        # d = R_A c, ω_A = J_ω,A q̇_A
+        d0 = RA[0, 0] * rel[0] + RA[0, 1] * rel[1] + RA[0, 2] * rel[2]
+        d1 = RA[1, 0] * rel[0] + RA[1, 1] * rel[1] + RA[1, 2] * rel[2]
+        d2 = RA[2, 0] * rel[0] + RA[2, 1] * rel[1] + RA[2, 2] * rel[2]
+        w0 = w1 = w2 = 0.0
+        for i in range(sA, eA):
+            w0 += J6[3, i] * dq[i]
+            w1 += J6[4, i] * dq[i]
+            w2 += J6[5, i] * dq[i]
+        # u = ω_A × d
+        u0 = w1 * d2 - w2 * d1
+        u1 = w2 * d0 - w0 * d2
+        u2 = w0 * d1 - w1 * d0
+        dd = (d0, d1, d2)
+        f_out[r] = P[k, x] - P[A, x] - dd[x]
+        for i in range(sA, eA):
+            jx, jy, jz = J6[3, i], J6[4, i], J6[5, i]
+            kx, ky, kz = Jd6[3, i], Jd6[4, i], Jd6[5, i]
+            # g = p_B − p_A − R_A c: ∂g/∂θ_A = −J_v,A + [d]× J_ω,A; its derivative adds [ω_A × d]× J_ω,A + [d]× J̇_ω,A
+            if x == 0:
+                cr = d1 * jz - d2 * jy
+                crd = (u1 * jz - u2 * jy) + (d1 * kz - d2 * ky)
+            elif x == 1:
+                cr = d2 * jx - d0 * jz
+                crd = (u2 * jx - u0 * jz) + (d2 * kx - d0 * kz)
+            else:
+                cr = d0 * jy - d1 * jx
+                crd = (u0 * jy - u1 * jx) + (d0 * ky - d1 * kx)
+            J_out[r, i] = -J6[x, i] + cr
+            Jd_out[r, i] = -Jd6[x, i] + crd
+        for i in range(s, e):
+            J_out[r, i] = J6[x, i]
+            Jd_out[r, i] = Jd6[x, i]
+    else:
+        x = a - 9
+        # e_rel = log(R_A R_c R_Bᵀ): the orientation error of B against R_A R_c
+        quat_from_matrix_into(RA, scratch.qt)
+        aw, ax, ay, az = scratch.qt[0], scratch.qt[1], scratch.qt[2], scratch.qt[3]
+        bw, bx, by, bz = rel[3], rel[4], rel[5], rel[6]
+        qd = scratch.qd
+        qd[0] = aw * bw - ax * bx - ay * by - az * bz
+        qd[1] = aw * bx + bw * ax + ay * bz - az * by
+        qd[2] = aw * by + bw * ay + az * bx - ax * bz
+        qd[3] = aw * bz + bw * az + ax * by - ay * bx
+        orientation_error_into(qd, scratch.R[k], scratch.qt, scratch.e, 0)
+        f_out[r] = -scratch.e[x]
+        for i in range(sA, eA):
+            J_out[r, i] = -J6[3 + x, i]
+            Jd_out[r, i] = -Jd6[3 + x, i]
+        for i in range(s, e):
+            J_out[r, i] = J6[3 + x, i]
+            Jd_out[r, i] = Jd6[3 + x, i]
 
 
 @njit(cache=True)
 def task_kinematics_into(chains, rows, q, dq, quat_d, f_out, J_out, Jd_out, scratch):
-    """f, J, J̇ of every task row: position rows as :func:`multi_kinematics`, orientation rows below.
+    """f, J, J̇ of every task row: position rows as :func:`multi_kinematics`, the others below.
 
-    ``rows``: :class:`TaskRows`, or any bundle with its fields ``tstarts`` and ``axis`` (such as
-    :class:`ndso.scheme.terms.Sparsity`);
-    ``quat_d`` (K, 4): the desired end-effector orientation of every arm (read only for arms with
-    orientation rows); ``scratch``: :class:`PoseScratch`. For an orientation row of component c::
+    ``rows``: :class:`TaskRows`, or any bundle with its fields (such as
+    :class:`ndso.scheme.terms.Sparsity`); ``quat_d`` (K, 4): the desired end-effector orientation
+    of every arm (read only for arms with orientation rows); ``scratch``: :class:`PoseScratch`.
+    For an orientation row of component c::
 
         J[r, i] = z_i[c] (revolute), 0 (prismatic);   J̇[r, i] = (ω_i × z_i)[c] (revolute), 0
         f[r] = −e_R[c],  e_R = log(R_d Rᵀ)                                             [rad]
 
     so that the scheme's r_d − f, with r_d = 0 on orientation rows, is the orientation error
-    e_R (docs/equations.md, "Pose tasks"). An arm whose rows are exactly x, y, z is computed in
-    place, bit for bit as :func:`multi_kinematics_into`. Writes only the arms' own columns.
+    e_R (docs/equations.md, "Pose tasks"); relative rows are in "Relative tasks" there. An arm
+    whose rows are exactly x, y, z (and no arm's partner) is computed in place, bit for bit as
+    :func:`multi_kinematics_into`. Writes only the columns each row may touch.
     """
     c = chains
     tst = rows.tstarts
     axis = rows.axis
-    kin = scratch.kin
-    for k in range(c.bases.shape[0]):
+    partner = rows.partner
+    K = c.bases.shape[0]
+    for k in range(K):
         s = c.starts[k]
         e = c.starts[k + 1]
         r0 = tst[k]
         r1 = tst[k + 1]
-        if r1 - r0 == 3 and axis[r0] == 0 and axis[r0 + 1] == 1 and axis[r0 + 2] == 2:
-            _chain_block(c.pre, c.kind, c.tip[k], c.offset, c.bases[k], q, dq, s, e, r0, (f_out, J_out, Jd_out), kin)
+        partnered = k + 1 < K and partner[k + 1] == k
+        if r1 - r0 == 3 and axis[r0] == 0 and axis[r0 + 1] == 1 and axis[r0 + 2] == 2 and not partnered:
+            _chain_block(c.pre, c.kind, c.tip[k], c.offset, c.bases[k], q, dq, s, e, r0, (f_out, J_out, Jd_out),
+                         scratch.kin)  # fmt: skip
             continue
-        _chain_block(c.pre, c.kind, c.tip[k], c.offset, c.bases[k], q, dq, s, e, 0,
-                     (scratch.f3, scratch.J3, scratch.Jd3), kin)  # fmt: skip
-        has_rot = False
+        _full_block(c, k, q, dq, scratch)
+        rot_done = False
         for r in range(r0, r1):
             a = axis[r]
-            if a < 3:
-                f_out[r] = scratch.f3[a]
+            if a < 6:
                 for i in range(s, e):
-                    J_out[r, i] = scratch.J3[a, i]
-                    Jd_out[r, i] = scratch.Jd3[a, i]
-            else:
-                has_rot = True
-        if not has_rot:
-            continue
-        # R = T_n[:3, :3] · tip[:3, :3], T_n the last joint's moved frame (left in kin.T)
-        T = kin.T
-        tip = c.tip[k]
-        R = scratch.R
-        for i in range(3):
-            for j in range(3):
-                R[i, j] = T[i, 0] * tip[0, j] + T[i, 1] * tip[1, j] + T[i, 2] * tip[2, j]
-        orientation_error_into(quat_d[k], R, scratch.qt, scratch.e, 0)
-        z = kin.z
-        for r in range(r0, r1):
-            a = axis[r] - 3
-            if a < 0:
-                continue
-            f_out[r] = -scratch.e[a]
-            w0 = w1 = w2 = 0.0  # ω_i: the sum of q̇_j z_j over the revolute joints j before i
-            for i in range(s, e):
-                if c.kind[i] == 0:
-                    zx = z[i, 0]
-                    zy = z[i, 1]
-                    zz = z[i, 2]
-                    J_out[r, i] = z[i, a]
-                    if a == 0:
-                        Jd_out[r, i] = w1 * zz - w2 * zy
-                    elif a == 1:
-                        Jd_out[r, i] = w2 * zx - w0 * zz
-                    else:
-                        Jd_out[r, i] = w0 * zy - w1 * zx
-                    w0 += dq[i] * zx
-                    w1 += dq[i] * zy
-                    w2 += dq[i] * zz
+                    J_out[r, i] = scratch.J6[a, i]
+                    Jd_out[r, i] = scratch.Jd6[a, i]
+                if a < 3:
+                    f_out[r] = scratch.P[k, a]
                 else:
-                    J_out[r, i] = 0.0
-                    Jd_out[r, i] = 0.0
+                    if not rot_done:
+                        orientation_error_into(quat_d[k], scratch.R[k], scratch.qt, scratch.e, 0)
+                        rot_done = True
+                    f_out[r] = -scratch.e[a - 3]
+            else:
+                _relative_rows(c, rows, k, r, a, dq, f_out, J_out, Jd_out, scratch)
+                rot_done = False  # scratch.e now holds the relative error

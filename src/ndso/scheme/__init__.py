@@ -122,9 +122,10 @@ class QP:
     """The standard QP (56)–(58): min ½xᵀWx + dᵀx s.t. Cx = h, lower ≤ x ≤ upper.
 
     ``crossed`` counts joints whose converted bounds crossed and were collapsed to a point.
-    ``blocks`` (optional): the first variable of each arm and the total, when C is block-diagonal
-    (the scheme's QP always is); solvers may exploit it. ``task_blocks``: the first row of C
-    of each arm and the total (None: 3 rows per arm, a position task).
+    ``blocks`` (optional): the first variable of each block of C and the total, when C is
+    block-diagonal (the scheme's QP always is: one block per arm, or per pair of arms in a
+    relative task); solvers may exploit it. ``task_blocks``: the first row of each block and the
+    total (None: 3 rows per block, a position task).
     """
 
     W: np.ndarray
@@ -228,5 +229,4 @@ def build_qp(task: Task, settings: SchemeSettings, t: float, q: object, dq: obje
     W = settings.weight_matrix(n)
     scheme = scheme_params(settings, task.stacked_limits, qr)
     crossed = qp_terms(qv, dqv, f, J, Jd, ref, scheme, structure(W, J, sys.starts, sys.rows), terms)
-    return QP(W, terms.d, J, terms.h, terms.lower, terms.upper, int(crossed), tuple(sys.starts.tolist()),
-              tuple(sys.task_starts.tolist()))  # fmt: skip
+    return QP(W, terms.d, J, terms.h, terms.lower, terms.upper, int(crossed), *sys.blocks)

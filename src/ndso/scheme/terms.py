@@ -14,7 +14,7 @@ import numpy as np
 from numba import njit
 
 from ..exceptions import ShapeError
-from ..robot.kernels import TaskRows
+from ..robot.kernels import TaskRows, task_rows
 
 __all__ = ["SchemeParams", "Reference", "Sparsity", "QPTerms", "qp_terms", "qp_terms_buffers", "structure"]
 
@@ -60,9 +60,8 @@ class Sparsity(NamedTuple):
     """Where C = blockdiag(J_k) and W are non-zero, and the task layout (built by :func:`structure`).
 
     Row r of C is non-zero only in columns rlo[r]:rhi[r], column i only in rows clo[i]:chi[i];
-    if ``diag``, W = diag(w_diag) and W itself is not read. ``tstarts`` (K+1,), ``axis`` (M,): the
-    fields of :class:`ndso.robot.kernels.TaskRows` (arm k owns task rows tstarts[k]:tstarts[k+1],
-    row r is axis[r] of its arm's [p; orientation]).
+    if ``diag``, W = diag(w_diag) and W itself is not read. ``tstarts`` … ``gtstarts``: the
+    fields of :class:`ndso.robot.kernels.TaskRows` (the task layout).
     """
 
     w_diag: np.ndarray
@@ -73,6 +72,10 @@ class Sparsity(NamedTuple):
     chi: np.ndarray
     tstarts: np.ndarray
     axis: np.ndarray
+    partner: np.ndarray
+    rel: np.ndarray
+    gstarts: np.ndarray
+    gtstarts: np.ndarray
 
 
 class QPTerms(NamedTuple):
@@ -175,12 +178,12 @@ def structure(W: np.ndarray, C: np.ndarray, starts: np.ndarray | None = None, ro
     if starts is None:
         rlo, rhi = np.zeros(m, np.int64), np.full(m, n, np.int64)
         clo, chi = np.zeros(n, np.int64), np.full(n, m, np.int64)
-        tst, axis = np.array([0, m], np.int64), np.zeros(m, np.int64)
+        rows = task_rows(np.array([0, n]), [np.zeros(m, np.int64)])
     else:
         st = np.asarray(starts, np.int64)
         K = len(st) - 1
         if rows is None:
-            rows = TaskRows(3 * np.arange(K + 1, dtype=np.int64), np.tile(np.arange(3, dtype=np.int64), K))
+            rows = task_rows(st, [(0, 1, 2)] * K)
         tst, axis = np.asarray(rows.tstarts, np.int64), np.asarray(rows.axis, np.int64)
         if tst.shape != (K + 1,) or tst[-1] != m or axis.shape != (m,):
             raise ShapeError(
@@ -188,8 +191,10 @@ def structure(W: np.ndarray, C: np.ndarray, starts: np.ndarray | None = None, ro
                 f"({K} arms in starts); pass the system's task rows (MultiArm.rows)"
             )
         arm_of_row = np.repeat(np.arange(K), np.diff(tst))
-        rlo, rhi = st[arm_of_row], st[arm_of_row + 1]
-        arm_of = np.repeat(np.arange(K), np.diff(st))
-        clo, chi = tst[arm_of], tst[arm_of + 1]
+        first = np.where(axis >= 6, np.asarray(rows.partner)[arm_of_row], arm_of_row)  # relative rows: from the partner
+        rlo, rhi = st[first], st[arm_of_row + 1]
+        gst, gtst = np.asarray(rows.gstarts), np.asarray(rows.gtstarts)
+        group_of = np.repeat(np.arange(len(gst) - 1), np.diff(gst))
+        clo, chi = gtst[group_of], gtst[group_of + 1]
     return Sparsity(np.diag(W).copy(), diag, rlo.astype(np.int64), rhi.astype(np.int64), clo.astype(np.int64),
-                    chi.astype(np.int64), tst.copy(), axis.copy())  # fmt: skip
+                    chi.astype(np.int64), *(np.asarray(x).copy() for x in rows))  # fmt: skip

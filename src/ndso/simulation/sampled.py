@@ -55,7 +55,7 @@ def run_sampled(
     q, dq = task.q0.copy(), task.dq0.copy()
     f, J, Jd = np.empty(m), np.empty((m, n)), np.empty((m, n))
     sp = structure(W, J, sys.starts, sys.rows)
-    blocks = tuple(sys.starts.tolist())
+    blocks, task_blocks = sys.blocks
     terms = qp_terms_buffers(n, m)
     d, h, lo, hi = terms
     rec = new_series(len(recorded), n, m)
@@ -71,7 +71,7 @@ def run_sampled(
         qm, dqm = (q, dq) if loop is None else loop.measure(q, dq)
         task_kinematics(sys.chains, sp, qm, dqm, Qd[k], f, J, Jd)
         crossed = qp_terms(qm, dqm, f, J, Jd, Reference(R[k], dR[k], ddR[k]), scheme, sp, terms)
-        sol = slv.solve(QP(W, d, J, h, lo, hi, int(crossed), blocks, tuple(sys.task_starts.tolist())), warm)
+        sol = slv.solve(QP(W, d, J, h, lo, hi, int(crossed), blocks, task_blocks), warm)
         warm = sol.x
         if not np.all(np.isfinite(sol.x)):
             raise IntegrationError(f"solver {slv.name} returned a non-finite θ̈ at t = {times[k]:.4f} s")
