@@ -4,6 +4,8 @@ The relative rows' Jacobian and J̇ against finite differences of g(θ) = p_B �
 the relative orientation error, and a carry in which the relative pose is held to 1e-5.
 """
 
+import os
+
 import numpy as np
 import pytest
 
@@ -115,3 +117,60 @@ def test_relative_qp_is_one_block_per_pair():
     qp = build_qp(task, SchemeSettings(), 0.5, task.q0, task.dq0)
     assert qp.blocks == (0, 14) and qp.task_blocks == (0, 12)
     assert np.abs(qp.C[6:, :7]).max() > 0.1  # the relative rows couple both arms' columns
+
+
+EXAMPLES = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "examples")
+
+
+def test_shipped_carry_holds_the_relative_pose(tmp_path):
+    import json
+
+    from ndso.cli import main
+
+    assert main(["run", os.path.join(EXAMPLES, "urdf", "carry.yaml"), "--out", str(tmp_path), "--quiet"]) == 0
+    (s,) = json.loads((tmp_path / "summary.json").read_text()).values()
+    oc = s["outcome"]
+    assert oc["class"] == "tracked" and s["infeasible_steps"] == 0
+    assert s["max_limit_excess"] == {"angle": 0.0, "velocity": 0.0, "acceleration": 0.0}
+    assert oc["max_relative_position_error_m"] < 1e-5
+    assert oc["max_relative_orientation_error_rad"] < 1e-5
+    header = (tmp_path / "carry" / "trajectory.csv").read_text().splitlines()[0].split(",")
+    assert "R.e_rel_x" in header and "R.e_rel_rz" in header
+
+
+@pytest.mark.parametrize(
+    "r_path,message",
+    [
+        ("{relative_to: Q}", "relative_to names arm 'Q'"),
+        ("{relative_to: R}", "relative_to names arm 'R'"),
+        ("{relative_to: L, task: pose}", "relative_to sets the task"),
+    ],
+)
+def test_bad_relative_input_is_one_line_exit_2(tmp_path, capsys, r_path, message):
+    from ndso.cli import main
+
+    text = open(os.path.join(EXAMPLES, "urdf", "carry.yaml")).read().replace("R: {relative_to: L}", f"R: {r_path}")
+    (tmp_path / "pa10.urdf").write_text(open(os.path.join(EXAMPLES, "urdf", "pa10.urdf")).read())
+    (tmp_path / "c.yaml").write_text(text)
+    code = main(["run", str(tmp_path / "c.yaml"), "--out", str(tmp_path / "o"), "--quiet"])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and len(err.splitlines()) == 1 and message in err, err
+
+
+def test_relative_to_an_arm_that_is_not_the_one_before(tmp_path, capsys):
+    from ndso.cli import main
+
+    text = open(os.path.join(EXAMPLES, "urdf", "carry.yaml")).read()
+    text = (
+        text[: text.index("paths:")]
+        + """paths:
+  L: {relative_to: R}
+  R: {shape: circle, radius: 0.05, duration: 4.0, task: pose}
+simulation: {duration: 4.0}
+"""
+    )
+    (tmp_path / "pa10.urdf").write_text(open(os.path.join(EXAMPLES, "urdf", "pa10.urdf")).read())
+    (tmp_path / "c.yaml").write_text(text)
+    code = main(["run", str(tmp_path / "c.yaml"), "--out", str(tmp_path / "o"), "--quiet"])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and len(err.splitlines()) == 1 and "must be the arm just before it" in err, err

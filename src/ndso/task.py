@@ -37,7 +37,7 @@ class Task:
     def __init__(
         self,
         system: MultiArm,
-        paths: Sequence[Path] | Mapping[str, Path],
+        paths: Sequence[Path | None] | Mapping[str, Path | None],
         limits: Sequence[JointLimits] | Mapping[str, JointLimits],
         q0: object,
         dq0: object | None = None,

@@ -152,7 +152,7 @@ def _arm_limits(spec: dict, chain: SerialChain, urdf: dict | None) -> JointLimit
     return JointLimits.from_dict({k: d[k] for k in LIMIT_FIELDS}, name=arm)
 
 
-def _build_path(spec: dict, arm: str, start: np.ndarray, built: dict[str, Path]) -> Path:
+def _build_path(spec: dict, arm: str, start: np.ndarray, built: dict[str, Path | None]) -> Path:
     path = _build_base_path(spec, arm, start, built)
     p = spec["paths"][arm]
     if "repeat" in p or "settle" in p:  # a derived path (mirror_of, scaled_from) inherits its base's cycles
@@ -160,7 +160,7 @@ def _build_path(spec: dict, arm: str, start: np.ndarray, built: dict[str, Path])
     return path
 
 
-def _build_base_path(spec: dict, arm: str, start: np.ndarray, built: dict[str, Path]) -> Path:
+def _build_base_path(spec: dict, arm: str, start: np.ndarray, built: dict[str, Path | None]) -> Path:
     p = spec["paths"][arm]
     axes = {k: p[k] for k in ("u_axis", "v_axis") if k in p}
     if "shape" in p:
@@ -174,14 +174,15 @@ def _build_base_path(spec: dict, arm: str, start: np.ndarray, built: dict[str, P
         pts = start + np.asarray(p["waypoints"], dtype=float)
         return WaypointPath(pts, p.get("duration"), p.get("durations"), p.get("close", False))
     ref = p.get("mirror_of", p.get("scaled_from"))
-    if ref not in built:
+    base = built.get(ref)
+    if base is None:
         raise ConfigError(
             f"paths.{arm} refers to arm {ref!r}, which has no path of its own; "
             f"arms with paths: {', '.join(built) or 'none'}"
         )
     if "mirror_of" in p:
-        return MirroredPath(built[ref], start, p.get("axis", 0))
-    return ScaledPath(built[ref], p.get("scale", [1.0, 1.0, 1.0]), start)
+        return MirroredPath(base, start, p.get("axis", 0))
+    return ScaledPath(base, p.get("scale", [1.0, 1.0, 1.0]), start)
 
 
 def _build_orientation(spec: dict, arm: str, system: MultiArm, q: np.ndarray) -> OrientationPath | None:
@@ -282,15 +283,28 @@ def _build(spec: dict) -> Experiment:
     for k, a in enumerate(names):
         limits[a].check_state(q[system.arm_slice(k)])
     f0 = system.positions(q)
-    built: dict[str, Path] = {}
+    built: dict[str, Path | None] = {}
     order = sorted(names, key=lambda a: "mirror_of" in spec["paths"][a] or "scaled_from" in spec["paths"][a])
     for a in order:
         k = system.index(a)
+        ref = spec["paths"][a].get("relative_to")
+        if ref is not None:
+            if ref not in names or ref == a:
+                raise ConfigError(
+                    f"{_where(spec, f'paths.{a}')}: paths.{a}.relative_to names arm {ref!r}; arms: {', '.join(names)}"
+                )
+            built[a] = None
+            continue
         built[a] = _build_path(spec, a, f0[3 * k : 3 * k + 3], built)
-    axes = [spec["paths"][a].get("task", "position") for a in names]
+    axes = [spec["paths"][a].get("task", "relative" if "relative_to" in spec["paths"][a] else "position")
+            for a in names]  # fmt: skip
     orientations = None
     if any(x != "position" for x in axes):
-        system = MultiArm(system.arms, axes)
+        relative = {a: spec["paths"][a]["relative_to"] for a in names if "relative_to" in spec["paths"][a]}
+        try:
+            system = system.with_tasks(axes, relative, q)
+        except ConfigError as exc:
+            raise ConfigError(f"{_where(spec, f'paths.{next(iter(relative), names[0])}')}: {exc}") from None
         orientations = {a: _build_orientation(spec, a, system, q) for a in names}
     task = Task(system, built, limits, q0, orientations=orientations)
     settings = SchemeSettings(**spec.get("scheme", {}))

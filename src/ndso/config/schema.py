@@ -98,6 +98,8 @@ PATH_FORMS = {
     "waypoints": {"waypoints": "points", "duration": "pos", "durations": "posvec", "close": "bool"},
     "mirror_of": {"mirror_of": "str", "axis": "axis"},
     "scaled_from": {"scaled_from": "str", "scale": "vec3"},
+    # a relative (cooperative) task: hold this hand's pose relative to another arm's hand
+    "relative_to": {"relative_to": "str"},
 }
 
 
@@ -212,6 +214,8 @@ def _path(node: Located, arm: str) -> dict:
     node = Located({k: v for k, v in node.value.items() if k not in PATH_TASK_KEYS}, node.file, node.line)
     out = _path_form(node, arm, what)
     if "task" in extra:
+        if "relative_to" in out:
+            raise located_error(extra["task"], f"{what}: relative_to sets the task (the relative pose); drop task")
         out["task"] = _task(extra["task"], f"{what}.task")
     if "orientation" in extra:
         out["orientation"] = _orientation(extra["orientation"], f"{what}.orientation")
