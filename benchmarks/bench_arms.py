@@ -1,12 +1,17 @@
 """How the default simulation's cost grows with the number of arms (and joints per arm).
 
 Run:  python benchmarks/bench_arms.py [--repeat 3] [--against REV]
+      python benchmarks/bench_arms.py --pose [--repeat 5]
 
 K PA10 arms stand on a grid, each drawing a 2 cm circle in 1 s (BDF2 at 200 µs, the
 default). Prints the median wall time per K and its ratio to K = 2 ("linear" would be K / 2).
 With ``--against REV`` the same runs are timed, interleaved, on the source tree of git
 revision REV (checked out into a temporary worktree): the before/after of a change measured in
 one session. Not part of the test suite: medians and ratios only.
+
+``--pose``: the default simulation of two 7-DOF URDF arms (Pandas from
+examples/urdf/panda.urdf) with pose tasks (m = 6 each: a 2 cm circle in 1 s, orientation held)
+beside the m = 3 row of two PA10s, runs interleaved; prints the medians and their ratio.
 """
 
 from __future__ import annotations
@@ -52,6 +57,74 @@ print(json.dumps({"times": times, "drift": float(np.abs(res.q[-1] - res.q[0]).ma
 """
 
 
+#: two arms, one run kind per process (argv: src, kind "pa10-m3" | "panda-m6", repeat, examples dir)
+CHILD_POSE = r"""
+import json, os, sys, time
+import numpy as np
+sys.path.insert(0, sys.argv[1])
+from ndso.paths import circle
+from ndso.robot import MultiArm, pa10_chain, paper_limits, transform_from_xyz_rpy
+from ndso.robot.urdf import UrdfArm, urdf_arms
+from ndso.limits import JointLimits
+from ndso.simulation import simulate, SimulationOptions
+from ndso.task import Task
+kind, repeat = sys.argv[2], int(sys.argv[3])
+if kind == "pa10-m3":
+    arms = MultiArm([pa10_chain(f"A{k}", transform_from_xyz_rpy([2.5 * k, 0, 0.315])) for k in range(2)])
+    q0 = np.tile([0, -np.pi / 4, 0, np.pi / 2, 0, -np.pi / 6, 0], 2)
+    lims = [paper_limits("table1")["L"]] * 2
+else:
+    path = os.path.join(sys.argv[4], "urdf", "panda.urdf")
+    specs = [UrdfArm(f"A{k}", "panda_link0", "panda_hand_tcp", xyz=(2.5 * k, 0, 0)) for k in range(2)]
+    base, ulim = urdf_arms(path, specs)
+    arms = MultiArm(base.arms, ["pose", "pose"])
+    q0 = np.tile([0, -np.pi / 4, 0, -3 * np.pi / 4, 0, np.pi / 2, np.pi / 4], 2)
+    lims = []
+    for k in range(2):
+        d = {f: np.asarray(v, float) for f, v in ulim[f"A{k}"].items()}
+        d["acceleration_lower"], d["acceleration_upper"] = np.full(7, -10.0), np.full(7, 10.0)
+        lims.append(JointLimits.from_dict(d, name=f"A{k}"))
+start = arms.positions(q0)
+paths = [circle(start[3 * k: 3 * k + 3], radius=0.02, duration=1.0) for k in range(2)]
+task = Task(arms, paths, lims, q0)
+simulate(task, options=SimulationOptions(duration=0.01))  # compile
+times = []
+for _ in range(repeat):
+    t0 = time.perf_counter()
+    res = simulate(task)
+    times.append(time.perf_counter() - t0)
+m = res.metrics
+print(json.dumps({"times": times, "error": m.max_error_m,
+                  "rot": max((m.max_orientation_error_rad or {"": 0.0}).values())}))
+"""
+
+
+def measure_pose(kind: str, repeat: int) -> dict:
+    src = os.path.join(ROOT, "src")
+    out = subprocess.run([sys.executable, "-c", CHILD_POSE, src, kind, str(repeat), os.path.join(ROOT, "examples")],
+                         capture_output=True, text=True)  # fmt: skip
+    if out.returncode != 0:
+        raise SystemExit(f"measurement failed for {kind}:\n{out.stderr[-2000:]}")
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def pose_rows(repeat: int) -> None:
+    """Two PA10s (m = 3) beside two URDF Pandas (m = 6), interleaved one run per process."""
+    kinds = ("pa10-m3", "panda-m6")
+    times: dict[str, list[float]] = {k: [] for k in kinds}
+    last: dict[str, dict] = {}
+    for _ in range(repeat):
+        for k in kinds:
+            last[k] = measure_pose(k, 1)
+            times[k] += last[k]["times"]
+    med = {k: statistics.median(v) for k, v in times.items()}
+    print("| default simulation, 1 s | median [s] | × PA10 m = 3 | max error [m] | max orientation error [rad] |")
+    print("|---|---|---|---|---|")
+    for k, label in zip(kinds, ("2 PA10, m = 3 (DH)", "2 Panda, m = 6 (URDF)"), strict=True):
+        e, rot = last[k]["error"], last[k]["rot"]
+        print(f"| {label} | {med[k]:.3f} | {med[k] / med[kinds[0]]:.2f}× | {e:.1e} | {rot:.1e} |")
+
+
 def measure(src: str, K: int, repeat: int) -> dict:
     out = subprocess.run([sys.executable, "-c", CHILD, src, str(K), str(repeat)], capture_output=True, text=True)
     if out.returncode != 0:
@@ -64,7 +137,11 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--arms", type=int, nargs="+", default=[2, 8, 32, 64])
     ap.add_argument("--against", help="a git revision to time beside the working tree")
+    ap.add_argument("--pose", action="store_true", help="two URDF arms with m = 6 beside two PA10s with m = 3")
     args = ap.parse_args()
+    if args.pose:
+        pose_rows(args.repeat)
+        return
     trees = {"this tree": os.path.join(ROOT, "src")}
     tmp = None
     if args.against:
