@@ -373,10 +373,11 @@ class MultiArm:
     """Several serial chains in one world frame, seen as one stacked system.
 
     The stacked joint vector is ``q = [q_arm0; q_arm1; ...]`` (N = Σ n_k joints), the task
-    vector stacks each arm's task rows (M,), and J, J̇ are block-diagonal (M, N). This is the
-    form the NDSO scheme (53)–(58) uses. ``task_axes`` (one entry per arm, see :func:`parse_task_axes`;
-    None: position for every arm, M = 3K) says which of the arm's 6 axes [x, y, z, rx, ry, rz]
-    are task rows; ``rows`` (:class:`ndso.robot.kernels.TaskRows`) is that layout as the kernels take it.
+    vector stacks each arm's task rows (M,), and J, J̇ are block-diagonal (M, N) (one block per
+    arm, or per pair of arms in a relative task: :attr:`blocks`). This is the form the NDSO
+    scheme (53)–(58) uses. ``task_axes`` (one entry per arm, see :func:`parse_task_axes`; None:
+    position for every arm, M = 3K) says which of the arm's axes :data:`TASK_AXIS_NAMES` are task
+    rows; ``rows`` (:class:`ndso.robot.kernels.TaskRows`) is that layout as the kernels take it.
     ``relative``: arm name → (partner name, c (3,) [m], R_c (3, 3)) for arms with relative axes:
     the hand's pose to keep in the partner hand's frame (see :meth:`relative_pose`); the partner
     must be the arm just before it. J then couples the two arms' columns (one block per pair).
