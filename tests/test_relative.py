@@ -174,3 +174,14 @@ simulation: {duration: 4.0}
     code = main(["run", str(tmp_path / "c.yaml"), "--out", str(tmp_path / "o"), "--quiet"])
     err = capsys.readouterr().err.strip()
     assert code == 2 and len(err.splitlines()) == 1 and "must be the arm just before it" in err, err
+
+
+def test_explicit_network_agrees_with_bdf2_on_a_carry():
+    """The explicit field (61) reads the relative rows' columns of both arms: the fine Euler reference agrees."""
+    task = _carry()
+    opts = SimulationOptions(duration=0.02)
+    fine = simulate(task, SchemeSettings(), "lvi-pdnn", opts, network_integrator="euler", network_dt=5e-7)
+    bdf2 = simulate(task, SchemeSettings(), "lvi-pdnn", opts)
+    assert np.abs(fine.q - bdf2.q).max() < 1e-6
+    assert fine.metrics.max_relative_position_error_m["R"] < 1e-6
+    assert fine.metrics.max_relative_orientation_error_rad["R"] < 1e-6
