@@ -240,7 +240,7 @@ class SimulationResult:
         relative axes of a relative task ``e_rel_x`` … ``e_rel_z`` [m] and ``e_rel_rx`` …
         ``e_rel_rz`` [rad], the errors of :meth:`relative_error`.
         """
-        from .robot.chain import TASK_AXIS_NAMES
+        from .robot.multi_arm import TASK_AXIS_NAMES
 
         cols = ["t"]
         for k, name in enumerate(self.arm_names):

@@ -1,16 +1,7 @@
 """Robot models: DH chains, multi-arm systems, compiled kinematics and shipped presets."""
 
-from .chain import (
-    PRISMATIC,
-    REVOLUTE,
-    TASK_AXIS_NAMES,
-    DHTable,
-    JointModel,
-    MultiArm,
-    SerialChain,
-    parse_task_axes,
-    transform_from_xyz_rpy,
-)
+from .chain import PRISMATIC, REVOLUTE, DHTable, JointModel, SerialChain, transform_from_xyz_rpy
+from .multi_arm import TASK_AXIS_NAMES, MultiArm, parse_task_axes
 from .presets import (
     DEFAULT_SEPARATION_M,
     ROBOTS,

@@ -20,7 +20,8 @@ import yaml
 from .._expr import numbers
 from ..exceptions import ConfigError
 from ..limits import JointLimits
-from .chain import DHTable, MultiArm, SerialChain, transform_from_xyz_rpy
+from .chain import DHTable, SerialChain, transform_from_xyz_rpy
+from .multi_arm import MultiArm
 
 __all__ = [
     "ROBOTS",

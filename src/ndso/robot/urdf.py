@@ -38,7 +38,8 @@ import numpy as np
 
 from ..exceptions import ConfigError
 from ..limits import LIMIT_FIELDS
-from .chain import PRISMATIC, REVOLUTE, JointModel, MultiArm, SerialChain, transform_from_xyz_rpy
+from .chain import PRISMATIC, REVOLUTE, JointModel, SerialChain, transform_from_xyz_rpy
+from .multi_arm import MultiArm
 
 __all__ = ["UrdfArm", "load_urdf", "urdf_arms", "urdf_chain", "DEFAULT_ACCELERATION_LIMIT"]
 
