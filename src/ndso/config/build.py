@@ -13,7 +13,18 @@ from ..disturbance import Disturbances, plant_with_errors
 from ..exceptions import ConfigError, NDSOError
 from ..limits import LIMIT_FIELDS, JointLimits
 from ..network.integrate import NetworkIntegration
-from ..paths import MirroredPath, Path, RepeatedPath, ScaledPath, WaypointPath, circle, number_47, pentagram
+from ..paths import (
+    MirroredPath,
+    OrientationPath,
+    Path,
+    RepeatedPath,
+    ScaledPath,
+    SlerpOrientation,
+    WaypointPath,
+    circle,
+    number_47,
+    pentagram,
+)
 from ..result import SimulationResult
 from ..robot import (
     PRISMATIC,
@@ -141,7 +152,7 @@ def _arm_limits(spec: dict, chain: SerialChain, urdf: dict | None) -> JointLimit
     return JointLimits.from_dict({k: d[k] for k in LIMIT_FIELDS}, name=arm)
 
 
-def _build_path(spec: dict, arm: str, start: np.ndarray, built: dict[str, Path]) -> Path:
+def _build_path(spec: dict, arm: str, start: np.ndarray, built: dict[str, Path | None]) -> Path:
     path = _build_base_path(spec, arm, start, built)
     p = spec["paths"][arm]
     if "repeat" in p or "settle" in p:  # a derived path (mirror_of, scaled_from) inherits its base's cycles
@@ -149,7 +160,7 @@ def _build_path(spec: dict, arm: str, start: np.ndarray, built: dict[str, Path])
     return path
 
 
-def _build_base_path(spec: dict, arm: str, start: np.ndarray, built: dict[str, Path]) -> Path:
+def _build_base_path(spec: dict, arm: str, start: np.ndarray, built: dict[str, Path | None]) -> Path:
     p = spec["paths"][arm]
     axes = {k: p[k] for k in ("u_axis", "v_axis") if k in p}
     if "shape" in p:
@@ -163,14 +174,33 @@ def _build_base_path(spec: dict, arm: str, start: np.ndarray, built: dict[str, P
         pts = start + np.asarray(p["waypoints"], dtype=float)
         return WaypointPath(pts, p.get("duration"), p.get("durations"), p.get("close", False))
     ref = p.get("mirror_of", p.get("scaled_from"))
-    if ref not in built:
+    base = built.get(ref)
+    if base is None:
         raise ConfigError(
             f"paths.{arm} refers to arm {ref!r}, which has no path of its own; "
             f"arms with paths: {', '.join(built) or 'none'}"
         )
     if "mirror_of" in p:
-        return MirroredPath(built[ref], start, p.get("axis", 0))
-    return ScaledPath(built[ref], p.get("scale", [1.0, 1.0, 1.0]), start)
+        return MirroredPath(base, start, p.get("axis", 0))
+    return ScaledPath(base, p.get("scale", [1.0, 1.0, 1.0]), start)
+
+
+def _build_orientation(spec: dict, arm: str, system: MultiArm, q: np.ndarray) -> OrientationPath | None:
+    """paths.<arm>.orientation: None (hold the initial orientation) or a slerp through waypoint turns.
+
+    Waypoint i is roll-pitch-yaw [rad] of the turn from the initial orientation R0, in the
+    world frame: R_i = R(rpy_i) R0 (so the first is [0, 0, 0]).
+    """
+    o = spec["paths"][arm].get("orientation", "hold")
+    if o == "hold":
+        return None
+    k = system.index(arm)
+    R0 = system.arms[k].frame(q[system.arm_slice(k)])[:3, :3]
+    rots = [transform_from_xyz_rpy([0.0, 0.0, 0.0], r)[:3, :3] @ R0 for r in o["waypoints"]]
+    try:
+        return SlerpOrientation(o["times"], rots)
+    except ConfigError as exc:
+        raise ConfigError(f"{_where(spec, f'paths.{arm}')}: paths.{arm}.orientation: {exc}") from None
 
 
 def _named_or_given(spec: dict, key: str, shipped, per_arm) -> dict:
@@ -253,12 +283,30 @@ def _build(spec: dict) -> Experiment:
     for k, a in enumerate(names):
         limits[a].check_state(q[system.arm_slice(k)])
     f0 = system.positions(q)
-    built: dict[str, Path] = {}
+    built: dict[str, Path | None] = {}
     order = sorted(names, key=lambda a: "mirror_of" in spec["paths"][a] or "scaled_from" in spec["paths"][a])
     for a in order:
         k = system.index(a)
+        ref = spec["paths"][a].get("relative_to")
+        if ref is not None:
+            if ref not in names or ref == a:
+                raise ConfigError(
+                    f"{_where(spec, f'paths.{a}')}: paths.{a}.relative_to names arm {ref!r}; arms: {', '.join(names)}"
+                )
+            built[a] = None
+            continue
         built[a] = _build_path(spec, a, f0[3 * k : 3 * k + 3], built)
-    task = Task(system, built, limits, q0)
+    axes = [spec["paths"][a].get("task", "relative" if "relative_to" in spec["paths"][a] else "position")
+            for a in names]  # fmt: skip
+    orientations = None
+    if any(x != "position" for x in axes):
+        relative = {a: spec["paths"][a]["relative_to"] for a in names if "relative_to" in spec["paths"][a]}
+        try:
+            system = system.with_tasks(axes, relative, q)
+        except ConfigError as exc:
+            raise ConfigError(f"{_where(spec, f'paths.{next(iter(relative), names[0])}')}: {exc}") from None
+        orientations = {a: _build_orientation(spec, a, system, q) for a in names}
+    task = Task(system, built, limits, q0, orientations=orientations)
     settings = SchemeSettings(**spec.get("scheme", {}))
     simulation = dict(spec.get("simulation", {}))
     # how the network is integrated belongs to the network solvers; the file may say it under
@@ -360,6 +408,8 @@ def check_before_running(task: Task, options: SimulationOptions, spec: dict | No
             f"set simulation.duration to at least {task.duration:g}"
         )
     for k, (arm, path) in enumerate(zip(task.system.arms, task.paths, strict=True)):
+        if path is None:
+            continue
         shoulder, reach = reach_bound(arm, task.limits[k])
         t = np.linspace(0.0, path.duration, REACH_SAMPLES)
         dist = np.linalg.norm(path.evaluate(t)[0] - shoulder, axis=1)

@@ -1,4 +1,4 @@
-"""Serial chains (DH tables, URDF chains, any :class:`JointModel`) and several of them in one world.
+"""Serial chains: DH tables, URDF chains, any :class:`JointModel`, placed in the world (:class:`SerialChain`).
 
 Every chain compiles to one :class:`JointModel`: per joint a constant transform before the
 joint's motion, the motion about or along the local z axis (revolute or prismatic) and a
@@ -18,9 +18,13 @@ import numpy as np
 
 from .._validate import finite_array
 from ..exceptions import ConfigError, ShapeError
-from .kernels import Chains, chain_kinematics, chain_position, multi_kinematics
+from .kernels import (
+    chain_frame,
+    chain_kinematics,
+    chain_position,
+)
 
-__all__ = ["DHTable", "JointModel", "SerialChain", "MultiArm", "transform_from_xyz_rpy", "REVOLUTE", "PRISMATIC"]
+__all__ = ["DHTable", "JointModel", "SerialChain", "transform_from_xyz_rpy", "REVOLUTE", "PRISMATIC"]
 
 REVOLUTE = 0
 PRISMATIC = 1
@@ -208,6 +212,12 @@ def transform_from_xyz_rpy(xyz: Sequence[float], rpy: Sequence[float] = (0.0, 0.
     return T
 
 
+def _rigid(R: object) -> np.ndarray:
+    T = np.eye(4)
+    T[:3, :3] = finite_array("rotation", R, (3, 3))
+    return T
+
+
 def _check_transform(name: str, T: object) -> np.ndarray:
     arr = finite_array(name, T, (4, 4))
     R = arr[:3, :3]
@@ -276,6 +286,12 @@ class SerialChain:
         chain_kinematics(*self._args(), qv, dqv, p, J, Jd)
         return p, J, Jd
 
+    def frame(self, q: object) -> np.ndarray:
+        """The end-effector frame (4, 4) in the world: rotation [:3, :3], position [:3, 3] [m]."""
+        out = np.empty((4, 4))
+        chain_frame(*self._args(), self._q(q), out)
+        return out
+
     def frame_origins(self, q: object) -> np.ndarray:
         """World positions [m] of every joint origin, then f(q): (n + 1, 3).
 
@@ -296,64 +312,3 @@ class SerialChain:
     def jacobian_derivative(self, q: object, dq: object) -> np.ndarray:
         """Time derivative J̇(q, q̇) = Σ_i ∂J/∂q_i q̇_i, shape (3, n)."""
         return self.kinematics(q, dq)[2]
-
-
-class MultiArm:
-    """Several serial chains in one world frame, seen as one stacked system.
-
-    The stacked joint vector is ``q = [q_arm0; q_arm1; ...]`` (N = Σ n_k joints), the task
-    vector stacks each arm's end-effector position (3K,), and J, J̇ are block-diagonal
-    (3K, N). This is the form the NDSO scheme (53)–(58) uses.
-    """
-
-    def __init__(self, arms: Sequence[SerialChain]):
-        arms = list(arms)
-        if not arms:
-            raise ConfigError("a MultiArm needs at least one arm")
-        names = [a.name for a in arms]
-        if len(set(names)) != len(names):
-            raise ConfigError(f"arm names must be unique, got {names}")
-        self.arms: tuple[SerialChain, ...] = tuple(arms)
-        self.names: tuple[str, ...] = tuple(names)
-        counts = [a.n_joints for a in arms]
-        self.starts = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
-        self.n_joints = int(self.starts[-1])
-        self.n_task = 3 * len(arms)
-        self.chains = Chains(
-            np.ascontiguousarray(np.concatenate([a.joints.pre for a in arms])),
-            np.concatenate([a.joints.kind for a in arms]).astype(np.int64),
-            np.ascontiguousarray(np.stack([a.joints.tip for a in arms])),
-            np.concatenate([a.joints.offset for a in arms]),
-            np.ascontiguousarray(np.stack([a.transform_base_to_world for a in arms])),
-            self.starts,
-        )
-        """The arms' constant data as the compiled kernels take it (:class:`ndso.robot.kernels.Chains`)."""
-
-    @property
-    def n_arms(self) -> int:
-        """K, the number of arms."""
-        return len(self.arms)
-
-    def arm_slice(self, k: int) -> slice:
-        """Slice of the stacked joint vector owned by arm ``k``."""
-        return slice(int(self.starts[k]), int(self.starts[k + 1]))
-
-    def index(self, name: str) -> int:
-        """Index of the arm called ``name``."""
-        if name not in self.names:
-            raise ConfigError(f"unknown arm {name!r}; arms: {', '.join(self.names)}")
-        return self.names.index(name)
-
-    def kinematics(self, q: object, dq: object | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Stacked ``(f (3K,), J (3K, N), J̇ (3K, N))`` at stacked ``(q, dq)``."""
-        qv = finite_array("stacked q", q, (self.n_joints,))
-        dqv = np.zeros(self.n_joints) if dq is None else finite_array("stacked dq", dq, (self.n_joints,))
-        f = np.empty(self.n_task)
-        J = np.empty((self.n_task, self.n_joints))
-        Jd = np.empty((self.n_task, self.n_joints))
-        multi_kinematics(self.chains, qv, dqv, f, J, Jd)
-        return f, J, Jd
-
-    def positions(self, q: object) -> np.ndarray:
-        """Stacked end-effector positions (3K,) [m]."""
-        return self.kinematics(q)[0]
