@@ -10,7 +10,7 @@ import numpy as np
 from ._validate import finite_array
 from .exceptions import LimitError
 
-__all__ = ["JointLimits", "LIMIT_FIELDS"]
+__all__ = ["JointLimits", "LIMIT_FIELDS", "JERK_FIELD"]
 
 #: the six bound vectors of a JointLimits, in constructor order (also the keys of its files)
 LIMIT_FIELDS = (
@@ -21,6 +21,8 @@ LIMIT_FIELDS = (
     "acceleration_lower",
     "acceleration_upper",
 )
+#: the optional seventh key: |θ⃛| bounds [rad/s³] per joint (beyond the paper; sampled-data loop only)
+JERK_FIELD = "jerk"
 
 
 @dataclass(frozen=True)
@@ -30,6 +32,9 @@ class JointLimits:
     Checks on construction: equal lengths, finite values, lower < upper at every level, and
     0 inside the velocity and acceleration ranges (a joint must be able to rest and stop).
     ``name`` labels the arm in error messages; joints are numbered from 1 in messages.
+    ``jerk`` (optional, beyond the paper): a bound j [rad/s³] on |θ⃛| per joint, > 0 (``inf``: no
+    bound on that joint); None: no jerk bound (the paper). The sampled-data loop folds it into
+    the box of θ̈ through the previous command (docs/real-loops.md#jerk-bounds).
     """
 
     angle_lower: np.ndarray
@@ -39,6 +44,7 @@ class JointLimits:
     acceleration_lower: np.ndarray
     acceleration_upper: np.ndarray
     name: str = "arm"
+    jerk: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         n = None
@@ -70,6 +76,25 @@ class JointLimits:
                         f"contain 0 (lower < 0 < upper)",
                         arm=self.name, joint=i + 1, level=level, lower=float(lo[i]), upper=float(hi[i]),
                     )
+        if self.jerk is not None:
+            object.__setattr__(self, "jerk", self._jerk_vector(n))
+
+    def _jerk_vector(self, n: int | None) -> np.ndarray:
+        """The jerk bounds as a float vector of n entries, each > 0 (inf allowed), or LimitError."""
+        try:
+            j = np.array(self.jerk, dtype=float)
+        except (TypeError, ValueError):
+            raise LimitError(f"jerk of arm {self.name!r} must be numbers [rad/s³], got {self.jerk!r}") from None
+        if j.shape != (n,):
+            raise LimitError(f"jerk of arm {self.name!r} must give {n} values, one per joint, got shape {j.shape}")
+        bad = np.flatnonzero(np.isnan(j) | (j <= 0))
+        if bad.size:
+            i = int(bad[0])
+            raise LimitError(
+                f"arm {self.name!r} joint {i + 1}: jerk bound {j[i]} must be positive [rad/s³] (inf: no bound)",
+                arm=self.name, joint=i + 1, level="jerk",
+            )
+        return j
 
     @classmethod
     def uniform(
@@ -95,18 +120,23 @@ class JointLimits:
 
     @classmethod
     def from_dict(cls, data: dict, name: str = "arm") -> JointLimits:
-        """From a mapping with the six field names as keys (lists of numbers)."""
+        """From a mapping with the six field names as keys (lists of numbers), and optionally ``jerk``."""
         missing = [f for f in LIMIT_FIELDS if f not in data]
         if missing:
             raise LimitError(f"limits of arm {name!r} miss {', '.join(missing)}")
-        unknown = sorted(set(data) - set(LIMIT_FIELDS))
+        unknown = sorted(set(data) - set(LIMIT_FIELDS) - {JERK_FIELD})
         if unknown:
-            raise LimitError(f"limits of arm {name!r}: unknown keys {unknown}; valid: {', '.join(LIMIT_FIELDS)}")
-        return cls(**{f: data[f] for f in LIMIT_FIELDS}, name=name)
+            raise LimitError(
+                f"limits of arm {name!r}: unknown keys {unknown}; valid: {', '.join(LIMIT_FIELDS + (JERK_FIELD,))}"
+            )
+        return cls(**{f: data[f] for f in LIMIT_FIELDS}, name=name, jerk=data.get(JERK_FIELD))
 
     def to_dict(self) -> dict[str, list[float]]:
-        """The six limit vectors as lists, keyed by their names."""
-        return {f: getattr(self, f).tolist() for f in LIMIT_FIELDS}
+        """The six limit vectors as lists, keyed by their names (and ``jerk`` when there is one)."""
+        out = {f: getattr(self, f).tolist() for f in LIMIT_FIELDS}
+        if self.jerk is not None:
+            out[JERK_FIELD] = self.jerk.tolist()
+        return out
 
     @property
     def n_joints(self) -> int:
@@ -115,8 +145,16 @@ class JointLimits:
 
     @staticmethod
     def concatenate(parts: Sequence[JointLimits], name: str = "stacked") -> JointLimits:
-        """Stack the limits of several arms in order (the NDSO combined limits (50)–(52))."""
-        return JointLimits(**{f: np.concatenate([getattr(p, f) for p in parts]) for f in LIMIT_FIELDS}, name=name)
+        """Stack the limits of several arms in order (the NDSO combined limits (50)–(52)).
+
+        The jerk bounds stack too when any arm has them (inf for the joints of arms without).
+        """
+        jerk = None
+        if any(p.jerk is not None for p in parts):
+            jerk = np.concatenate([np.full(p.n_joints, np.inf) if p.jerk is None else p.jerk for p in parts])
+        return JointLimits(
+            **{f: np.concatenate([getattr(p, f) for p in parts]) for f in LIMIT_FIELDS}, name=name, jerk=jerk
+        )
 
     def check_state(self, q: object, dq: object | None = None, margin: float = 0.0) -> None:
         """Raise :class:`LimitError` naming the arm and joint if ``q`` (or ``dq``) is outside.

@@ -13,7 +13,8 @@ import numpy as np
 
 from .limits import JointLimits
 
-__all__ = ["compute_metrics", "Metrics", "AxisError", "LimitExcess", "AXES", "LEVELS", "ACTIVE_TOL", "BOXLESS_SOLVERS"]
+__all__ = ["compute_metrics", "Metrics", "AxisError", "LimitExcess", "JerkPeak", "AXES", "LEVELS", "ACTIVE_TOL",
+           "BOXLESS_SOLVERS"]  # fmt: skip
 
 AXES = ("x", "y", "z")
 LEVELS = ("angle", "velocity", "acceleration")
@@ -64,6 +65,26 @@ class LimitExcess:
 
 
 @dataclass(frozen=True)
+class JerkPeak:
+    """The largest |θ⃛| [rad/s³] of one arm, between consecutive recorded samples, and its bound.
+
+    value at joint (1-based) and time t [s] (the later sample); bound: that joint's jerk bound;
+    excess: the largest amount by which any joint's |θ⃛| went beyond its own bound (0 inside).
+    """
+
+    value: float
+    joint: int
+    t: float
+    bound: float
+    excess: float
+
+    def to_dict(self) -> dict[str, float | int]:
+        """The peak as {"max_rad_s3", "joint", "t", "bound_rad_s3", "excess_rad_s3"}."""
+        return {"max_rad_s3": self.value, "joint": self.joint, "t": self.t, "bound_rad_s3": self.bound,
+                "excess_rad_s3": self.excess}  # fmt: skip
+
+
+@dataclass(frozen=True)
 class Metrics:
     """Metrics of one run. Per-arm fields are mappings arm name → value.
 
@@ -86,6 +107,7 @@ class Metrics:
     duration_s: float
     limits_active_steps: int | None = None
     finite: bool = True
+    max_jerk: Mapping[str, JerkPeak] | None = None
 
     @property
     def max_error_m(self) -> float:
@@ -98,13 +120,16 @@ class Metrics:
         return max(self.final_position_error_m.values())
 
     def worst_limit_excess(self) -> tuple[str, str, float]:
-        """(level, arm, value) of the largest limit excess of the run."""
+        """(level, arm, value) of the largest limit excess of the run (level "jerk" too when bounded)."""
         best = (LEVELS[0], self.arm_names[0], -1.0)
         for a in self.arm_names:
             for lv in LEVELS:
                 v = getattr(self.limit_excess[a], lv)
                 if v > best[2]:
                     best = (lv, a, v)
+        for a, peak in (self.max_jerk or {}).items():
+            if peak.excess > best[2]:
+                best = ("jerk", a, peak.excess)
         return best
 
     def to_dict(self) -> dict:
@@ -121,6 +146,7 @@ class Metrics:
             "max_abs_drift_rad": self.max_abs_drift_rad,
             "infeasible_steps": self.infeasible_steps,
             "duration_s": self.duration_s,
+            **({} if self.max_jerk is None else {"max_jerk": {a: v.to_dict() for a, v in self.max_jerk.items()}}),
         }
 
 
@@ -147,6 +173,8 @@ def compute_metrics(
     infeasible_steps: recorded instants at which the QP had no feasible point; limits_active_steps:
     recorded instants at which some θ̈ lies on a finite bound of the recorded box ``lower``/``upper``
     (within :data:`ACTIVE_TOL`). Both are None when ``box`` is False (the solver has no box).
+    max_jerk (when some arm's limits have a jerk bound): per such arm the largest
+    |θ̈(t_k) − θ̈(t_{k−1})| / (t_k − t_{k−1}) over the recorded samples (:class:`JerkPeak`).
     """
     names = tuple(arm_names)
     drift_rad, drift_deg, emax, efin, emax_ax, efin_ax, excess = {}, {}, {}, {}, {}, {}, {}
@@ -170,6 +198,19 @@ def compute_metrics(
         on = on_hi | ((np.abs(lo) < _NO_BOUND) & (ddq <= lo + ACTIVE_TOL))
         active = int(np.count_nonzero(on.any(axis=1)))
     finite = bool(all(np.isfinite(x).all() for x in (t, q, dq, ddq, rd, r)))
+    jerk = None
+    if any(lim.jerk is not None for lim in limits) and len(t) > 1:
+        rate = np.abs(np.diff(ddq, axis=0)) / np.diff(t)[:, None]
+        jerk = {}
+        for k, name in enumerate(names):
+            bound = limits[k].jerk
+            if bound is None:
+                continue
+            part = rate[:, starts[k] : starts[k + 1]]
+            step, joint = np.unravel_index(int(np.argmax(part)), part.shape)
+            over = float(np.max(part - bound, initial=0.0))
+            jerk[name] = JerkPeak(float(part[step, joint]), int(joint) + 1, float(t[step + 1]), float(bound[joint]),
+                                  max(over, 0.0))  # fmt: skip
     return Metrics(
         arm_names=names,
         drift_rad=drift_rad,
@@ -185,4 +226,5 @@ def compute_metrics(
         duration_s=float(t[-1] - t[0]),
         limits_active_steps=active,
         finite=finite,
+        max_jerk=jerk,
     )

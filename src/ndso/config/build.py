@@ -10,8 +10,9 @@ import numpy as np
 
 from .._validate import file_name
 from ..disturbance import Disturbances, plant_with_errors
+from ..estimation import FilterSettings
 from ..exceptions import ConfigError, NDSOError
-from ..limits import LIMIT_FIELDS, JointLimits
+from ..limits import JERK_FIELD, LIMIT_FIELDS, JointLimits
 from ..network.integrate import NetworkIntegration
 from ..paths import MirroredPath, Path, RepeatedPath, ScaledPath, WaypointPath, circle, number_47, pentagram
 from ..result import SimulationResult
@@ -60,6 +61,7 @@ class Experiment:
     options: SimulationOptions = field(default_factory=SimulationOptions)
     disturbances: Disturbances | None = None
     plant: MultiArm | None = None
+    estimator: FilterSettings | None = None
 
     @property
     def id(self) -> str:
@@ -69,7 +71,7 @@ class Experiment:
     def run(self, progress: Progress | None = None) -> SimulationResult:
         """Simulate the experiment; the result's config records the experiment file."""
         res = simulate(self.task, self.settings, self.solver, self.options, progress, self.disturbances, self.plant,
-                       **self.solver_options)  # fmt: skip
+                       self.estimator, **self.solver_options)  # fmt: skip
         res.config["experiment"] = {k: v for k, v in self.spec.items() if not k.startswith("_")}
         return res
 
@@ -138,7 +140,10 @@ def _arm_limits(spec: dict, chain: SerialChain, urdf: dict | None) -> JointLimit
             raise ConfigError(
                 f"{where}: arm {arm!r} joint {int(bad[0]) + 1} ({joint}) has no {k} in the URDF; give limits.{arm}.{k}"
             )
-    return JointLimits.from_dict({k: d[k] for k in LIMIT_FIELDS}, name=arm)
+    if JERK_FIELD in given and len(given[JERK_FIELD]) != n:
+        raise ConfigError(f"{where}: limits.{arm}.{JERK_FIELD} must give {n} values, one per joint of the arm")
+    return JointLimits.from_dict({k: d[k] for k in LIMIT_FIELDS + ((JERK_FIELD,) if JERK_FIELD in given else ())},
+                                 name=arm)  # fmt: skip
 
 
 def _build_path(spec: dict, arm: str, start: np.ndarray, built: dict[str, Path]) -> Path:
@@ -270,9 +275,18 @@ def _build(spec: dict) -> Experiment:
     options = SimulationOptions(**simulation)
     check_before_running(task, options, spec, solver, solver_spec)
     disturbances, plant = _real_loop(spec, task)
-    if (disturbances is not None and disturbances.active) or plant is not None:
-        refuse_disturbed_continuous(solver, _where(spec, "disturbances" if "disturbances" in spec else "plant"))
-    return Experiment(spec, task, settings, solver, solver_spec, options, disturbances, plant)
+    estimator = None
+    if "filter" in spec:
+        f = spec["filter"]
+        estimator = FilterSettings(f["noise_q"], f.get("noise_dq"), f["accel_noise"], f.get("warmup", 0.0))
+    if (disturbances is not None and disturbances.active) or plant is not None or estimator is not None:
+        key = next(k for k in ("disturbances", "plant", "filter") if k in spec)
+        refuse_disturbed_continuous(solver, _where(spec, key))
+    if task.stacked_limits.jerk is not None and settings.limits and is_continuous(solver):
+        raise ConfigError(f"{_where(spec, 'limits')}: jerk bounds act on the sampled-data loop; solver "
+                          f"{solver!r} is a continuous-time network: use dual-newton or exact, or remove the jerk "
+                          "limits")  # fmt: skip
+    return Experiment(spec, task, settings, solver, solver_spec, options, disturbances, plant, estimator)
 
 
 def _real_loop(spec: dict, task: Task) -> tuple[Disturbances | None, MultiArm | None]:

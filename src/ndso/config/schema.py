@@ -7,7 +7,7 @@ import math
 from .._expr import number
 from .._validate import file_name
 from ..exceptions import ConfigError
-from ..limits import LIMIT_FIELDS
+from ..limits import JERK_FIELD, LIMIT_FIELDS
 from .loader import Located, located_error
 
 __all__ = ["validate_experiment", "TOP_KEYS", "PATH_SHAPES"]
@@ -29,6 +29,7 @@ TOP_KEYS = (
     "compare_with",
     "disturbances",
     "plant",
+    "filter",
 )
 REQUIRED = ("id", "robot", "initial_state", "paths")  # and limits, except for a URDF robot
 ROBOT_KEYS = ("preset", "dh", "urdf", "arms", "hold", "acceleration_limit")
@@ -46,6 +47,8 @@ DISTURBANCE_KEYS = {
 }
 #: the real robot (ndso.disturbance.plant_with_errors): link_scale one factor per joint of an arm
 PLANT_KEYS = {"link_scale": "posvec", "joint_offset": "numvec", "base_shift": "vec3"}
+#: the measurement filter (ndso.estimation.FilterSettings); no noise_dq: θ̇ is not measured
+FILTER_KEYS = {"noise_q": "pos", "noise_dq": "pos", "accel_noise": "pos", "warmup": "nonneg"}
 SCHEME_KEYS = {
     "repetitive": "bool",
     "limits": "bool",
@@ -300,7 +303,7 @@ def validate_experiment(root: Located) -> dict:
     else:
 
         def one(v: Located, arm: str) -> dict:
-            spec = dict.fromkeys(LIMIT_FIELDS, "numvec")
+            spec = {**dict.fromkeys(LIMIT_FIELDS, "numvec"), JERK_FIELD: "posvec"}
             d = _typed_mapping(v, spec, f"limits.{arm}")
             miss = [k for k in LIMIT_FIELDS if k not in d]
             if miss and not is_urdf:  # a URDF gives some; the builder checks what is left
@@ -317,9 +320,12 @@ def validate_experiment(root: Located) -> dict:
     out["scheme"] = _typed_mapping(top["scheme"], SCHEME_KEYS, "scheme") if "scheme" in top else {}
     out["simulation"] = _typed_mapping(top["simulation"], SIMULATION_KEYS, "simulation") if "simulation" in top else {}
     out["solver"] = _typed_mapping(top["solver"], SOLVER_KEYS, "solver") if "solver" in top else {}
-    for key, keys in (("disturbances", DISTURBANCE_KEYS), ("plant", PLANT_KEYS)):
+    for key, keys in (("disturbances", DISTURBANCE_KEYS), ("plant", PLANT_KEYS), ("filter", FILTER_KEYS)):
         if key in top:
             out[key] = _typed_mapping(top[key], keys, key)
+    if "filter" in out and not {"noise_q", "accel_noise"} <= set(out["filter"]):
+        raise located_error(top["filter"], "filter needs noise_q [rad] and accel_noise [rad/s²] (and noise_dq [rad/s] "
+                                           "when the velocity is measured)")  # fmt: skip
     if "seed" in top:
         out["seed"] = _scalar(top["seed"], "nonnegint", "seed")
     out["_file"] = root.file

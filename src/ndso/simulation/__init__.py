@@ -8,8 +8,11 @@ from __future__ import annotations
 
 import time
 
+import numpy as np
+
 from .. import __version__
 from ..disturbance import Disturbances
+from ..estimation import FilterSettings
 from ..exceptions import ConfigError
 from ..result import SimulationResult
 from ..robot import MultiArm
@@ -18,7 +21,7 @@ from ..solvers import ContinuousSolver, Solver, get_solver
 from ..solvers.registry import refuse_disturbed_continuous
 from ..task import Task
 from .options import SimulationOptions
-from .sampled import Progress, flag_infeasible, run_sampled
+from .sampled import Progress, flag_infeasible, record_every, run_sampled
 
 __all__ = ["simulate", "SimulationOptions", "Progress"]
 
@@ -31,6 +34,7 @@ def simulate(
     progress: Progress | None = None,
     disturbances: Disturbances | None = None,
     plant: MultiArm | None = None,
+    estimator: FilterSettings | None = None,
     **solver_options: object,
 ) -> SimulationResult:
     """Simulate the arms of ``task`` under the NDSO scheme solved by ``solver``.
@@ -42,7 +46,9 @@ def simulate(
     :class:`ndso.robot.MultiArm` like ``task.system``, e.g. from
     :func:`ndso.disturbance.plant_with_errors`) make the sampled-data loop a realistic one; the
     recorded positions, and so the errors, are then the real robot's. They need a solver that
-    answers one QP per control period (not the continuous-time networks).
+    answers one QP per control period (not the continuous-time networks). ``estimator``
+    (:class:`ndso.estimation.FilterSettings`) puts a measurement filter between the sensors and
+    the QP (docs/real-loops.md); the same solvers only.
     Returns a :class:`SimulationResult` with the recorded series, the settings and metrics.
     Raises :class:`ndso.IntegrationError` when the run diverges.
     """
@@ -58,26 +64,40 @@ def simulate(
     settings.weight_matrix(task.system.n_joints)  # checks the weight size
     T = task.duration if options.duration is None else options.duration
     wall0 = time.perf_counter()
-    if (disturbances is not None and disturbances.active) or plant is not None:
+    if (disturbances is not None and disturbances.active) or plant is not None or estimator is not None:
         refuse_disturbed_continuous(slv.name)
+    jerk = task.stacked_limits.jerk is not None and settings.limits
+    if jerk and isinstance(slv, ContinuousSolver):
+        raise ConfigError(
+            f"jerk bounds act on the sampled-data loop (one QP per control period); solver {slv.name!r} is a "
+            "continuous-time network: use dual-newton or exact, or remove the jerk limits"
+        )
     if isinstance(slv, ContinuousSolver):
         series = slv.integrate(task, settings, T, options.record_dt, progress)
     else:
-        series = run_sampled(task, settings, slv, options, T, progress, disturbances, plant)
+        series = run_sampled(task, settings, slv, options, T, progress, disturbances, plant, estimator)
     flag_infeasible(task, settings, series)
     stats = series.pop("_stats", None)
+    conflicts = series.pop("_jerk_conflicts", None)
     wall = time.perf_counter() - wall0
-    config = {
+    opts: dict = {**options.to_dict(), "duration": T}
+    if not isinstance(slv, ContinuousSolver):  # the spacing the records really have
+        opts["record_dt_used"] = record_every(options) * options.control_dt
+    config: dict = {
         "ndso_version": __version__,
         "settings": settings.to_dict(),
         "solver": {"name": slv.name, **slv.options()},
-        "options": {**options.to_dict(), "duration": T},
+        "options": opts,
         "system": _system_dict(task),
     }
     if stats is not None:
         config["network_integration"] = stats
+    if conflicts is not None:  # recorded instants at which the box overrode the jerk bound on some joint
+        config["jerk_conflicts"] = int(np.count_nonzero(conflicts))
     if disturbances is not None:
         config["disturbances"] = disturbances.to_dict()
+    if estimator is not None:
+        config["filter"] = estimator.to_dict()
     if plant is not None:
         config["plant"] = _system_dict(task, plant)["arms"]
     return SimulationResult(

@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import replace
 
 import numpy as np
 
 from ..disturbance import Disturbances, Measurement
-from ..exceptions import IntegrationError, ShapeError
+from ..estimation import FilterSettings
+from ..exceptions import ConfigError, IntegrationError, ShapeError
 from ..robot import MultiArm
 from ..robot.kernels import multi_kinematics
 from ..scheme import QP, SchemeSettings, build_qp, scheme_params
@@ -17,7 +19,7 @@ from ..task import Task
 from ..timegrid import check_budget, new_series
 from .options import SimulationOptions
 
-__all__ = ["run_sampled", "flag_infeasible"]
+__all__ = ["run_sampled", "flag_infeasible", "record_every", "fold_jerk"]
 
 #: progress(fraction_done in [0, 1], simulated time [s])
 Progress = Callable[[float, float], None]
@@ -32,6 +34,7 @@ def run_sampled(
     progress: Progress | None,
     disturbances: Disturbances | None = None,
     plant: MultiArm | None = None,
+    estimator: FilterSettings | None = None,
 ) -> dict[str, np.ndarray]:
     """The sampled-data loop: one ``slv.solve`` per control period, θ̈ held over the period.
 
@@ -39,14 +42,17 @@ def run_sampled(
     multiple of it); a record is taken every round(record_dt / control_dt) periods and at T.
     With ``disturbances`` the QP is built from the measured state and the command reaches the
     robot as :class:`ndso.disturbance.Measurement` says; with ``plant`` the recorded
-    end-effector positions ``r`` are the real robot's f(θ), not the model's.
+    end-effector positions ``r`` are the real robot's f(θ), not the model's. With ``estimator``
+    the QP is built from the estimate of a :class:`ndso.estimation.KalmanFilter` fed with the
+    measurement and with the command the controller computed ``delay`` periods before the last
+    one (what it knows it sent; a dropped command is not known to it).
     """
     sys = task.system
     n, m = sys.n_joints, sys.n_task
     check_budget(T, min(opt.record_dt, opt.control_dt), opt.control_dt)  # before np.arange allocates
     times = _control_instants(T, opt.control_dt)
     n_steps = len(times) - 1
-    rec_every = max(1, int(round(opt.record_dt / opt.control_dt)))
+    rec_every = record_every(opt)
     recorded = [k for k in range(n_steps + 1) if k % rec_every == 0 or k == n_steps]
     R, dR, ddR = task.sample_paths(times)
     scheme = scheme_params(settings, task.stacked_limits, task.q0)
@@ -59,30 +65,56 @@ def run_sampled(
     d, h, lo, hi = terms
     rec = new_series(len(recorded), n, m)
     loop = Measurement(disturbances, n) if disturbances is not None and disturbances.active else None
-    if loop is not None:  # the state each QP was built at, for flag_infeasible to check that QP
+    kf = None if estimator is None else estimator.build(n, opt.control_dt)
+    delay = 0 if loop is None else loop.d.delay
+    sent: list[np.ndarray] = []  # the commands computed so far (the filter's input, `delay` periods late)
+    measured = loop is not None or kf is not None
+    jerk = task.stacked_limits.jerk if settings.limits else None
+    if jerk is not None:  # the box each QP was solved with (jerk-folded), for flag_infeasible
+        rec["_jerk_box"] = np.ones(1)
+        rec["_jerk_conflicts"] = np.zeros(len(recorded), dtype=np.int64)
+        last = np.zeros(n)  # the previous command: the robot rests with θ̈ = 0 before t = 0
+    if kf is not None and estimator is not None and estimator.warmup > 0.0:
+        if np.any(dq != 0.0):
+            raise ConfigError("filter warmup feeds the filter with the robot at rest; the task starts with θ̇(0) ≠ 0")
+        for _ in range(int(round(estimator.warmup / opt.control_dt))):
+            kf.update(*((q, dq) if loop is None else loop.measure(q, dq)), np.zeros(n))
+    if measured:  # the state each QP was built at, for flag_infeasible to check that QP
         rec["_q_qp"], rec["_dq_qp"] = np.empty((len(recorded), n)), np.empty((len(recorded), n))
     if plant is not None and (plant.n_joints != n or plant.n_task != m):
         raise ShapeError(f"the plant has {plant.n_joints} joints and {plant.n_task} task rows, the model {n} and {m}")
     ri = 0
     report_every = max(1, n_steps // 50)
     warm = None
+    dt = opt.control_dt
     for k in range(n_steps + 1):
         qm, dqm = (q, dq) if loop is None else loop.measure(q, dq)
+        if kf is not None:
+            held = sent[k - 1 - delay] if k - 1 - delay >= 0 else np.zeros(n)
+            qm, dqm = kf.update(qm, dqm, held, dt)  # dt: the period that just ended
         multi_kinematics(sys.chains, qm, dqm, f, J, Jd)
         crossed = qp_terms(qm, dqm, f, J, Jd, Reference(R[k], dR[k], ddR[k]), scheme, sp, terms)
+        if jerk is not None:
+            conflicts = fold_jerk(lo, hi, last, jerk * dt)  # dt: the period the last command was held
         sol = slv.solve(QP(W, d, J, h, lo, hi, int(crossed), blocks), warm)
         warm = sol.x
         if not np.all(np.isfinite(sol.x)):
             raise IntegrationError(f"solver {slv.name} returned a non-finite θ̈ at t = {times[k]:.4f} s")
+        if jerk is not None:
+            last = np.array(sol.x)
         acc = sol.x if loop is None else loop.apply(sol.x)
+        if kf is not None:
+            sent.append(np.array(sol.x))
         if ri < len(recorded) and k == recorded[ri]:
             rec["t"][ri] = times[k]
             rec["q"][ri], rec["dq"][ri], rec["ddq"][ri] = q, dq, acc
-            rec["rd"][ri], rec["r"][ri] = R[k], (f if plant is None and loop is None else _true_position(sys, plant, q))
+            rec["rd"][ri], rec["r"][ri] = R[k], (f if plant is None and not measured else _true_position(sys, plant, q))
             rec["lower"][ri], rec["upper"][ri] = lo, hi
             rec["residual"][ri] = np.linalg.norm(J @ sol.x - h)  # the answer to this QP, not the delayed command
-            if loop is not None:
+            if measured:
                 rec["_q_qp"][ri], rec["_dq_qp"][ri] = qm, dqm
+            if jerk is not None:
+                rec["_jerk_conflicts"][ri] = conflicts
             rec["solver_error"][ri] = sol.kkt
             rec["crossed"][ri] = crossed
             rec["iterations"][ri] = sol.iterations
@@ -97,6 +129,33 @@ def run_sampled(
         if progress is not None and (k + 1) % report_every == 0:
             progress((k + 1) / n_steps, times[k + 1])
     return rec
+
+
+def record_every(opt: SimulationOptions) -> int:
+    """Control periods between two records: round(record_dt / control_dt), at least 1.
+
+    The recorded spacing is this times control_dt (reported as ``record_dt_used`` in the
+    result's config), not record_dt itself when record_dt is not a whole multiple of control_dt.
+    """
+    return max(1, int(round(opt.record_dt / opt.control_dt)))
+
+
+def fold_jerk(lower: np.ndarray, upper: np.ndarray, last: np.ndarray, step: np.ndarray) -> int:
+    """Fold a jerk bound into the box of θ̈ in place; return the joints where it conflicts.
+
+    ``step`` = j·Δt [rad/s²] (N,): how far θ̈ may move from the previous command ``last`` in one
+    period. ζ⁻ ← max(ζ⁻, θ̈_prev − jΔt), ζ⁺ ← min(ζ⁺, θ̈_prev + jΔt) where the two intervals
+    meet. Where they do not (the angle, velocity or acceleration bounds demand a faster change
+    than the jerk bound allows), the box wins: ζ± collapse to the box's end nearest to the
+    jerk window (the jerk bound is broken by as little as the box allows there).
+    """
+    lo_j, hi_j = last - step, last + step
+    above, below = lo_j > upper, hi_j < lower
+    new_lo = np.where(above, upper, np.where(below, lower, np.maximum(lower, lo_j)))
+    new_hi = np.where(above, upper, np.where(below, lower, np.minimum(upper, hi_j)))
+    lower[:] = new_lo
+    upper[:] = new_hi
+    return int(np.count_nonzero(above | below))
 
 
 def _control_instants(T: float, dt: float) -> np.ndarray:
@@ -125,9 +184,13 @@ def flag_infeasible(task: Task, settings: SchemeSettings, rec: dict[str, np.ndar
     """
     certified = rec.pop("_certified", np.zeros(len(rec["t"]), dtype=bool))
     q_qp, dq_qp = rec.pop("_q_qp", rec["q"]), rec.pop("_dq_qp", rec["dq"])
+    jerk_box = "_jerk_box" in rec  # the recorded box is the jerk-folded one the QP was solved with
+    rec.pop("_jerk_box", None)
     if not settings.limits:
         return  # the box is ±ϖ: every QP with full-rank J is feasible
     for i in np.flatnonzero(rec["residual"] > _SUSPECT_RESIDUAL):
         if not (rec["infeasible"][i] or certified[i]):
             qp = build_qp(task, settings, rec["t"][i], q_qp[i], dq_qp[i])
+            if jerk_box:
+                qp = replace(qp, lower=rec["lower"][i].copy(), upper=rec["upper"][i].copy())
             rec["infeasible"][i] = is_infeasible(qp)
