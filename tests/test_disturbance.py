@@ -196,3 +196,12 @@ def test_an_experiment_file_declares_the_real_loop(tmp_path):
     (tmp_path / "lvi.yaml").write_text(with_lvi, encoding="utf-8")
     assert main(["run", str(tmp_path / "lvi.yaml"), "--out", str(tmp_path / "b"), "--quiet"]) == 2
 
+
+
+def test_the_sampled_loop_reports_the_record_spacing_it_used():
+    """record_dt = 2.6 ms on a 1 ms control period: every 3rd period is recorded, and the config says 3 ms."""
+    res = ndso.simulate(TASK, None, "dual-newton", ndso.SimulationOptions(duration=0.05, record_dt=2.6e-3))
+    assert res.config["options"]["record_dt"] == 2.6e-3
+    assert res.config["options"]["record_dt_used"] == pytest.approx(3e-3)
+    np.testing.assert_allclose(np.diff(res.t)[:-1], 3e-3, rtol=1e-9)
+    assert res.t[-1] == pytest.approx(0.05)
