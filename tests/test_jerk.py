@@ -112,3 +112,14 @@ def test_bad_jerk_bounds_are_refused():
         JointLimits.from_dict({**base, "jerk": [0.0] * 7})
     with pytest.raises(ndso.LimitError, match="7 values"):
         JointLimits.from_dict({**base, "jerk": [1.0] * 3})
+
+
+def test_the_jerk_example_draws_its_figure(tmp_path):
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, os.path.join(ROOT, "examples", "jerk_pentagram.py"), "--out", str(tmp_path)],
+                         capture_output=True, text=True, timeout=600)  # fmt: skip
+    assert out.returncode == 0, out.stderr
+    assert "max jerk 80.0 rad/s³ (bound 80)" in out.stdout
+    assert (tmp_path / "jerk-pentagram.png").stat().st_size > 10_000
