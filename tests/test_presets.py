@@ -59,7 +59,7 @@ def test_limits_validate_themselves():
     with pytest.raises(LimitError, match="has 6 joints"):
         JointLimits.from_dict(dict(t1, velocity_upper=[1.5] * 6), name="L")
     with pytest.raises(LimitError, match="unknown keys"):
-        JointLimits.from_dict(dict(t1, jerk=[1] * 7), name="L")
+        JointLimits.from_dict(dict(t1, snap=[1] * 7), name="L")
     from ndso import ShapeError
 
     with pytest.raises(ShapeError, match="finite"):
