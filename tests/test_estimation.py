@@ -142,3 +142,32 @@ filter: {noise_q: 1.0e-4, noise_dq: 1.0e-3, accel_noise: 3.0e-4, warmup: 2.0}
         load_experiment(str(path))
     path.write_text(text.replace("name: dual-newton", "name: lvi-pdnn"), encoding="utf-8")
     assert main(["run", str(path), "--out", str(tmp_path / "out"), "--quiet"]) == 2
+
+
+def test_the_warm_up_leaves_the_run_its_own_noise(monkeypatch):
+    """The warm-up's measurements come from another random stream: the run itself sees the noise
+    it would see without the filter (so filtered and unfiltered runs of a seed are compared on the
+    same noise)."""
+    import ndso.simulation.sampled as sampled
+
+    seen: dict[int, list] = {}
+
+    class Spy(sampled.Measurement):
+        def __init__(self, d, n, stream=0):
+            super().__init__(d, n, stream)
+            self.log = seen.setdefault(stream, [])
+
+        def measure(self, q, dq):
+            qm, dqm = super().measure(q, dq)
+            self.log.append(np.concatenate([qm - q, dqm - dq]))
+            return qm, dqm
+
+    monkeypatch.setattr(sampled, "Measurement", Spy)
+    noisy = Disturbances(**NOISY, seed=5)
+    opt = ndso.SimulationOptions(duration=0.05)
+    ndso.simulate(TASK, FILTERED_GAINS, "dual-newton", opt, disturbances=noisy)
+    raw, seen[0] = np.array(seen[0]), []
+    ndso.simulate(TASK, FILTERED_GAINS, "dual-newton", opt, disturbances=noisy, estimator=FILTER)
+    np.testing.assert_allclose(np.array(seen[0]), raw, rtol=0, atol=1e-15)  # (θ + v) − θ: round-off of θ ~ 1
+    assert len(seen[1]) == 2000  # 2 s of warm-up at 1 ms
+    assert not np.allclose(np.array(seen[1][: len(raw)]), raw)

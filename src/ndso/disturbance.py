@@ -70,11 +70,15 @@ class Disturbances:
 
 
 class Measurement:
-    """The loop's view of the robot under :class:`Disturbances`, one call per control period."""
+    """The loop's view of the robot under :class:`Disturbances`, one call per control period.
 
-    def __init__(self, disturbances: Disturbances, n_joints: int):
+    ``stream`` > 0 draws the noise from another random stream of the same seed (the simulator's
+    filter warm-up uses stream 1, so the run itself sees the noise it would without the filter).
+    """
+
+    def __init__(self, disturbances: Disturbances, n_joints: int, stream: int = 0):
         self.d = disturbances
-        self.rng = np.random.default_rng(disturbances.seed)
+        self.rng = np.random.default_rng(disturbances.seed if stream == 0 else [disturbances.seed, stream])
         self.bias_q = self._vector("bias_q", disturbances.bias_q, n_joints)
         self.bias_dq = self._vector("bias_dq", disturbances.bias_dq, n_joints)
         self.n = n_joints

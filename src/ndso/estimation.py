@@ -16,7 +16,8 @@ Tuning contract: σ_q, σ_q̇ are the sensors' noise (their data sheet, or the s
 recording at rest); σ_a is how far, in one period, the real θ̈ may differ from the command
 [rad/s²]. A small σ_a trusts the model and averages the noise over many periods (a smaller
 error, a slower response to anything the model does not know: a bias, a lost command); a large
-σ_a follows the sensors. With σ_a → ∞ the estimate is the measurement.
+σ_a follows the sensors: with σ_a → ∞ the estimated θ̇ is the measured one, and θ̂ the measured
+θ̇ integrated, corrected by the measured θ (weighing σ_q̇Δt against σ_q).
 
 Use it between the sensors and :meth:`ndso.Controller.step`::
 

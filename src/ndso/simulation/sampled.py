@@ -77,8 +77,9 @@ def run_sampled(
     if kf is not None and estimator is not None and estimator.warmup > 0.0:
         if np.any(dq != 0.0):
             raise ConfigError("filter warmup feeds the filter with the robot at rest; the task starts with θ̇(0) ≠ 0")
+        rest = None if loop is None else Measurement(loop.d, n, stream=1)  # the run's own noise stays as without
         for _ in range(int(round(estimator.warmup / opt.control_dt))):
-            kf.update(*((q, dq) if loop is None else loop.measure(q, dq)), np.zeros(n))
+            kf.update(*((q, dq) if rest is None else rest.measure(q, dq)), np.zeros(n))
     if measured:  # the state each QP was built at, for flag_infeasible to check that QP
         rec["_q_qp"], rec["_dq_qp"] = np.empty((len(recorded), n)), np.empty((len(recorded), n))
     if plant is not None and (plant.n_joints != n or plant.n_task != m):
