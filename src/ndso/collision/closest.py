@@ -79,11 +79,11 @@ def segment_segment(p1, q1, p2, q2):
 
 @njit(cache=True)
 def segment_point(p, q, c):
-    """s of the point of p + s(q − p) closest to c."""
+    """s of the point of p + s(q − p) closest to c (a segment shorter than √EPS: its nearer end)."""
     d = q - p
     a = dot(d, d)
     if a <= EPS:
-        return 0.0
+        return 0.0 if dot(c - p, c - p) <= dot(c - q, c - q) else 1.0
     return _clamp01(dot(c - p, d) / a)
 
 
