@@ -31,6 +31,8 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("file", help="experiment file (YAML), or a shipped experiment id")
     run.add_argument("--out", default=None, help="output folder (default: results/<id>)")
     run.add_argument("--format", default="png", choices=("png", "svg", "pdf"))
+    run.add_argument("--no-figures", action="store_true",
+                     help="write the series, setup and summary only: no figures, report nor 3-D view (faster)")
     run.add_argument("--quiet", action="store_true")
     run.add_argument("--seed", type=int, default=None, help="seed of the perturbed network (replays a sweep's run)")
     run.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
@@ -108,7 +110,8 @@ def _cmd_run(args) -> int:
     inside(out, exp.id)  # every file of the run lands in out/<id>/ or out/ itself
     existed = os.path.exists(out)
     try:
-        summary = reproduce(out, fmt=args.format, progress=ProgressLine(quiet=args.quiet), experiments=[exp])
+        fmt = None if args.no_figures else args.format
+        summary = reproduce(out, fmt=fmt, progress=ProgressLine(quiet=args.quiet), experiments=[exp])
     except BaseException as exc:
         if not existed and os.path.isdir(out) and not os.listdir(out):
             os.rmdir(out)  # nothing partial: a folder made for results that never came goes again

@@ -10,18 +10,36 @@ from __future__ import annotations
 
 import io
 import os
+from typing import Any
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.ticker import MaxNLocator  # noqa: E402
+from ..outcome import EXCESS_TOL
+from ..result import SimulationResult, atomic_write
+from ..robot import MultiArm
+from .scene import pedestal, scene_points
 
-from ..outcome import EXCESS_TOL  # noqa: E402
-from ..result import SimulationResult, atomic_write  # noqa: E402
-from ..robot import MultiArm  # noqa: E402
-from .scene import pedestal, scene_points  # noqa: E402
+
+class _Pyplot:
+    """``matplotlib.pyplot`` (Agg backend), imported on first use: a run without figures never loads it."""
+
+    def __getattr__(self, name: str) -> Any:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot
+
+        return getattr(matplotlib.pyplot, name)
+
+
+plt: Any = _Pyplot()
+
+
+def MaxNLocator(n: int) -> Any:  # noqa: N802 (Matplotlib's name, imported on first use)
+    """:class:`matplotlib.ticker.MaxNLocator` with at most ``n`` ticks."""
+    from matplotlib.ticker import MaxNLocator as locator
+
+    return locator(n)
 
 __all__ = ["figure_3d", "figure_joints", "figure_error", "figure_path", "figure_compare", "save", "draw_arms",
            "excess_inset", "drawing_plane", "paper_panel", "PAPER_FIGURES", "JOINT_COLOURS", "ARM_COLOURS"]  # fmt: skip

@@ -104,7 +104,7 @@ def _cost(exp: Experiment) -> float:
     return sim * (4.0 if slow else 1.0)
 
 
-def _run_spec(spec: dict, write: tuple[str, str] | None = None) -> tuple[SimulationResult, dict | None]:
+def _run_spec(spec: dict, write: tuple[str, str | None] | None = None) -> tuple[SimulationResult, dict | None]:
     """Build and run one experiment; with ``write`` = (staging folder, format) also write its folder."""
     from ..config import build_experiment
 
@@ -124,7 +124,7 @@ def run_experiments(
     progress: ProgressLine | None = None,
     jobs: int = 1,
     seeds: Sequence[tuple[dict, int]] = (),
-    write: tuple[os.PathLike | str, str, Sequence[str]] | None = None,
+    write: tuple[os.PathLike | str, str | None, Sequence[str]] | None = None,
 ) -> dict:
     """Run each experiment; returns id → result, and ("seed", n) → the sweep row of each
     ``(base spec, seed)`` in ``seeds`` (re-runs of stored Monte Carlo seeds). With ``write`` =
@@ -138,7 +138,7 @@ def run_experiments(
     out: dict = {}
     n = len(experiments) + len(seeds)
 
-    def wants(exp_id: str) -> tuple[str, str] | None:
+    def wants(exp_id: str) -> tuple[str, str | None] | None:
         return None if write is None or exp_id not in write[2] else (os.fspath(write[0]), write[1])
 
     if jobs <= 1 or n <= 1:
@@ -214,13 +214,15 @@ def _write_json(path: Path, data: object) -> None:
     atomic_write(path, write)
 
 
-def write_experiment(stage: Path, exp: Experiment, res: SimulationResult, fmt: str) -> dict[str, str]:
+def write_experiment(stage: Path, exp: Experiment, res: SimulationResult, fmt: str | None) -> dict[str, str]:
     """Write one experiment's folder; returns the figure paths relative to the output folder."""
     d = stage / exp.id
     d.mkdir(parents=True, exist_ok=True)
     res.to_csv(d / "trajectory.csv")
     res.save(d / "result.npz")
     _write_json(d / "setup.json", _setup(res))
+    if fmt is None:  # `ndso run --no-figures`: the series, setup and summary only
+        return {}
     title = f"{exp.id}: {exp.spec.get('title', '')}"
     paper = PAPER_FIGURES.get(exp.id, {})
     figs = {
@@ -237,7 +239,7 @@ def write_experiment(stage: Path, exp: Experiment, res: SimulationResult, fmt: s
 def reproduce(
     out: str | os.PathLike = "results",
     only: Sequence[str] | None = None,
-    fmt: str = "png",
+    fmt: str | None = "png",
     progress: ProgressLine | None = None,
     experiments: Sequence[Experiment] | None = None,
     jobs: int | None = None,
@@ -245,6 +247,7 @@ def reproduce(
 ) -> dict:
     """Run the shipped experiments (or ``only`` those ids) and write everything into ``out``.
 
+    ``fmt`` None: no figures, comparisons, 3-D views nor report (series, tables and summary only).
     ``jobs``: worker processes (default :func:`default_jobs`; 1 runs everything in this process).
     For 4.5 the summary carries ``monte_carlo``, read from the stored 1,000-seed study
     (:mod:`ndso.report.robustness`), of which ``check_seeds_each`` failing and as many passing
@@ -256,7 +259,7 @@ def reproduce(
     """
     from .html import write_report
 
-    if fmt not in ("png", "svg", "pdf"):
+    if fmt not in ("png", "svg", "pdf", None):
         raise ConfigError(f"unknown figure format {fmt!r}; valid: png, svg, pdf")
     valid = shipped_ids()
     shipped = experiments is None  # the Monte Carlo belongs to the shipped 4.5, not to `ndso run 4.5 --seed N`
@@ -305,7 +308,7 @@ def reproduce(
         if shipped and "4.5" in summary:
             _add_monte_carlo(summary["4.5"], study, by_id["4.5"].spec, results, n_each, comp_dir, fmt, comparisons)
         _add_cycles(summary, results, stage, tables, comp_dir, fmt, comparisons)
-        for name, a, b, what, paper in COMPARISONS:
+        for name, a, b, what, paper in COMPARISONS if fmt else ():
             if a in results and b in results and (a in ids or b in ids):
                 fig = figure_compare(results[a], results[b], a, b, what, paper=paper)
                 save(fig, os.fspath(comp_dir / f"{name}.{fmt}"))
@@ -313,8 +316,9 @@ def reproduce(
         from .viewer import viewer_div
 
         viewers = {i: viewer_div(results[i], by_id[i].task.system, f"{i}: {by_id[i].spec.get('title', '')}",
-                                 f"view-{i}") for i in ids}  # fmt: skip
-        write_report(stage, summary, figures, tables, comparisons, viewers)
+                                 f"view-{i}") for i in ids if fmt is not None}  # fmt: skip
+        if fmt is not None:
+            write_report(stage, summary, figures, tables, comparisons, viewers)
         for item in sorted(stage.iterdir()):
             target = out / item.name
             if target.is_dir() and not target.is_symlink():
@@ -335,7 +339,7 @@ def _load_study() -> list[dict] | None:
         return None
 
 
-def _add_monte_carlo(entry: dict, study, spec: dict, results: dict, n_each: int, comp_dir: Path, fmt: str,
+def _add_monte_carlo(entry: dict, study, spec: dict, results: dict, n_each: int, comp_dir: Path, fmt: str | None,
                      comparisons: dict) -> None:  # fmt: skip
     """``monte_carlo`` of 4.5 (stored study, re-run seeds compared) and its claims, into ``entry``."""
     if study is None:
@@ -354,11 +358,13 @@ def _add_monte_carlo(entry: dict, study, spec: dict, results: dict, n_each: int,
     mc["command"] = f"ndso sweep {MONTE_CARLO_OF['4.5']}"
     entry["monte_carlo"] = mc
     entry["claims"] += [c.to_dict() for c in monte_carlo_claims(mc, check)]
+    if fmt is None:
+        return
     save(figure_margin(study), os.fspath(comp_dir / f"monte_carlo_4.5.{fmt}"))
     comparisons["monte_carlo_4.5"] = f"comparisons/monte_carlo_4.5.{fmt}"
 
 
-def _add_cycles(summary: dict, results: dict, stage: Path, tables: dict, comp_dir: Path, fmt: str,
+def _add_cycles(summary: dict, results: dict, stage: Path, tables: dict, comp_dir: Path, fmt: str | None,
                 comparisons: dict) -> None:  # fmt: skip
     """Drift per cycle of the experiments that repeat their path: into the summary, a table, a figure."""
     drifts = {}
@@ -374,6 +380,8 @@ def _add_cycles(summary: dict, results: dict, stage: Path, tables: dict, comp_di
     (stage / "tables" / "drift_per_cycle.md").write_text(md, encoding="utf-8")
     (stage / "tables" / "drift_per_cycle.csv").write_text(csv_text, encoding="utf-8")
     tables[next(iter(drifts))] = "tables/drift_per_cycle.md"
+    if fmt is None:
+        return
     save(figure_cycles(drifts), os.fspath(comp_dir / f"drift_per_cycle.{fmt}"))
     comparisons["drift_per_cycle"] = f"comparisons/drift_per_cycle.{fmt}"
 

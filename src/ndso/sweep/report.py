@@ -7,19 +7,24 @@ import io
 import os
 from pathlib import Path
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from ..outcome import PRECEDENCE, SUCCESS, wilson_interval  # noqa: E402
-from ..report.figures import save  # noqa: E402
-from .spec import replay_command  # noqa: E402
-from .store import METRIC_COLUMNS, RowStore  # noqa: E402
+from ..outcome import PRECEDENCE, SUCCESS, wilson_interval
+from ..report.figures import plt, save  # pyplot on the Agg backend, imported when a figure is drawn
+from .spec import replay_command
+from .store import METRIC_COLUMNS, RowStore
 
 __all__ = ["summarise", "write_sweep_report", "QUANTILES", "WORST_RUNS", "outcome_counts"]
 
+#: axis label of each sweep parameter, with its unit (docs/equations.md, :class:`ndso.SchemeSettings`)
+PARAM_LABELS = {
+    "alpha": "alpha [1/s]", "beta": "beta [1/s]", "rho_p": "rho_p [1/s²]", "rho_v": "rho_v [1/s]",
+    "lambda_v": "lambda_v [1/s]", "lambda_p": "lambda_p [1/s²]", "gamma": "gamma [1/s]", "solver": "solver",
+    "path_scale": "path_scale [× the base path's size]", "duration": "duration T [s]",
+}  # fmt: skip
+#: the yes/no map's categories: (value in the grid, legend label, colour)
+DONE_CATEGORIES = ((1.0, "task done inside the limits", "tab:green"), (0.0, "not done (any other outcome)", "tab:red"),
+                   (np.nan, "no result (the run raised)", "0.85"))  # fmt: skip
 QUANTILES = (0.0, 0.05, 0.5, 0.95, 1.0)
 #: how many of the worst runs (by max position error, by max |drift|) summary.md lists
 WORST_RUNS = 5
@@ -133,6 +138,25 @@ def _log_histogram(ax, rows: list[dict], key: str, label: str) -> None:
     ax.legend(fontsize=7)
 
 
+def _tick(v) -> str:
+    return f"{v:g}" if isinstance(v, float | int) else str(v)
+
+
+def _done_map(ax, feas: np.ndarray) -> None:
+    """The yes/no map: one colour per category (:data:`DONE_CATEGORIES`) and a legend, no colour bar."""
+    from matplotlib.colors import ListedColormap
+    from matplotlib.patches import Patch
+
+    code = np.where(np.isnan(feas), 2, np.where(feas == 1.0, 0, 1))  # index into DONE_CATEGORIES
+    colours = [c for _, _, c in DONE_CATEGORIES]
+    ax.imshow(code, origin="lower", aspect="auto", cmap=ListedColormap(colours), vmin=-0.5, vmax=2.5,
+              interpolation="nearest")  # fmt: skip
+    shown = sorted(set(code.ravel().tolist()))
+    ax.legend(handles=[Patch(color=colours[k], label=DONE_CATEGORIES[k][1]) for k in shown], fontsize=7,
+              loc="upper left", bbox_to_anchor=(0.0, -0.28), ncol=len(shown), frameon=False)  # fmt: skip
+    ax.set_title(f"task done inside the limits? (outcome {' / '.join(SUCCESS)})", fontsize=9)
+
+
 def write_sweep_report(folder: str | os.PathLike, fmt: str = "png") -> dict[str, str]:
     """Write summary.md, summary.csv and figures into ``folder`` from its stored rows."""
     folder = Path(folder)
@@ -166,17 +190,17 @@ def write_sweep_report(folder: str | os.PathLike, fmt: str = "png") -> dict[str,
             if r["status"] == "ok":
                 feas[i, j] = 1.0 if r["outcome"] in SUCCESS else 0.0
                 drift[i, j] = r["max_abs_drift_rad"]
-        fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+        fig, axes = plt.subplots(1, 2, figsize=(12, 4.4))
+        _done_map(axes[0], feas)
         with np.errstate(divide="ignore"):
-            logd = np.log10(drift)
-        for ax, data, title, cmap in ((axes[0], feas, "task done inside the limits (1) or not (0)", "RdYlGn"),
-                                      (axes[1], logd, "log10 max |drift| [rad]", "viridis")):  # fmt: skip
-            im = ax.imshow(data, origin="lower", aspect="auto", cmap=cmap)
-            ax.set_xticks(range(len(xs)), [f"{v:g}" for v in xs], rotation=45)
-            ax.set_yticks(range(len(ys)), [f"{v:g}" for v in ys])
-            ax.set_xlabel(a)
-            ax.set_ylabel(b)
-            ax.set_title(title, fontsize=9)
-            fig.colorbar(im, ax=ax)
+            im = axes[1].imshow(np.log10(drift), origin="lower", aspect="auto", cmap="viridis")
+        axes[1].set_title("max |drift| of the runs that finished", fontsize=9)
+        fig.colorbar(im, ax=axes[1], label="log10 max |θ(T) − θ(0)| [log10 rad]")
+        for ax in axes:
+            ax.set_xticks(range(len(xs)), [_tick(v) for v in xs], rotation=45)
+            ax.set_yticks(range(len(ys)), [_tick(v) for v in ys])
+            ax.set_xlabel(PARAM_LABELS.get(a, a))
+            ax.set_ylabel(PARAM_LABELS.get(b, b))
+        fig.tight_layout()
         out["map"] = os.path.basename(save(fig, os.fspath(folder / f"map.{fmt}")))
     return out

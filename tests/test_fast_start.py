@@ -1,0 +1,34 @@
+"""A fast ``ndso run``: --no-figures writes the same numbers without any figure; the front door stays light."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+
+from ndso.cli import main
+
+
+def test_no_figures_writes_the_same_summary_and_series_without_figures(tmp_path, capsys):
+    fast, full = tmp_path / "fast", tmp_path / "full"
+    assert main(["run", "4.4", "--out", str(fast), "--quiet", "--no-figures"]) == 3  # the pseudo-inverse breaks a limit
+    line_fast = capsys.readouterr().out
+    assert main(["run", "4.4", "--out", str(full), "--quiet"]) == 3
+    line_full = capsys.readouterr().out
+    assert line_fast.replace(str(fast), "OUT") == line_full.replace(str(full), "OUT")
+    files = {p.relative_to(fast).as_posix() for p in fast.rglob("*") if p.is_file()}
+    assert {"4.4/result.npz", "4.4/setup.json", "4.4/trajectory.csv", "summary.json"} <= files
+    assert not [f for f in files if f.endswith((".png", ".svg", ".pdf", ".html"))] and "report.md" not in files
+    assert (full / "4.4" / "joints.png").is_file() and (full / "report.html").is_file()
+    s_fast, s_full = (json.loads((d / "summary.json").read_text())["4.4"] for d in (fast, full))
+    s_fast.pop("wall_time_s"), s_full.pop("wall_time_s")
+    assert s_fast == s_full
+    a, b = np.load(fast / "4.4" / "result.npz"), np.load(full / "4.4" / "result.npz")
+    assert np.array_equal(a["q"], b["q"])
+
+
+def test_run_without_figures_and_the_sweep_package_do_not_import_matplotlib_or_dask():
+    code = ("import sys, ndso.sweep, ndso.report.reproduce, ndso.report.figures; ndso.sweep.apply_params; "
+            "print(sorted(m for m in ('matplotlib', 'dask', 'distributed', 'plotly') if m in sys.modules))")  # fmt: skip
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[]"

@@ -1,0 +1,65 @@
+"""The sweep summary's figures from stored rows (no cluster): units on the map's axes, a yes/no legend."""
+
+import pytest
+
+from ndso.sweep import report as sweep_report
+from ndso.sweep.store import METRIC_COLUMNS, RowStore
+
+
+def _rows(folder, grid_a, grid_b, outcome_of):
+    store = RowStore(folder, "map-test", "h")
+    k = 0
+    for a in grid_a:
+        for b in grid_b:
+            oc = outcome_of(a, b)
+            row = {"run_id": f"r{k:03d}", "params": {"path_scale": a, "duration": b}, "seed": None,
+                   "wall_time_s": 0.1, "drift_rad": [1e-4], "flags": []}  # fmt: skip
+            if oc == "error":
+                row |= {"status": "error", "error": "raised", "outcome": "error"}
+            else:
+                row |= {"status": "ok", "error": None, "outcome": oc} | dict.fromkeys(METRIC_COLUMNS, 1e-4)
+                row["infeasible_steps"] = 0
+            store.add(row, 1)
+            k += 1
+    store.close()
+
+
+@pytest.fixture
+def drawn(tmp_path, monkeypatch):
+    figures = {}
+    real_save = sweep_report.save
+
+    def keep(fig, path):
+        figures[path.rsplit("/", 1)[-1]] = fig
+        fig.canvas.draw()  # laid out as saved, so the texts below are the ones in the file
+        return real_save(fig, path)
+
+    monkeypatch.setattr(sweep_report, "save", keep)
+    _rows(tmp_path, [0.5, 1.0, 2.0], [2.0, 4.0], lambda a, b: "error" if a == 2.0 and b == 2.0 else
+          ("tracked" if a < 2.0 else "infeasible"))  # fmt: skip
+    written = sweep_report.write_sweep_report(tmp_path)
+    return written, figures
+
+
+def test_the_map_has_units_on_both_axes_of_both_panels(drawn):
+    written, figures = drawn
+    assert written["map"] == "map.png"
+    fig = figures["map.png"]
+    panels = [ax for ax in fig.axes if ax.get_label() != "<colorbar>"]
+    assert len(panels) == 2
+    for ax in panels:  # the swept names in alphabetical order: duration across, path_scale up
+        assert (ax.get_xlabel(), ax.get_ylabel()) == ("duration T [s]", sweep_report.PARAM_LABELS["path_scale"])
+        assert "[" in ax.get_ylabel()
+    colorbars = [ax for ax in fig.axes if ax.get_label() == "<colorbar>"]
+    assert len(colorbars) == 1 and "[" in colorbars[0].get_ylabel()  # the drift's, with its unit
+
+
+def test_the_yes_no_map_has_a_legend_of_its_categories_not_a_colour_bar(drawn):
+    _, figures = drawn
+    done = figures["map.png"].axes[0]
+    labels = [t.get_text() for t in done.get_legend().get_texts()]
+    assert labels == [label for _, label, _ in sweep_report.DONE_CATEGORIES]  # done, not done, raised: all present
+    image = done.get_images()[0].get_array()
+    # rows path_scale 0.5, 1, 2; columns duration 2, 4: the raised run is its own category,
+    # the infeasible one "not done"
+    assert image.shape == (3, 2) and image[2, 0] == 2 and image[2, 1] == 1 and (image[:2] == 0).all()
