@@ -1,15 +1,21 @@
 """Sweep throughput on a local Dask cluster: runs per second with 1 and 2 workers, and the ratio.
 
 Run:  python benchmarks/bench_sweep.py [--runs 16] [--base 4.2]
+      python benchmarks/bench_sweep.py --study 16 [--phases 4]
 
 Each configuration computes the same runs into a fresh folder; the time includes starting the
-local cluster (reported separately). Not part of the test suite.
+local cluster. ``--study N`` times the first N seeds of the §4.5 Monte Carlo study
+(examples/sweeps/robustness_4.5.yaml) on two workers instead, and first where one run's time
+goes, in this process (medians over ``--phases`` seeds after a warm-up run): set-up (the
+parameters applied, the experiment built), the network's integration, the check of infeasible
+instants, the rest of ``simulate`` (metrics), and the row (outcome class). Not part of the test suite.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import statistics
 import sys
 import tempfile
 import time
@@ -18,12 +24,97 @@ sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "src"))
 
 from ndso.sweep import load_sweep, run_sweep  # noqa: E402
 
+STUDY = os.path.join(os.path.dirname(__file__), "..", "examples", "sweeps", "robustness_4.5.yaml")
+
+
+def _phases(spec, n: int) -> None:
+    """Where one run of ``spec`` goes: medians over ``n`` seeds (after a warm-up that loads the kernels)."""
+    import ndso.simulation as sim
+    import ndso.solvers.lvi_pdnn as lvi
+    from ndso.config import build_experiment
+    from ndso.sweep.runner import run_one
+    from ndso.sweep.spec import apply_params
+
+    spent: dict[str, float] = {}
+
+    def timed(name, fn):
+        def wrapper(*a, **k):
+            t0 = time.perf_counter()
+            try:
+                return fn(*a, **k)
+            finally:
+                spent[name] = spent.get(name, 0.0) + time.perf_counter() - t0
+
+        return wrapper
+
+    tasks = spec.tasks()[: n + 1]
+    t0 = time.perf_counter()
+    run_one(spec.base, *tasks[0])
+    print(f"first run in a fresh process (Numba kernels loaded from the cache): {time.perf_counter() - t0:.2f} s")
+    real = (lvi.integrate_network, sim.flag_infeasible)
+    lvi.integrate_network = timed("integration", lvi.integrate_network)
+    sim.flag_infeasible = timed("infeasible-instant check", sim.flag_infeasible)
+    per_run: dict[str, list[float]] = {}
+    try:
+        for rid, params, seed in tasks[1:]:
+            spent.clear()
+            t0 = time.perf_counter()
+            exp = build_experiment(apply_params(spec.base, params, seed))
+            t1 = time.perf_counter()
+            exp.run()
+            t2 = time.perf_counter()
+            t3 = time.perf_counter()
+            row = run_one(spec.base, rid, params, seed)  # the whole row as the sweep makes it
+            t4 = time.perf_counter()
+            spent = {k: v / 2 for k, v in spent.items()}  # the two runs above are the same run
+            parts = {"set-up": t1 - t0, **spent, "rest of simulate (metrics)": (t2 - t1) - sum(spent.values()),
+                     "outcome and row": max((t4 - t3) - (t2 - t0), 0.0), "whole run_one": t4 - t3}  # fmt: skip
+            for k, v in parts.items():
+                per_run.setdefault(k, []).append(v)
+            assert row["status"] == "ok", row
+    finally:
+        lvi.integrate_network, sim.flag_infeasible = real
+    whole = statistics.median(per_run["whole run_one"])
+    print(f"one run, median of {n} seeds | seconds | share of run_one")
+    print("|---|---|---|")
+    for k, v in per_run.items():
+        print(f"| {k} | {statistics.median(v):.3f} | {100 * statistics.median(v) / whole:.1f} % |")
+
+
+def _study(n: int, phases: int) -> None:
+    spec = load_sweep(STUDY)
+    if phases:
+        _phases(spec, phases)
+    from ndso.sweep.runner import _client, _quiet_close
+
+    t0 = time.perf_counter()
+    _quiet_close(*_client(None, 2, 5.0))
+    print(f"starting and closing a 2-worker local cluster alone: {time.perf_counter() - t0:.1f} s")
+    with tempfile.TemporaryDirectory() as d:
+        out = os.path.join(d, "out")
+        t0 = time.perf_counter()
+        stats = run_sweep(spec, out, workers=2, count=n)
+        wall = time.perf_counter() - t0
+        from ndso.sweep.store import RowStore
+
+        store = RowStore(out, spec.name, spec.hash)
+        inside = sum(r["wall_time_s"] for r in store.rows())
+        store.close()
+    print(f"§4.5 study, first {stats['computed']} seeds on 2 workers: {wall:.1f} s wall (cluster start included), "
+          f"{stats['computed'] / wall:.2f} runs/s; the runs themselves took {inside:.1f} worker-s of the "
+          f"{2 * wall:.1f} worker-s available ({100 * inside / (2 * wall):.0f} %)")  # fmt: skip
+
 
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--runs", type=int, default=16)
     ap.add_argument("--base", default="4.2")
+    ap.add_argument("--study", type=int, default=None, metavar="N", help="time N seeds of the §4.5 study instead")
+    ap.add_argument("--phases", type=int, default=4, metavar="K", help="with --study: seeds of the phase breakdown")
     args = ap.parse_args()
+    if args.study:
+        _study(args.study, args.phases)
+        return
     scales = [round(0.5 + 0.5 * k / max(args.runs - 1, 1), 4) for k in range(args.runs)]
     with tempfile.TemporaryDirectory() as d:
         spec_file = os.path.join(d, "bench.yaml")
