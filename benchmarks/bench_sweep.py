@@ -28,12 +28,15 @@ STUDY = os.path.join(os.path.dirname(__file__), "..", "examples", "sweeps", "rob
 
 
 def _phases(spec, n: int) -> None:
-    """Where one run of ``spec`` goes: medians over ``n`` seeds (after a warm-up that loads the kernels)."""
+    """Where one run of ``spec`` goes: medians over ``n`` seeds (after a warm-up that loads the kernels).
+
+    The phases are timed inside one ``run_one`` call each, by wrapping the functions it calls.
+    """
+    import ndso.config
+    import ndso.config.build as build
     import ndso.simulation as sim
     import ndso.solvers.lvi_pdnn as lvi
-    from ndso.config import build_experiment
     from ndso.sweep.runner import run_one
-    from ndso.sweep.spec import apply_params
 
     spent: dict[str, float] = {}
 
@@ -51,31 +54,34 @@ def _phases(spec, n: int) -> None:
     t0 = time.perf_counter()
     run_one(spec.base, *tasks[0])
     print(f"first run in a fresh process (Numba kernels loaded from the cache): {time.perf_counter() - t0:.2f} s")
-    real = (lvi.integrate_network, sim.flag_infeasible)
-    lvi.integrate_network = timed("integration", lvi.integrate_network)
-    sim.flag_infeasible = timed("infeasible-instant check", sim.flag_infeasible)
+    targets = ((ndso.config, "build_experiment", "set-up"), (build, "simulate", "simulate"),
+               (lvi, "integrate_network", "integration"),
+               (sim, "flag_infeasible", "infeasible-instant check"))  # fmt: skip
+    real = [getattr(mod, attr) for mod, attr, _ in targets]
+    for mod, attr, name in targets:
+        setattr(mod, attr, timed(name, getattr(mod, attr)))
     per_run: dict[str, list[float]] = {}
     try:
         for rid, params, seed in tasks[1:]:
             spent.clear()
             t0 = time.perf_counter()
-            exp = build_experiment(apply_params(spec.base, params, seed))
-            t1 = time.perf_counter()
-            exp.run()
-            t2 = time.perf_counter()
-            t3 = time.perf_counter()
-            row = run_one(spec.base, rid, params, seed)  # the whole row as the sweep makes it
-            t4 = time.perf_counter()
-            spent = {k: v / 2 for k, v in spent.items()}  # the two runs above are the same run
-            parts = {"set-up": t1 - t0, **spent, "rest of simulate (metrics)": (t2 - t1) - sum(spent.values()),
-                     "outcome and row": max((t4 - t3) - (t2 - t0), 0.0), "whole run_one": t4 - t3}  # fmt: skip
+            row = run_one(spec.base, rid, params, seed)
+            whole = time.perf_counter() - t0
+            assert row["status"] == "ok", row
+            inner = spent["integration"] + spent["infeasible-instant check"]
+            parts = {"set-up (parameters applied, experiment built)": spent["set-up"],
+                     "integration (robot and network)": spent["integration"],
+                     "infeasible-instant check": spent["infeasible-instant check"],
+                     "rest of simulate (metrics)": spent["simulate"] - inner,
+                     "outcome and row": whole - spent["set-up"] - spent["simulate"],
+                     "whole run_one": whole}  # fmt: skip
             for k, v in parts.items():
                 per_run.setdefault(k, []).append(v)
-            assert row["status"] == "ok", row
     finally:
-        lvi.integrate_network, sim.flag_infeasible = real
+        for (mod, attr, _), fn in zip(targets, real, strict=True):
+            setattr(mod, attr, fn)
     whole = statistics.median(per_run["whole run_one"])
-    print(f"one run, median of {n} seeds | seconds | share of run_one")
+    print(f"| one run, median of {n} seeds | seconds | share of run_one |")
     print("|---|---|---|")
     for k, v in per_run.items():
         print(f"| {k} | {statistics.median(v):.3f} | {100 * statistics.median(v) / whole:.1f} % |")

@@ -76,16 +76,22 @@ def _cmd_reproduce(args) -> int:
 
 
 def _run_line(exp_id: str, oc: dict, drift: float | None, out: str) -> str:
-    """The one-line summary of ``ndso run``: the outcome class and what decided it."""
-    if oc["class"] in ("diverged", "error"):
-        return f"{exp_id}: {oc['class']}: {oc.get('message', '')}; wrote {out}"
-    lv = oc["worst_limit_excess"]
-    inf = "n/a (no box)" if oc["infeasible_steps"] is None else oc["infeasible_steps"]
-    return (
-        f"{exp_id}: {oc['class']} — max error {oc['max_position_error_m']:.3e} m, worst limit excess "
-        f"{lv['value']:.3e} ({lv['level']}, arm {lv['arm']}), infeasible instants {inf}, "
-        f"max |drift| {drift:.3e} rad; wrote {out}"
-    )
+    """The one-line summary of ``ndso run``: :meth:`ndso.outcome.Outcome.describe` of the outcome
+    (as written into summary.json), the largest |drift| and where the files went."""
+    from .outcome import Outcome
+
+    lv, rel = oc.get("worst_limit_excess"), oc.get("max_relative_position_error_m")
+    text = Outcome(
+        oc["class"], tuple(oc.get("flags", ())), oc.get("max_position_error_m"),
+        None if lv is None else (lv["level"], lv["arm"], lv["value"]), oc.get("infeasible_steps"),
+        oc.get("limits_active_steps"), oc.get("message", ""),
+        max_orientation_error_rad=oc.get("max_orientation_error_rad"),
+        max_relative_pose_error=None if rel is None else (rel, oc["max_relative_orientation_error_rad"]),
+    ).describe()  # fmt: skip
+    if oc["class"] not in ("diverged", "error"):  # the class, then what decided it
+        name, _, rest = text.partition(", ")
+        text = f"{name} — {rest}"
+    return f"{exp_id}: {text}" + ("" if drift is None else f", max |drift| {drift:.3e} rad") + f"; wrote {out}"
 
 
 def _cmd_run(args) -> int:
