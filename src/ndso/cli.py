@@ -8,7 +8,6 @@ import sys
 from pathlib import Path
 
 from . import __version__
-from ._validate import file_name, inside
 from .exceptions import ConfigError, NDSOError
 
 __all__ = ["main"]
@@ -95,6 +94,7 @@ def _run_line(exp_id: str, oc: dict, drift: float | None, out: str) -> str:
 
 
 def _cmd_run(args) -> int:
+    from ._validate import file_name, inside  # NumPy: not for `ndso --help`
     from .config import build_experiment, load_experiment
     from .exceptions import IntegrationError
     from .outcome import EXIT_CODES, from_exception
