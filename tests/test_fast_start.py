@@ -27,8 +27,15 @@ def test_no_figures_writes_the_same_summary_and_series_without_figures(tmp_path,
     assert np.array_equal(a["q"], b["q"])
 
 
+def test_help_does_not_import_numpy():
+    code = "import sys; from ndso.cli import main; print('numpy' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "False"
+
+
 def test_run_without_figures_and_the_sweep_package_do_not_import_matplotlib_or_dask():
     code = ("import sys, ndso.sweep, ndso.report.reproduce, ndso.report.figures; ndso.sweep.apply_params; "
-            "print(sorted(m for m in ('matplotlib', 'dask', 'distributed', 'plotly') if m in sys.modules))")  # fmt: skip
+            "heavy = ('matplotlib', 'dask', 'distributed', 'plotly'); "
+            "print(sorted(m for m in heavy if m in sys.modules))")  # fmt: skip
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"
