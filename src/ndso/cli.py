@@ -8,7 +8,6 @@ import sys
 from pathlib import Path
 
 from . import __version__
-from ._validate import file_name, inside
 from .exceptions import ConfigError, NDSOError
 
 __all__ = ["main"]
@@ -31,6 +30,8 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("file", help="experiment file (YAML), or a shipped experiment id")
     run.add_argument("--out", default=None, help="output folder (default: results/<id>)")
     run.add_argument("--format", default="png", choices=("png", "svg", "pdf"))
+    run.add_argument("--no-figures", action="store_true",
+                     help="write the series, setup and summary only: no figures, report nor 3-D view (faster)")
     run.add_argument("--quiet", action="store_true")
     run.add_argument("--seed", type=int, default=None, help="seed of the perturbed network (replays a sweep's run)")
     run.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
@@ -74,19 +75,26 @@ def _cmd_reproduce(args) -> int:
 
 
 def _run_line(exp_id: str, oc: dict, drift: float | None, out: str) -> str:
-    """The one-line summary of ``ndso run``: the outcome class and what decided it."""
-    if oc["class"] in ("diverged", "error"):
-        return f"{exp_id}: {oc['class']}: {oc.get('message', '')}; wrote {out}"
-    lv = oc["worst_limit_excess"]
-    inf = "n/a (no box)" if oc["infeasible_steps"] is None else oc["infeasible_steps"]
-    return (
-        f"{exp_id}: {oc['class']} — max error {oc['max_position_error_m']:.3e} m, worst limit excess "
-        f"{lv['value']:.3e} ({lv['level']}, arm {lv['arm']}), infeasible instants {inf}, "
-        f"max |drift| {drift:.3e} rad; wrote {out}"
-    )
+    """The one-line summary of ``ndso run``: :meth:`ndso.outcome.Outcome.describe` of the outcome
+    (as written into summary.json), the largest |drift| and where the files went."""
+    from .outcome import Outcome
+
+    lv, rel = oc.get("worst_limit_excess"), oc.get("max_relative_position_error_m")
+    text = Outcome(
+        oc["class"], tuple(oc.get("flags", ())), oc.get("max_position_error_m"),
+        None if lv is None else (lv["level"], lv["arm"], lv["value"]), oc.get("infeasible_steps"),
+        oc.get("limits_active_steps"), oc.get("message", ""),
+        max_orientation_error_rad=oc.get("max_orientation_error_rad"),
+        max_relative_pose_error=None if rel is None else (rel, oc["max_relative_orientation_error_rad"]),
+    ).describe()  # fmt: skip
+    if oc["class"] not in ("diverged", "error"):  # the class, then what decided it
+        name, _, rest = text.partition(", ")
+        text = f"{name} — {rest}"
+    return f"{exp_id}: {text}" + ("" if drift is None else f", max |drift| {drift:.3e} rad") + f"; wrote {out}"
 
 
 def _cmd_run(args) -> int:
+    from ._validate import file_name, inside  # NumPy: not for `ndso --help`
     from .config import build_experiment, load_experiment
     from .exceptions import IntegrationError
     from .outcome import EXIT_CODES, from_exception
@@ -108,7 +116,8 @@ def _cmd_run(args) -> int:
     inside(out, exp.id)  # every file of the run lands in out/<id>/ or out/ itself
     existed = os.path.exists(out)
     try:
-        summary = reproduce(out, fmt=args.format, progress=ProgressLine(quiet=args.quiet), experiments=[exp])
+        fmt = None if args.no_figures else args.format
+        summary = reproduce(out, fmt=fmt, progress=ProgressLine(quiet=args.quiet), experiments=[exp])
     except BaseException as exc:
         if not existed and os.path.isdir(out) and not os.listdir(out):
             os.rmdir(out)  # nothing partial: a folder made for results that never came goes again
