@@ -13,8 +13,8 @@ import numpy as np
 
 from .limits import JointLimits
 
-__all__ = ["compute_metrics", "Metrics", "AxisError", "LimitExcess", "JerkPeak", "AXES", "LEVELS", "ACTIVE_TOL",
-           "BOXLESS_SOLVERS"]  # fmt: skip
+__all__ = ["compute_metrics", "Metrics", "AxisError", "LimitExcess", "JerkPeak", "Clearance", "AXES", "LEVELS",
+           "ACTIVE_TOL", "BOXLESS_SOLVERS"]  # fmt: skip
 
 AXES = ("x", "y", "z")
 LEVELS = ("angle", "velocity", "acceleration")
@@ -85,6 +85,38 @@ class JerkPeak:
 
 
 @dataclass(frozen=True)
+class Clearance:
+    """The smallest distance between the bodies of a run with collision checking (docs/collision.md).
+
+    min_distance_m [m] over all pairs and recorded instants (None: no pairs), at ``t`` [s]
+    between ``pair``; margin_m: d_safe; floor_m: what the run had to stay above (d_safe when
+    avoiding, 0 when only measuring); rows_given_up: recorded instants at which the solver could
+    not meet some avoidance row; below_floor: recorded instants below floor_m − 1e-6 m.
+    """
+
+    min_distance_m: float | None
+    margin_m: float
+    floor_m: float
+    pair: str | None
+    t: float | None
+    rows_given_up: int = 0
+    below_floor: int = 0
+
+    @classmethod
+    def from_dict(cls, d: Mapping) -> Clearance:
+        """From the summary a run stores in ``config["collision"]``."""
+        return cls(d.get("min_distance_m"), float(d["margin_m"]), float(d.get("floor_m", d["margin_m"])),
+                   d.get("pair"), d.get("t"), int(d.get("rows_given_up_instants", 0)),
+                   int(d.get("below_floor_instants", 0)))  # fmt: skip
+
+    def to_dict(self) -> dict:
+        """{min_distance_m, margin_m, floor_m, pair, t, rows_given_up_instants, below_floor_instants}."""
+        return {"min_distance_m": self.min_distance_m, "margin_m": self.margin_m, "floor_m": self.floor_m,
+                "pair": self.pair, "t": self.t, "rows_given_up_instants": self.rows_given_up,
+                "below_floor_instants": self.below_floor}  # fmt: skip
+
+
+@dataclass(frozen=True)
 class Metrics:
     """Metrics of one run. Per-arm fields are mappings arm name → value.
 
@@ -112,6 +144,7 @@ class Metrics:
     max_relative_position_error_m: Mapping[str, float] | None = None
     max_relative_orientation_error_rad: Mapping[str, float] | None = None
     max_jerk: Mapping[str, JerkPeak] | None = None
+    collision: Clearance | None = None
 
     @property
     def max_error_m(self) -> float:
@@ -167,6 +200,7 @@ class Metrics:
             "infeasible_steps": self.infeasible_steps,
             "duration_s": self.duration_s,
             **({} if self.max_jerk is None else {"max_jerk": {a: v.to_dict() for a, v in self.max_jerk.items()}}),
+            **({} if self.collision is None else {"collision": self.collision.to_dict()}),
         }
 
 
@@ -186,6 +220,7 @@ def compute_metrics(
     box: bool = True,
     orientation_error: Mapping[str, np.ndarray] | None = None,
     relative_error: Mapping[str, tuple[np.ndarray, np.ndarray]] | None = None,
+    collision: Mapping | None = None,
 ) -> Metrics:
     """Per-arm drift, position error and limit excess of a run.
 
@@ -202,6 +237,8 @@ def compute_metrics(
     relative rows: gives max_relative_position_error_m, max_relative_orientation_error_rad.
     max_jerk (when some arm's limits have a jerk bound): per such arm the largest
     |θ̈(t_k) − θ̈(t_{k−1})| / (t_k − t_{k−1}) over the recorded samples (:class:`JerkPeak`).
+    ``collision``: the summary a run with collision checking stores in ``config["collision"]``
+    (:class:`Clearance`).
     """
     untracked = np.isnan(rd) & np.isnan(r)
     rd = np.where(untracked, 0.0, rd)
@@ -275,4 +312,5 @@ def compute_metrics(
         max_relative_position_error_m=rpmax,
         max_relative_orientation_error_rad=rrmax,
         max_jerk=jerk,
+        collision=None if collision is None else Clearance.from_dict(collision),
     )

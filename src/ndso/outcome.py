@@ -17,6 +17,10 @@ Classes (``ndso run`` exit code in brackets):
   max orientation error above :data:`ORIENTATION_TOL_RAD`).
 * ``limit-broken`` [3] — some angle, velocity or acceleration went beyond its limit by more
   than :data:`EXCESS_TOL` (round-off).
+* ``collision`` [3] — with collision checking (docs/collision.md): some recorded distance
+  between two bodies fell below the floor by more than :data:`DISTANCE_TOL_M` — the margin
+  d_safe when avoiding, 0 (contact) when only measuring. An instant whose avoidance rows the
+  solver gave up is also ``infeasible``.
 * ``diverged`` [4] — the integration diverged (:class:`ndso.IntegrationError`) or a recorded
   sample is NaN/inf.
 * ``error`` [1] — any other exception.
@@ -30,7 +34,7 @@ from dataclasses import dataclass, field
 from .exceptions import IntegrationError
 
 __all__ = [
-    "Outcome", "classify", "classify_values", "from_exception", "wilson_interval",
+    "Outcome", "classify", "classify_values", "from_exception", "wilson_interval", "COLLISION", "DISTANCE_TOL_M",
     "TRACKED", "TRACKED_LIMITS_ACTIVE", "INFEASIBLE", "NOT_TRACKED", "LIMIT_BROKEN", "DIVERGED", "ERROR",
     "PRECEDENCE", "SUCCESS", "POSITION_TOL_M", "ORIENTATION_TOL_RAD", "EXCESS_TOL", "EXIT_CODES",
     "EXIT_OK", "EXIT_ERROR", "EXIT_BAD_INPUT", "EXIT_FAILED", "EXIT_DIVERGED", "EXIT_INTERRUPTED",
@@ -41,14 +45,16 @@ TRACKED_LIMITS_ACTIVE = "tracked-limits-active"
 INFEASIBLE = "infeasible"
 NOT_TRACKED = "not-tracked"
 LIMIT_BROKEN = "limit-broken"
+COLLISION = "collision"
 DIVERGED = "diverged"
 ERROR = "error"
 
 #: Worst first: a run's class is the first of these among its flags. A run that could not be
 #: computed (error, diverged) has no metrics; breaking a physical limit is a safety problem and
 #: outranks missing the path; missing the path outranks an infeasible QP that the run survived
-#: (the infeasible instants are usually the cause of the error, so both flags are kept).
-PRECEDENCE = (ERROR, DIVERGED, LIMIT_BROKEN, NOT_TRACKED, INFEASIBLE, TRACKED_LIMITS_ACTIVE, TRACKED)
+#: (the infeasible instants are usually the cause of the error, so both flags are kept). Bodies
+#: closer than allowed is a safety problem like a broken limit.
+PRECEDENCE = (ERROR, DIVERGED, LIMIT_BROKEN, COLLISION, NOT_TRACKED, INFEASIBLE, TRACKED_LIMITS_ACTIVE, TRACKED)
 #: The classes in which the task was done inside the limits.
 SUCCESS = (TRACKED, TRACKED_LIMITS_ACTIVE)
 
@@ -63,6 +69,9 @@ ORIENTATION_TOL_RAD = 1e-3
 #: Largest limit excess still counted as inside (floating-point round-off of θ, θ̇ integrated
 #: over 4000 steps stays below 1e-12; the QP answers lie in the box to round-off).
 EXCESS_TOL = 1e-9
+#: How far [m] a recorded distance may fall below its floor and still count as holding it
+#: (:data:`ndso.collision.monitor.DISTANCE_TOL`: the barrier holds at the sampling instants).
+DISTANCE_TOL_M = 1e-6
 
 EXIT_OK = 0
 #: any other exception (a bug or an unexpected environment problem)
@@ -77,7 +86,7 @@ EXIT_DIVERGED = 4
 EXIT_INTERRUPTED = 130
 EXIT_CODES = {
     TRACKED: EXIT_OK, TRACKED_LIMITS_ACTIVE: EXIT_OK, INFEASIBLE: EXIT_FAILED, NOT_TRACKED: EXIT_FAILED,
-    LIMIT_BROKEN: EXIT_FAILED, DIVERGED: EXIT_DIVERGED, ERROR: EXIT_ERROR,
+    LIMIT_BROKEN: EXIT_FAILED, COLLISION: EXIT_FAILED, DIVERGED: EXIT_DIVERGED, ERROR: EXIT_ERROR,
 }  # fmt: skip
 
 
@@ -99,6 +108,7 @@ class Outcome:
     tolerances: dict = field(default_factory=lambda: {"position_m": POSITION_TOL_M, "excess": EXCESS_TOL})
     max_orientation_error_rad: float | None = None
     max_relative_pose_error: tuple[float, float] | None = None  # ([m], [rad]) of a relative task
+    min_distance: tuple[float, float, str] | None = None  # ([m], floor [m], pair) with collision checking
 
     @property
     def ok(self) -> bool:
@@ -125,6 +135,9 @@ class Outcome:
         if self.worst_limit_excess is not None:
             lv, arm, v = self.worst_limit_excess
             parts.append(f"worst limit excess {v:.3e} ({lv}, arm {arm})")
+        if self.min_distance is not None:
+            d, floor, pair = self.min_distance
+            parts.append(f"min distance {d:.4g} m ({pair}; floor {floor:g} m)")
         parts.append(f"infeasible instants {'n/a' if self.infeasible_steps is None else self.infeasible_steps}")
         return ", ".join(parts)
 
@@ -141,6 +154,8 @@ class Outcome:
             d["worst_limit_excess"] = {"level": lv, "arm": arm, "value": v}
         else:
             d["worst_limit_excess"] = None
+        if self.min_distance is not None:
+            d["min_distance_m"], d["distance_floor_m"], d["closest_pair"] = self.min_distance
         d["infeasible_steps"] = self.infeasible_steps
         d["limits_active_steps"] = self.limits_active_steps
         if self.message:
@@ -162,8 +177,14 @@ def classify_values(
     position_tol: float = POSITION_TOL_M,
     excess_tol: float = EXCESS_TOL,
     max_orientation_error_rad: float | None = None,
+    min_distance_m: float | None = None,
+    distance_floor_m: float = 0.0,
 ) -> tuple[str, tuple[str, ...]]:
-    """(class, flags) from the numbers alone (so stored sweep rows can be classified again)."""
+    """(class, flags) from the numbers alone (so stored sweep rows can be classified again).
+
+    ``min_distance_m`` (runs with collision checking): the smallest recorded distance [m];
+    below ``distance_floor_m`` − :data:`DISTANCE_TOL_M` it raises ``collision``.
+    """
     flags: set[str] = set()
     if max_orientation_error_rad is not None and not math.isfinite(max_orientation_error_rad):
         finite = False
@@ -178,6 +199,8 @@ def classify_values(
             flags.add(NOT_TRACKED)
         if infeasible_steps:
             flags.add(INFEASIBLE)
+        if min_distance_m is not None and not min_distance_m >= distance_floor_m - DISTANCE_TOL_M:
+            flags.add(COLLISION)
         if not flags:
             flags.add(TRACKED_LIMITS_ACTIVE if limits_active_steps else TRACKED)
     return _first(flags), tuple(c for c in PRECEDENCE if c in flags)
@@ -195,15 +218,22 @@ def classify(result, position_tol: float = POSITION_TOL_M, excess_tol: float = E
     # a relative task is judged with the same tolerances as the absolute one
     err = m.max_error_m if relative is None else max(m.max_error_m, relative[0])
     rot_all = rot if relative is None else max(rot or 0.0, relative[1])
+    clear = m.collision
+    dist = None if clear is None or clear.min_distance_m is None else clear.min_distance_m
     name, flags = classify_values(
-        err, worst[2], m.infeasible_steps, m.limits_active_steps, m.finite, position_tol, excess_tol, rot_all
-    )
+        err, worst[2], m.infeasible_steps, m.limits_active_steps, m.finite, position_tol, excess_tol, rot_all,
+        dist, 0.0 if clear is None else clear.floor_m,
+    )  # fmt: skip
     tolerances = {"position_m": position_tol, "excess": excess_tol}
     if rot_all is not None:
         tolerances["orientation_rad"] = ORIENTATION_TOL_RAD
+    closest = None
+    if clear is not None and dist is not None:
+        tolerances["distance_m"] = DISTANCE_TOL_M
+        closest = (dist, clear.floor_m, str(clear.pair))
     return Outcome(
         name, flags, m.max_error_m, worst, m.infeasible_steps, m.limits_active_steps,
-        "" if m.finite else "non-finite samples in the recorded series", tolerances, rot, relative,
+        "" if m.finite else "non-finite samples in the recorded series", tolerances, rot, relative, closest,
     )  # fmt: skip
 
 

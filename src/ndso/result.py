@@ -182,6 +182,7 @@ class SimulationResult:
                     for k, a in enumerate(self.arm_names)
                     if any(x >= 6 for x in self.task_axes[k])
                 },
+                collision=self.config.get("collision"),
             )
         return self._metrics
 

@@ -3,7 +3,7 @@
 robot state (θ, θ̇) → chain points (:mod:`.points`) → pairs kept by the broad phase
 (:mod:`.broadphase`) → distance d, J_d, J̇_dθ̇ (:mod:`.distance`, :mod:`.closest`) → rows
 of Ax ≤ b for the QP (:mod:`.avoidance`; in one compiled call :mod:`.rows`); set-up checks in
-:mod:`.validate`.
+:mod:`.validate`; a run's set-up and distance record in :mod:`.monitor`.
 docs/collision.md has the maths.
 """
 
@@ -12,6 +12,7 @@ from .broadphase import close_pairs, measure
 from .distance import LinkPoints, PairTerms
 from .geometry import Box, CapsuleObstacle, LinkCapsule, Obstacle, Plane, Sphere
 from .model import DEFAULT_LINK_RADIUS, CollisionModel, chain_links
+from .monitor import Collision, CollisionRecord
 from .validate import check_bases_clear, check_initial_clearance, check_margin, check_pair_names, check_radius
 
 __all__ = [
@@ -19,7 +20,9 @@ __all__ = [
     "AvoidanceSettings",
     "Box",
     "CapsuleObstacle",
+    "Collision",
     "CollisionModel",
+    "CollisionRecord",
     "DEFAULT_LINK_RADIUS",
     "LinkCapsule",
     "LinkPoints",

@@ -11,6 +11,7 @@ import time
 import numpy as np
 
 from .. import __version__
+from ..collision.monitor import Collision, CollisionRecord, measure_record
 from ..disturbance import Disturbances
 from ..estimation import FilterSettings
 from ..exceptions import ConfigError
@@ -35,6 +36,7 @@ def simulate(
     disturbances: Disturbances | None = None,
     plant: MultiArm | None = None,
     estimator: FilterSettings | None = None,
+    collision: Collision | None = None,
     **solver_options: object,
 ) -> SimulationResult:
     """Simulate the arms of ``task`` under the NDSO scheme solved by ``solver``.
@@ -48,7 +50,13 @@ def simulate(
     recorded positions, and so the errors, are then the real robot's. They need a solver that
     answers one QP per control period (not the continuous-time networks). ``estimator``
     (:class:`ndso.estimation.FilterSettings`) puts a measurement filter between the sensors and
-    the QP (docs/real-loops.md); the same solvers only.
+    the QP (docs/real-loops.md); the same solvers only. ``collision``
+    (:class:`ndso.collision.monitor.Collision`) adds the barrier rows of docs/collision.md to
+    every QP of the sampled-data loop (a solver that honours rows: exact) and records the
+    smallest distance over all pairs at each recorded instant; with ``avoid=False`` it only
+    measures the recorded states (any solver). The result's ``config["collision"]`` holds the
+    set-up and the summary (smallest distance, its pair and time, instants whose rows were
+    given up), ``result.collision`` the per-instant :class:`ndso.collision.monitor.CollisionRecord`.
     Returns a :class:`SimulationResult` with the recorded series, the settings and metrics.
     Raises :class:`ndso.IntegrationError` when the run diverges.
     """
@@ -75,10 +83,17 @@ def simulate(
             f"jerk bounds act on the sampled-data loop (one QP per control period); solver {slv.name!r} is a "
             "continuous-time network: use dual-newton or exact, or remove the jerk limits"
         )
+    if collision is not None:
+        _check_collision(collision, task, slv)
+    avoiding = collision is not None and collision.avoid
     if isinstance(slv, ContinuousSolver):
         series = slv.integrate(task, settings, T, options.record_dt, progress)
     else:
-        series = run_sampled(task, settings, slv, options, T, progress, disturbances, plant, estimator)
+        series = run_sampled(task, settings, slv, options, T, progress, disturbances, plant, estimator,
+                             collision if avoiding else None)  # fmt: skip
+    record: CollisionRecord | None = series.pop("_collision", None)  # type: ignore[assignment]
+    if collision is not None and record is None:  # measuring only: the distances of the recorded states
+        record = measure_record(collision, series["t"], series["q"])
     flag_infeasible(task, settings, series)
     stats = series.pop("_stats", None)
     conflicts = series.pop("_jerk_conflicts", None)
@@ -103,7 +118,9 @@ def simulate(
         config["filter"] = estimator.to_dict()
     if plant is not None:
         config["plant"] = _system_dict(task, plant)["arms"]
-    return SimulationResult(
+    if collision is not None:
+        config["collision"] = {**collision.to_dict(), **record.summary()}  # type: ignore[union-attr]
+    result = SimulationResult(
         series=series,
         arm_names=task.system.names,
         starts=task.system.starts.tolist(),
@@ -112,6 +129,24 @@ def simulate(
         wall_time_s=wall,
         task_axes=task.system.task_axes,
     )
+    result.collision = record  # type: ignore[attr-defined]  # the per-instant distances (None without collision)
+    return result
+
+
+def _check_collision(collision: Collision, task: Task, slv: Solver) -> None:
+    """Refuse a collision set-up for another system, or avoidance with a solver that cannot honour rows."""
+    if not isinstance(collision, Collision):
+        raise ConfigError(f"collision must be ndso.collision.Collision, got {type(collision).__name__}")
+    if collision.model.system is not task.system:
+        raise ConfigError("the collision model was built for another system; build it with CollisionModel(task.system)")
+    if not collision.avoid:
+        return
+    if isinstance(slv, ContinuousSolver):
+        raise ConfigError(f"collision avoidance runs in the sampled-data loop; solver {slv.name!r} is the continuous-"
+                          "time network, which does not take the rows yet: use solver exact")  # fmt: skip
+    if not slv.supports_inequalities:
+        raise ConfigError(f"collision avoidance needs a solver that honours inequality rows; {slv.name!r} ignores "
+                          "them: use solver exact")  # fmt: skip
 
 
 def _system_dict(task: Task, arms: MultiArm | None = None) -> dict:

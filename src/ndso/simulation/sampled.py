@@ -7,6 +7,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from ..collision.monitor import Collision, CollisionLoop
 from ..disturbance import Disturbances, Measurement
 from ..estimation import FilterSettings
 from ..exceptions import ConfigError, IntegrationError, ShapeError
@@ -35,6 +36,7 @@ def run_sampled(
     disturbances: Disturbances | None = None,
     plant: MultiArm | None = None,
     estimator: FilterSettings | None = None,
+    collision: Collision | None = None,
 ) -> dict[str, np.ndarray]:
     """The sampled-data loop: one ``slv.solve`` per control period, θ̈ held over the period.
 
@@ -45,7 +47,12 @@ def run_sampled(
     end-effector positions ``r`` are the real robot's f(θ), not the model's. With ``estimator``
     the QP is built from the estimate of a :class:`ndso.estimation.KalmanFilter` fed with the
     measurement and with the command the controller computed ``delay`` periods before the last
-    one (what it knows it sent; a dropped command is not known to it).
+    one (what it knows it sent; a dropped command is not known to it). With ``collision``
+    (:class:`ndso.collision.monitor.Collision`) each QP gets the barrier rows of the pairs within
+    the influence distance at the state it is built at (none when only measuring), and every
+    recorded instant the smallest distance over all pairs at the true state; an instant at which
+    the solver gave up some row (since the previous record) is recorded as infeasible. The
+    record is returned under ``"_collision"`` (a :class:`ndso.collision.monitor.CollisionRecord`).
     """
     sys = task.system
     n, m = sys.n_joints, sys.n_task
@@ -85,6 +92,7 @@ def run_sampled(
         rec["_q_qp"], rec["_dq_qp"] = np.empty((len(recorded), n)), np.empty((len(recorded), n))
     if plant is not None and (plant.n_joints != n or plant.n_task != m):
         raise ShapeError(f"the plant has {plant.n_joints} joints and {plant.n_task} task rows, the model {n} and {m}")
+    guard = None if collision is None else CollisionLoop(collision, len(recorded))
     ri = 0
     report_every = max(1, n_steps // 50)
     warm = None
@@ -98,8 +106,16 @@ def run_sampled(
         crossed = qp_terms(qm, dqm, f, J, Jd, Reference(R[k], dR[k], ddR[k]), scheme, sp, terms)
         if jerk is not None:
             conflicts = fold_jerk(lo, hi, last, jerk * dt)  # dt: the period the last command was held
-        sol = slv.solve(QP(W, d, J, h, lo, hi, int(crossed), blocks, task_blocks), warm)
+        labels: tuple[str, ...] = ()
+        if guard is None:
+            qp = QP(W, d, J, h, lo, hi, int(crossed), blocks, task_blocks)
+        else:
+            A, b, labels = guard.rows(qm, dqm)
+            qp = QP(W, d, J, h, lo, hi, int(crossed), blocks, task_blocks, *((A, b, labels) if labels else ()))
+        sol = slv.solve(qp, warm)
         warm = sol.x
+        if guard is not None and sol.infeasible:
+            guard.given_up_rows(labels, sol.violations)
         if not np.all(np.isfinite(sol.x)):
             raise IntegrationError(f"solver {slv.name} returned a non-finite θ̈ at t = {times[k]:.4f} s")
         if jerk is not None:
@@ -121,6 +137,9 @@ def run_sampled(
             rec["crossed"][ri] = crossed
             rec["iterations"][ri] = sol.iterations
             rec["infeasible"][ri] = sol.infeasible
+            if guard is not None:
+                guard.record(ri, times[k], q)
+                rec["infeasible"][ri] |= guard.given_up[ri] > 0  # a row given up between records counts too
             ri += 1
         if k == n_steps:
             break
@@ -130,6 +149,8 @@ def run_sampled(
         dq = dq + dt * acc
         if progress is not None and (k + 1) % report_every == 0:
             progress((k + 1) / n_steps, times[k + 1])
+    if guard is not None:
+        rec["_collision"] = guard.result()  # type: ignore[assignment]  # popped by simulate()
     return rec
 
 
