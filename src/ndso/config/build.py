@@ -9,6 +9,23 @@ from importlib import resources
 import numpy as np
 
 from .._validate import file_name
+from ..collision import (
+    DEFAULT_LINK_RADIUS,
+    AvoidanceSettings,
+    Box,
+    CapsuleObstacle,
+    Collision,
+    CollisionModel,
+    LinkCapsule,
+    Plane,
+    Sphere,
+    chain_links,
+    check_bases_clear,
+    check_initial_clearance,
+    check_margin,
+    check_radius,
+)
+from ..collision.points import point_index
 from ..disturbance import Disturbances, plant_with_errors
 from ..estimation import FilterSettings
 from ..exceptions import ConfigError, NDSOError
@@ -42,6 +59,7 @@ from ..robot import (
 from ..robot.urdf import DEFAULT_ACCELERATION_LIMIT, UrdfArm, urdf_arms
 from ..scheme import SchemeSettings
 from ..simulation import Progress, SimulationOptions, simulate
+from ..solvers import get_solver
 from ..solvers.registry import check_solver_options, is_continuous, refuse_disturbed_continuous, solver_option_names
 from ..task import Task
 from ..timegrid import check_budget
@@ -73,6 +91,7 @@ class Experiment:
     disturbances: Disturbances | None = None
     plant: MultiArm | None = None
     estimator: FilterSettings | None = None
+    collision: Collision | None = None
 
     @property
     def id(self) -> str:
@@ -82,7 +101,7 @@ class Experiment:
     def run(self, progress: Progress | None = None) -> SimulationResult:
         """Simulate the experiment; the result's config records the experiment file."""
         res = simulate(self.task, self.settings, self.solver, self.options, progress, self.disturbances, self.plant,
-                       self.estimator, **self.solver_options)  # fmt: skip
+                       self.estimator, self.collision, **self.solver_options)  # fmt: skip
         res.config["experiment"] = {k: v for k, v in self.spec.items() if not k.startswith("_")}
         return res
 
@@ -334,7 +353,86 @@ def _build(spec: dict) -> Experiment:
         raise ConfigError(f"{_where(spec, 'limits')}: jerk bounds act on the sampled-data loop; solver "
                           f"{solver!r} is a continuous-time network: use dual-newton or exact, or remove the jerk "
                           "limits")  # fmt: skip
-    return Experiment(spec, task, settings, solver, solver_spec, options, disturbances, plant, estimator)
+    collision = _collision(spec, task, solver) if "collision" in spec else None
+    return Experiment(spec, task, settings, solver, solver_spec, options, disturbances, plant, estimator, collision)
+
+
+def _collision(spec: dict, task: Task, solver: str) -> Collision:
+    """The file's ``collision:`` (docs/collision.md, "Experiment files"); bad values refused with one line."""
+    c = spec["collision"]
+    where = _where(spec, "collision")
+    system = task.system
+    try:
+        avoid = bool(c.get("avoid", True))
+        margin = check_margin(c.get("margin", AvoidanceSettings.margin))
+        settings = AvoidanceSettings(margin, c.get("influence", AvoidanceSettings.influence),
+                                     c.get("k1", AvoidanceSettings.k1), c.get("k2", AvoidanceSettings.k2))  # fmt: skip
+        radius = check_radius("collision.radius", c.get("radius", DEFAULT_LINK_RADIUS))
+        if "capsules" in c:
+            links = [_capsule(system, i, d) for i, d in enumerate(c["capsules"])]
+        else:
+            links = chain_links(system, radius, keep_zero_length=False)
+        links = _with_radii(links, c.get("radii", {}), system.names)
+        obstacles = [_obstacle(i, d) for i, d in enumerate(c.get("obstacles", ()))]
+        check_bases_clear(system, obstacles)
+        model = CollisionModel(system, obstacles, links, c.get("pairs"), c.get("exclude", ()))
+        if avoid:
+            check_initial_clearance(model, task.q0, margin)
+    except ConfigError as exc:
+        raise ConfigError(f"{where}: {exc}") from None
+    if avoid and (is_continuous(solver) or not get_solver(solver).supports_inequalities):
+        raise ConfigError(f"{where}: collision avoidance needs a sampled-data solver that honours inequality rows; "
+                          f"solver {solver!r} does not: set solver: {{name: exact}} (or collision.avoid: false to "
+                          "only measure)")  # fmt: skip
+    return Collision(model, settings, avoid)
+
+
+def _capsule(system: MultiArm, i: int, d: dict) -> LinkCapsule:
+    what = f"collision.capsules[{i}]"
+    if d["arm"] not in system.names:
+        raise ConfigError(f"{what}: unknown arm {d['arm']!r}; arms: {', '.join(system.names)}")
+    k = system.index(d["arm"])
+    n = system.arms[k].n_joints
+    for end in ("from", "to"):
+        if not 0 <= d[end] <= n:
+            raise ConfigError(f"{what}.{end}: point {d[end]} of arm {d['arm']!r}; its points are 0..{n} "
+                              f"(joint origins 0..{n - 1}, {n} the end-effector)")  # fmt: skip
+    r = check_radius(f"{what} ({d['name']!r})", d["radius"])
+    return LinkCapsule(d["arm"], d["name"], point_index(system.starts, k, d["from"]),
+                       point_index(system.starts, k, d["to"]), r)  # fmt: skip
+
+
+def _with_radii(links: list[LinkCapsule], radii: dict, arms: tuple[str, ...]) -> list[LinkCapsule]:
+    """The capsules with ``collision.radii`` applied: an arm's name sets all its links, a link's name that link."""
+    names = {c.name for c in links}
+    for key in radii:
+        if key not in names and key not in arms:
+            raise ConfigError(f"collision.radii names {key!r}, neither an arm nor a link; arms: {', '.join(arms)}; "
+                              f"links: {', '.join(sorted(names))}")  # fmt: skip
+    out = []
+    for c in links:
+        key = c.name if c.name in radii else c.arm if c.arm in radii else None
+        if key is None:
+            out.append(c)
+        else:
+            out.append(LinkCapsule(c.arm, c.name, c.a, c.b, check_radius(f"collision.radii.{key}", radii[key])))
+    return out
+
+
+def _obstacle(i: int, d: dict):
+    name = d.get("name", f"obstacle{i + 1}")
+    what = f"collision.obstacles[{i}] ({name!r})"
+    kind = d["type"]
+    if kind in ("sphere", "capsule"):
+        check_radius(what, d["radius"])
+    if kind == "sphere":
+        return Sphere(d["center"], d["radius"], name)
+    if kind == "capsule":
+        return CapsuleObstacle(d["a"], d["b"], d["radius"], name)
+    if kind == "box":
+        R = transform_from_xyz_rpy([0.0, 0.0, 0.0], d.get("rpy", [0.0, 0.0, 0.0]))[:3, :3]
+        return Box(d["center"], d["half_extents"], R, name)
+    return Plane(d["normal"], d["offset"], name)
 
 
 def _real_loop(spec: dict, task: Task) -> tuple[Disturbances | None, MultiArm | None]:

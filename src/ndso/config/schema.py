@@ -30,6 +30,7 @@ TOP_KEYS = (
     "disturbances",
     "plant",
     "filter",
+    "collision",
 )
 REQUIRED = ("id", "robot", "initial_state", "paths")  # and limits, except for a URDF robot
 ROBOT_KEYS = ("preset", "dh", "urdf", "arms", "hold", "acceleration_limit")
@@ -49,6 +50,18 @@ DISTURBANCE_KEYS = {
 PLANT_KEYS = {"link_scale": "posvec", "joint_offset": "numvec", "base_shift": "vec3"}
 #: the measurement filter (ndso.estimation.FilterSettings); no noise_dq: θ̇ is not measured
 FILTER_KEYS = {"noise_q": "pos", "noise_dq": "pos", "accel_noise": "pos", "warmup": "nonneg"}
+#: collision checking and avoidance (ndso.collision; docs/collision.md, "Experiment files")
+COLLISION_KEYS = ("avoid", "radius", "radii", "capsules", "obstacles", "pairs", "exclude", "margin", "influence",
+                  "k1", "k2")  # fmt: skip
+#: ``collision.capsules[i]``: an explicit link capsule between two chain points of an arm
+CAPSULE_KEYS = {"name": "str", "arm": "str", "from": "nonnegint", "to": "nonnegint", "radius": "num"}
+#: ``collision.obstacles[i]``: ``type`` and ``name``, then the shape's own keys
+OBSTACLE_TYPES = {
+    "sphere": {"center": "vec3", "radius": "num"},
+    "capsule": {"a": "vec3", "b": "vec3", "radius": "num"},
+    "box": {"center": "vec3", "half_extents": "vec3", "rpy": "vec3"},
+    "plane": {"normal": "vec3", "offset": "num"},
+}
 SCHEME_KEYS = {
     "repetitive": "bool",
     "limits": "bool",
@@ -254,6 +267,58 @@ def _path_form(node: Located, arm: str, what: str) -> dict:
     return out
 
 
+def _name_pairs(node: Located, what: str) -> list[tuple[str, str]]:
+    if not isinstance(node.value, list):
+        raise located_error(node, f"{what} must be a list of pairs [name, name] (links or obstacles)")
+    out = []
+    for i, e in enumerate(node.value):
+        if not (isinstance(e.value, list) and len(e.value) == 2 and all(isinstance(x.value, str) for x in e.value)):
+            raise located_error(e, f"{what}[{i}] must be a pair [name, name] of links or obstacles, got {_plain(e)!r}")
+        out.append((e.value[0].value, e.value[1].value))
+    return out
+
+
+def _collision(node: Located) -> dict:
+    """``collision:`` checked for keys and types; the values' ranges are the collision package's checks."""
+    top = _keys(node, COLLISION_KEYS, "collision")
+    out: dict = {}
+    if "avoid" in top:
+        out["avoid"] = _scalar(top["avoid"], "bool", "collision.avoid")
+    for k in ("radius", "margin", "influence", "k1", "k2"):
+        if k in top:
+            out[k] = _scalar(top[k], "num", f"collision.{k}")
+    if "radii" in top:
+        r = top["radii"]
+        if not isinstance(r.value, dict) or not r.value:
+            raise located_error(r, "collision.radii must map arm or link names (L, L.link5) to radii [m]")
+        out["radii"] = {k: _scalar(v, "num", f"collision.radii.{k}") for k, v in r.value.items()}
+    for key, spec_of in (("capsules", None), ("obstacles", OBSTACLE_TYPES)):
+        if key not in top:
+            continue
+        items = top[key]
+        if not isinstance(items.value, list):
+            raise located_error(items, f"collision.{key} must be a list of mappings")
+        out[key] = []
+        for i, e in enumerate(items.value):
+            what = f"collision.{key}[{i}]"
+            if spec_of is None:
+                spec = CAPSULE_KEYS
+            else:
+                kind = e.value.get("type") if isinstance(e.value, dict) else None
+                if kind is None or kind.value not in spec_of:
+                    raise located_error(e, f"{what} needs type: one of {', '.join(spec_of)}")
+                spec = {"type": "str", "name": "str", **spec_of[kind.value]}
+            d = _typed_mapping(e, spec, what)
+            need = [k for k in spec if k not in d and k not in ("rpy", "name")]
+            if need:
+                raise located_error(e, f"{what} misses {', '.join(need)}")
+            out[key].append(d)
+    for k in ("pairs", "exclude"):
+        if k in top:
+            out[k] = _name_pairs(top[k], f"collision.{k}")
+    return out
+
+
 def _name(node: Located, what: str, value: object) -> str:
     """A name that becomes a file name (id, arm): one path component (see ``ndso._validate.file_name``)."""
     try:
@@ -382,6 +447,8 @@ def validate_experiment(root: Located) -> dict:
     if "filter" in out and not {"noise_q", "accel_noise"} <= set(out["filter"]):
         raise located_error(top["filter"], "filter needs noise_q [rad] and accel_noise [rad/s²] (and noise_dq [rad/s] "
                                            "when the velocity is measured)")  # fmt: skip
+    if "collision" in top:
+        out["collision"] = _collision(top["collision"])
     if "seed" in top:
         out["seed"] = _scalar(top["seed"], "nonnegint", "seed")
     out["_file"] = root.file

@@ -192,6 +192,7 @@ def summary_entry(exp_id: str, res: SimulationResult, others: dict[str, Simulati
         "final_position_error_m": m["final_position_error_m"],
         "max_limit_excess": m["max_limit_excess"],
         "infeasible_steps": m["infeasible_steps"],  # None (null) where the solver has no box
+        **{k: m[k] for k in ("collision", "max_jerk") if k in m},  # when collision checking / jerk bounds are on
         "claims": [c.to_dict() for c in judge(exp_id, res, others)],
         "wall_time_s": res.wall_time_s,
     }
@@ -229,6 +230,11 @@ def write_experiment(stage: Path, exp: Experiment, res: SimulationResult, fmt: s
         "joints": save(figure_joints(res, title, exp.id), os.fspath(d / f"joints.{fmt}")),
         "error": save(figure_error(res, title, exp.id), os.fspath(d / f"error.{fmt}")),
     }
+    record = getattr(res, "collision", None)  # the per-instant distances of a run with collision checking
+    if record is not None:
+        from ..collision.figure import figure_distance
+
+        figs["distance"] = save(figure_distance(record, title), os.fspath(d / f"distance.{fmt}"))
     if res.metrics.max_limit_excess.max() > EXCESS_TOL:  # a run that breaks a limit shows it first
         figs = {"joints": figs.pop("joints"), **figs}
     return {k: os.path.relpath(v, stage) for k, v in figs.items()}
