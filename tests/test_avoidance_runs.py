@@ -198,3 +198,25 @@ def test_collision_section_is_typed_and_the_defaults_are_documented():
         name="capsules.yaml"))  # fmt: skip
     model = build_experiment(explicit).collision.model
     assert model.link_names == ("hand",) and model.pair_names == ("hand / table",)
+
+
+def test_summary_has_max_jerk_with_its_bound_and_collision_only_when_on():
+    import dataclasses
+
+    import ndso
+    from ndso.report.reproduce import summary_entry
+    from ndso.simulation import SimulationOptions
+
+    task = ndso.tasks.paper_pentagram()
+    opts = SimulationOptions(duration=0.2)
+    plain = summary_entry("x", simulate(task, None, "dual-newton", opts), {})
+    assert "max_jerk" not in plain and "collision" not in plain
+    limits = [dataclasses.replace(lim, jerk=np.full(lim.n_joints, 80.0)) for lim in task.limits]
+    res = simulate(ndso.Task(task.system, task.paths, limits, task.q0), None, "dual-newton", opts)
+    entry = summary_entry("x", res, {})
+    assert set(entry["max_jerk"]) == {"L", "R"}
+    for peak in entry["max_jerk"].values():
+        assert peak["bound_rad_s3"] == 80.0 and peak["max_rad_s3"] <= 80.0 * (1 + 1e-9)
+    guard = Collision(CollisionModel(task.system), AvoidanceSettings(), avoid=False)
+    measured = summary_entry("x", simulate(task, None, "lvi-pdnn", opts, collision=guard), {})
+    assert measured["collision"]["floor_m"] == 0.0 and measured["collision"]["min_distance_m"] > 0.0
