@@ -10,7 +10,7 @@ import os
 
 import ndso
 from ndso.config import load_experiment
-from ndso.jerk_figure import jerk_figure
+from ndso.report.jerk import jerk_figure
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 

@@ -237,6 +237,12 @@ def write_experiment(stage: Path, exp: Experiment, res: SimulationResult, fmt: s
         from ..collision.figure import figure_distance
 
         figs["distance"] = save(figure_distance(record, title), os.fspath(d / f"distance.{fmt}"))
+    if res.metrics.max_jerk:  # jerk bounds on: the jerk of every bounded arm against its bound
+        from .jerk import jerk_figure
+
+        path = d / f"jerk.{fmt}"
+        jerk_figure({exp.id: res}, path, arm=next(iter(res.metrics.max_jerk)))
+        figs["jerk"] = os.fspath(path)
     if res.metrics.max_limit_excess.max() > EXCESS_TOL:  # a run that breaks a limit shows it first
         figs = {"joints": figs.pop("joints"), **figs}
     return {k: os.path.relpath(v, stage) for k, v in figs.items()}

@@ -11,7 +11,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from .result import SimulationResult  # noqa: E402
+from ..result import SimulationResult  # noqa: E402
 
 __all__ = ["jerk_series", "jerk_figure"]
 
