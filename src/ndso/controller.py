@@ -17,11 +17,11 @@ from numba import njit
 
 from ._validate import finite_array, positive
 from .exceptions import ConfigError, ShapeError
-from .robot.kernels import Chains, KinematicsScratch, multi_kinematics_into
+from .robot.kernels import Chains, KinematicsScratch, PoseScratch, TaskRows, task_kinematics_into
 from .scheme import QP, SchemeSettings, scheme_params
 from .scheme.terms import QPTerms, Reference, SchemeParams, qp_terms, structure
 from .solvers.base import SolveStatus
-from .solvers.dual_newton import dual_newton_solve
+from .solvers.dual_newton import dual_newton_solve, dual_newton_solve_rows
 from .solvers.exact import INFEASIBLE_TOL, ExactQPSolver
 from .solvers.lexicographic import least_violation_solve
 from .task import Task
@@ -47,15 +47,24 @@ def _core(q, dq, rd, drd, ddrd, rows, flat, zo, frames, ints, x):
     flat: Numba's dispatch costs ~0.1 µs per array argument, and a NamedTuple argument from
     Python ~2 µs more; inside, the arrays are unpacked into the bundles the shared kernels take.
 
-    rows (9 + 2m, n): joint offsets, 6 limit rows, q_ref, w, then J and J̇ (scratch).
-    frames (n + 2K + 2, 4, 4): the joints' constant transforms, the K tip transforms, the K bases
-    (the fields pre, tip, bases of :class:`ndso.robot.kernels.Chains`).
+    rows (21 + 2M, N): joint offsets, 6 limit rows, q_ref, w, then J, J̇ (M rows each) and the
+    pose scratch J6, J̇6 (6 rows each).
+    frames (N + 5K + 3, 4, 4): the joints' constant transforms, the K tip transforms, the K bases
+    (the fields pre, tip, bases of :class:`ndso.robot.kernels.Chains`), 2 scratch transforms,
+    K rotations R_k (scratch), one slot for two scratch quaternions, K desired orientations
+    (row 0 of each slot: R_d as a quaternion), K relative poses (the first 7 entries of each
+    slot: ``TaskRows.rel``).
     flat: path node spacing, the scheme's 11 scalars (the order of :class:`ndso.scheme.terms.SchemeParams`),
-    then f (m), d (n), h (m), ζ⁻ (n), ζ⁺ (n), η (m), η one step back (m), the times of
-    the last two steps (2); η is the warm start (see :func:`_step_at`); then the arms' rescue
-    flags (K) and last least-violation θ̈ (n) (see :func:`_rescue`).
-    ints: starts (K+1), rlo (m), rhi (m), joint kinds (n). zo: z over o (2n, 3).
-    x (n): θ̈ is written here, the caller's array (no copy on the way out).
+    then f (M), d (N), h (M), ζ⁻ (N), ζ⁺ (N), η (M), η one step back (M), the times of
+    the last two steps (2); η is the warm start (see :func:`_step_at`); then the blocks' rescue
+    flags (G) and last least-violation θ̈ (N) (see :func:`_rescue`); then the jerk bound
+    (see :func:`_fold_jerk`): on (1.0) or off, the first step's period, the last step's time,
+    this step's period [s], j (N) [rad/s³], the previous command (N).
+    ints: starts (K+1), rlo (M), rhi (M), joint kinds (N), then :class:`ndso.robot.kernels.TaskRows`'
+    tstarts (K+1), axis (M), partner (K), gstarts (G+1), gtstarts (G+1): the G blocks of C
+    (an arm, or an arm with its relative partner).
+    zo (2N + K + 2, 3): joint axes z and origins o, the arms' positions P (K), f3, e (scratch).
+    x (N): θ̈ is written here, the caller's array (no copy on the way out).
     Packing by shape, not by reshaping one buffer: Numba's reshape costs more than it saves.
     """
     n = q.shape[0]
@@ -66,10 +75,15 @@ def _core(q, dq, rd, drd, ddrd, rows, flat, zo, frames, ints, x):
     for r in range(m):
         if not (np.isfinite(rd[r]) and np.isfinite(drd[r]) and np.isfinite(ddrd[r])):
             return -1
-    K = (frames.shape[0] - n - 2) // 2
+    K = (frames.shape[0] - n - 3) // 5
+    G = (ints.shape[0] - 3 * K - 3 * m - n - 4) // 2
     starts = ints[: K + 1]
     rlo = ints[K + 1 : K + 1 + m]
     rhi = ints[K + 1 + m : K + 1 + 2 * m]
+    a = K + 1 + 2 * m + n  # TaskRows
+    b = a + 2 * K + 1 + m  # gstarts
+    gstarts = ints[b : b + G + 1]
+    gtstarts = ints[b + G + 1 : b + 2 * G + 2]
     J = rows[9 : 9 + m]
     Jd = rows[9 + m : 9 + 2 * m]
     o = 12
@@ -79,31 +93,79 @@ def _core(q, dq, rd, drd, ddrd, rows, flat, zo, frames, ints, x):
     lo = flat[o + 2 * m + n : o + 2 * m + 2 * n]
     hi = flat[o + 2 * m + 2 * n : o + 2 * m + 3 * n]
     eta = flat[o + 2 * m + 3 * n : o + 3 * m + 3 * n]
-    multi_kinematics_into(
-        Chains(frames[:n], ints[K + 1 + 2 * m :], frames[n : n + K], rows[0], frames[n + K : n + 2 * K], starts), q, dq,
-        f, J, Jd, KinematicsScratch(zo[:n], zo[n:], frames[n + 2 * K], frames[n + 2 * K + 1]),
+    s = n + 2 * K + 2  # the pose scratch and task data in frames
+    task_kinematics_into(
+        Chains(frames[:n], ints[K + 1 + 2 * m : a], frames[n : n + K], rows[0], frames[n + K : n + 2 * K], starts),
+        TaskRows(ints[a : a + K + 1], ints[a + K + 1 : a + K + 1 + m], ints[a + K + 1 + m : b],
+                 frames[s + 2 * K + 1 : s + 3 * K + 1].reshape(K, 16), gstarts, gtstarts),
+        q, dq, frames[s + K + 1 : s + 2 * K + 1, 0], f, J, Jd,
+        PoseScratch(KinematicsScratch(zo[:n], zo[n : 2 * n], frames[s - 2], frames[s - 1]), zo[2 * n : 2 * n + K],
+                    frames[s : s + K, :3, :3], rows[9 + 2 * m : 15 + 2 * m], rows[15 + 2 * m : 21 + 2 * m],
+                    zo[2 * n + K], zo[2 * n + K + 1], frames[s + K, 0], frames[s + K, 1]),
     )  # fmt: skip
     scheme = SchemeParams(flat[1], flat[2], flat[3], flat[4], flat[5] != 0.0, flat[6] != 0.0, flat[7], flat[8],
                           flat[9], flat[10], flat[11], rows[7], rows[1], rows[2], rows[3], rows[4], rows[5], rows[6])
     qp_terms(q, dq, f, J, Jd, Reference(rd, drd, ddrd), scheme, _Rows(rlo, rhi), QPTerms(dvec, h, lo, hi))
-    w = rows[8]
-    held = o + 4 * m + 3 * n + 2  # per arm 1.0 while its QP was infeasible, then each arm's last such θ̈
-    flags = flat[held : held + K]
+    held = o + 4 * m + 3 * n + 2  # per block 1.0 while its QP was infeasible, then each block's last such θ̈
+    jb = held + G + n
+    jerk = flat[jb] != 0.0
+    if jerk:
+        _fold_jerk(lo, hi, flat[jb + 4 + n : jb + 4 + 2 * n], flat[jb + 4 : jb + 4 + n], flat[jb + 3])
+    it = _solve(rows[8], dvec, J, h, lo, hi, gstarts, gtstarts, x, eta, flat, held, G, n)
+    if jerk and it != -1 and it != -2:
+        for i in range(n):
+            flat[jb + 4 + n + i] = x[i]
+    return it
+
+
+@njit(cache=True)
+def _fold_jerk(lo, hi, last, jerk, period):
+    """Fold |θ⃛| ≤ j into the box ζ⁻, ζ⁺ in place, the rule of :func:`ndso.simulation.sampled.fold_jerk`.
+
+    ζ⁻ ← max(ζ⁻, θ̈_prev − j·period), ζ⁺ ← min(ζ⁺, θ̈_prev + j·period) where the two intervals
+    meet; where they do not, both collapse to the box's end nearest to the jerk window.
+    """
+    for i in range(lo.shape[0]):
+        step = jerk[i] * period
+        lo_j = last[i] - step
+        hi_j = last[i] + step
+        if lo_j > hi[i]:
+            lo[i] = hi[i]
+        elif hi_j < lo[i]:
+            hi[i] = lo[i]
+        else:
+            lo[i] = max(lo[i], lo_j)
+            hi[i] = min(hi[i], hi_j)
+
+
+@njit(cache=True)
+def _solve(w, dvec, J, h, lo, hi, gstarts, gtstarts, x, eta, flat, held, G, n):
+    """Dual Newton per block of C, and the compiled rescue where it gives up (3-row blocks).
+
+    Returns as :func:`_rescue`, or −2 when a block with other than 3 rows (a pose or relative
+    task) needs a rescue: the caller's Python fallback answers then.
+    """
+    o = 12
+    m = h.shape[0]
+    flags = flat[held : held + G]
     first = -1
     rescued = False
-    for k in range(K):
+    for k in range(G):
         rescued = rescued or flags[k] != 0.0
     if not rescued:
-        it = dual_newton_solve(w, dvec, J, h, lo, hi, starts, x, eta, 1e-12, 60)
+        it = dual_newton_solve_rows(w, dvec, J, h, lo, hi, gstarts, gtstarts, x, eta, 1e-12, 60)
         if it >= 0:
             return it
+        for k in range(G + 1):
+            if gtstarts[k] != 3 * k:
+                return -2  # the least-violation kernel takes 3-row blocks only
         first = 0
-        while first < K - 1 and _met(J[3 * first : 3 * first + 3], h[3 * first : 3 * first + 3], starts[first],
-                                     starts[first + 1], x):  # fmt: skip
-            first += 1  # the arms before the first unmet one converged
+        while first < G - 1 and _met(J[3 * first : 3 * first + 3], h[3 * first : 3 * first + 3], gstarts[first],
+                                     gstarts[first + 1], x):  # fmt: skip
+            first += 1  # the blocks before the first unmet one converged
     flat[o + 4 * m + 3 * n] = -np.inf  # the next step starts the dual iteration afresh, without extrapolation
     flat[o + 4 * m + 3 * n + 1] = -np.inf
-    return _rescue(w, dvec, J, h, lo, hi, starts, x, eta, flags, flat[held + K : held + K + n], first)
+    return _rescue(w, dvec, J, h, lo, hi, gstarts, x, eta, flags, flat[held + G : held + G + n], first)
 
 
 @njit(cache=True)
@@ -163,14 +225,19 @@ def _rescue(w, d, C, h, lo, hi, starts, x, eta, flags, xlast, first):
 
 @njit(cache=True)
 def _step_at(t, q, dq, paths, rows, flat, zo, frames, ints, x):
-    """Interpolate the sampled path (3, nodes + 1, m) at t into its last node, then :func:`_core`.
+    """Interpolate the sampled path (3, nodes + 1, M [+ 4K]) at t into its last node, then :func:`_core`.
 
+    Columns M… of ``paths[0]`` hold the arms' desired orientations as quaternions (pose tasks
+    only), interpolated and normalised as :func:`ndso.network.coupled.path_at` does (nlerp),
+    into the desired orientations' slots of ``frames``.
     The warm start η is extrapolated linearly from the last two steps' multipliers (at most
     twice their spacing ahead), which saves about one Newton iteration per arm at 1 kHz.
+    With a jerk bound, this step's period is t minus the last step's t (the first step's
+    period when t is not later).
     """
     if not np.isfinite(t):
         return -1  # the caller raises
-    m = paths.shape[2]
+    m = (rows.shape[0] - 21) // 2
     n = q.shape[0]
     o = 12 + 2 * m + 3 * n  # η, then η one step back, then t_last, t_prev
     t_last = flat[o + 2 * m]
@@ -184,14 +251,31 @@ def _step_at(t, q, dq, paths, rows, flat, zo, frames, ints, x):
         flat[o + m + r] = e
     flat[o + 2 * m + 1] = t_last
     flat[o + 2 * m] = t
+    K = (frames.shape[0] - n - 3) // 5
+    G = (ints.shape[0] - 3 * K - 3 * m - n - 4) // 2
+    jb = o + 2 * m + 2 + G + n
+    if flat[jb] != 0.0:
+        flat[jb + 3] = t - flat[jb + 2] if t > flat[jb + 2] else flat[jb + 1]
+        flat[jb + 2] = t
     u = max(t / flat[0], 0.0)
     last = paths.shape[1] - 1  # the reference r_d, ṙ_d, r̈_d at t goes into the last node
     k = min(int(u), last - 2)
     wgt = min(u - k, 1.0)
     for i in range(3):
-        for r in range(paths.shape[2]):
+        for r in range(m):
             paths[i, last, r] = (1.0 - wgt) * paths[i, k, r] + wgt * paths[i, k + 1, r]
-    return _core(q, dq, paths[0, last], paths[1, last], paths[2, last], rows, flat, zo, frames, ints, x)
+    if paths.shape[2] > m:
+        s = n + 3 * K + 3  # the desired orientations' slots
+        for a in range(K):
+            nrm = 0.0
+            for c in range(4):
+                v = (1.0 - wgt) * paths[0, k, m + 4 * a + c] + wgt * paths[0, k + 1, m + 4 * a + c]
+                frames[s + a, 0, c] = v
+                nrm += v * v
+            nrm = np.sqrt(nrm)
+            for c in range(4):
+                frames[s + a, 0, c] /= nrm
+    return _core(q, dq, paths[0, last, :m], paths[1, last, :m], paths[2, last, :m], rows, flat, zo, frames, ints, x)
 
 
 class Controller:
@@ -199,16 +283,27 @@ class Controller:
 
     ``step(t, q, dq)`` returns a new array the caller owns; ``step(t, q, dq, out=buf)`` writes
     into the caller's ``buf`` (N,) instead and returns it (no allocation, for the tightest
-    loops). The controller takes any t, in any order and at any period: the path is
-    interpolated at t. The scheme's weight must be diagonal. An infeasible QP (no θ̈ in the
-    box meets the task) gets the exact solver's answer, θ̈ of least task violation
-    (:mod:`ndso.solvers.lexicographic`), still compiled; ``last_status`` (a
-    :class:`ndso.solvers.SolveStatus`) says SOLVED or INFEASIBLE. Should the compiled solvers
-    both give up (a degenerate QP), the exact qpsolvers solver answers in Python and
+    loops). The controller takes any t, in any order and at any period: the path (positions,
+    and for pose tasks the orientations) is interpolated at t. Position, pose (m = 6), task-axis
+    subsets and relative (cooperative) tasks: each block of C (an arm, or an arm with its
+    relative partner) is solved by the compiled per-block dual Newton. The scheme's weight must
+    be diagonal. An infeasible QP (no θ̈ in the box meets the task) gets the exact solver's
+    answer, θ̈ of least task violation (:mod:`ndso.solvers.lexicographic`), in compiled code
+    when every block has 3 rows; ``last_status`` (a :class:`ndso.solvers.SolveStatus`) says
+    SOLVED or INFEASIBLE. Should the compiled solvers give up (a degenerate QP, or an infeasible
+    one with pose or relative blocks), the exact qpsolvers solver answers in Python and
     ``fallbacks`` counts it.
+
+    Jerk bounds (``JointLimits.jerk``, with the scheme's limits on) are folded into the box of
+    θ̈ through the previous command, the rule of :func:`ndso.simulation.sampled.fold_jerk`: the
+    window is j·(t − t_prev), t_prev the last step's time; on the first step (after
+    construction or :meth:`reset`), when t is not later than t_prev, and in
+    :meth:`step_reference` it is j·``control_dt`` (required then), and the previous command of
+    the first step is θ̈ = 0 (the robot at rest), as in the sampled-data simulation.
     """
 
-    def __init__(self, task: Task, settings: SchemeSettings | None = None, path_node_dt: float = 1e-4):
+    def __init__(self, task: Task, settings: SchemeSettings | None = None, path_node_dt: float = 1e-4,
+                 control_dt: float | None = None):  # fmt: skip
         self.task = task
         self.settings = SchemeSettings() if settings is None else settings
         sys = task.system
@@ -218,37 +313,74 @@ class Controller:
             raise ConfigError("the controller needs a diagonal weight W")
         self._W = W
         pre, kind, tip, offset, bases, starts = sys.chains
-        sp = structure(W, np.zeros((m, n)), sys.starts)
+        rows = sys.rows
+        sp = structure(W, np.zeros((m, n)), sys.starts, rows)
+        K, G = len(starts) - 1, len(rows.gstarts) - 1
         self.path_node_dt = positive("path_node_dt", path_node_dt)
+        jerk = task.stacked_limits.jerk if self.settings.limits else None
+        if jerk is not None and control_dt is None:
+            raise ConfigError("the task has jerk bounds: give Controller(..., control_dt=...) [s], the period of "
+                              "the first step's jerk window")  # fmt: skip
+        self.control_dt = None if control_dt is None else positive("control_dt", control_dt)
         # the scheme's 11 scalars and 6 limit vectors, in the order of SchemeParams
         args = scheme_params(self.settings, task.stacked_limits, task.q0)
         consts = np.vstack([offset, *args[12:], task.q0, np.diag(W)])
-        self._rows = np.ascontiguousarray(np.vstack([consts, np.zeros((2 * m, n))]))  # + J, J̇
-        K = len(starts) - 1
+        self._rows = np.ascontiguousarray(np.vstack([consts, np.zeros((2 * m + 12, n))]))  # + J, J̇, J6, J̇6
+        jerk_block = np.concatenate([[0.0 if jerk is None else 1.0, self.control_dt or 0.0, -np.inf, 0.0],
+                                     np.zeros(n) if jerk is None else jerk, np.zeros(n)])  # fmt: skip
         self._flat = np.concatenate(
             [[self.path_node_dt], np.array(args[:11], float), np.zeros(4 * m + 3 * n), [-np.inf, -np.inf],
-             np.zeros(K + n)]
+             np.zeros(G + n), jerk_block]
         )  # fmt: skip
-        self._ints = np.concatenate([starts, sp.rlo, sp.rhi, kind]).astype(np.int64)
-        self._frames = np.ascontiguousarray(np.concatenate([pre, tip, bases, np.zeros((2, 4, 4))]))  # + scratch
+        self._ints = np.concatenate([starts, sp.rlo, sp.rhi, kind, rows.tstarts, rows.axis, rows.partner,
+                                     rows.gstarts, rows.gtstarts]).astype(np.int64)  # fmt: skip
+        slots = np.zeros((3 * K + 3, 4, 4))  # scratch T, tmp; R_k; two quaternions; R_d; relative poses
+        slots[K + 3 : 2 * K + 3, 0, 0] = 1.0  # R_d = identity until a path sets it
+        slots[2 * K + 3 :].reshape(K, 16)[:, :7] = rows.rel
+        self._frames = np.ascontiguousarray(np.concatenate([pre, tip, bases, slots]))
+        self._quat_d = self._frames[n + 3 * K + 3 : n + 4 * K + 3, 0]
         nodes = np.arange(int(np.ceil(task.duration / self.path_node_dt)) + 2) * self.path_node_dt
-        sampled = np.stack(task.sample_paths(nodes))  # (3, nodes, m), then one node for the reference at t
-        self._paths = np.ascontiguousarray(np.concatenate([sampled, np.zeros((3, 1, m))], axis=1))
-        self._ref = self._paths[:, -1, :]
-        self._zo = np.empty((2 * n, 3))
+        sampled = np.stack(task.sample_paths(nodes))  # (3, nodes, M), then one node for the reference at t
+        self._oriented = bool(np.any((rows.axis >= 3) & (rows.axis < 6)))
+        if self._oriented:  # R_d as quaternions in columns M… of paths[0], one hemisphere from node to node
+            Q = task.sample_orientations(nodes)
+            flip = np.cumprod(np.where(np.sum(Q[1:] * Q[:-1], axis=2) < 0.0, -1.0, 1.0), axis=0)
+            Q[1:] *= flip[:, :, None]
+            extra = np.zeros((3, len(nodes), 4 * K))
+            extra[0] = Q.reshape(len(nodes), 4 * K)
+            sampled = np.concatenate([sampled, extra], axis=2)
+        self._paths = np.ascontiguousarray(np.concatenate([sampled, np.zeros((3, 1, sampled.shape[2]))], axis=1))
+        self._ref = self._paths[:, -1, :m]
+        self._zo = np.empty((2 * n + K + 2, 3))
         v = self._flat[12:]  # views of the kernel's outputs, for the fallback and the caller
         self._J = self._rows[9 : 9 + m]
         self._d, self._h = v[m : m + n], v[m + n : 2 * m + n]
         self._lo, self._hi = v[2 * m + n : 2 * m + 2 * n], v[2 * m + 2 * n : 2 * m + 3 * n]
         self._eta = v[2 * m + 3 * n : 3 * m + 3 * n]
         self._history = v[3 * m + 3 * n : 4 * m + 3 * n + 2]  # η one step back, t_last, t_prev
+        self._rescue = v[4 * m + 3 * n + 2 : 4 * m + 4 * n + 2 + G]  # the blocks' flags, their last θ̈
+        self._jerk = v[4 * m + 4 * n + 2 + G :]  # on, first period, t_prev, period, j (N), last command (N)
         self._fallback = ExactQPSolver()
         #: how the last step's answer came about: SOLVED, or INFEASIBLE (θ̈ of least violation, physical limits first)
         self.last_status = _SOLVED
         #: steps answered in Python by the exact qpsolvers solver (the compiled solvers could not)
         self.fallbacks = 0
-        self.n, self.m = n, m
+        self.n, self.m, self.n_arms = n, m, K
         self._shape = (n,)
+
+    def reset(self) -> None:
+        """Forget the past steps: warm start, rescue state and (jerk bounds) the previous command and time.
+
+        The next step is then a first step: η from 0, and with a jerk bound the robot taken at
+        rest (previous θ̈ = 0) with the window j·``control_dt``.
+        """
+        self._eta[:] = 0.0
+        self._history[:] = 0.0
+        self._history[-2:] = -np.inf
+        self._rescue[:] = 0.0
+        self._jerk[2] = -np.inf
+        self._jerk[4 + self.n :] = 0.0
+        self.last_status = _SOLVED
 
     def step(self, t: float, q: np.ndarray, dq: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """θ̈ [rad/s²] (N,) at time t [s] and stacked state q [rad], dq [rad/s] (float64, shape (N,)).
@@ -277,16 +409,28 @@ class Controller:
         return x
 
     def step_reference(self, q: np.ndarray, dq: np.ndarray, rd: np.ndarray, drd: np.ndarray, ddrd: np.ndarray,
-                       out: np.ndarray | None = None) -> np.ndarray:  # fmt: skip
-        """θ̈ for a reference r_d [m], ṙ_d [m/s], r̈_d [m/s²] (3K,) given by the caller; ``out`` as in :meth:`step`."""
+                       out: np.ndarray | None = None, quat_d: np.ndarray | None = None) -> np.ndarray:  # fmt: skip
+        """θ̈ for a reference given by the caller; ``out`` as in :meth:`step`.
+
+        rd, drd, ddrd (M,): the task rows' r_d, ṙ_d, r̈_d as :meth:`ndso.Task.sample_paths` gives
+        them (position rows [m], [m/s], [m/s²]; orientation rows 0, ω_d [rad/s], ω̇_d [rad/s²];
+        relative rows 0). ``quat_d`` (K, 4): every arm's desired orientation R_d as a unit
+        quaternion (w, x, y, z), required when the task has orientation rows.
+        """
         if q.shape != self._shape or dq.shape != self._shape or rd.shape != drd.shape or rd.shape != ddrd.shape:
             raise ShapeError(f"q, dq must have shape {self._shape} and r_d, ṙ_d, r̈_d shape ({self.m},)")
         if rd.shape != (self.m,):
             raise ShapeError(f"r_d, ṙ_d, r̈_d must have shape ({self.m},), got {rd.shape}")
+        if self._oriented:
+            if quat_d is None:
+                raise ShapeError(f"the task has orientation rows: give quat_d ({self.n_arms}, 4), R_d per arm")
+            qd = finite_array("quat_d", quat_d, (self.n_arms, 4))
+            self._quat_d[:] = qd / np.linalg.norm(qd, axis=1)[:, None]
         x = np.empty(self.n) if out is None else out
         if x.shape != self._shape or (x.dtype is not _F64 and x.dtype != _F64):
             raise self._bad_out(x)
         self._history[-2:] = -np.inf  # no time here: the next step() does not extrapolate η
+        self._jerk[3] = self._jerk[1]  # the jerk window of control_dt
         it = _core(q, dq, rd, drd, ddrd, self._rows, self._flat, self._zo, self._frames, self._ints, x)
         if it >= 0:
             self.last_status = _SOLVED
@@ -309,5 +453,7 @@ class Controller:
         self._eta[:] = 0.0  # the next step starts the dual iteration afresh, without extrapolation
         self._history[-2:] = -np.inf
         x[:] = sol.x
+        if self._jerk[0] != 0.0:
+            self._jerk[4 + self.n :] = sol.x  # the previous command of the next step's jerk window
         self.last_status = sol.status
         self.fallbacks += 1
