@@ -10,7 +10,7 @@ import ndso
 from ndso.config import load_experiment
 from ndso.controller import Controller
 from ndso.exceptions import ConfigError, ShapeError
-from ndso.scheme import SchemeSettings, build_qp
+from ndso.scheme import build_qp
 from ndso.solvers import SolveStatus, get_solver
 
 ROOT = os.path.join(os.path.dirname(__file__), "..", "examples")
@@ -67,8 +67,33 @@ def test_controller_folds_the_jerk_bound_as_the_sampled_simulation():
     ctl = Controller(exp.task, exp.settings, control_dt=exp.options.control_dt)
     assert _follow(ctl, ref) <= 1e-9
     # the bound binds (the run without it exceeds 80 rad/s³), so the fold decides the answers
-    jerk = np.abs(np.diff(ref.ddq, axis=0)) / exp.options.control_dt
-    assert jerk.max() <= 80.0 * (1 + 1e-9) and jerk.max() >= 79.0
+    dt = exp.options.control_dt
+    assert np.abs(np.diff(ref.ddq, axis=0)).max() / dt <= 80.0 * (1 + 1e-9)
+    t = exp.task
+    free = ndso.Task(t.system, list(t.paths), [replace(lim, jerk=None) for lim in t.limits], t.q0)
+    run = ndso.simulate(free, exp.settings, "dual-newton", replace(exp.options, duration=1.0, record_dt=dt))
+    assert np.abs(np.diff(run.ddq, axis=0)).max() / dt > 80.0
     # reset(): the next step is a first step again (robot at rest, window j·control_dt)
     ctl.reset()
     assert _follow(ctl, ref, every=1) <= 1e-9
+
+
+def test_an_infeasible_pose_step_gets_the_exact_solvers_answer():
+    """6-row blocks have no compiled rescue: the exact solver answers in Python, and says so."""
+    exp, ref = _sampled("urdf/panda_pose.yaml", 0.05)
+    task = exp.task
+    ctl = Controller(task, exp.settings)
+    t = ref.t[20]
+    rd, drd, ddrd = (a[0] for a in task.sample_paths(np.array([t])))
+    quat = task.sample_orientations(np.array([t]))[0]
+    ddrd = ddrd + 1e3  # far beyond what θ̈ inside the box reaches
+    x = ctl.step_reference(ref.q[20].copy(), ref.dq[20].copy(), rd, drd, ddrd, quat_d=quat)
+    assert ctl.last_status == SolveStatus.INFEASIBLE and ctl.fallbacks == 1
+    qp = build_qp(task, exp.settings, t, ref.q[20], ref.dq[20])
+    qp = replace(qp, h=qp.h + 1e3)  # h = r̈_d − J̇θ̇ + …: r̈_d enters with coefficient 1
+    want = get_solver("exact").solve(qp)
+    assert want.status == SolveStatus.INFEASIBLE
+    np.testing.assert_allclose(x, want.x, atol=1e-9)
+    # the next step is back in compiled code
+    ctl.step(ref.t[21], ref.q[21].copy(), ref.dq[21].copy())
+    assert ctl.last_status == SolveStatus.SOLVED and ctl.fallbacks == 1
