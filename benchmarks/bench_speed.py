@@ -2,10 +2,13 @@
 
 Run:  python benchmarks/bench_speed.py [--repeat 5] [--skip-reproduce]
       python benchmarks/bench_speed.py --against REV [--rounds 12]
+      python benchmarks/bench_speed.py --pose-rows [--repeat 5]
 
 Prints one table (median, min, max, ratio to the baseline). Not part of the test suite:
 machines here are shared and noisy, so read medians and ratios, not single numbers.
 
+With ``--pose-rows`` only the controller step on two 7-DOF Panda arms (URDF) with pose tasks
+(m = 6 per arm) is timed, interleaved pass by pass with the PA10 pentagram (m = 3 per arm).
 With ``--against REV`` only the controller step is timed, on this tree and on the source tree
 of git revision REV (checked out into a temporary worktree), in fresh interpreters that
 alternate round by round: the before/after of a change measured in one session.
@@ -36,6 +39,7 @@ from scipy.integrate import solve_ivp
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "src"))
 
 from ndso import Controller, SchemeSettings, SimulationOptions, Task, simulate  # noqa: E402
+from ndso.config import load_experiment  # noqa: E402
 from ndso.tasks import paper_pentagram  # noqa: E402
 
 # the network solvers' integration options
@@ -253,6 +257,67 @@ def controller_against(rev: str, rounds: int, passes: int) -> None:
           f"{rev} {min(medians[rev]['into']) * 1e6:.2f}–{max(medians[rev]['into']) * 1e6:.2f} µs (out=)")
 
 
+#: two Pandas (examples/urdf/panda.urdf) facing each other, each tracking a pose (m = 6): a 10 cm
+#: circle while its hand turns 0.3 rad and back
+TWO_PANDAS = """id: two-pandas-pose
+robot:
+  urdf: {urdf}
+  arms:
+    A: {{base: panda_link0, tip: panda_hand_tcp, xyz: [-0.6, 0, 0]}}
+    B: {{base: panda_link0, tip: panda_hand_tcp, xyz: [0.6, 0, 0], rpy: [0, 0, pi]}}
+  acceleration_limit: 8
+initial_state:
+  A: [0, -pi/4, 0, -3*pi/4, 0, pi/2, pi/4]
+  B: [0, -pi/4, 0, -3*pi/4, 0, pi/2, pi/4]
+paths:
+  A: {{shape: circle, radius: 0.1, duration: 4.0, task: pose,
+       orientation: {{waypoints: [[0, 0, 0], [0.3, 0, 0], [0, 0, 0]], times: [0, 2, 4]}}}}
+  B: {{shape: circle, radius: 0.1, duration: 4.0, task: pose,
+       orientation: {{waypoints: [[0, 0, 0], [0, 0.3, 0], [0, 0, 0]], times: [0, 2, 4]}}}}
+simulation: {{duration: 4.0}}
+"""
+
+
+def two_pandas_pose():
+    """The experiment of :data:`TWO_PANDAS` (written to a temporary file: the URDF path is absolute)."""
+    urdf = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "examples", "urdf", "panda.urdf")
+    with tempfile.TemporaryDirectory() as d:
+        path = os.path.join(d, "two_pandas.yaml")
+        with open(path, "w") as fh:
+            fh.write(TWO_PANDAS.format(urdf=os.path.abspath(urdf)))
+        return load_experiment(path)
+
+
+def controller_pose_rows(repeat: int) -> list[str]:
+    """Controller step on two Pandas with pose tasks and on the PA10 pentagram, passes interleaved."""
+    exp = two_pandas_pose()
+    cases = {"pa10": (paper_pentagram(), None), "panda": (exp.task, exp.settings)}
+    states, times, fallbacks = {}, {k: [] for k in cases}, dict.fromkeys(cases, 0)
+    for name, (task, settings) in cases.items():
+        ref = simulate(task, settings, "exact", SimulationOptions(duration=task.duration))
+        assert ref.metrics.infeasible_steps == 0, name
+        states[name] = [(float(ref.t[i]), ref.q[i].copy(), ref.dq[i].copy()) for i in range(len(ref.t))]
+    buf = np.empty(14)
+    for rep in range(repeat + 1):
+        for name in list(cases)[:: 1 if rep % 2 == 0 else -1]:  # alternate which goes first
+            task, settings = cases[name]
+            ctl = Controller(task, settings)
+            for t, q, dq in states[name]:
+                t0 = time.perf_counter()
+                ctl.step(t, q, dq, out=buf)
+                if rep:  # the first pass compiles and warms up
+                    times[name].append(time.perf_counter() - t0)
+            fallbacks[name] += ctl.fallbacks if rep else 0
+    pa10, panda = (statistics.median(times[k]) for k in ("pa10", "panda"))
+    return [
+        row("controller step, PA10 pentagram, m = 3 per arm (out=buf)", times["pa10"], "µs", None,
+            f"14 joints, M = 6; {fallbacks['pa10']} fell back to Python"),
+        row("controller step, two Pandas (URDF), pose tasks m = 6 per arm (out=buf)", times["panda"], "µs", None,
+            f"14 joints, M = 12, 4 s circle while the hands turn; {panda / pa10:.2f}× the PA10 row "
+            f"(passes interleaved); {fallbacks['panda']} fell back to Python"),
+    ]  # fmt: skip
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeat", type=int, default=5)
@@ -260,7 +325,12 @@ def main() -> None:
     ap.add_argument("--skip-reproduce", action="store_true")
     ap.add_argument("--against", help="time only the controller step, here and on this git revision")
     ap.add_argument("--rounds", type=int, default=12, help="alternating rounds for --against")
+    ap.add_argument("--pose-rows", action="store_true", help="time only the controller on m = 6 against m = 3")
     args = ap.parse_args()
+    if args.pose_rows:
+        print("\n".join(["| what | median | min | max | ratio to baseline | notes |", "|---|---|---|---|---|---|",
+                         *controller_pose_rows(args.repeat)]))  # fmt: skip
+        return
     if args.against:
         controller_against(args.against, args.rounds, args.repeat)
         return
@@ -343,6 +413,7 @@ def main() -> None:
         )
     )
     rows.append(row("controller step returning a new array (step(t, q, dq))", own_times, "µs", bmed))
+    rows += controller_pose_rows(args.repeat)
     # the pentagram in 3.5 s: about a fifth of its instants are infeasible (least violation, compiled)
     hard_task = paper_pentagram(duration=HARD_DURATION)
     hard = simulate(hard_task, None, "exact", SimulationOptions(duration=HARD_DURATION))
