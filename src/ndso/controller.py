@@ -17,7 +17,7 @@ from numba import njit
 
 from ._validate import finite_array, positive
 from .exceptions import ConfigError, ShapeError
-from .robot.kernels import Chains, KinematicsScratch, PoseScratch, TaskRows, task_kinematics_into
+from .robot.kernels import Chains, KinematicsScratch, PoseScratch, TaskRows, multi_kinematics_into, task_kinematics_into
 from .scheme import QP, SchemeSettings, scheme_params
 from .scheme.terms import QPTerms, Reference, SchemeParams, qp_terms, structure
 from .solvers.base import SolveStatus
@@ -94,15 +94,15 @@ def _core(q, dq, rd, drd, ddrd, rows, flat, zo, frames, ints, x):
     hi = flat[o + 2 * m + 2 * n : o + 2 * m + 3 * n]
     eta = flat[o + 2 * m + 3 * n : o + 3 * m + 3 * n]
     s = n + 2 * K + 2  # the pose scratch and task data in frames
-    task_kinematics_into(
-        Chains(frames[:n], ints[K + 1 + 2 * m : a], frames[n : n + K], rows[0], frames[n + K : n + 2 * K], starts),
-        TaskRows(ints[a : a + K + 1], ints[a + K + 1 : a + K + 1 + m], ints[a + K + 1 + m : b],
-                 frames[s + 2 * K + 1 : s + 3 * K + 1].reshape(K, 16), gstarts, gtstarts),
-        q, dq, frames[s + K + 1 : s + 2 * K + 1, 0], f, J, Jd,
-        PoseScratch(KinematicsScratch(zo[:n], zo[n : 2 * n], frames[s - 2], frames[s - 1]), zo[2 * n : 2 * n + K],
-                    frames[s : s + K, :3, :3], rows[9 + 2 * m : 15 + 2 * m], rows[15 + 2 * m : 21 + 2 * m],
-                    zo[2 * n + K], zo[2 * n + K + 1], frames[s + K, 0], frames[s + K, 1]),
-    )  # fmt: skip
+    chains = Chains(frames[:n], ints[K + 1 + 2 * m : a], frames[n : n + K], rows[0], frames[n + K : n + 2 * K], starts)
+    plain = m == 3 * K  # position rows x, y, z on every arm, no relative rows
+    for r in range(m):
+        plain = plain and ints[a + K + 1 + r] == r % 3
+    if plain:  # the same numbers as task_kinematics_into, ≈0.5–1 µs sooner (a smaller compiled function)
+        multi_kinematics_into(chains, q, dq, f, J, Jd, KinematicsScratch(zo[:n], zo[n : 2 * n], frames[s - 2],
+                                                                         frames[s - 1]))  # fmt: skip
+    else:
+        _task_kinematics(chains, q, dq, f, J, Jd, frames, zo, ints, rows, a, b, G, K, m)
     scheme = SchemeParams(flat[1], flat[2], flat[3], flat[4], flat[5] != 0.0, flat[6] != 0.0, flat[7], flat[8],
                           flat[9], flat[10], flat[11], rows[7], rows[1], rows[2], rows[3], rows[4], rows[5], rows[6])
     qp_terms(q, dq, f, J, Jd, Reference(rd, drd, ddrd), scheme, _Rows(rlo, rhi), QPTerms(dvec, h, lo, hi))
@@ -116,6 +116,24 @@ def _core(q, dq, rd, drd, ddrd, rows, flat, zo, frames, ints, x):
         for i in range(n):
             flat[jb + 4 + n + i] = x[i]
     return it
+
+
+@njit(cache=True)
+def _task_kinematics(chains, q, dq, f, J, Jd, frames, zo, ints, rows, a, b, G, K, m):
+    """:func:`ndso.robot.kernels.task_kinematics_into` on the packed arrays of :func:`_core` (pose, relative rows)."""
+    n = q.shape[0]
+    s = n + 2 * K + 2
+    gstarts = ints[b : b + G + 1]
+    gtstarts = ints[b + G + 1 : b + 2 * G + 2]
+    task_kinematics_into(
+        chains,
+        TaskRows(ints[a : a + K + 1], ints[a + K + 1 : a + K + 1 + m], ints[a + K + 1 + m : b],
+                 frames[s + 2 * K + 1 : s + 3 * K + 1].reshape(K, 16), gstarts, gtstarts),
+        q, dq, frames[s + K + 1 : s + 2 * K + 1, 0], f, J, Jd,
+        PoseScratch(KinematicsScratch(zo[:n], zo[n : 2 * n], frames[s - 2], frames[s - 1]), zo[2 * n : 2 * n + K],
+                    frames[s : s + K, :3, :3], rows[9 + 2 * m : 15 + 2 * m], rows[15 + 2 * m : 21 + 2 * m],
+                    zo[2 * n + K], zo[2 * n + K + 1], frames[s + K, 0], frames[s + K, 1]),
+    )  # fmt: skip
 
 
 @njit(cache=True)
@@ -152,13 +170,18 @@ def _solve(w, dvec, J, h, lo, hi, gstarts, gtstarts, x, eta, flat, held, G, n):
     rescued = False
     for k in range(G):
         rescued = rescued or flags[k] != 0.0
+    three = True  # every block has 3 rows (position tasks): the kernels' 3-row specialisation, and the rescue
+    for k in range(G + 1):
+        three = three and gtstarts[k] == 3 * k
     if not rescued:
-        it = dual_newton_solve_rows(w, dvec, J, h, lo, hi, gstarts, gtstarts, x, eta, 1e-12, 60)
+        if three:  # its fixed block size lets the compiler unroll the 3 × 3 loops (≈3 µs per step)
+            it = dual_newton_solve(w, dvec, J, h, lo, hi, gstarts, x, eta, 1e-12, 60)
+        else:
+            it = dual_newton_solve_rows(w, dvec, J, h, lo, hi, gstarts, gtstarts, x, eta, 1e-12, 60)
         if it >= 0:
             return it
-        for k in range(G + 1):
-            if gtstarts[k] != 3 * k:
-                return -2  # the least-violation kernel takes 3-row blocks only
+        if not three:
+            return -2  # the least-violation kernel takes 3-row blocks only
         first = 0
         while first < G - 1 and _met(J[3 * first : 3 * first + 3], h[3 * first : 3 * first + 3], gstarts[first],
                                      gstarts[first + 1], x):  # fmt: skip
