@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from scipy.optimize import minimize, minimize_scalar
 
@@ -373,10 +373,12 @@ def test_random_obstacle_placements_are_never_penetrated(along, off, radius):
     center = F0 + np.array([along, off[0], off[1]])
     model = CollisionModel(ARM, [Sphere(center, radius, "ball")])
     avoid = AvoidanceSettings(influence=0.15)
-    if measure(model, Q0, np.zeros(7)).d.min() < avoid.influence:
-        return  # starts inside the influence distance: not this test's question
+    assume(measure(model, Q0, np.zeros(7)).d.min() >= avoid.influence)  # else: not this test's question
     d_min, _, given_up = drive(model, F0 + np.array([0.5, 0.0, 0.0]), avoid, duration=1.0)
-    assert d_min >= avoid.margin - 1e-6 or given_up <= set(model.pair_names) and given_up
+    if given_up:  # the QP could not keep the margin: the pair is named, never silently crossed
+        assert given_up <= set(model.pair_names)
+    else:
+        assert d_min >= avoid.margin - 1e-6
 
 
 def test_avoidance_settings_are_checked():

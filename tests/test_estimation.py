@@ -2,7 +2,6 @@
 
 import numpy as np
 import pytest
-from scipy.linalg import solve_discrete_are
 
 import ndso
 from ndso.disturbance import Disturbances
@@ -22,14 +21,21 @@ def _error(res):
 
 
 def _posterior(dt, sq, sdq, sa):
-    """The steady-state covariance of the estimate, computed here from the DARE (not by the filter)."""
+    """The steady-state covariance of the estimate, by iterating the Kalman recursion itself to its
+    fixed point (independent of the DARE solver the filter uses)."""
     A = np.array([[1.0, dt], [0.0, 1.0]])
     G = np.array([[dt * dt / 2], [dt]])
     H = np.eye(2) if sdq is not None else np.array([[1.0, 0.0]])
     R = np.diag([sq**2, sdq**2]) if sdq is not None else np.array([[sq**2]])
-    prior = solve_discrete_are(A.T, H.T, sa**2 * G @ G.T, R)
-    K = prior @ H.T @ np.linalg.inv(H @ prior @ H.T + R)
-    return (np.eye(2) - K @ H) @ prior
+    P = np.diag([sq**2, 1.0])
+    for _ in range(200_000):
+        prior = A @ P @ A.T + sa**2 * G @ G.T
+        K = prior @ H.T @ np.linalg.inv(H @ prior @ H.T + R)
+        new = (np.eye(2) - K @ H) @ prior
+        if np.allclose(new, P, rtol=1e-13, atol=0.0):
+            return new
+        P = new
+    raise AssertionError("the Kalman recursion did not settle")
 
 
 @pytest.mark.parametrize("noise_dq", [1e-3, None], ids=["theta-and-velocity", "theta-only"])

@@ -108,13 +108,15 @@ def test_every_figure_of_the_report_has_labelled_axes_and_readable_ticks(drawn):
 
 def test_the_other_report_figures_have_labelled_axes():
     """The Monte Carlo and per-cycle figures (drawn from stored or made-up data: their axes, not their values)."""
-    from ndso.report.cycles import figure_cycles
+    from ndso.report.cycles import figure_cycles, figure_drift_vs_duration
     from ndso.report.robustness import figure_margin, load_study
 
     figs = [figure_margin(load_study())]
     drift = {"cycles": 3, "period": 4.0, "cumulative": [1e-3, 1.1e-3, 1.2e-3], "per_cycle": [1e-3, 1e-4, 1e-4],
              "settle": 2.0, "after_settle": 1e-3}  # fmt: skip
     figs.append(figure_cycles({"4.1-cycles": drift}))
+    figs.append(figure_drift_vs_duration([{"T": 3.0, "max_abs_drift_rad": 1e-3, "max_error_m": 1e-4},
+                                          {"T": 4.0, "max_abs_drift_rad": 5e-4, "max_error_m": 1e-5}]))  # fmt: skip
     for fig in figs:
         assert not unlabelled(fig) + overlapping_ticks(fig)
 

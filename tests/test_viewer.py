@@ -116,7 +116,7 @@ def test_view_needs_a_run_folder(tmp_path, capsys):
 def test_viewer_embeds_its_library_once(view_file, name):
     page = view_file.parent / name
     text = page.read_text(encoding="utf-8")
-    assert 1 <= text.count("plotly.js v") <= 2  # the library is embedded, and once (its banner)
+    assert text.count("plotly.js v") == 1  # the library is embedded, and once (its banner appears once in it)
     assert text.count("Plotly.newPlot(") == 1  # one viewer: the run's one experiment
     assert not re.search(r"<script[^>]*\bsrc=", text)  # no script loaded from anywhere
     assert page.stat().st_size < 8_000_000

@@ -18,8 +18,6 @@ from ..result import SimulationResult
 __all__ = ["CycleDrift", "cycles_of", "cycle_drift", "cycle_table", "figure_cycles", "drift_against_duration",
            "figure_drift_vs_duration"]  # fmt: skip
 
-#: the shipped experiments that repeat the pentagram (full scheme, set 1)
-
 
 class CycleDrift(dict):
     """``period`` [s], ``cycles`` n, ``settle`` [s], and per cycle k = 1..n: ``cumulative`` =
@@ -127,6 +125,7 @@ def figure_drift_vs_duration(points: list[dict], base: str = "4.1-set4"):
     ax.semilogy(T, [p["max_abs_drift_rad"] for p in points], "-o", label="max |θ(T) − θ(0)| [rad]")
     ax.semilogy(T, [p["max_error_m"] for p in points], "-s", label="max position error [m]")
     ax.set_xlabel("path duration T [s]")
+    ax.set_ylabel("drift [rad] and error [m]")
     ax.set_title(f"{base}: one pentagram at each duration")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend()
