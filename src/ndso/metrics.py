@@ -14,7 +14,7 @@ import numpy as np
 from .limits import JointLimits
 
 __all__ = ["compute_metrics", "Metrics", "AxisError", "LimitExcess", "JerkPeak", "Clearance", "AXES", "LEVELS",
-           "ACTIVE_TOL", "BOXLESS_SOLVERS"]  # fmt: skip
+           "ACTIVE_TOL", "BOXLESS_SOLVERS", "jerk_rate"]  # fmt: skip
 
 AXES = ("x", "y", "z")
 LEVELS = ("angle", "velocity", "acceleration")
@@ -204,6 +204,11 @@ class Metrics:
         }
 
 
+def jerk_rate(t: np.ndarray, ddq: np.ndarray) -> np.ndarray:
+    """|θ⃛| between recorded samples [rad/s³] (k−1, N): |θ̈(t_k) − θ̈(t_{k−1})| / (t_k − t_{k−1})."""
+    return np.abs(np.diff(ddq, axis=0)) / np.diff(t)[:, None]
+
+
 def compute_metrics(
     arm_names: Sequence[str],
     starts: Sequence[int],
@@ -281,7 +286,7 @@ def compute_metrics(
         finite = finite and all(np.isfinite(x).all() for v in rn.values() for x in v)
     jerk = None
     if any(lim.jerk is not None for lim in limits) and len(t) > 1:
-        rate = np.abs(np.diff(ddq, axis=0)) / np.diff(t)[:, None]
+        rate = jerk_rate(t, ddq)
         jerk = {}
         for k, name in enumerate(names):
             bound = limits[k].jerk

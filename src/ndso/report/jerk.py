@@ -5,13 +5,11 @@ from __future__ import annotations
 import os
 from collections.abc import Mapping
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from ..result import SimulationResult  # noqa: E402
+from ..metrics import jerk_rate
+from ..result import SimulationResult
+from .figures import plt, save
 
 __all__ = ["jerk_series", "jerk_figure"]
 
@@ -21,9 +19,7 @@ def jerk_series(res: SimulationResult, arm: str) -> tuple[np.ndarray, np.ndarray
 
     θ⃛ ≈ (θ̈(t_k) − θ̈(t_{k−1})) / (t_k − t_{k−1}), the same differences as ``Metrics.max_jerk``.
     """
-    ddq = res.ddq[:, res.arm_slice(arm)]
-    rate = np.abs(np.diff(ddq, axis=0)) / np.diff(res.t)[:, None]
-    return res.t[1:], rate.max(axis=1)
+    return res.t[1:], jerk_rate(res.t, res.ddq[:, res.arm_slice(arm)]).max(axis=1)
 
 
 def jerk_figure(runs: Mapping[str, SimulationResult], path: str | os.PathLike, arm: str | None = None) -> None:
@@ -48,5 +44,4 @@ def jerk_figure(runs: Mapping[str, SimulationResult], path: str | os.PathLike, a
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(os.fspath(path), dpi=110)
-    plt.close(fig)
+    save(fig, os.fspath(path))  # atomic, closed, the report's PNG palette

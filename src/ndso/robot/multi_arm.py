@@ -9,7 +9,7 @@ import numpy as np
 from .._validate import finite_array
 from ..exceptions import ConfigError
 from .chain import SerialChain, _check_transform, _rigid
-from .kernels import POSITION_AXES, Chains, TaskRows, pose_scratch, task_kinematics, task_kinematics_into, task_rows
+from .kernels import POSITION_AXES, Chains, TaskRows, multi_kinematics, task_kinematics, task_rows
 from .orientation import quat_from_matrix
 
 __all__ = ["MultiArm", "parse_task_axes", "TASK_AXIS_NAMES", "RELATIVE_AXES"]
@@ -115,7 +115,6 @@ class MultiArm:
         self.n_task = int(self.task_starts[-1])
         self.has_orientation = bool(np.any(self.rows.axis >= 3))
         """True when some task row is not a position row (orientation or relative)."""
-        self._position_rows = task_rows(self.starts, [POSITION_AXES] * len(arms))
         self.chains = Chains(
             np.ascontiguousarray(np.concatenate([a.joints.pre for a in arms])),
             np.concatenate([a.joints.kind for a in arms]).astype(np.int64),
@@ -175,8 +174,7 @@ class MultiArm:
         qv = finite_array("stacked q", q, (self.n_joints,))
         f = np.empty(3 * self.n_arms)
         J = np.zeros((3 * self.n_arms, self.n_joints))
-        task_kinematics_into(self.chains, self._position_rows, qv, np.zeros(self.n_joints), np.zeros((self.n_arms, 4)),
-                             f, J, J.copy(), pose_scratch(self.n_joints, self.n_arms))  # fmt: skip
+        multi_kinematics(self.chains, qv, np.zeros(self.n_joints), f, J, J.copy())
         return f
 
     def pose_kinematics(self, q: object, dq: object | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections import deque
 from collections.abc import Callable
 from dataclasses import replace
 
@@ -75,7 +76,8 @@ def run_sampled(
     loop = Measurement(disturbances, n) if disturbances is not None and disturbances.active else None
     kf = None if estimator is None else estimator.build(n, opt.control_dt)
     delay = 0 if loop is None else loop.d.delay
-    sent: list[np.ndarray] = []  # the commands computed so far (the filter's input, `delay` periods late)
+    # the filter's input: the command computed `delay` periods before the one just applied (zero before t = 0)
+    sent = deque([np.zeros(n)] * (delay + 1), maxlen=delay + 1)
     measured = loop is not None or kf is not None
     jerk = task.stacked_limits.jerk if settings.limits else None
     if jerk is not None:  # the box each QP was solved with (jerk-folded), for flag_infeasible
@@ -100,8 +102,7 @@ def run_sampled(
     for k in range(n_steps + 1):
         qm, dqm = (q, dq) if loop is None else loop.measure(q, dq)
         if kf is not None:
-            held = sent[k - 1 - delay] if k - 1 - delay >= 0 else np.zeros(n)
-            qm, dqm = kf.update(qm, dqm, held, dt)  # dt: the period that just ended
+            qm, dqm = kf.update(qm, dqm, sent[0], dt)  # dt: the period that just ended
         task_kinematics(sys.chains, sp, qm, dqm, Qd[k], f, J, Jd)
         crossed = qp_terms(qm, dqm, f, J, Jd, Reference(R[k], dR[k], ddR[k]), scheme, sp, terms)
         if jerk is not None:

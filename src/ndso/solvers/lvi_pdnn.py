@@ -93,11 +93,8 @@ class LVIPDNNSolver(ContinuousSolver):
         net = NetworkParams(qp.W, self.gamma, VARPI)
         terms = QPTerms(qp.d, qp.h, qp.lower, qp.upper)
         sp = structure(qp.W, qp.C)
-        if p == 0:
-            steps, err = network_relax(qp.C, terms, net, sp, pert, dt, tol, steps, x, eta)
-        else:
-            ineq = inequality_terms(qp.A, qp.b, mu)
-            steps, err = network_relax(qp.C, terms, net, sp, pert, dt, tol, steps, x, eta, ineq)
+        ineq = inequality_terms(qp.A, qp.b, mu) if p else None  # None: the paper's QP, compiled without rows
+        steps, err = network_relax(qp.C, terms, net, sp, pert, dt, tol, steps, x, eta, ineq)
         return x, eta, mu, int(steps), err
 
     def solve(self, qp: QP, warm_start: np.ndarray | None = None) -> QPSolution:
