@@ -110,6 +110,13 @@ def test_carry_holds_the_relative_pose(solver):
     # and the object really moved: the right hand went round the circle too
     pR = np.array([task.system.arms[1].frame(q[7:])[:3, 3] for q in res.q])
     assert np.ptp(pR, axis=0).max() > 0.07
+    # the right hand's desired position is where the left hand holds it, p_L + R_L c, not its actual one
+    TL = [task.system.arms[0].frame(q[:7]) for q in res.q]
+    want = np.array([T[:3, 3] + T[:3, :3] @ c0 for T in TL])
+    assert np.abs(res.r[:, 3:] - pR).max() < 1e-12
+    assert np.abs(res.rd[:, 3:] - want).max() < 1e-12  # c is fixed at the start: c0
+    gap = np.linalg.norm(res.rd[:, 3:] - res.r[:, 3:], axis=1)
+    assert gap.max() == pytest.approx(m.max_relative_position_error_m["R"], rel=1e-9)
 
 
 def test_relative_qp_is_one_block_per_pair():

@@ -91,7 +91,9 @@ class SimulationResult:
         """Columns of series ``key`` for arm k's task axes ``axes`` (k, len(axes)); NaN where not tracked.
 
         An arm that tracks no position axis at all (it only holds its pose relative to another)
-        gets its actual end-effector position from θ, for ``r`` and ``rd`` alike.
+        gets its actual end-effector position p_B from θ as ``r``, and as ``rd`` the position its
+        relative rows ask for, p_A + R_A c = p_B + (relative position error) (NaN on a relative
+        axis it does not track), so that its position error is its relative position error.
         """
         s = self.series[key]
         out = np.full((s.shape[0], len(axes)), np.nan)
@@ -103,6 +105,8 @@ class SimulationResult:
             if chain is not None:
                 sl = slice(self.starts[k], self.starts[k + 1])
                 out = np.array([chain.position(q) for q in self.series["q"][:, sl]]).reshape(-1, 3)
+                if key == "rd":
+                    out = out + (self._axis_view("rd", k, (6, 7, 8)) - self._axis_view("r", k, (6, 7, 8)))
         return out
 
     def _chain(self, k: int):
