@@ -155,8 +155,14 @@ def test_orientation_error_jacobian_and_rate_by_finite_differences(rng):
         # the kernel's orientation rows: f = −e_R, and −J_ω is ∂e_R/∂θ to first order in e_R
         f = sys.kinematics(q, dq, quat_from_matrix(R_d)[None])[0]
         np.testing.assert_allclose(f[3:], -orientation_error(R_d, R), atol=1e-12)
-    small = rotation_exp([1e-4, -2e-4, 5e-5]) @ R
-    np.testing.assert_allclose(orientation_error_jacobian(small, R, Jw), -Jw, atol=1e-3 * np.abs(Jw).max())
+    # near R_d = R the log map's Jacobian is I ± ½[e]× + O(‖e‖²): column j of ∂e_R/∂θ + J_ω is at
+    # most ½‖e‖·‖J_ω[:, j]‖ (+ the O(‖e‖²) rest, ‖e‖ = 2.3e-4 here)
+    e_small = np.array([1e-4, -2e-4, 5e-5])
+    small = rotation_exp(e_small) @ R
+    gap = np.abs(orientation_error_jacobian(small, R, Jw) + Jw)
+    bound = (0.5 * np.linalg.norm(e_small) + np.linalg.norm(e_small) ** 2) * np.linalg.norm(Jw, axis=0)
+    assert np.all(gap <= bound), (gap / bound).max()
+    assert gap.max() > 0.1 * bound.max()  # the first-order term is there: the kernel does not return −J_ω itself
 
 
 # --- orientation paths ---------------------------------------------------------------------
@@ -233,6 +239,8 @@ def test_pose_task_converges_from_an_error():
         q = q + dt * dq + 0.5 * dt * dt * sol.x
         dq = dq + dt * sol.x
     assert errs[0] > 0.05
+    # 1.2: the orientation rows feed back through −J_ω, exact to first order in e_R only (‖e_R(0)‖ ≈
+    # 0.2 rad, so a relative O(‖e_R‖) departure from the linear law); 1e-4: the 1 ms loop's floor
     for t, e in zip(times, errs, strict=True):
         assert e <= 1.2 * (1 + 10 * t) * np.exp(-10 * t) * errs[0] + 1e-4, (t, e)
     assert max(errs[4:]) < 1e-3 * errs[0]
