@@ -403,8 +403,28 @@ def _full_block(c, k, q, dq, scratch):
 
 
 @njit(cache=True)
+def _relative_orientation_error(rows, k, scratch):
+    """e_rel = log(R_A R_c R_Bᵀ) [rad] of arm k (B) against its partner A into ``scratch.e``: once per arm."""
+    # the orientation error of B against R_A R_c
+    quat_from_matrix_into(scratch.R[rows.partner[k]], scratch.qt)
+    rel = rows.rel[k]
+    aw, ax, ay, az = scratch.qt[0], scratch.qt[1], scratch.qt[2], scratch.qt[3]
+    bw, bx, by, bz = rel[3], rel[4], rel[5], rel[6]
+    qd = scratch.qd
+    qd[0] = aw * bw - ax * bx - ay * by - az * bz
+    qd[1] = aw * bx + bw * ax + ay * bz - az * by
+    qd[2] = aw * by + bw * ay + az * bx - ax * bz
+    qd[3] = aw * bz + bw * az + ax * by - ay * bx
+    orientation_error_into(qd, scratch.R[k], scratch.qt, scratch.e, 0)
+
+
+@njit(cache=True)
 def _relative_rows(c, rows, k, r, a, dq, f_out, J_out, Jd_out, scratch):
-    """Row r (relative axis a, 6…11) of arm k, whose partner is arm k − 1 (docs/equations.md)."""
+    """Row r (relative axis a, 6…11) of arm k, whose partner is arm k − 1 (docs/equations.md).
+
+    A relative orientation row (a ≥ 9) reads e_rel from ``scratch.e``: call
+    :func:`_relative_orientation_error` first.
+    """
     A = rows.partner[k]
     sA = c.starts[A]
     eA = c.starts[A + 1]
@@ -451,17 +471,7 @@ def _relative_rows(c, rows, k, r, a, dq, f_out, J_out, Jd_out, scratch):
             J_out[r, i] = J6[x, i]
             Jd_out[r, i] = Jd6[x, i]
     else:
-        x = a - 9
-        # e_rel = log(R_A R_c R_Bᵀ): the orientation error of B against R_A R_c
-        quat_from_matrix_into(RA, scratch.qt)
-        aw, ax, ay, az = scratch.qt[0], scratch.qt[1], scratch.qt[2], scratch.qt[3]
-        bw, bx, by, bz = rel[3], rel[4], rel[5], rel[6]
-        qd = scratch.qd
-        qd[0] = aw * bw - ax * bx - ay * by - az * bz
-        qd[1] = aw * bx + bw * ax + ay * bz - az * by
-        qd[2] = aw * by + bw * ay + az * bx - ax * bz
-        qd[3] = aw * bz + bw * az + ax * by - ay * bx
-        orientation_error_into(qd, scratch.R[k], scratch.qt, scratch.e, 0)
+        x = a - 9  # scratch.e holds e_rel (:func:`_relative_orientation_error`)
         f_out[r] = -scratch.e[x]
         for i in range(sA, eA):
             J_out[r, i] = -J6[3 + x, i]
@@ -504,7 +514,8 @@ def task_kinematics_into(chains, rows, q, dq, quat_d, f_out, J_out, Jd_out, scra
                          scratch.kin)  # fmt: skip
             continue
         _full_block(c, k, q, dq, scratch)
-        rot_done = False
+        rot_done = False  # scratch.e holds e_R of arm k
+        rel_done = False  # scratch.e holds e_rel of arm k
         for r in range(r0, r1):
             a = axis[r]
             if a < 6:
@@ -516,8 +527,10 @@ def task_kinematics_into(chains, rows, q, dq, quat_d, f_out, J_out, Jd_out, scra
                 else:
                     if not rot_done:
                         orientation_error_into(quat_d[k], scratch.R[k], scratch.qt, scratch.e, 0)
-                        rot_done = True
+                        rot_done, rel_done = True, False
                     f_out[r] = -scratch.e[a - 3]
             else:
+                if a >= 9 and not rel_done:
+                    _relative_orientation_error(rows, k, scratch)
+                    rot_done, rel_done = False, True
                 _relative_rows(c, rows, k, r, a, dq, f_out, J_out, Jd_out, scratch)
-                rot_done = False  # scratch.e now holds the relative error
