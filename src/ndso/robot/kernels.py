@@ -25,7 +25,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from .orientation import orientation_error_into, quat_from_matrix_into
+from .orientation import orientation_error_into, quat_from_matrix_into, quat_mul
 
 __all__ = [
     "Chains",
@@ -408,13 +408,8 @@ def _relative_orientation_error(rows, k, scratch):
     # the orientation error of B against R_A R_c
     quat_from_matrix_into(scratch.R[rows.partner[k]], scratch.qt)
     rel = rows.rel[k]
-    aw, ax, ay, az = scratch.qt[0], scratch.qt[1], scratch.qt[2], scratch.qt[3]
-    bw, bx, by, bz = rel[3], rel[4], rel[5], rel[6]
-    qd = scratch.qd
-    qd[0] = aw * bw - ax * bx - ay * by - az * bz
-    qd[1] = aw * bx + bw * ax + ay * bz - az * by
-    qd[2] = aw * by + bw * ay + az * bx - ax * bz
-    qd[3] = aw * bz + bw * az + ax * by - ay * bx
+    qt, qd = scratch.qt, scratch.qd
+    qd[0], qd[1], qd[2], qd[3] = quat_mul(qt[0], qt[1], qt[2], qt[3], rel[3], rel[4], rel[5], rel[6])
     orientation_error_into(qd, scratch.R[k], scratch.qt, scratch.e, 0)
 
 

@@ -119,12 +119,17 @@ def orientation_error_into(qd, R, qscratch, out, row):
     aw, ax, ay, az = qd[0], qd[1], qd[2], qd[3]
     nrm = np.sqrt(aw * aw + ax * ax + ay * ay + az * az)
     aw, ax, ay, az = aw / nrm, ax / nrm, ay / nrm, az / nrm
-    bw, bx, by, bz = qscratch[0], -qscratch[1], -qscratch[2], -qscratch[3]
-    w = aw * bw - ax * bx - ay * by - az * bz
-    x = aw * bx + bw * ax + ay * bz - az * by
-    y = aw * by + bw * ay + az * bx - ax * bz
-    z = aw * bz + bw * az + ax * by - ay * bx
+    w, x, y, z = quat_mul(aw, ax, ay, az, qscratch[0], -qscratch[1], -qscratch[2], -qscratch[3])
     quat_log_into(w, x, y, z, out, row)
+
+
+@njit(cache=True, inline="always")
+def quat_mul(aw, ax, ay, az, bw, bx, by, bz):
+    """a ⊗ b of two quaternions given by their components (w, x, y, z); the compiled form of :func:`quat_multiply`."""
+    return (aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + bw * ax + ay * bz - az * by,
+            aw * by + bw * ay + az * bx - ax * bz,
+            aw * bz + bw * az + ax * by - ay * bx)  # fmt: skip
 
 
 # --- Python API (for paths, tests, reports) -----------------------------------------------
