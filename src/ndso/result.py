@@ -111,14 +111,11 @@ class SimulationResult:
 
     def _chain(self, k: int):
         """Arm k rebuilt from the run's config (``system.arms``), or None when the config has none."""
-        from .robot import DHTable, JointModel, SerialChain
+        from .robot import SerialChain
 
         try:
-            arm = self.config["system"]["arms"][k]
-            rows = np.asarray(arm["dh"], dtype=float)
-            model = DHTable.from_rows(rows) if rows.shape[1] == 4 else JointModel.from_rows(rows)
-            return SerialChain(model, np.asarray(arm["transform_base_to_world"], float), arm["name"])
-        except (KeyError, IndexError, TypeError, ValueError):
+            return SerialChain.from_dict(self.config["system"]["arms"][k])
+        except (KeyError, IndexError, TypeError, ConfigError):
             return None
 
     def relative_error(self, name: str) -> tuple[np.ndarray, np.ndarray]:

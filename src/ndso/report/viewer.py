@@ -16,7 +16,7 @@ import numpy as np
 
 from ..exceptions import ConfigError
 from ..result import SimulationResult, atomic_write
-from ..robot import DHTable, JointModel, MultiArm, SerialChain
+from ..robot import MultiArm, SerialChain
 from .scene import pedestal, scene_points
 
 __all__ = ["arms_from_setup", "viewer_figure", "write_viewer", "view_run", "viewer_div", "plotly_script",
@@ -32,15 +32,10 @@ MAX_PATH_POINTS = 1000
 
 def arms_from_setup(system: dict) -> MultiArm:
     """The arms of a run from the ``system`` block of its ``setup.json`` (DH or joint-model rows)."""
-    try:
-        arms = []
-        for arm in system["arms"]:
-            rows = np.asarray(arm["dh"], dtype=float)
-            model = DHTable.from_rows(rows) if rows.shape[1] == 4 else JointModel.from_rows(rows)
-            arms.append(SerialChain(model, np.asarray(arm["transform_base_to_world"], dtype=float), arm["name"]))
-        return MultiArm(arms)
-    except (KeyError, TypeError, ValueError, IndexError) as exc:
-        raise ConfigError(f"setup.json does not describe the arms ({type(exc).__name__}: {exc})") from None
+    arms = system.get("arms") if isinstance(system, dict) else None
+    if not isinstance(arms, list):
+        raise ConfigError("setup.json does not describe the arms (no system.arms list)")
+    return MultiArm([SerialChain.from_dict(arm) for arm in arms])
 
 
 def _links(system: MultiArm, q: np.ndarray) -> list[np.ndarray]:

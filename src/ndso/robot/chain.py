@@ -253,6 +253,20 @@ class SerialChain:
         joints = self.model if isinstance(self.model, JointModel) else self.model.joint_model()
         object.__setattr__(self, "joints", joints)
 
+    @classmethod
+    def from_dict(cls, arm: dict) -> SerialChain:
+        """The chain of one entry of a run's ``setup.json`` ``system.arms``: name, dh rows, base transform.
+
+        Rows of 4 numbers are a DH table, longer rows a :class:`JointModel`. Raises
+        :class:`ConfigError` when the entry does not describe an arm.
+        """
+        try:
+            rows = np.asarray(arm["dh"], dtype=float)
+            model = DHTable.from_rows(rows) if rows.shape[1] == 4 else JointModel.from_rows(rows)
+            return cls(model, np.asarray(arm["transform_base_to_world"], dtype=float), arm["name"])
+        except (KeyError, TypeError, ValueError, IndexError) as exc:
+            raise ConfigError(f"setup.json does not describe the arms ({type(exc).__name__}: {exc})") from None
+
     @property
     def dh(self) -> DHTable | JointModel:
         """The model the chain was built from: its DHTable, or its JointModel (both have ``rows()``, ``source``)."""
