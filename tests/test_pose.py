@@ -6,6 +6,7 @@ import os
 import numpy as np
 import pytest
 
+from ndso.exceptions import ConfigError
 from ndso.limits import JointLimits
 from ndso.paths import CirclePath, ConstantOrientation, SlerpOrientation
 from ndso.robot import MultiArm, SerialChain, pa10_chain, parse_task_axes, transform_from_xyz_rpy
@@ -372,3 +373,23 @@ def test_bad_pose_input_is_one_line_exit_2(tmp_path, capsys, lines, message):
     err = capsys.readouterr().err.strip()
     assert code == 2
     assert len(err.splitlines()) == 1 and message in err, err
+
+
+def test_orientations_by_arm_name_default_to_holding_the_start():
+    L = pa10_chain("L", transform_from_xyz_rpy([-0.5, 0.0, 0.315]))
+    R = pa10_chain("R", transform_from_xyz_rpy([0.5, 0.0, 0.315]))
+    q0 = np.tile([0.0, 0.8, 0.0, 1.2, 0.0, 1.1, 0.0], 2)
+    sys = MultiArm([L, R], ["pose", "pose"])
+    paths = [CirclePath(a.frame(q0[:7])[:3, 3], 0.04, 2.0) for a in (L, R)]
+    lim = JointLimits.uniform(np.full(7, -3.0), np.full(7, 3.0), 1.5, 6.0, "x")
+    RL = L.frame(q0[:7])[:3, :3]
+    turn = SlerpOrientation([0.0, 2.0], [RL, rotation_exp([0.0, 0.0, 0.2]) @ RL])
+    task = Task(sys, paths, [lim, lim], q0, orientations={"L": turn})
+    assert task.orientations[0] is turn
+    held = task.orientations[1]  # R not named: it holds its start orientation
+    assert isinstance(held, ConstantOrientation)
+    np.testing.assert_allclose(matrix_from_quat(held.evaluate([1.0])[0][0]), R.frame(q0[7:])[:3, :3], atol=1e-12)
+    with pytest.raises(ConfigError, match=r"orientation given for unknown arms \['Q'\]; arms: L, R"):
+        Task(sys, paths, [lim, lim], q0, orientations={"Q": turn})
+    with pytest.raises(ConfigError, match="expected one orientation per arm"):
+        Task(sys, paths, [lim, lim], q0, orientations=[turn])

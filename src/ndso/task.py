@@ -78,13 +78,8 @@ class Task:
         sys = self.system
         if given is None:
             listed: list = [None] * sys.n_arms
-        elif isinstance(given, Mapping):
-            unknown = sorted(set(given) - set(sys.names))
-            if unknown:
-                raise ConfigError(f"orientation given for unknown arms {unknown}; arms: {', '.join(sys.names)}")
-            listed = [given.get(n) for n in sys.names]
-        elif isinstance(given, Sequence):
-            listed = self._per_arm("orientation", given)
+        elif isinstance(given, Mapping | Sequence):
+            listed = self._per_arm("orientation", given, optional=True)
         else:
             raise ConfigError(f"orientations must be a sequence or a mapping by arm name, got {type(given).__name__}")
         out: list[OrientationPath | None] = []
@@ -103,13 +98,14 @@ class Task:
             out.append(o)
         return tuple(out)
 
-    def _per_arm(self, what: str, values: Mapping | Sequence) -> list:
+    def _per_arm(self, what: str, values: Mapping | Sequence, optional: bool = False) -> list:
+        """One value per arm, from a sequence in arm order or a mapping by name (``optional``: None where missing)."""
         names = self.system.names
         if isinstance(values, Mapping):
             unknown = sorted(set(values) - set(names))
             if unknown:
                 raise ConfigError(f"{what} given for unknown arms {unknown}; arms: {', '.join(names)}")
-            return [self._arm_value(what, values, n) for n in names]
+            return [values.get(n) if optional else self._arm_value(what, values, n) for n in names]
         listed = list(values)
         if len(listed) != len(names):
             raise ConfigError(f"expected one {what} per arm ({len(names)}: {', '.join(names)}), got {len(listed)}")
