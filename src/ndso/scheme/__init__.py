@@ -246,9 +246,13 @@ class QP:
             g = g + self.A.T @ mu
             ineq = float(np.max(np.abs(np.minimum(mu, self.b - self.A @ x))))
         stat = np.max(np.abs(x - np.clip(x - g, self.lower, self.upper)), initial=0.0)
+        return float(max(stat, self.primal_residual(x), ineq))
+
+    def primal_residual(self, x: np.ndarray) -> float:
+        """max(‖Cx − h‖∞, box violation, max(Ax − b, 0)) at x: zero exactly when x is feasible."""
         eq = np.max(np.abs(self.C @ x - self.h), initial=0.0)
         box = max(np.max(self.lower - x, initial=0.0), np.max(x - self.upper, initial=0.0), 0.0)
-        return float(max(stat, eq, box, ineq))
+        return float(max(eq, box, np.max(self.inequality_violation(x), initial=0.0)))
 
     def task_residual(self, x: np.ndarray) -> float:
         """‖Cx − h‖₂ [m/s²]: how far x is from the task equality."""

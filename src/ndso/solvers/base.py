@@ -78,11 +78,8 @@ class QPSolution:
     violations: tuple[Violation, ...] = ()
 
     def primal_residual(self, qp: QP) -> float:
-        """max(‖Cx − h‖∞, box violation, max(Ax − b, 0)) of ``qp`` at x: zero for a feasible answer."""
-        eq = np.max(np.abs(qp.C @ self.x - qp.h), initial=0.0)
-        box = max(np.max(qp.lower - self.x, initial=0.0), np.max(self.x - qp.upper, initial=0.0), 0.0)
-        ineq = np.max(qp.inequality_violation(self.x), initial=0.0)
-        return float(max(eq, box, ineq))
+        """``qp.primal_residual(x)``: max(‖Cx − h‖∞, box violation, max(Ax − b, 0)), zero for a feasible answer."""
+        return qp.primal_residual(self.x)
 
     def kkt_residual(self, qp: QP) -> float:
         """``qp.kkt_residual(x, eta, mu)``: primal feasibility and stationarity together (NaN without multipliers)."""
