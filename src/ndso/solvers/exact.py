@@ -5,6 +5,14 @@ inequalities Ax ≤ b are met as nearly as the box allows (the least ‖max(Ax �
 excess s is unique); then ‖Cx − h‖₂ is minimised over the box and Ax ≤ b + s (the reachable
 Cx is unique); then the QP objective among those points. The rows given up are reported as
 :class:`ndso.solvers.base.Violation`.
+
+Repeated rows are merged before DAQP sees them (:func:`distinct_rows`): two collision pairs whose
+closest points are the same (two links of one arm meeting at a joint, both nearest to the other
+arm there) give the same row twice, and DAQP's active-set iterations cycle on such linearly
+dependent rows (exit flag −2), mostly in the proximal (semi-definite) least-violation problems.
+Every answer is checked and reported against the QP's own rows, and multipliers are returned
+for all of them (zero for a merged copy). An instant the backend cannot answer at all is
+reported, never raised: status LEAST_VIOLATION, flagged infeasible, ``detail`` says why.
 """
 
 from __future__ import annotations
@@ -19,7 +27,8 @@ from ..exceptions import ConfigError, SolverError
 from ..scheme import QP
 from .base import QPSolution, Solver, SolveStatus, Violation
 
-__all__ = ["ExactQPSolver", "least_violation", "inequality_excess", "is_infeasible", "violations", "INFEASIBLE_TOL"]
+__all__ = ["ExactQPSolver", "least_violation", "inequality_excess", "is_infeasible", "violations", "distinct_rows",
+           "INFEASIBLE_TOL"]  # fmt: skip
 
 #: A QP counts as infeasible when even the best x in the box leaves ‖Cx − h‖ above
 #: INFEASIBLE_TOL·(1 + ‖h‖) [m/s²], or a row of Ax ≤ b above INFEASIBLE_TOL·(1 + ‖b‖∞).
@@ -31,6 +40,47 @@ INFEASIBLE_TOL = 1e-9
 #: iterations (``eps_prox``) run to ``eta_prox`` so that they reach the exact minimiser.
 _ROWS_SETTINGS = {"primal_tol": 1e-12}
 _PROX_SETTINGS = {"primal_tol": 1e-12, "eps_prox": 1e-6, "eta_prox": 1e-14}
+#: Proximal steps tried in turn: with eps_prox = 1e-6 the outer iterations can stall short of
+#: eta_prox and hit DAQP's iteration limit (exit flag −4) where a larger step converges; each
+#: answer is accepted only if it meets the problem's KKT conditions (:data:`PROX_KKT_TOL`).
+_PROX_STEPS = (1e-6, 1e-4, 1e-2)
+#: relative KKT residual (natural residual over 1 + ‖q‖∞) a proximal answer must reach
+PROX_KKT_TOL = 1e-9
+
+#: Rows whose unit normals a/‖a‖ agree to this (∞-norm) are one constraint: the tightest is kept.
+#: A merged row may then miss by up to PARALLEL_TOL·‖x‖, far below INFEASIBLE_TOL's scale.
+PARALLEL_TOL = 1e-12
+
+
+def distinct_rows(qp: QP) -> tuple[QP, np.ndarray]:
+    """(qp with its repeated rows merged, the original index of each row kept).
+
+    Rows a_k x ≤ b_k and a_j x ≤ b_j whose unit normals agree to :data:`PARALLEL_TOL` are one
+    half-space family; only the tighter (smaller b/‖a‖) is kept, so the reduced QP has the same
+    feasible set (to PARALLEL_TOL·‖x‖). A zero row with b ≥ 0 is always met and dropped; a zero
+    row with b < 0 is kept (it cannot be met, and the least violation must say so). Returns
+    ``qp`` itself when nothing merges.
+    """
+    p = qp.n_ineq
+    if p < 2 and not (p == 1 and not np.any(qp.A[0]) and qp.b[0] >= 0.0):
+        return qp, np.arange(p)
+    norms = np.linalg.norm(qp.A, axis=1)
+    keep: list[int] = []
+    units: list[np.ndarray] = []
+    for k in np.argsort(np.where(norms > 0.0, qp.b / np.where(norms > 0.0, norms, 1.0), qp.b), kind="stable"):
+        if norms[k] == 0.0:
+            if qp.b[k] < 0.0:
+                keep.append(int(k))
+            continue
+        u = qp.A[k] / norms[k]
+        if not any(np.max(np.abs(u - v)) <= PARALLEL_TOL for v in units):
+            keep.append(int(k))
+            units.append(u)
+    if len(keep) == p:
+        return qp, np.arange(p)
+    kept = np.array(sorted(keep), dtype=np.int64)
+    labels = tuple(qp.labels[k] for k in kept)
+    return replace(qp, A=qp.A[kept], b=qp.b[kept], labels=labels), kept
 
 
 def _daqp(problem: qpsolvers.Problem, backend: str, settings: dict | None = None):
@@ -45,6 +95,29 @@ def _daqp(problem: qpsolvers.Problem, backend: str, settings: dict | None = None
     return sol
 
 
+def _prox_solve(P: np.ndarray, q: np.ndarray, G: np.ndarray, g: np.ndarray, lo: np.ndarray,
+                hi: np.ndarray, backend: str) -> np.ndarray | None:  # fmt: skip
+    """argmin ½xᵀPx + qᵀx s.t. Gx ≤ g, lo ≤ x ≤ hi for a semi-definite P, checked; None if no step reaches it.
+
+    Each proximal step of :data:`_PROX_STEPS` in turn; an answer counts only when its natural KKT
+    residual max(‖x − clip(x − ∇L)‖∞, ‖min(z, g − Gx)‖∞), ∇L = Px + q + Gᵀz, is at most
+    PROX_KKT_TOL·(1 + ‖q‖∞) (the box multipliers are implied by the clip).
+    """
+    problem = qpsolvers.Problem(P, q, G, g, None, None, lo, hi)
+    tol = PROX_KKT_TOL * (1.0 + float(np.max(np.abs(q), initial=0.0)))
+    for step in _PROX_STEPS:
+        sol = _daqp(problem, backend, {**_PROX_SETTINGS, "eps_prox": step})
+        if sol is None:
+            continue
+        x, z = np.clip(sol.x, lo, hi), np.asarray(sol.z, dtype=float)
+        grad = P @ x + q + G.T @ z
+        kkt = max(float(np.max(np.abs(x - np.clip(x - grad, lo, hi)), initial=0.0)),
+                  float(np.max(np.abs(np.minimum(z, g - G @ x)), initial=0.0)))  # fmt: skip
+        if kkt <= tol:
+            return x
+    return None
+
+
 def inequality_excess(qp: QP, backend: str = "daqp") -> np.ndarray:
     """s (P,) ≥ 0: the least ‖s‖₂ such that some x in the box has Ax ≤ b + s (zero when feasible).
 
@@ -52,25 +125,33 @@ def inequality_excess(qp: QP, backend: str = "daqp") -> np.ndarray:
     a strictly convex feasibility problem (min ½‖x‖² over the box and Ax ≤ b) has failed: when the
     rows can be met, s is exactly zero.
     """
+    if qp.n_ineq == 0:
+        return np.zeros(0)
+    return qp.inequality_violation(_rows_point(qp, backend))
+
+
+def _rows_point(qp: QP, backend: str) -> np.ndarray:
+    """An x in the box with the least ‖max(Ax − b, 0)‖₂ (see :func:`inequality_excess`)."""
+    full = qp
+    qp, _ = distinct_rows(qp)
     n, p = qp.n_vars, qp.n_ineq
     if p == 0:
-        return np.zeros(0)
+        return np.clip(np.zeros(n), qp.lower, qp.upper)
     problem = qpsolvers.Problem(np.eye(n), np.zeros(n), qp.A, qp.b, None, None, qp.lower, qp.upper)
     feasible = _daqp(problem, backend, _ROWS_SETTINGS)
     if feasible is not None:
         x = np.clip(feasible.x, qp.lower, qp.upper)
-        if not np.any(qp.inequality_violation(x) > _ineq_tol(qp, INFEASIBLE_TOL)):
-            return np.zeros(p)
+        if not np.any(full.inequality_violation(x) > _ineq_tol(full, INFEASIBLE_TOL)):
+            return x
     H = np.zeros((n + p, n + p))
     H[n:, n:] = np.eye(p)
     G = np.hstack([qp.A, -np.eye(p)])
     lo = np.concatenate([qp.lower, np.zeros(p)])
     hi = np.concatenate([qp.upper, np.full(p, np.inf)])
-    sol = _daqp(qpsolvers.Problem(H, np.zeros(n + p), G, qp.b, None, None, lo, hi), backend, _PROX_SETTINGS)
-    if sol is None:
-        raise SolverError(f"{backend} could not find the least inequality violation of a QP with {p} rows")
-    x = np.clip(sol.x[:n], qp.lower, qp.upper)
-    return qp.inequality_violation(x)
+    xs = _prox_solve(H, np.zeros(n + p), G, qp.b, lo, hi, backend)
+    if xs is not None:
+        return xs[:n]
+    raise SolverError(f"{backend} could not find the least inequality violation of a QP with {p} rows")
 
 
 def least_violation(qp: QP, backend: str = "daqp") -> np.ndarray:
@@ -78,15 +159,17 @@ def least_violation(qp: QP, backend: str = "daqp") -> np.ndarray:
 
     Without inequalities: bounded least squares (SciPy's ``lsq_linear``), joints whose box is a
     single point (collapsed bounds) fixed there. With them: a QP in x (DAQP, proximal
-    iterations: CᵀC is only semi-definite); the caller relaxes b first if box ∩ {Ax ≤ b} is empty.
+    iterations checked by their KKT residual, :func:`_prox_solve`: CᵀC is only semi-definite;
+    repeated rows merged, :func:`distinct_rows`); the caller relaxes b first if box ∩ {Ax ≤ b} is
+    empty. Raises SolverError if no proximal step reaches the minimiser.
     """
     x = np.clip(np.zeros(qp.n_vars), qp.lower, qp.upper)
     if qp.n_ineq:
-        problem = qpsolvers.Problem(qp.C.T @ qp.C, -qp.C.T @ qp.h, qp.A, qp.b, None, None, qp.lower, qp.upper)
-        sol = _daqp(problem, backend, _PROX_SETTINGS)
-        if sol is None:
-            raise SolverError(f"{backend} could not minimise the task residual of a QP with {qp.n_ineq} inequalities")
-        return np.clip(sol.x, qp.lower, qp.upper)
+        rows, _ = distinct_rows(qp)
+        x_ls = _prox_solve(qp.C.T @ qp.C, -qp.C.T @ qp.h, rows.A, rows.b, qp.lower, qp.upper, backend)
+        if x_ls is not None:
+            return x_ls
+        raise SolverError(f"{backend} could not minimise the task residual of a QP with {qp.n_ineq} inequalities")
     free = qp.upper - qp.lower > 1e-12
     if not np.any(free):
         return x
@@ -158,39 +241,77 @@ class ExactQPSolver(Solver):
             return _daqp(qpsolvers.Problem(qp.W, qp.d, None, None, qp.C, h, qp.lower, qp.upper), self.backend)
         return _daqp(qpsolvers.Problem(qp.W, qp.d, qp.A, b, qp.C, h, qp.lower, qp.upper), self.backend, _ROWS_SETTINGS)
 
+    def _refine(self, relaxed: QP):
+        """The QP's own solution among the least-violation points: ``relaxed`` has the relaxed b, the reachable h.
+
+        Its feasible set is not empty (the least-violation point is in it) but degenerate: Cx = h
+        and the active rows and bounds there are linearly dependent, so DAQP at primal_tol 1e-12
+        can call it infeasible (exit flag −1). Then DAQP's default tolerance is tried, and its
+        answer kept only if it meets Cx = h and the rows to :data:`INFEASIBLE_TOL` (else None).
+        """
+        sol = self._solve(relaxed, relaxed.h, relaxed.b)
+        if sol is not None or not relaxed.n_ineq:
+            return sol
+        problem = qpsolvers.Problem(relaxed.W, relaxed.d, relaxed.A, relaxed.b, relaxed.C, relaxed.h, relaxed.lower,
+                                    relaxed.upper)  # fmt: skip
+        sol = _daqp(problem, self.backend, {})
+        if sol is None:
+            return None
+        x = np.clip(sol.x, relaxed.lower, relaxed.upper)
+        return None if _violates(relaxed, x, self.infeasible_tol) or not self._meets_rows(relaxed, x) else sol
+
     def _meets_rows(self, qp: QP, x: np.ndarray) -> bool:
         return not np.any(qp.inequality_violation(x) > _ineq_tol(qp, self.infeasible_tol))
 
     def solve(self, qp: QP, warm_start: np.ndarray | None = None) -> QPSolution:
         """Solve one QP (see :meth:`ndso.solvers.Solver.solve`)."""
-        sol = self._solve(qp, qp.h, qp.b)
-        infeasible = False
-        relaxed = qp
+        red, kept = distinct_rows(qp)
+        sol = self._solve(red, red.h, red.b)
         if sol is not None:
             x = np.clip(sol.x, qp.lower, qp.upper)
-            if _violates(qp, x, self.infeasible_tol) or not self._meets_rows(qp, x):
-                sol = None
-        if sol is None:
-            if qp.n_ineq:
-                s = inequality_excess(qp, self.backend)
-                relaxed = replace(qp, b=qp.b + s)
-                infeasible = bool(np.any(s > _ineq_tol(qp, self.infeasible_tol)))
+            if not _violates(qp, x, self.infeasible_tol) and self._meets_rows(qp, x):
+                return self._answer(qp, qp, kept, x, sol, False, ())
+        # infeasible, or the backend could not solve it: the lexicographic answer
+        x_rows = None
+        try:
+            relaxed, s_full = red, np.zeros(qp.n_ineq)
+            if red.n_ineq:
+                x_rows = _rows_point(red, self.backend)
+                s_full = qp.inequality_violation(x_rows)
+                relaxed = replace(red, b=red.b + s_full[kept])
             x_ls = least_violation(relaxed, self.backend)
-            infeasible = infeasible or _violates(qp, x_ls, self.infeasible_tol)
-            relaxed = replace(relaxed, h=qp.C @ x_ls)
-            sol = self._solve(relaxed, relaxed.h, relaxed.b)
-            x = x_ls if sol is None else np.clip(sol.x, qp.lower, qp.upper)
-            found = violations(qp, x, self.infeasible_tol) if infeasible and qp.n_ineq else ()
-            detail = _describe(found) if found else ""
-            if sol is None:
-                return QPSolution(x, np.full(qp.n_eq, np.nan), 0, infeasible, float("nan"), SolveStatus.LEAST_VIOLATION,
-                                  detail, mu=np.full(qp.n_ineq, np.nan), violations=found)  # fmt: skip
-        else:
-            found, detail = (), ""
+        except SolverError as exc:  # reported, not raised: the box and (as far as found) the rows kept
+            x = np.clip(np.zeros(qp.n_vars), qp.lower, qp.upper) if x_rows is None else x_rows
+            found = violations(qp, x, self.infeasible_tol)
+            detail = f"{exc}; the answer keeps the limits" + ("" if x_rows is None else " and the rows it could")
+            return QPSolution(x, np.full(qp.n_eq, np.nan), 0, True, float("nan"), SolveStatus.LEAST_VIOLATION,
+                              detail + (f"; {_describe(found)}" if found else ""), mu=np.full(qp.n_ineq, np.nan),
+                              violations=found)  # fmt: skip
+        tol = self.infeasible_tol
+        infeasible = bool(np.any(s_full > _ineq_tol(qp, tol))) or _violates(qp, x_ls, tol)
+        relaxed = replace(relaxed, h=qp.C @ x_ls)
+        sol = self._refine(relaxed)
+        x = x_ls if sol is None else np.clip(sol.x, qp.lower, qp.upper)
+        found = violations(qp, x, self.infeasible_tol) if infeasible and qp.n_ineq else ()
+        if sol is None:
+            return QPSolution(x, np.full(qp.n_eq, np.nan), 0, infeasible, float("nan"), SolveStatus.LEAST_VIOLATION,
+                              _describe(found) if found else "", mu=np.full(qp.n_ineq, np.nan),
+                              violations=found)  # fmt: skip
+        used = replace(qp, b=qp.b + s_full, h=qp.C @ x) if infeasible else qp  # the relaxed b, the reachable h
+        return self._answer(qp, used, kept, x, sol, infeasible, found)
+
+    def _answer(self, qp: QP, used: QP, kept: np.ndarray, x: np.ndarray, sol, infeasible: bool,
+                found: tuple[Violation, ...]) -> QPSolution:  # fmt: skip
+        """The solution of ``qp`` from the backend's answer ``sol`` to its reduced form (rows ``kept``).
+
+        ``used``: the QP x solves (``qp``, or its relaxed form when infeasible), whose KKT residual is
+        reported; a merged copy of a row gets multiplier 0 (its kept twin carries the multiplier).
+        """
         eta = -np.asarray(sol.y, dtype=float)  # qpsolvers: Px + q + Gᵀz + Aᵀy + z_box = 0
-        mu = np.asarray(sol.z, dtype=float) if qp.n_ineq else np.zeros(0)
-        used = replace(relaxed, h=qp.C @ x) if infeasible else qp  # the reachable h, the relaxed b
+        mu = np.zeros(qp.n_ineq)
+        if qp.n_ineq:
+            mu[kept] = np.asarray(sol.z, dtype=float)
         kkt = used.kkt_residual(x, eta, mu if qp.n_ineq else None)
         status = SolveStatus.INFEASIBLE if infeasible else SolveStatus.SOLVED
-        return QPSolution(x, eta, int(getattr(sol, "iter", 0) or 0), infeasible, kkt, status, detail, mu=mu,
-                          violations=found)  # fmt: skip
+        return QPSolution(x, eta, int(getattr(sol, "iter", 0) or 0), infeasible, kkt, status,
+                          _describe(found) if found else "", mu=mu, violations=found)  # fmt: skip
