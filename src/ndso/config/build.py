@@ -26,6 +26,7 @@ from ..collision import (
     check_radius,
 )
 from ..collision.points import point_index
+from ..collision.urdf_capsules import urdf_link_capsules
 from ..disturbance import Disturbances, plant_with_errors
 from ..estimation import FilterSettings
 from ..exceptions import ConfigError, NDSOError
@@ -127,13 +128,7 @@ def _build_robot(spec: dict) -> tuple[MultiArm, dict | None]:
         path = os.path.join(base_dir, robot["urdf"])
         if not os.path.isfile(path):
             raise ConfigError(f"{_where(spec, 'robot.urdf')}: no URDF file {robot['urdf']!r} (looked in {base_dir})")
-        hold = robot.get("hold", {})
-        specs = [
-            UrdfArm(a, v["base"], v["tip"], v.get("tip_offset", (0.0, 0.0, 0.0)), v.get("xyz", (0.0, 0.0, 0.0)),
-                    v.get("rpy", (0.0, 0.0, 0.0)), hold)
-            for a, v in arms.items()
-        ]  # fmt: skip
-        return urdf_arms(path, specs, {a: _where(spec, f"robot.arms.{a}") for a in arms})
+        return urdf_arms(path, _urdf_specs(robot), {a: _where(spec, f"robot.arms.{a}") for a in arms})
     if robot["form"] == "preset":
         try:
             dh = load_dh(robot["preset"])[0]
@@ -146,6 +141,20 @@ def _build_robot(spec: dict) -> tuple[MultiArm, dict | None]:
         for a, v in arms.items()
     ]
     return MultiArm(chains), None
+
+
+def _urdf_specs(robot: dict) -> list[UrdfArm]:
+    """The arms of a ``robot: {urdf: ...}`` section."""
+    hold = robot.get("hold", {})
+    return [
+        UrdfArm(a, v["base"], v["tip"], v.get("tip_offset", (0.0, 0.0, 0.0)), v.get("xyz", (0.0, 0.0, 0.0)),
+                v.get("rpy", (0.0, 0.0, 0.0)), hold)
+        for a, v in robot["arms"].items()
+    ]  # fmt: skip
+
+
+def _urdf_path(spec: dict) -> str:
+    return os.path.join(os.path.dirname(os.path.abspath(spec.get("_file", "."))), spec["robot"]["urdf"])
 
 
 def _arm_limits(spec: dict, chain: SerialChain, urdf: dict | None) -> JointLimits:
@@ -368,7 +377,9 @@ def _collision(spec: dict, task: Task, solver: str) -> Collision:
         settings = AvoidanceSettings(margin, c.get("influence", AvoidanceSettings.influence),
                                      c.get("k1", AvoidanceSettings.k1), c.get("k2", AvoidanceSettings.k2))  # fmt: skip
         radius = check_radius("collision.radius", c.get("radius", DEFAULT_LINK_RADIUS))
-        if "capsules" in c:
+        if c.get("links") == "from_urdf":
+            links = _urdf_links(spec, system)
+        elif "capsules" in c:
             links = [_capsule(system, i, d) for i, d in enumerate(c["capsules"])]
         else:
             links = chain_links(system, radius, keep_zero_length=False)
@@ -385,6 +396,19 @@ def _collision(spec: dict, task: Task, solver: str) -> Collision:
                           f"solver {solver!r} does not: set solver: {{name: exact}} (or collision.avoid: false to "
                           "only measure)")  # fmt: skip
     return Collision(model, settings, avoid)
+
+
+def _urdf_links(spec: dict, system: MultiArm) -> list[LinkCapsule]:
+    """``collision.links: from_urdf``: the bounding capsules of the robot's URDF collision shapes."""
+    robot, c = spec["robot"], spec["collision"]
+    if isinstance(robot, str) or robot.get("form") != "urdf":
+        raise ConfigError("collision.links: from_urdf needs a robot read from a URDF (robot: {urdf: ...}); this "
+                          "robot has none: remove it, or give collision.capsules")  # fmt: skip
+    for key in ("radius", "capsules"):
+        if key in c:
+            raise ConfigError(f"collision.links: from_urdf takes the radii from the URDF: remove collision.{key} (use "
+                              "collision.radii to change some)")  # fmt: skip
+    return urdf_link_capsules(_urdf_path(spec), system, _urdf_specs(robot))
 
 
 def _capsule(system: MultiArm, i: int, d: dict) -> LinkCapsule:

@@ -52,7 +52,10 @@ PLANT_KEYS = {"link_scale": "posvec", "joint_offset": "numvec", "base_shift": "v
 FILTER_KEYS = {"noise_q": "pos", "noise_dq": "pos", "accel_noise": "pos", "warmup": "nonneg"}
 #: collision checking and avoidance (ndso.collision; docs/collision.md, "Experiment files")
 COLLISION_KEYS = ("avoid", "radius", "radii", "capsules", "obstacles", "pairs", "exclude", "margin", "influence",
-                  "k1", "k2")  # fmt: skip
+                  "k1", "k2", "links")  # fmt: skip
+#: ``collision.links``: where the link capsules come from (chain: segments with ``radius``; from_urdf:
+#: bounding capsules of the URDF's collision shapes, ndso.collision.urdf_capsules)
+COLLISION_LINKS = ("chain", "from_urdf")
 #: ``collision.capsules[i]``: an explicit link capsule between two chain points of an arm
 CAPSULE_KEYS = {"name": "str", "arm": "str", "from": "nonnegint", "to": "nonnegint", "radius": "num"}
 #: ``collision.obstacles[i]``: ``type`` and ``name``, then the shape's own keys
@@ -284,6 +287,11 @@ def _collision(node: Located) -> dict:
     out: dict = {}
     if "avoid" in top:
         out["avoid"] = _scalar(top["avoid"], "bool", "collision.avoid")
+    if "links" in top:
+        out["links"] = _scalar(top["links"], "str", "collision.links")
+        if out["links"] not in COLLISION_LINKS:
+            raise located_error(top["links"], f"collision.links must be one of {', '.join(COLLISION_LINKS)}, "
+                                f"got {out['links']!r}")  # fmt: skip
     for k in ("radius", "margin", "influence", "k1", "k2"):
         if k in top:
             out[k] = _scalar(top[k], "num", f"collision.{k}")
