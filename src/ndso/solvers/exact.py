@@ -62,20 +62,24 @@ def distinct_rows(qp: QP) -> tuple[QP, np.ndarray]:
     ``qp`` itself when nothing merges.
     """
     p = qp.n_ineq
-    if p < 2 and not (p == 1 and not np.any(qp.A[0]) and qp.b[0] >= 0.0):
-        return qp, np.arange(p)
+    if p == 0:
+        return qp, np.arange(0)
     norms = np.linalg.norm(qp.A, axis=1)
+    moving = norms > 0.0
+    U = qp.A / np.where(moving, norms, 1.0)[:, None]
+    near = U @ U.T > 1.0 - 1e-9  # a cheap filter: ‖u − v‖₂ < 4.5e-5 (and the diagonal)
+    if np.all(moving) and np.count_nonzero(near) == p:  # the common case: nothing to merge
+        return qp, np.arange(p)
+    same = near & (np.max(np.abs(U[:, None, :] - U[None, :, :]), axis=2) <= PARALLEL_TOL)
+    same &= moving[:, None] & moving[None, :]
+    np.fill_diagonal(same, False)
     keep: list[int] = []
-    units: list[np.ndarray] = []
-    for k in np.argsort(np.where(norms > 0.0, qp.b / np.where(norms > 0.0, norms, 1.0), qp.b), kind="stable"):
-        if norms[k] == 0.0:
+    for k in np.argsort(np.where(moving, qp.b / np.where(moving, norms, 1.0), qp.b), kind="stable"):
+        if not moving[k]:
             if qp.b[k] < 0.0:
                 keep.append(int(k))
-            continue
-        u = qp.A[k] / norms[k]
-        if not any(np.max(np.abs(u - v)) <= PARALLEL_TOL for v in units):
+        elif not any(same[k, i] for i in keep):
             keep.append(int(k))
-            units.append(u)
     if len(keep) == p:
         return qp, np.arange(p)
     kept = np.array(sorted(keep), dtype=np.int64)
