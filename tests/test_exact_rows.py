@@ -98,6 +98,8 @@ def test_an_instant_the_backend_cannot_answer_is_reported_not_raised(monkeypatch
     assert np.max(qp.inequality_violation(sol.x)) <= 1e-9  # the rows could be met, and are
     assert sol.violations and all(v.constraint.startswith("task row") for v in sol.violations)
     assert np.all(np.isnan(sol.mu)) and np.all(np.isnan(sol.eta))
+    feasible = replace(qp, h=np.zeros(qp.n_eq), b=np.abs(qp.b))  # x = 0 meets it, but the backend cannot tell
+    assert is_infeasible(feasible)  # undecided counts as infeasible, never as a success
 
 
 def test_crossing_arms_with_stiff_gains_report_the_infeasible_instants():

@@ -193,13 +193,22 @@ def _ineq_tol(qp: QP, tol: float) -> float:
 
 
 def is_infeasible(qp: QP, tol: float = INFEASIBLE_TOL) -> bool:
-    """True when no x in the box satisfies Cx = h and Ax ≤ b (to ``tol``, relative to ‖h‖ and ‖b‖∞)."""
-    if qp.n_ineq:
-        s = inequality_excess(qp)
-        if np.any(s > _ineq_tol(qp, tol)):
-            return True
-        qp = replace(qp, b=qp.b + s)
-    return _violates(qp, least_violation(qp), tol)
+    """True when no x in the box satisfies Cx = h and Ax ≤ b (to ``tol``, relative to ‖h‖ and ‖b‖∞).
+
+    A QP with rows that the backend cannot decide (no least-violation point found) counts as
+    infeasible, as :meth:`ExactQPSolver.solve` reports it: never as a success.
+    """
+    try:
+        if qp.n_ineq:
+            s = inequality_excess(qp)
+            if np.any(s > _ineq_tol(qp, tol)):
+                return True
+            qp = replace(qp, b=qp.b + s)
+        return _violates(qp, least_violation(qp), tol)
+    except SolverError:
+        if not qp.n_ineq:
+            raise
+        return True
 
 
 def violations(qp: QP, x: np.ndarray, tol: float = INFEASIBLE_TOL) -> tuple[Violation, ...]:
