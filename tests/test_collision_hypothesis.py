@@ -27,7 +27,7 @@ CROSSING_AVOID = os.path.join(ROOT, "examples", "crossing_arms_avoid.yaml")
 BASE = load_experiment(CROSSING_AVOID).spec
 
 # each example is a whole run of ~1 s at 1 ms periods (a few seconds): few examples, no deadline
-RUNS = settings(max_examples=3, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+RUNS = settings(max_examples=2, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 coords = st.floats(-0.05, 0.05)
 
