@@ -12,6 +12,7 @@ import numpy as np
 
 from ..exceptions import ConfigError
 from ..outcome import classify, from_exception
+from .batch import batch_size, batches, run_batch
 from .spec import SweepSpec, apply_params
 from .store import RowStore
 
@@ -32,11 +33,12 @@ class SweepInterrupted(KeyboardInterrupt):
 def run_one(base: dict, run: str, params: dict, seed: int | None) -> dict:
     """Run one point of a sweep and return its row; any error is caught and recorded."""
     from ..config import build_experiment
+    from .batch import simulate_experiment
 
     row: dict = {"run_id": run, "params": params, "seed": seed, "status": "ok", "error": None}
     t0 = time.perf_counter()
     try:
-        res = build_experiment(apply_params(base, params, seed)).run()
+        res = simulate_experiment(build_experiment(apply_params(base, params, seed)))
         m = res.metrics
         drift = np.concatenate([m.drift_rad[a] for a in res.arm_names])
         oc = classify(res)
@@ -98,23 +100,26 @@ def _quiet_close(client, cluster) -> None:
 
 def run_sweep(spec: SweepSpec, out: str, scheduler: str | None = None, workers: int | None = None,
               progress: Callable[[int, int, dict], None] | None = None, timeout_s: float = 5.0,
-              count: int | None = None) -> dict:  # fmt: skip
-    """Compute the runs of ``spec`` not yet stored in ``out``; store each row as it finishes.
+              count: int | None = None, batch: int | None = None) -> dict:  # fmt: skip
+    """Compute the runs of ``spec`` not yet stored in ``out``; store each row as its task finishes.
 
     ``count`` keeps only the first ``count`` runs of the sweep (the folder stays the sweep's: a
-    later run without ``count`` adds the rest). Returns ``{"total", "already_done", "computed",
+    later run without ``count`` adds the rest). Each Dask task computes ``batch`` runs one after
+    the other (:func:`ndso.sweep.batch.run_batch`; None: the sweep file's ``batch``, else about
+    four tasks per worker, at most :data:`ndso.sweep.batch.MAX_BATCH` runs); the rows are the
+    same whatever the batch, and ``progress`` is called once per row. Returns ``{"total", "already_done", "computed",
     "errors", "failed"}``: ``errors`` counts runs that raised (outcome error or diverged),
     ``failed`` every run whose outcome is not a success (see :mod:`ndso.outcome`). Ctrl-C raises
     :class:`SweepInterrupted` after closing the cluster; every row stored so far is kept.
     """
     from dask.distributed import as_completed
 
-    from ..outcome import SUCCESS
-
     if workers is not None and workers < 1:
         raise ConfigError(f"--workers must be at least 1, got {workers}")
     if count is not None and count < 1:
         raise ConfigError(f"--count must be at least 1, got {count}")
+    if batch is not None and (isinstance(batch, bool) or not isinstance(batch, int) or batch < 1):
+        raise ConfigError(f"batch must be a positive integer (runs per Dask task), got {batch!r}")
     store = RowStore(out, spec.name, spec.hash)
     try:
         if spec.base_ref and store.meta.get("base") != spec.base_ref:
@@ -133,36 +138,36 @@ def run_sweep(spec: SweepSpec, out: str, scheduler: str | None = None, workers: 
             assert client is not None  # _client returns a connected client or raises
             # the base document goes with each task (a few KB), not scattered: data scattered to a
             # worker that dies cannot be recomputed, and its dependents would be cancelled
-            args = {rid: (spec.base, rid, p, s) for rid, p, s in todo}
-            attempts = dict.fromkeys(args, 0)
+            n_workers = workers or len(client.scheduler_info().get("workers", {})) or 2
+            size = batch_size(len(todo), n_workers, batch if batch is not None else spec.batch)
+            groups = {g[0][0]: g for g in batches(todo, size)}  # a batch is named by its first run
+            attempts = dict.fromkeys(groups, 0)
 
-            def submit(rid: str, client=client):  # bound now: the client is connected here
-                key = f"ndso-{spec.hash}-{rid}" + (f"-retry{attempts[rid]}" if attempts[rid] else "")
-                fut = client.submit(run_one, *args[rid], key=key, pure=False)
-                owner[fut.key] = rid
+            def submit(first: str, client=client):  # bound now: the client is connected here
+                group = groups[first]
+                retry = f"-retry{attempts[first]}" if attempts[first] else ""
+                key = f"ndso-{spec.hash}-{first}-x{len(group)}{retry}"
+                fut = client.submit(run_batch, spec.base, group, key=key, pure=False)
+                owner[fut.key] = first
                 return fut
 
             owner: dict[str, str] = {}
-            pending = as_completed([submit(rid) for rid in args])
+            pending = as_completed([submit(first) for first in groups])
             for fut in pending:
                 try:
-                    row = fut.result()
+                    rows = fut.result()
                 except Exception as exc:  # the cluster lost the task (a killed worker): run it again
-                    rid = owner[fut.key]
-                    attempts[rid] += 1
-                    if attempts[rid] > MAX_RESUBMITS:
+                    first = owner[fut.key]
+                    attempts[first] += 1
+                    if attempts[first] > MAX_RESUBMITS:
                         raise ConfigError(
-                            f"the cluster lost run {rid} {attempts[rid]} times ({type(exc).__name__}); "
-                            "rows stored so far are kept: the same command resumes"
+                            f"the cluster lost the batch of run {first} {attempts[first]} times "
+                            f"({type(exc).__name__}); rows stored so far are kept: the same command resumes"
                         ) from exc
-                    pending.add(submit(rid))
+                    pending.add(submit(first))
                     continue
-                store.add(row, invocation)
-                stats["computed"] += 1
-                stats["errors"] += row["status"] != "ok"
-                stats["failed"] += row.get("outcome") not in SUCCESS
-                if progress is not None:
-                    progress(stats["already_done"] + stats["computed"], stats["total"], row)
+                for row in rows:
+                    _store(store, row, invocation, stats, progress)
         except KeyboardInterrupt:
             _quiet_close(client, cluster)
             client = cluster = None
@@ -176,3 +181,15 @@ def run_sweep(spec: SweepSpec, out: str, scheduler: str | None = None, workers: 
         return stats
     finally:
         store.close()
+
+
+def _store(store: RowStore, row: dict, invocation: int, stats: dict, progress) -> None:
+    """Commit one row, count it and report it."""
+    from ..outcome import SUCCESS
+
+    store.add(row, invocation)
+    stats["computed"] += 1
+    stats["errors"] += row["status"] != "ok"
+    stats["failed"] += row.get("outcome") not in SUCCESS
+    if progress is not None:
+        progress(stats["already_done"] + stats["computed"], stats["total"], row)

@@ -27,7 +27,7 @@ PARAMS = {
     "gamma": ("solver", float), "solver": ("solver", str),
     "path_scale": ("path", float), "duration": ("path", float),
 }  # fmt: skip
-SWEEP_KEYS = ("sweep", "base", "description", "seeds", "grid", "random")
+SWEEP_KEYS = ("sweep", "base", "description", "seeds", "grid", "random", "batch")
 #: most runs one sweep file may describe (grid × random sample × seeds), checked before listing them
 MAX_RUNS = 1_000_000
 
@@ -42,6 +42,7 @@ class SweepSpec:
     hash: str
     source: str
     base_ref: str = ""  # what ``ndso run`` takes to run the base alone: a shipped id or an absolute path
+    batch: int | None = None  # runs per Dask task (None: chosen by the runner); not part of the hash
 
     def tasks(self) -> list[tuple[str, dict, int | None]]:
         """(run id, parameters, seed) of every run of the sweep, in order."""
@@ -142,11 +143,16 @@ def load_sweep(path: str | os.PathLike) -> SweepSpec:
         combos = [{**c, **s} for c in combos for s in sample]
     if "grid" not in top and "random" not in top and "seeds" not in top:
         raise located_error(root, "the sweep varies nothing: give seeds, a grid or a random sample")
+    batch = None
+    if "batch" in top:
+        batch = top["batch"].value
+        if isinstance(batch, bool) or not isinstance(batch, int) or batch < 1:
+            raise located_error(top["batch"], f"batch must be a positive integer (runs per Dask task), got {batch!r}")
     runs = tuple((c, s) for c in combos for s in seeds)
     _check_solvers(top, base, runs)
     h = hashlib.sha256(json.dumps({"base": _plain(base), "runs": runs}, sort_keys=True).encode()).hexdigest()[:16]
     ref = os.path.abspath(candidate) if os.path.exists(candidate) else base_ref
-    return SweepSpec(top["sweep"].value, base, runs, h, os.fspath(path), ref)
+    return SweepSpec(top["sweep"].value, base, runs, h, os.fspath(path), ref, batch)
 
 
 def _check_solvers(top: dict, base: dict, runs) -> None:
