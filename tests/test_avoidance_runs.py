@@ -115,7 +115,7 @@ def test_metrics_without_collision_have_no_collision_key():
 
 def test_avoidance_is_refused_for_solvers_that_ignore_rows():
     exp = load_experiment(TABLE)
-    for name in ("dual-newton", "pinv", "lvi-pdnn"):
+    for name in ("dual-newton", "pinv"):  # the network takes the rows (tests/test_network_avoidance.py)
         with pytest.raises(ConfigError, match="use solver exact") as info:
             simulate(exp.task, exp.settings, name, exp.options, collision=exp.collision)
         assert "\n" not in str(info.value)
@@ -160,8 +160,8 @@ def test_bad_collision_input_is_one_line_and_exit_2(tmp_path, capsys, section, w
         assert w in err
 
 
-def test_avoidance_with_the_network_solver_is_refused_in_the_file(tmp_path, capsys):
-    text = open(TABLE, encoding="utf-8").read().replace("solver: {name: exact}", "solver: {name: lvi-pdnn}")
+def test_avoidance_with_a_solver_that_ignores_rows_is_refused_in_the_file(tmp_path, capsys):
+    text = open(TABLE, encoding="utf-8").read().replace("solver: {name: exact}", "solver: {name: dual-newton}")
     p = tmp_path / "net.yaml"
     p.write_text(text, encoding="utf-8")
     assert main(["run", str(p), "--out", str(tmp_path / "out"), "--quiet"]) == 2

@@ -380,10 +380,10 @@ def _collision(spec: dict, task: Task, solver: str) -> Collision:
             check_initial_clearance(model, task.q0, margin)
     except ConfigError as exc:
         raise ConfigError(f"{where}: {exc}") from None
-    if avoid and (is_continuous(solver) or not get_solver(solver).supports_inequalities):
-        raise ConfigError(f"{where}: collision avoidance needs a sampled-data solver that honours inequality rows; "
-                          f"solver {solver!r} does not: set solver: {{name: exact}} (or collision.avoid: false to "
-                          "only measure)")  # fmt: skip
+    if avoid and not get_solver(solver).supports_inequalities:
+        raise ConfigError(f"{where}: collision avoidance needs a solver that honours inequality rows; solver "
+                          f"{solver!r} does not: set solver: {{name: exact}} or lvi-pdnn (or collision.avoid: false "
+                          "to only measure)")  # fmt: skip
     return Collision(model, settings, avoid)
 
 

@@ -25,6 +25,7 @@ from ..scheme.terms import Reference, qp_terms, qp_terms_buffers
 from .coupled import held_kinematics, path_at, raise_stiffness, record_sample, record_scratch
 from .field import field_work, network_field
 from .perturbation import N_WAVES, perturbation_field
+from .rows import fill_rows
 
 __all__ = ["EulerState", "network_run"]
 
@@ -39,7 +40,7 @@ class EulerState(NamedTuple):
 
 
 @njit(cache=True)
-def network_run(chains, sp, state, held, steps, path, scheme, net, pert, rec, stiffness, rec_idx):
+def network_run(chains, sp, state, held, steps, path, scheme, net, pert, rec, stiffness, rec_idx, rows=None):
     """Advance ``steps`` (:class:`ndso.network.coupled.StepRange`); record every ``rec.every`` steps.
 
     ``chains``: the arms; ``sp``: :class:`ndso.scheme.terms.Sparsity`; ``state``:
@@ -51,6 +52,10 @@ def network_run(chains, sp, state, held, steps, path, scheme, net, pert, rec, st
     :class:`ndso.network.coupled.Recorder`. Returns the next free record index; on the last
     chunk the state at i1 is recorded too. ``stiffness[0]`` is raised to the largest
     γ(2 + ‖J_k‖_F²) seen, an upper bound of the network's fastest rate.
+
+    ``rows`` (optional :class:`ndso.network.rows.NetworkRows`): avoidance rows, filled every
+    step at (θ, θ̇); their multipliers ``rows.ineq.mu`` join the state (u = [x; η; μ]) and
+    γ‖A‖_F² joins the stiffness bound. Omitted, the branches are compiled out.
     """
     q, dq, x, eta = state
     n = q.shape[0]
@@ -74,9 +79,16 @@ def network_run(chains, sp, state, held, steps, path, scheme, net, pert, rec, st
         if exact:
             raise_stiffness(held.J_k, chains.starts, sp, net.gamma, stiffness)
         crossed = qp_terms(q, dq, held.f, held.J, held.Jd, ref, scheme, sp, terms)
-        err = network_field(x, eta, held.J, net, sp, terms, work)
-        if pert.perturbed:
-            perturbation_field(t, net.gamma, work, pert, waves)
+        if rows is None:
+            err = network_field(x, eta, held.J, net, sp, terms, work)
+            if pert.perturbed:
+                perturbation_field(t, net.gamma, work, pert, waves)
+        else:
+            fill_rows(chains, rows, q, dq)
+            stiffness[0] = max(stiffness[0], rows_stiffness(held.J_k, sp, rows.ineq.A, net.gamma))
+            err = network_field(x, eta, held.J, net, sp, terms, work, rows.ineq)
+            if pert.perturbed:
+                perturbation_field(t, net.gamma, work, pert, waves, rows.ineq)
         for j in range(n):
             acc[j] = min(max(x[j], terms.lower[j]), terms.upper[j])
         if i % rec.every == 0:
@@ -91,4 +103,21 @@ def network_run(chains, sp, state, held, steps, path, scheme, net, pert, rec, st
             x[j] += dt * work.dx[j]
         for r in range(m):
             eta[r] += dt * work.deta[r]
+        if rows is not None:
+            mu, dmu = rows.ineq.mu, rows.ineq.dmu
+            for k in range(mu.shape[0]):
+                mu[k] += dt * dmu[k]
     return rec_idx
+
+
+@njit(cache=True)
+def rows_stiffness(J, sp, A, gamma):
+    """γ(2 + ‖J‖_F² + ‖A‖_F²): a bound of the fastest rate of the network with rows A (the arms coupled)."""
+    fro = 0.0
+    for r in range(J.shape[0]):
+        for j in range(sp.rlo[r], sp.rhi[r]):
+            fro += J[r, j] * J[r, j]
+    for k in range(A.shape[0]):
+        for j in range(A.shape[1]):
+            fro += A[k, j] * A[k, j]
+    return gamma * (2.0 + fro)

@@ -17,7 +17,10 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-__all__ = ["NetworkParams", "FieldWork", "InequalityTerms", "field_work", "inequality_terms", "network_field"]
+#: Upper bound of the inequality multipliers μ: ϖ = 1e10 of the scheme (stands in for +∞).
+MU_MAX = 1e10
+
+__all__ = ["MU_MAX", "NetworkParams", "FieldWork", "InequalityTerms", "field_work", "inequality_terms", "network_field"]
 
 
 class NetworkParams(NamedTuple):
@@ -73,7 +76,9 @@ def network_field(x, eta, C, net, sp, terms, work, ineq=None):
     ``terms``: :class:`ndso.scheme.terms.QPTerms` (d, h, ζ⁻, ζ⁺). Writes e and u̇ into ``work``;
     ‖e‖∞ is the network's distance from equilibrium. ``ineq`` (optional
     :class:`InequalityTerms`): the rows Ax ≤ b, u = [x; η; μ]; μ's error and μ̇ go into
-    ``ineq``. Omitted, the branches are compiled out and the field is (61) exactly.
+    ``ineq``. Omitted, the branches are compiled out and the field is (61) exactly. μ's bound
+    is :data:`MU_MAX` (the scheme's ϖ); η's is ``net.varpi`` (a coupled run with avoidance
+    rows bounds η tighter, :data:`ndso.network.rows.ETA_BOUND`).
     """
     n = x.shape[0]
     m = eta.shape[0]
@@ -112,7 +117,7 @@ def network_field(x, eta, C, net, sp, terms, work, ineq=None):
             for i in range(n):
                 ax += ineq.A[k, i] * x[i]
             v = ineq.mu[k] + ax - ineq.b[k]
-            v = min(max(v, 0.0), varpi)
+            v = min(max(v, 0.0), MU_MAX)
             ineq.e_mu[k] = v - ineq.mu[k]
             err = max(err, abs(ineq.e_mu[k]))
     # (I + Mᵀ) e with Mᵀ = [[Wᵀ, Cᵀ], [−C, 0]] (with inequalities [[Wᵀ, Cᵀ, −Aᵀ], [−C, 0, 0], [A, 0, 0]])

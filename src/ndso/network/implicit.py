@@ -35,6 +35,7 @@ from ..robot.kernels import pose_scratch
 from ..scheme.terms import Reference, qp_terms, qp_terms_buffers
 from .coupled import held_kinematics, path_at, record_sample, record_scratch
 from .perturbation import N_WAVES, perturbation_matrices_into
+from .rows import fill_rows, rows_into_lvi
 
 __all__ = [
     "ImplicitState",
@@ -53,9 +54,9 @@ __all__ = [
 class ImplicitState(NamedTuple):
     """The state of the implicit integration, updated in place.
 
-    q, dq (N,); u = [x; η] (N + M,); u_prev: u one step back (NaN before the first step: no
-    BDF2 history); acc_prev (N,): θ̈ one step back (NaN at the start: no extrapolation);
-    act (N + M,) int: the projection's active set carried between steps; h_last (1,): the
+    q, dq (N,); u = [x; η] (N + M,), or [x; η; μ] (N + M + P,) with avoidance rows; u_prev:
+    u one step back (NaN before the first step: no BDF2 history); acc_prev (N,): θ̈ one step back (NaN at the start: no extrapolation);
+    act (as u) int: the projection's active set carried between steps; h_last (1,): the
     last (sub)step [s].
     """
 
@@ -287,9 +288,10 @@ def lvi_data_sparse(W, J, terms, varpi, rows, wlo, whi, out):
         uhi[n + r] = varpi
 
 
-
 @njit(cache=True)
-def network_run_implicit(chains, sp, state, held, steps, path, scheme, W, blocks, opts, pert, rec, counts, rec_idx):
+def network_run_implicit(
+    chains, sp, state, held, steps, path, scheme, W, blocks, opts, pert, rec, counts, rec_idx, rows=None
+):
     """Advance ``steps`` by BDF2 (``opts.bdf2``) or backward Euler; record every ``rec.every`` steps.
 
     ``state``: :class:`ImplicitState`; ``opts``: :class:`ImplicitOptions`; ``W`` (N, N);
@@ -301,13 +303,17 @@ def network_run_implicit(chains, sp, state, held, steps, path, scheme, W, blocks
     ``max_sets`` solves or whose matrix was singular — the block then keeps its last solve, or
     its old u —, refined steps). Returns the next free record index; on the last chunk the state
     at i1 is recorded too.
+
+    ``rows`` (optional :class:`ndso.network.rows.NetworkRows`): avoidance rows, filled at the
+    state each QP is built at; u = [x; η; μ] (``state`` sized N + M + P, ``blocks`` from
+    :func:`ndso.network.rows.row_blocks`). Omitted, the branches are compiled out.
     """
     q, dq, u, u_prev, acc_prev, act, h_last = state
     bidx, bstart, wlo, whi = blocks
     gamma, max_sets = opts.gamma, opts.max_sets
     n = q.shape[0]
     m = path.R.shape[1]
-    N = n + m
+    N = u.shape[0]  # n + m, or n + m + P with rows
     dt = steps.dt
     varpi = scheme.varpi
     ref = Reference(np.empty(m), np.empty(m), np.empty(m))
@@ -335,6 +341,9 @@ def network_run_implicit(chains, sp, state, held, steps, path, scheme, W, blocks
     held_kinematics(chains, q, dq, t, steps.i0 % steps.kin_every == 0, held, sp, quat, kin)
     crossed = qp_terms(q, dq, held.f, held.J, held.Jd, ref, scheme, sp, terms)
     lvi_data_sparse(W, held.J, terms, varpi, sp, wlo, whi, lvi)
+    if rows is not None:
+        fill_rows(chains, rows, q, dq)
+        rows_into_lvi(rows, n, m, varpi, lvi)
     err = 0.0
     for b in range(bstart.shape[0] - 1):
         idx = bidx[bstart[b] : bstart[b + 1]]
@@ -370,6 +379,9 @@ def network_run_implicit(chains, sp, state, held, steps, path, scheme, W, blocks
             held_kinematics(chains, q_pred, dq_pred, tn, exact, held, sp, quat, kin)
             crossed = qp_terms(q_pred, dq_pred, held.f, held.J, held.Jd, ref, scheme, sp, terms)
             lvi_data_sparse(W, held.J, terms, varpi, sp, wlo, whi, lvi)
+            if rows is not None:
+                fill_rows(chains, rows, q_pred, dq_pred)
+                rows_into_lvi(rows, n, m, varpi, lvi)
             if pert.perturbed:
                 perturbation_matrices_into(tn, pert, waves, dD, dS)
             # variable-step BDF2 once a step back is known and the step grows at most 2× (its

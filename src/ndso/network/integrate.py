@@ -8,7 +8,8 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from .._validate import positive
-from ..exceptions import ConfigError, IntegrationError
+from ..collision.monitor import Collision
+from ..exceptions import ConfigError, IntegrationError, ShapeError
 from ..scheme import SchemeSettings, scheme_params
 from ..scheme.terms import structure
 from ..task import Task
@@ -18,6 +19,7 @@ from .explicit import EulerState, network_run
 from .field import NetworkParams
 from .implicit import ImplicitOptions, ImplicitState, network_run_implicit
 from .perturbation import Perturbation, perturbation_table
+from .rows import network_rows, row_blocks
 
 __all__ = ["NetworkIntegration", "NETWORK_INTEGRATORS", "integrate_network"]
 
@@ -85,12 +87,16 @@ def integrate_network(
     T: float,
     record_dt: float,
     progress: Callable[[float, float], None] | None = None,
+    collision: Collision | None = None,
 ) -> dict[str, np.ndarray]:
     """Run the robot and the network (61) — (62) with ``perturbation`` — over [0, T] [s].
 
-    The network starts at rest, u(0) = 0. Returns the recorded series (``SimulationResult``'s
-    names) plus ``_certified`` (instants certified feasible) and, for the implicit
-    integrators, ``_stats`` (linear solves, unsettled and refined steps). Raises
+    The network starts at rest, u(0) = 0. ``collision`` (avoiding) adds its barrier rows to the
+    network's QP at every step, one slot per pair (:mod:`ndso.network.rows`): u = [x; η; μ]
+    with P = number of pairs, and ``perturbation`` must then be sized N + M + P. Returns the
+    recorded series (``SimulationResult``'s names) plus ``_certified`` (instants certified
+    feasible), for the implicit integrators ``_stats`` (linear solves, unsettled and refined
+    steps) and with rows ``_rows`` (the slots, the most active at once). Raises
     :class:`IntegrationError` when the state stops being finite or explicit Euler's step is too
     long for the network's fastest rate.
     """
@@ -118,36 +124,50 @@ def integrate_network(
     W = settings.weight_matrix(n)
     sp = structure(W, held.J, sys.starts, sys.rows)
     implicit = integration.network_integrator != "euler"
+    rows = None if collision is None or not collision.avoid else network_rows(collision)
+    p = 0 if rows is None else rows.ineq.b.shape[0]
+    if perturbation is not None and perturbation.S_amp.shape[0] != n + m + p:
+        raise ShapeError(f"the perturbation is sized {perturbation.S_amp.shape[0]}, the network state {n + m + p} "
+                         f"(N + M + P = {n} + {m} + {p})")  # fmt: skip
     if implicit:
-        state = ImplicitState(q, dq, np.zeros(n + m), np.full(n + m, np.nan), np.full(n, np.nan),
-                              np.zeros(n + m, np.int64), np.array([dt]))  # fmt: skip
+        L = n + m + p
+        state = ImplicitState(q, dq, np.zeros(L), np.full(L, np.nan), np.full(n, np.nan), np.zeros(L, np.int64),
+                              np.array([dt]))  # fmt: skip
         x = state.u[:n]
         counts = np.zeros(3, np.int64)
         blocks = network_blocks(sys.rows.gstarts, W, perturbation is not None, sys.rows.gtstarts)
+        if rows is not None:
+            blocks = row_blocks(blocks, n, m, collision)  # type: ignore[arg-type]  # rows imply collision
         opts = ImplicitOptions(float(gamma), MAX_ACTIVE_SETS, integration.network_integrator == "bdf2", REFINE,
                                REFINE_ERROR)  # fmt: skip
     else:
         euler = EulerState(q, dq, np.zeros(n), np.zeros(m))
         x = euler.x
-        net = NetworkParams(W, float(gamma), settings.varpi)
+        net = NetworkParams(W, float(gamma), settings.varpi if rows is None else min(settings.varpi, rows.eta_max))
         stiffness = np.zeros(1)
     chunk = max(rec_every, (int(0.05 / dt) // rec_every) * rec_every)
     ri = 0
     for i0 in range(0, n_steps, chunk):
         i1 = min(i0 + chunk, n_steps)
         steps = StepRange(i0, i1, i1 == n_steps, dt, integration.kin_every)
-        if implicit:
+        if implicit and rows is None:
             ri = network_run_implicit(sys.chains, sp, state, held, steps, path, scheme, W, blocks, opts, pert, rec,
                                       counts, ri)  # fmt: skip
-        else:
+        elif implicit:
+            ri = network_run_implicit(sys.chains, sp, state, held, steps, path, scheme, W, blocks, opts, pert, rec,
+                                      counts, ri, rows)  # fmt: skip
+        elif rows is None:
             ri = network_run(sys.chains, sp, euler, held, steps, path, scheme, net, pert, rec, stiffness, ri)
+        else:
+            ri = network_run(sys.chains, sp, euler, held, steps, path, scheme, net, pert, rec, stiffness, ri, rows)
             if dt * stiffness[0] >= 2.0:
                 raise IntegrationError(
                     f"network_dt = {dt:g} s is too long for explicit Euler at t = {i1 * dt:.4f} s: the network's "
                     f"fastest rate may reach {stiffness[0]:.3g} 1/s here; use network_dt < {2.0 / stiffness[0]:.2g} s"
                     " or network_integrator 'bdf2'"
                 )
-        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(x))):
+        mu = None if rows is None else (state.u[n + m :] if implicit else rows.ineq.mu)
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(x)) and (mu is None or np.all(np.isfinite(mu)))):
             raise IntegrationError(f"the network diverged at t = {i1 * dt:.4f} s; reduce network_dt")
         if progress is not None:
             progress(i1 / n_steps, i1 * dt)
@@ -160,6 +180,10 @@ def integrate_network(
             "unsettled_steps": int(counts[1]),
             "refined_steps": int(counts[2]),
         }
+    if rows is not None:  # the row slots and the most of them active at once
+        series["_rows"] = {"slots": p, "max_active": int(rows.max_active[0])}  # type: ignore[assignment]
+    if rows is not None:
+        certified[:] = False  # the certificate checks the task and the box only, not the rows
     series["_certified"] = certified
     return series
 

@@ -52,8 +52,10 @@ def simulate(
     (:class:`ndso.estimation.FilterSettings`) puts a measurement filter between the sensors and
     the QP (docs/real-loops.md); the same solvers only. ``collision``
     (:class:`ndso.collision.monitor.Collision`) adds the barrier rows of docs/collision.md to
-    every QP of the sampled-data loop (a solver that honours rows: exact) and records the
-    smallest distance over all pairs at each recorded instant; with ``avoid=False`` it only
+    every QP of the sampled-data loop (a solver that honours rows: exact), or to the network's
+    QP at every integration step (``lvi-pdnn``, ``lvi-pdnn-perturbed``: one multiplier per pair,
+    docs/equations.md, "Avoidance rows in the network"), and records the smallest distance over
+    all pairs at each recorded instant; with ``avoid=False`` it only
     measures the recorded states (any solver). The result's ``config["collision"]`` holds the
     set-up and the summary (smallest distance, its pair and time, instants whose rows were
     given up), ``result.collision`` the per-instant :class:`ndso.collision.monitor.CollisionRecord`.
@@ -86,7 +88,9 @@ def simulate(
     if collision is not None:
         _check_collision(collision, task, slv)
     avoiding = collision is not None and collision.avoid
-    if isinstance(slv, ContinuousSolver):
+    if isinstance(slv, ContinuousSolver) and avoiding:  # the rows join the network (docs/collision.md)
+        series = slv.integrate(task, settings, T, options.record_dt, progress, collision=collision)  # type: ignore[call-arg]
+    elif isinstance(slv, ContinuousSolver):
         series = slv.integrate(task, settings, T, options.record_dt, progress)
     else:
         series = run_sampled(task, settings, slv, options, T, progress, disturbances, plant, estimator,
@@ -94,8 +98,11 @@ def simulate(
     record: CollisionRecord | None = series.pop("_collision", None)  # type: ignore[assignment]
     if collision is not None and record is None:  # measuring only: the distances of the recorded states
         record = measure_record(collision, series["t"], series["q"])
+    if avoiding and isinstance(slv, ContinuousSolver):
+        _flag_infeasible_with_rows(task, settings, series, collision)  # type: ignore[arg-type]
     flag_infeasible(task, settings, series)
     stats = series.pop("_stats", None)
+    rows_stats = series.pop("_rows", None)
     conflicts = series.pop("_jerk_conflicts", None)
     wall = time.perf_counter() - wall0
     opts: dict = {**options.to_dict(), "duration": T}
@@ -110,6 +117,8 @@ def simulate(
     }
     if stats is not None:
         config["network_integration"] = stats
+    if rows_stats is not None:  # the network's avoidance row slots (one per pair) and the most active at once
+        config["network_rows"] = rows_stats
     if conflicts is not None:  # recorded instants at which the box overrode the jerk bound on some joint
         config["jerk_conflicts"] = int(np.count_nonzero(conflicts))
     if disturbances is not None:
@@ -141,12 +150,30 @@ def _check_collision(collision: Collision, task: Task, slv: Solver) -> None:
         raise ConfigError("the collision model was built for another system; build it with CollisionModel(task.system)")
     if not collision.avoid:
         return
-    if isinstance(slv, ContinuousSolver):
-        raise ConfigError(f"collision avoidance runs in the sampled-data loop; solver {slv.name!r} is the continuous-"
-                          "time network, which does not take the rows yet: use solver exact")  # fmt: skip
     if not slv.supports_inequalities:
         raise ConfigError(f"collision avoidance needs a solver that honours inequality rows; {slv.name!r} ignores "
-                          "them: use solver exact")  # fmt: skip
+                          "them: use solver exact or lvi-pdnn")  # fmt: skip
+
+
+def _flag_infeasible_with_rows(task: Task, settings: SchemeSettings, series: dict, collision: Collision) -> None:
+    """Mark recorded instants of a network run whose QP with the barrier rows has no feasible point.
+
+    Checked where the task residual is large, at the recorded state, with the rows of that state;
+    ``flag_infeasible`` then sees them as flagged (the network's certificate ignores rows).
+    """
+    from ..collision.avoidance import avoidance_rows, with_rows
+    from ..scheme import build_qp
+    from ..solvers import is_infeasible
+
+    for i in np.flatnonzero(series["residual"] > 1e-6):
+        if series["infeasible"][i]:
+            continue
+        q, dq = series["q"][i], series["dq"][i]
+        qp = build_qp(task, settings, series["t"][i], q, dq)
+        rows = avoidance_rows(task.system, collision.model, q, dq, collision.settings)
+        if rows.n_rows:
+            qp = with_rows(qp, rows)
+        series["infeasible"][i] = is_infeasible(qp)
 
 
 def _system_dict(task: Task, arms: MultiArm | None = None) -> dict:

@@ -7,6 +7,7 @@ from collections.abc import Callable
 import numpy as np
 
 from .._validate import positive
+from ..collision.monitor import Collision
 from ..exceptions import ConfigError
 from ..network.field import NetworkParams, inequality_terms
 from ..network.integrate import NetworkIntegration, integrate_network
@@ -70,10 +71,17 @@ class LVIPDNNSolver(ContinuousSolver):
         duration: float,
         record_dt: float,
         progress: Callable[[float, float], None] | None = None,
+        collision: Collision | None = None,
     ) -> dict[str, np.ndarray]:
-        """Run the robot and this network together (:func:`ndso.network.integrate.integrate_network`)."""
-        pert = self.perturbation(task.system.n_joints + task.system.n_task)
-        return integrate_network(task, settings, self.gamma, pert, self.integration, duration, record_dt, progress)
+        """Run the robot and this network together (:func:`ndso.network.integrate.integrate_network`).
+
+        ``collision`` (avoiding): the barrier rows join the network, one multiplier per pair, and
+        the perturbation of (62) is drawn for the state [x; η; μ] (N + M + P entries).
+        """
+        p = len(collision.model.pairs) if collision is not None and collision.avoid else 0
+        pert = self.perturbation(task.system.n_joints + task.system.n_task + p)
+        return integrate_network(task, settings, self.gamma, pert, self.integration, duration, record_dt, progress,
+                                 collision)  # fmt: skip
 
     def _relax(self, qp: QP, warm_start: np.ndarray | None, tol: float, duration: float | None) -> tuple:
         """Run the network on ``qp`` by explicit Euler: (x, η, μ, steps, relative ‖e‖∞).
