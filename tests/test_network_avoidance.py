@@ -1,23 +1,31 @@
 """Avoidance rows inside the coupled network integration: the slots, the blocks, the step's fixed point, whole runs."""
 
+import json
 import os
 
 import numpy as np
 import pytest
 
-from ndso.collision import AvoidanceSettings, Collision, CollisionModel, Sphere, avoidance_rows, with_rows
+from ndso.cli import main
+from ndso.collision import AvoidanceSettings, Collision, CollisionModel, Sphere, avoidance_rows, measure, with_rows
 from ndso.config import load_experiment
+from ndso.exceptions import ShapeError
 from ndso.network.field import NetworkParams, field_work, network_field
 from ndso.network.implicit import LVIData, implicit_network_step, lvi_data, step_scratch
-from ndso.network.integrate import network_blocks
+from ndso.network.integrate import NetworkIntegration, integrate_network, network_blocks
+from ndso.network.perturbation import Perturbation
 from ndso.network.rows import ETA_BOUND, INACTIVE_B, fill_rows, network_rows, row_blocks, rows_into_lvi
+from ndso.result import SimulationResult
 from ndso.scheme import VARPI, build_qp
 from ndso.scheme.terms import QPTerms, structure
-from ndso.simulation import simulate
+from ndso.simulation import SimulationOptions, simulate
 from ndso.solvers import get_solver
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 CROSSING_AVOID = os.path.join(ROOT, "examples", "crossing_arms_avoid.yaml")
+CROSSING_NETWORK = os.path.join(ROOT, "examples", "crossing_arms_avoid_network.yaml")
+#: the explicit run's horizon [s]: through the closest approach (t ≈ 2 s) and the rows' hold
+EXPLICIT_T = 2.5
 GAMMA = 1e5
 TOL = 1e-6
 
@@ -129,3 +137,64 @@ def test_fixed_point_of_the_step_with_active_rows_is_the_exact_answer(crossing, 
         assert np.any(ineq.mu > 1e-6)  # some row is active in the network too
         checked += 1
     assert checked >= 3  # the walk met instants with active rows
+
+
+def _distances(exp, q_rows):
+    """The smallest distance over all pairs at each recorded state, measured again from θ."""
+    return np.array([float(measure(exp.collision.model, q, np.zeros_like(q)).d.min()) for q in q_rows])
+
+
+def test_default_network_run_keeps_the_crossing_arms_apart(tmp_path, capsys):
+    """`ndso run` of the crossing arms with the default solver (the network, BDF2): the margin holds all along."""
+    exp = load_experiment(CROSSING_NETWORK)
+    assert exp.solver == "lvi-pdnn" and exp.collision.avoid
+    out = tmp_path / "out"
+    code = main(["run", CROSSING_NETWORK, "--out", str(out), "--quiet"])
+    capsys.readouterr()
+    entry = json.loads((out / "summary.json").read_text())[exp.id]
+    res = SimulationResult.load(out / exp.id / "result.npz")
+    margin = exp.collision.settings.margin
+    c = entry["collision"]
+    assert c["margin_m"] == margin == c["floor_m"] and c["min_distance_m"] >= margin - TOL
+    d = _distances(exp, res.q)
+    assert d.min() >= margin - TOL and d.min() < margin + 1e-3  # the rows held the arms at the margin
+    assert res.config["solver"]["name"] == "lvi-pdnn" and res.config["network_rows"]["slots"] == 11
+    assert res.config["network_rows"]["max_active"] > 0
+    # the hands cannot pass 3 cm apart at the margin: the task is given up there, reported, never success
+    oc = entry["outcome"]
+    assert not oc["ok"] and code == 3 and oc["infeasible_steps"] > 0 and "collision" not in oc["flags"]
+
+
+def test_explicit_network_run_keeps_the_crossing_arms_apart(crossing):
+    """Explicit Euler at 1 µs (the fine reference) through the closest approach of the crossing arms.
+
+    Kinematics and rows every 10 µs (kin_every = 10) keep the 2.5 million steps affordable.
+    """
+    opts = SimulationOptions(duration=EXPLICIT_T, record_dt=1e-3)
+    res = simulate(crossing.task, crossing.settings, "lvi-pdnn", opts, collision=crossing.collision,
+                   network_integrator="euler", network_dt=1e-6, kin_every=10)  # fmt: skip
+    margin = crossing.collision.settings.margin
+    d = _distances(crossing, res.q)
+    assert d.min() >= margin - TOL and d.min() < margin + 1e-3
+    assert res.config["collision"]["min_distance_m"] == pytest.approx(d.min(), abs=1e-12)
+
+
+def test_perturbed_network_takes_the_rows_with_its_perturbation_over_the_multipliers_too(crossing):
+    """(62) with rows: ΔD, ΔS drawn for N + M + P entries; a wrongly sized perturbation is refused."""
+    opts = SimulationOptions(duration=0.05)
+    res = simulate(crossing.task, crossing.settings, "lvi-pdnn-perturbed", opts, collision=crossing.collision)
+    assert np.all(np.isfinite(res.q)) and res.config["network_rows"]["slots"] == 11
+    sys = crossing.task.system
+    with pytest.raises(ShapeError, match="N \\+ M \\+ P = 14 \\+ 6 \\+ 11"):
+        integrate_network(crossing.task, crossing.settings, GAMMA, Perturbation(sys.n_joints + sys.n_task, 0),
+                          NetworkIntegration(), 0.01, 1e-3, collision=crossing.collision)  # fmt: skip
+
+
+def test_measuring_only_leaves_the_network_run_as_it_was(crossing):
+    """avoid=False: the network's QP is the paper's, the run is bit for bit the run without collision checking."""
+    opts = SimulationOptions(duration=0.2)
+    plain = simulate(crossing.task, crossing.settings, "lvi-pdnn", opts)
+    only = Collision(crossing.collision.model, crossing.collision.settings, avoid=False)
+    measured = simulate(crossing.task, crossing.settings, "lvi-pdnn", opts, collision=only)
+    assert np.array_equal(plain.q, measured.q) and np.array_equal(plain.ddq, measured.ddq)
+    assert "network_rows" not in measured.config

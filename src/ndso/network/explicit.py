@@ -53,9 +53,10 @@ def network_run(chains, sp, state, held, steps, path, scheme, net, pert, rec, st
     chunk the state at i1 is recorded too. ``stiffness[0]`` is raised to the largest
     γ(2 + ‖J_k‖_F²) seen, an upper bound of the network's fastest rate.
 
-    ``rows`` (optional :class:`ndso.network.rows.NetworkRows`): avoidance rows, filled every
-    step at (θ, θ̇); their multipliers ``rows.ineq.mu`` join the state (u = [x; η; μ]) and
-    γ‖A‖_F² joins the stiffness bound. Omitted, the branches are compiled out.
+    ``rows`` (optional :class:`ndso.network.rows.NetworkRows`): avoidance rows, filled at
+    (θ, θ̇) where the kinematics are evaluated exactly (every ``kin_every`` steps) and held
+    between; their multipliers ``rows.ineq.mu`` join the state (u = [x; η; μ]) and γ‖A‖_F²
+    joins the stiffness bound. Omitted, the branches are compiled out.
     """
     q, dq, x, eta = state
     n = q.shape[0]
@@ -84,8 +85,9 @@ def network_run(chains, sp, state, held, steps, path, scheme, net, pert, rec, st
             if pert.perturbed:
                 perturbation_field(t, net.gamma, work, pert, waves)
         else:
-            fill_rows(chains, rows, q, dq)
-            stiffness[0] = max(stiffness[0], rows_stiffness(held.J_k, sp, rows.ineq.A, net.gamma))
+            if exact:  # the rows on the kinematics' schedule (every step with kin_every = 1), held between
+                fill_rows(chains, rows, q, dq)
+                stiffness[0] = max(stiffness[0], rows_stiffness(held.J_k, sp, rows.ineq.A, net.gamma))
             err = network_field(x, eta, held.J, net, sp, terms, work, rows.ineq)
             if pert.perturbed:
                 perturbation_field(t, net.gamma, work, pert, waves, rows.ineq)

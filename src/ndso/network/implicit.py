@@ -55,9 +55,9 @@ class ImplicitState(NamedTuple):
     """The state of the implicit integration, updated in place.
 
     q, dq (N,); u = [x; η] (N + M,), or [x; η; μ] (N + M + P,) with avoidance rows; u_prev:
-    u one step back (NaN before the first step: no BDF2 history); acc_prev (N,): θ̈ one step back (NaN at the start: no extrapolation);
-    act (as u) int: the projection's active set carried between steps; h_last (1,): the
-    last (sub)step [s].
+    u one step back (NaN before the first step: no BDF2 history); acc_prev (N,): θ̈ one step
+    back (NaN at the start: no extrapolation); act (as u) int: the projection's active set
+    carried between steps; h_last (1,): the last (sub)step [s].
     """
 
     q: np.ndarray
