@@ -158,21 +158,38 @@ def _check_collision(collision: Collision, task: Task, slv: Solver) -> None:
 def _flag_infeasible_with_rows(task: Task, settings: SchemeSettings, series: dict, collision: Collision) -> None:
     """Mark recorded instants of a network run whose QP with the barrier rows has no feasible point.
 
-    Checked where the task residual is large, at the recorded state, with the rows of that state;
-    ``flag_infeasible`` then sees them as flagged (the network's certificate ignores rows).
+    Checked where the task residual is large, at the recorded state, with the rows of that state
+    (built as the sampled loop builds them); ``flag_infeasible`` then sees them as flagged (the
+    network's certificate ignores rows).
     """
-    from ..collision.avoidance import avoidance_rows, with_rows
-    from ..scheme import build_qp
+    from ..collision.monitor import CollisionLoop
+    from ..robot.kernels import task_kinematics
+    from ..scheme import QP, scheme_params
+    from ..scheme.terms import Reference, qp_terms, qp_terms_buffers, structure
     from ..solvers import is_infeasible
 
-    for i in np.flatnonzero(series["residual"] > 1e-6):
-        if series["infeasible"][i]:
-            continue
-        q, dq = series["q"][i], series["dq"][i]
-        qp = build_qp(task, settings, series["t"][i], q, dq)
-        rows = avoidance_rows(task.system, collision.model, q, dq, collision.settings)
-        if rows.n_rows:
-            qp = with_rows(qp, rows)
+    check = [i for i in np.flatnonzero(series["residual"] > 1e-6) if not series["infeasible"][i]]
+    if not check:
+        return
+    sys = task.system
+    n, m = sys.n_joints, sys.n_task
+    times = series["t"][check]
+    R, dR, ddR = task.sample_paths(times)
+    Qd = task.sample_orientations(times)
+    scheme = scheme_params(settings, task.stacked_limits, task.q0)
+    W = settings.weight_matrix(n)
+    f, J, Jd = np.empty(m), np.empty((m, n)), np.empty((m, n))
+    sp = structure(W, J, sys.starts, sys.rows)
+    blocks, task_blocks = sys.blocks
+    terms = qp_terms_buffers(n, m)
+    guard = CollisionLoop(collision, 0)
+    for k, i in enumerate(check):
+        q, dq = np.ascontiguousarray(series["q"][i]), np.ascontiguousarray(series["dq"][i])
+        task_kinematics(sys.chains, sp, q, dq, Qd[k], f, J, Jd)
+        crossed = qp_terms(q, dq, f, J, Jd, Reference(R[k], dR[k], ddR[k]), scheme, sp, terms)
+        A, b, labels = guard.rows(q, dq)
+        d, h, lo, hi = terms
+        qp = QP(W, d, J, h, lo, hi, int(crossed), blocks, task_blocks, *((A, b, labels) if labels else ()))
         series["infeasible"][i] = is_infeasible(qp)
 
 
