@@ -160,12 +160,12 @@ def integrate_network(
             ri = network_run(sys.chains, sp, euler, held, steps, path, scheme, net, pert, rec, stiffness, ri)
         else:
             ri = network_run(sys.chains, sp, euler, held, steps, path, scheme, net, pert, rec, stiffness, ri, rows)
-            if dt * stiffness[0] >= 2.0:
-                raise IntegrationError(
-                    f"network_dt = {dt:g} s is too long for explicit Euler at t = {i1 * dt:.4f} s: the network's "
-                    f"fastest rate may reach {stiffness[0]:.3g} 1/s here; use network_dt < {2.0 / stiffness[0]:.2g} s"
-                    " or network_integrator 'bdf2'"
-                )
+        if not implicit and dt * stiffness[0] >= 2.0:
+            raise IntegrationError(
+                f"network_dt = {dt:g} s is too long for explicit Euler at t = {i1 * dt:.4f} s: the network's "
+                f"fastest rate may reach {stiffness[0]:.3g} 1/s here; use network_dt < {2.0 / stiffness[0]:.2g} s"
+                " or network_integrator 'bdf2'"
+            )
         mu = None if rows is None else (state.u[n + m :] if implicit else rows.ineq.mu)
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(x)) and (mu is None or np.all(np.isfinite(mu)))):
             raise IntegrationError(f"the network diverged at t = {i1 * dt:.4f} s; reduce network_dt")
