@@ -52,8 +52,10 @@ def simulate(
     (:class:`ndso.estimation.FilterSettings`) puts a measurement filter between the sensors and
     the QP (docs/real-loops.md); the same solvers only. ``collision``
     (:class:`ndso.collision.monitor.Collision`) adds the barrier rows of docs/collision.md to
-    every QP of the sampled-data loop (a solver that honours rows: exact) and records the
-    smallest distance over all pairs at each recorded instant; with ``avoid=False`` it only
+    every QP of the sampled-data loop (a solver that honours rows: exact), or to the network's
+    QP at every integration step (``lvi-pdnn``, ``lvi-pdnn-perturbed``: one multiplier per pair,
+    docs/equations.md, "Avoidance rows in the network"), and records the smallest distance over
+    all pairs at each recorded instant; with ``avoid=False`` it only
     measures the recorded states (any solver). The result's ``config["collision"]`` holds the
     set-up and the summary (smallest distance, its pair and time, instants whose rows were
     given up), ``result.collision`` the per-instant :class:`ndso.collision.monitor.CollisionRecord`.
@@ -86,7 +88,9 @@ def simulate(
     if collision is not None:
         _check_collision(collision, task, slv)
     avoiding = collision is not None and collision.avoid
-    if isinstance(slv, ContinuousSolver):
+    if isinstance(slv, ContinuousSolver) and avoiding:  # the rows join the network (docs/collision.md)
+        series = slv.integrate(task, settings, T, options.record_dt, progress, collision=collision)  # type: ignore[call-arg]
+    elif isinstance(slv, ContinuousSolver):
         series = slv.integrate(task, settings, T, options.record_dt, progress)
     else:
         series = run_sampled(task, settings, slv, options, T, progress, disturbances, plant, estimator,
@@ -94,8 +98,11 @@ def simulate(
     record: CollisionRecord | None = series.pop("_collision", None)  # type: ignore[assignment]
     if collision is not None and record is None:  # measuring only: the distances of the recorded states
         record = measure_record(collision, series["t"], series["q"])
+    if avoiding and isinstance(slv, ContinuousSolver):
+        _flag_infeasible_with_rows(task, settings, series, collision)  # type: ignore[arg-type]
     flag_infeasible(task, settings, series)
     stats = series.pop("_stats", None)
+    rows_stats = series.pop("_rows", None)
     conflicts = series.pop("_jerk_conflicts", None)
     wall = time.perf_counter() - wall0
     opts: dict = {**options.to_dict(), "duration": T}
@@ -110,6 +117,8 @@ def simulate(
     }
     if stats is not None:
         config["network_integration"] = stats
+    if rows_stats is not None:  # the network's avoidance row slots (one per pair) and the most active at once
+        config["network_rows"] = rows_stats
     if conflicts is not None:  # recorded instants at which the box overrode the jerk bound on some joint
         config["jerk_conflicts"] = int(np.count_nonzero(conflicts))
     if disturbances is not None:
@@ -141,12 +150,47 @@ def _check_collision(collision: Collision, task: Task, slv: Solver) -> None:
         raise ConfigError("the collision model was built for another system; build it with CollisionModel(task.system)")
     if not collision.avoid:
         return
-    if isinstance(slv, ContinuousSolver):
-        raise ConfigError(f"collision avoidance runs in the sampled-data loop; solver {slv.name!r} is the continuous-"
-                          "time network, which does not take the rows yet: use solver exact")  # fmt: skip
     if not slv.supports_inequalities:
         raise ConfigError(f"collision avoidance needs a solver that honours inequality rows; {slv.name!r} ignores "
-                          "them: use solver exact")  # fmt: skip
+                          "them: use solver exact or lvi-pdnn")  # fmt: skip
+
+
+def _flag_infeasible_with_rows(task: Task, settings: SchemeSettings, series: dict, collision: Collision) -> None:
+    """Mark recorded instants of a network run whose QP with the barrier rows has no feasible point.
+
+    Checked where the task residual is large, at the recorded state, with the rows of that state
+    (built as the sampled loop builds them); ``flag_infeasible`` then sees them as flagged (the
+    network's certificate ignores rows).
+    """
+    from ..collision.monitor import CollisionLoop
+    from ..robot.kernels import task_kinematics
+    from ..scheme import QP, scheme_params
+    from ..scheme.terms import Reference, qp_terms, qp_terms_buffers, structure
+    from ..solvers import is_infeasible
+
+    check = [i for i in np.flatnonzero(series["residual"] > 1e-6) if not series["infeasible"][i]]
+    if not check:
+        return
+    sys = task.system
+    n, m = sys.n_joints, sys.n_task
+    times = series["t"][check]
+    R, dR, ddR = task.sample_paths(times)
+    Qd = task.sample_orientations(times)
+    scheme = scheme_params(settings, task.stacked_limits, task.q0)
+    W = settings.weight_matrix(n)
+    f, J, Jd = np.empty(m), np.empty((m, n)), np.empty((m, n))
+    sp = structure(W, J, sys.starts, sys.rows)
+    blocks, task_blocks = sys.blocks
+    terms = qp_terms_buffers(n, m)
+    guard = CollisionLoop(collision, 0)
+    for k, i in enumerate(check):
+        q, dq = np.ascontiguousarray(series["q"][i]), np.ascontiguousarray(series["dq"][i])
+        task_kinematics(sys.chains, sp, q, dq, Qd[k], f, J, Jd)
+        crossed = qp_terms(q, dq, f, J, Jd, Reference(R[k], dR[k], ddR[k]), scheme, sp, terms)
+        A, b, labels = guard.rows(q, dq)
+        d, h, lo, hi = terms
+        qp = QP(W, d, J, h, lo, hi, int(crossed), blocks, task_blocks, *((A, b, labels) if labels else ()))
+        series["infeasible"][i] = is_infeasible(qp)
 
 
 def _system_dict(task: Task, arms: MultiArm | None = None) -> dict:
