@@ -81,12 +81,12 @@ def test_compiled_instant_check_gives_the_python_checks_flags(seed):
     assert (python["infeasible"].sum() > 0) == (seed == 4)
 
 
-def test_the_row_is_the_row_of_the_experiments_own_run(monkeypatch):
-    import ndso.sweep.batch as batch
+def test_the_row_with_the_compiled_check_is_the_row_with_the_python_check(monkeypatch):
+    import ndso.network.feasibility as feasibility
 
     spec = load_sweep(STUDY)
     fast = run_one(spec.base, "x", {}, 4)
-    monkeypatch.setattr(batch, "simulate_experiment", lambda exp: exp.run())
+    monkeypatch.setattr(feasibility, "decide_instants", lambda task, settings, series: 0)  # all left to Python
     assert not _same(fast, run_one(spec.base, "x", {}, 4))
     assert fast["infeasible_steps"] > 0
 

@@ -100,7 +100,11 @@ def simulate(
         record = measure_record(collision, series["t"], series["q"])
     if avoiding and isinstance(slv, ContinuousSolver):
         _flag_infeasible_with_rows(task, settings, series, collision)  # type: ignore[arg-type]
-    flag_infeasible(task, settings, series)
+    elif isinstance(slv, ContinuousSolver):  # the suspect instants decided in compiled code where it can
+        from ..network.feasibility import decide_instants
+
+        decide_instants(task, settings, series)
+    flag_infeasible(task, settings, series)  # what is left: in Python
     stats = series.pop("_stats", None)
     rows_stats = series.pop("_rows", None)
     conflicts = series.pop("_jerk_conflicts", None)

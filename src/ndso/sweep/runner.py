@@ -33,12 +33,11 @@ class SweepInterrupted(KeyboardInterrupt):
 def run_one(base: dict, run: str, params: dict, seed: int | None) -> dict:
     """Run one point of a sweep and return its row; any error is caught and recorded."""
     from ..config import build_experiment
-    from .batch import simulate_experiment
 
     row: dict = {"run_id": run, "params": params, "seed": seed, "status": "ok", "error": None}
     t0 = time.perf_counter()
     try:
-        res = simulate_experiment(build_experiment(apply_params(base, params, seed)))
+        res = build_experiment(apply_params(base, params, seed)).run()
         m = res.metrics
         drift = np.concatenate([m.drift_rad[a] for a in res.arm_names])
         oc = classify(res)
