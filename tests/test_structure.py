@@ -13,7 +13,7 @@ import ndso
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SRC = os.path.join(ROOT, "src", "ndso")
 #: the 1 kHz controller step keeps flat arguments on purpose (Numba's dispatch cost per argument)
-HOT_PATH = {("controller.py", "_core"), ("controller.py", "_step_at")}
+HOT_PATH = {("controller.py", "_core"), ("controller.py", "_step_at"), ("collision/controller.py", "_avoid_step")}
 MAX_KERNEL_PARAMETERS = 15
 
 

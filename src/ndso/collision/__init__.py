@@ -2,13 +2,15 @@
 
 robot state (θ, θ̇) → chain points (:mod:`.points`) → pairs kept by the broad phase
 (:mod:`.broadphase`) → distance d, J_d, J̇_dθ̇ (:mod:`.distance`, :mod:`.closest`) → rows
-of Ax ≤ b for the QP (:mod:`.avoidance`; in one compiled call :mod:`.rows`); set-up checks in
+of Ax ≤ b for the QP (:mod:`.avoidance`; in one compiled call :mod:`.rows`); the compiled
+controller step with the rows (:mod:`.controller`); set-up checks in
 :mod:`.validate`; a run's set-up and distance record in :mod:`.monitor`.
 docs/collision.md has the maths.
 """
 
 from .avoidance import AvoidanceRows, AvoidanceSettings, avoidance_rows, with_rows
 from .broadphase import close_pairs, measure
+from .controller import AvoidingController
 from .distance import LinkPoints, PairTerms
 from .geometry import Box, CapsuleObstacle, LinkCapsule, Obstacle, Plane, Sphere
 from .model import DEFAULT_LINK_RADIUS, CollisionModel, chain_links
@@ -18,6 +20,7 @@ from .validate import check_bases_clear, check_initial_clearance, check_margin, 
 __all__ = [
     "AvoidanceRows",
     "AvoidanceSettings",
+    "AvoidingController",
     "Box",
     "CapsuleObstacle",
     "Collision",
