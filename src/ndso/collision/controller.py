@@ -29,16 +29,16 @@ from numba import njit
 
 from ..controller import Controller, _step_at
 from ..exceptions import ConfigError, ShapeError
-from ..robot.kernels import Chains
+from ..robot.kernels import Chains, _frames_block
 from ..scheme import QP, SchemeSettings
 from ..solvers.base import SolveStatus, Violation
 from ..solvers.dual_newton_rows import RowsWork, dual_newton_rows_solve
 from ..solvers.exact import ExactQPSolver
 from ..task import Task
 from .avoidance import AvoidanceSettings
-from .distance import Geometry, LinkPoints, PairScratch, PairTerms
+from .distance import LINK_LINK, Geometry, LinkPoints, PairScratch, PairTerms, pair_terms
 from .model import CollisionModel
-from .rows import BarrierParams, CollisionScratch, barrier_rows
+from .rows import BarrierParams, CollisionScratch
 
 __all__ = ["AvoidingController"]
 
@@ -50,19 +50,279 @@ _TOL, _MAX_ITER = 1e-12, 100
 
 
 @njit(cache=True)
+def _points(chains, q, dq, pts, work, T, tmp):
+    """:func:`ndso.collision.points.link_points` from one pass of frames per arm (O(N²), not O(N³)).
+
+    ``work`` (4N + 1, 3): z, o (the joints' axes and origins), ż, ȯ, then f; T, tmp (4, 4).
+    pts.J must hold zeros outside each point's own columns (it is only written inside them).
+    """
+    n = q.shape[0]
+    z, o, zd, od = work[:n], work[n : 2 * n], work[2 * n : 3 * n], work[3 * n : 4 * n]
+    f = work[4 * n]
+    for arm in range(chains.bases.shape[0]):
+        s, e = chains.starts[arm], chains.starts[arm + 1]
+        _frames_block(chains.pre, chains.kind, chains.tip[arm], chains.offset, chains.bases[arm], q, s, e, z, o, T,
+                      tmp, f, 0)  # fmt: skip
+        w0 = w1 = w2 = 0.0  # ω before joint i
+        v0 = v1 = v2 = 0.0  # ȯ_i
+        for i in range(s, e):
+            if i > s:
+                dx, dy, dz = o[i, 0] - o[i - 1, 0], o[i, 1] - o[i - 1, 1], o[i, 2] - o[i - 1, 2]
+                v0 += w1 * dz - w2 * dy
+                v1 += w2 * dx - w0 * dz
+                v2 += w0 * dy - w1 * dx
+                if chains.kind[i - 1] != 0:
+                    v0 += dq[i - 1] * z[i - 1, 0]
+                    v1 += dq[i - 1] * z[i - 1, 1]
+                    v2 += dq[i - 1] * z[i - 1, 2]
+            od[i, 0], od[i, 1], od[i, 2] = v0, v1, v2
+            zd[i, 0] = w1 * z[i, 2] - w2 * z[i, 1]
+            zd[i, 1] = w2 * z[i, 0] - w0 * z[i, 2]
+            zd[i, 2] = w0 * z[i, 1] - w1 * z[i, 0]
+            if chains.kind[i] == 0:
+                w0 += dq[i] * z[i, 0]
+                w1 += dq[i] * z[i, 1]
+                w2 += dq[i] * z[i, 2]
+        first = s + arm
+        for j in range(e - s + 1):
+            idx = first + j
+            p = o[s + j] if s + j < e else f
+            p0, p1, p2 = p[0], p[1], p[2]
+            pts.P[idx, 0], pts.P[idx, 1], pts.P[idx, 2] = p0, p1, p2
+            pd0 = pd1 = pd2 = 0.0
+            for i in range(s, s + j):
+                if chains.kind[i] == 0:
+                    rx, ry, rz = p0 - o[i, 0], p1 - o[i, 1], p2 - o[i, 2]
+                    c0 = z[i, 1] * rz - z[i, 2] * ry
+                    c1 = z[i, 2] * rx - z[i, 0] * rz
+                    c2 = z[i, 0] * ry - z[i, 1] * rx
+                else:
+                    c0, c1, c2 = z[i, 0], z[i, 1], z[i, 2]
+                pts.J[idx, 0, i], pts.J[idx, 1, i], pts.J[idx, 2, i] = c0, c1, c2
+                pd0 += c0 * dq[i]
+                pd1 += c1 * dq[i]
+                pd2 += c2 * dq[i]
+            a0 = a1 = a2 = 0.0
+            for i in range(s, s + j):
+                zx, zy, zz = z[i, 0], z[i, 1], z[i, 2]
+                ex, ey, ez = zd[i, 0], zd[i, 1], zd[i, 2]
+                if chains.kind[i] == 0:
+                    rx, ry, rz = p0 - o[i, 0], p1 - o[i, 1], p2 - o[i, 2]
+                    vx, vy, vz = pd0 - od[i, 0], pd1 - od[i, 1], pd2 - od[i, 2]
+                    a0 += dq[i] * ((ey * rz - ez * ry) + (zy * vz - zz * vy))
+                    a1 += dq[i] * ((ez * rx - ex * rz) + (zz * vx - zx * vz))
+                    a2 += dq[i] * ((ex * ry - ey * rx) + (zx * vy - zy * vx))
+                else:
+                    a0 += dq[i] * ex
+                    a1 += dq[i] * ey
+                    a2 += dq[i] * ez
+            pts.c[idx, 0], pts.c[idx, 1], pts.c[idx, 2] = a0, a1, a2
+
+
+@njit(cache=True)
+def _clamp01(v):
+    return min(max(v, 0.0), 1.0)
+
+
+@njit(cache=True)
+def _link_link(geom, pts, dq, k, out, Jrel):
+    """Row k of ``out`` for a link–link pair: :func:`ndso.collision.distance.pair_terms` without allocations.
+
+    The same witness (Ericson's clamping, :func:`ndso.collision.closest.segment_segment`) and the
+    same J̇_dθ̇ with the witness' sliding along the free segments (min-norm solve, k ≤ 2).
+    """
+    n = dq.shape[0]
+    i, j = geom.pair_i[k], geom.pair_j[k]
+    ia, ib, jc, jd = geom.link_a[i], geom.link_b[i], geom.link_a[j], geom.link_b[j]
+    P = pts.P
+    d1x, d1y, d1z = P[ib, 0] - P[ia, 0], P[ib, 1] - P[ia, 1], P[ib, 2] - P[ia, 2]
+    d2x, d2y, d2z = P[jd, 0] - P[jc, 0], P[jd, 1] - P[jc, 1], P[jd, 2] - P[jc, 2]
+    rx, ry, rz = P[ia, 0] - P[jc, 0], P[ia, 1] - P[jc, 1], P[ia, 2] - P[jc, 2]
+    a = d1x * d1x + d1y * d1y + d1z * d1z
+    e = d2x * d2x + d2y * d2y + d2z * d2z
+    f = d2x * rx + d2y * ry + d2z * rz
+    eps = 1e-18
+    if a <= eps and e <= eps:
+        s, t = 0.0, 0.0
+    elif a <= eps:
+        s, t = 0.0, _clamp01(f / e)
+    else:
+        c = d1x * rx + d1y * ry + d1z * rz
+        if e <= eps:
+            s, t = _clamp01(-c / a), 0.0
+        else:
+            b = d1x * d2x + d1y * d2y + d1z * d2z
+            denom = a * e - b * b
+            if denom > 1e-12 * a * e:
+                s = _clamp01((b * f - c * e) / denom)
+            else:
+                s0 = -c / a
+                s1 = (b - c) / a
+                lo = max(0.0, min(s0, s1))
+                hi = min(1.0, max(s0, s1))
+                s = 0.5 * (lo + hi) if lo <= hi else 0.0
+            t = (b * s + f) / e
+            if t < 0.0:
+                t = 0.0
+                s = _clamp01(-c / a)
+            elif t > 1.0:
+                t = 1.0
+                s = _clamp01((b - c) / a)
+    J, cc = pts.J, pts.c
+    # Jrel = J_p1 − J_p2 at the witnesses; α, ė₁, ė₂, w = Jrel θ̇
+    a0 = a1 = a2 = 0.0
+    e10 = e11 = e12 = 0.0
+    e20 = e21 = e22 = 0.0
+    w0 = w1 = w2 = 0.0
+    for c in range(n):
+        v = dq[c]
+        x0 = (1.0 - s) * J[ia, 0, c] + s * J[ib, 0, c] - (1.0 - t) * J[jc, 0, c] - t * J[jd, 0, c]
+        x1 = (1.0 - s) * J[ia, 1, c] + s * J[ib, 1, c] - (1.0 - t) * J[jc, 1, c] - t * J[jd, 1, c]
+        x2 = (1.0 - s) * J[ia, 2, c] + s * J[ib, 2, c] - (1.0 - t) * J[jc, 2, c] - t * J[jd, 2, c]
+        Jrel[0, c], Jrel[1, c], Jrel[2, c] = x0, x1, x2
+        w0 += x0 * v
+        w1 += x1 * v
+        w2 += x2 * v
+        e10 += (J[ib, 0, c] - J[ia, 0, c]) * v
+        e11 += (J[ib, 1, c] - J[ia, 1, c]) * v
+        e12 += (J[ib, 2, c] - J[ia, 2, c]) * v
+        e20 += (J[jd, 0, c] - J[jc, 0, c]) * v
+        e21 += (J[jd, 1, c] - J[jc, 1, c]) * v
+        e22 += (J[jd, 2, c] - J[jc, 2, c]) * v
+    a0 = (1.0 - s) * cc[ia, 0] + s * cc[ib, 0] - (1.0 - t) * cc[jc, 0] - t * cc[jd, 0]
+    a1 = (1.0 - s) * cc[ia, 1] + s * cc[ib, 1] - (1.0 - t) * cc[jc, 1] - t * cc[jd, 1]
+    a2 = (1.0 - s) * cc[ia, 2] + s * cc[ib, 2] - (1.0 - t) * cc[jc, 2] - t * cc[jd, 2]
+    rho = geom.link_radius[i] + geom.link_radius[j]
+    r0 = P[ia, 0] + s * d1x - P[jc, 0] - t * d2x
+    r1 = P[ia, 1] + s * d1y - P[jc, 1] - t * d2y
+    r2 = P[ia, 2] + s * d1z - P[jc, 2] - t * d2z
+    dc = np.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
+    out.d[k] = dc - rho
+    if dc <= 1e-12:
+        out.Jd[k, :] = 0.0
+        out.dd[k] = 0.0
+        out.jdot[k] = 0.0
+        return
+    n0, n1, n2 = r0 / dc, r1 / dc, r2 / dc
+    for c in range(n):
+        out.Jd[k, c] = n0 * Jrel[0, c] + n1 * Jrel[1, c] + n2 * Jrel[2, c]
+    out.dd[k] = n0 * w0 + n1 * w1 + n2 * w2
+    # the free columns E (the segments along which a witness slides) and their rates Ė
+    f1 = 0.0 < s < 1.0 and a > 1e-18
+    f2 = 0.0 < t < 1.0 and e > 1e-18
+    ux, uy, uz, udx, udy, udz = d1x, d1y, d1z, e10, e11, e12  # column 0
+    vx, vy, vz, vdx, vdy, vdz = -d2x, -d2y, -d2z, -e20, -e21, -e22  # column 1
+    if not f1:
+        ux, uy, uz, udx, udy, udz = vx, vy, vz, vdx, vdy, vdz
+    nfree = int(f1) + int(f2)
+    rd0, rd1, rd2 = w0, w1, w2
+    ac0, ac1, ac2 = a0, a1, a2
+    if nfree > 0:
+        # rhs = Ėᵀ r + Eᵀ w, ż = −G⁺ rhs with G = EᵀE (as ndso.collision.distance._min_norm_solve)
+        b0 = udx * r0 + udy * r1 + udz * r2 + ux * w0 + uy * w1 + uz * w2
+        g00 = ux * ux + uy * uy + uz * uz
+        z0 = z1 = 0.0
+        if nfree == 1:
+            if g00 > 1e-12:
+                z0 = -b0 / g00
+        else:
+            b1 = vdx * r0 + vdy * r1 + vdz * r2 + vx * w0 + vy * w1 + vz * w2
+            g01 = ux * vx + uy * vy + uz * vz
+            g11 = vx * vx + vy * vy + vz * vz
+            det = g00 * g11 - g01 * g01
+            scale = max(g00 + g11, 1e-300)
+            if det > 1e-10 * scale * scale:
+                z0 = -(g11 * b0 - g01 * b1) / det
+                z1 = -(g00 * b1 - g01 * b0) / det
+            elif scale > 1e-12:
+                if g00 >= g11:
+                    p0, p1 = g00, g01
+                else:
+                    p0, p1 = g01, g11
+                nv = np.sqrt(p0 * p0 + p1 * p1)
+                p0 /= nv
+                p1 /= nv
+                proj = (p0 * b0 + p1 * b1) / (g00 + g11)
+                z0, z1 = -p0 * proj, -p1 * proj
+        rd0 += ux * z0 + vx * z1
+        rd1 += uy * z0 + vy * z1
+        rd2 += uz * z0 + vz * z1
+        ac0 += udx * z0 + vdx * z1
+        ac1 += udy * z0 + vdy * z1
+        ac2 += udz * z0 + vdz * z1
+    nr = n0 * rd0 + n1 * rd1 + n2 * rd2
+    nd0, nd1, nd2 = (rd0 - n0 * nr) / dc, (rd1 - n1 * nr) / dc, (rd2 - n2 * nr) / dc
+    out.jdot[k] = nd0 * w0 + nd1 * w1 + nd2 * w2 + n0 * ac0 + n1 * ac1 + n2 * ac2
+
+
+@njit(cache=True)
+def _sphere(geom, P, i):
+    """Centre (3 scalars) and radius of link i's bounding sphere (:mod:`ndso.collision.broadphase`)."""
+    a, b = geom.link_a[i], geom.link_b[i]
+    dx, dy, dz = P[b, 0] - P[a, 0], P[b, 1] - P[a, 1], P[b, 2] - P[a, 2]
+    r = 0.5 * np.sqrt(dx * dx + dy * dy + dz * dz) + geom.link_radius[i]
+    return 0.5 * (P[a, 0] + P[b, 0]), 0.5 * (P[a, 1] + P[b, 1]), 0.5 * (P[a, 2] + P[b, 2]), r
+
+
+@njit(cache=True)
+def _candidates(geom, P, obs_center, obs_radius, influence, keep):
+    """:func:`ndso.collision.broadphase.candidate_pairs` by scalars (no BLAS call, no allocation)."""
+    count = 0
+    for k in range(geom.pair_i.shape[0]):
+        x1, y1, z1, r1 = _sphere(geom, P, geom.pair_i[k])
+        j = geom.pair_j[k]
+        if geom.pair_kind[k] == LINK_LINK:
+            x2, y2, z2, r2 = _sphere(geom, P, j)
+        else:
+            x2, y2, z2, r2 = obs_center[j, 0], obs_center[j, 1], obs_center[j, 2], obs_radius[j]
+        gx, gy, gz = x1 - x2, y1 - y2, z1 - z2
+        if not np.isfinite(r2) or np.sqrt(gx * gx + gy * gy + gz * gz) - r1 - r2 <= influence:
+            keep[count] = k
+            count += 1
+    return count
+
+
+@njit(cache=True)
+def _barrier_rows(chains, geom, params, q, dq, scratch, A_out, b_out, pair_out, work, T, tmp):
+    """:func:`ndso.collision.rows.barrier_rows` by :func:`_points`, :func:`_candidates` and :func:`_link_link`.
+
+    The same rows, in the same order, to round-off (the tests compare them); none of the three
+    allocates, which is most of the time they save at 1 kHz.
+    """
+    pts, terms = scratch.pts, scratch.terms
+    _points(chains, q, dq, pts, work, T, tmp)
+    count = _candidates(geom, pts.P, scratch.obs_center, scratch.obs_radius, params.influence, scratch.keep)
+    n = q.shape[0]
+    rows = 0
+    for c in range(count):
+        k = scratch.keep[c]
+        if geom.pair_kind[k] == LINK_LINK:
+            _link_link(geom, pts, dq, k, terms, scratch.pair.Jrel)
+        else:
+            pair_terms(geom, pts, dq, k, terms, scratch.pair)
+        if terms.d[k] <= params.influence:
+            for j in range(n):
+                A_out[rows, j] = -terms.Jd[k, j]
+            b_out[rows] = terms.jdot[k] + params.k1 * terms.dd[k] + params.k2 * (terms.d[k] - params.margin)
+            pair_out[rows] = k
+            rows += 1
+    return rows
+
+
+@njit(cache=True)
 def _avoid_step(t, q, dq, paths, rows, flat, zo, frames, ints, x, cints, cflat, c3, cmats, ptsJ, obs_data, c4, G):
     """One avoiding step on the controller's packed arrays (:func:`ndso.controller._core`) and the collision ones.
 
     cints: L, O, Q, then link_a, link_b (L), obs_kind (O), pair_kind, pair_i, pair_j, keep,
-    pair_out (Q each), the row count P of this step, 1 when the last step solved with rows
-    (else 0), the free-set work (M + Q).
+    pair_out (Q each), the row count P of this step, how the last step answered with rows (0:
+    not, 1: the plain θ̈ met them, 2: solved with them), the free-set work (M + Q).
     cflat: d_safe, influence, k₁, k₂, link radii (L), the obstacles' bounding radii (O), per
     pair d, ḋ, J̇_dθ̇, b (Q each), μ per pair (Q), the last η with rows (M), then y, g, g_try,
     step, y_try (M + Q each), v (N).
-    c3 (2K_p + O + 9, 3): chain points P and J̇θ̇ (K_p each), obstacle centres (O), the pair
-    work α, ė₁, ė₂, w, ṙ, acc, then its sliding axes (3 rows).
+    c3 (2K_p + O + 10 + 4N, 3): chain points P and J̇θ̇ (K_p each), obstacle centres (O), the
+    pair work α, ė₁, ė₂, w, ṙ, acc, then its sliding axes (3 rows), then the work of :func:`_points`.
     cmats (2Q + 3, N): J_d (Q), A (Q), J_p₁ − J_p₂ (3). ptsJ (K_p, 3, N); obs_data (O, 15);
-    c4 (6, 4): the free columns E_F, Ė_F; G (M + Q, M + Q): the Newton matrix.
+    c4 (14, 4): the free columns E_F, Ė_F, two transforms; G (M + Q, M + Q): the Newton matrix.
     Returns the plain step's code (≥ 0 solved, −1/−2 Python fallback, −3 infeasible) or −4:
     the QP with its rows needs the Python fallback.
     """
@@ -97,7 +357,7 @@ def _avoid_step(t, q, dq, paths, rows, flat, zo, frames, ints, x, cints, cflat, 
     s = 2 * kp + O
     geom = Geometry(link_a, link_b, link_radius, obs_kind, obs_data, pair_kind, pair_i, pair_j)
     pair = PairScratch(cmats[2 * Q : 2 * Q + 3], c3[s], c3[s + 1], c3[s + 2], c3[s + 3], c3[s + 4], c3[s + 5],
-                       c3[s + 6 : s + 9], c4[:3], c4[3:])  # fmt: skip
+                       c3[s + 6 : s + 9], c4[:3], c4[3:6])  # fmt: skip
     scratch = CollisionScratch(LinkPoints(c3[:kp], ptsJ, c3[kp : 2 * kp]), PairTerms(dist, cmats[:Q], ddot, jdot),
                                keep, c3[2 * kp : 2 * kp + O], obs_radius, pair)  # fmt: skip
     starts = ints[: K + 1]
@@ -109,8 +369,8 @@ def _avoid_step(t, q, dq, paths, rows, flat, zo, frames, ints, x, cints, cflat, 
         if not (np.isfinite(q[j]) and np.isfinite(dq[j])):
             return -1  # the caller validates and raises
     A = cmats[Q : 2 * Q]
-    p = barrier_rows(chains, geom, BarrierParams(cflat[0], cflat[1], cflat[2], cflat[3]), q, dq, scratch, A, bvec,
-                     pair_out)  # fmt: skip
+    p = _barrier_rows(chains, geom, BarrierParams(cflat[0], cflat[1], cflat[2], cflat[3]), q, dq, scratch, A, bvec,
+                      pair_out, c3[s + 9 : s + 10 + 4 * n], c4[6:10], c4[10:14])  # fmt: skip
     cints[slot] = p
     it = _step_at(t, q, dq, paths, rows, flat, zo, frames, ints, x)
     if p == 0:
@@ -158,7 +418,7 @@ def _avoid_step(t, q, dq, paths, rows, flat, zo, frames, ints, x, cints, cflat, 
         eta_rows[a] = yk[a]
     for r in range(p):
         mu_pair[pair_out[r]] = yk[m + r]
-    cints[slot + 1] = 1
+    cints[slot + 1] = 2
     jb = o + 4 * m + 3 * n + 2 + G_blocks + n
     if flat[jb] != 0.0:  # the jerk window's previous command is the answer with the rows
         for j in range(n):
@@ -193,6 +453,8 @@ class AvoidingController(Controller):
         self._pack()
         #: the number of barrier rows in the last step's QP
         self.last_rows = 0
+        #: True when the last step's rows were solved with (some row bound θ̈), not met by the plain θ̈
+        self.last_rows_bound = False
         #: the rows or task rows the last step could not meet (an infeasible QP), largest first
         self.last_violations: tuple[Violation, ...] = ()
 
@@ -210,12 +472,12 @@ class AvoidingController(Controller):
                                       np.zeros(2 * Q + 2 + k)]).astype(np.int64)  # fmt: skip
         self._cflat = np.concatenate([[a.margin, a.influence, a.k1, a.k2], g.link_radius, radii,
                                       np.zeros(5 * Q + m + 5 * k + n)])  # fmt: skip
-        self._c3 = np.zeros((2 * kp + O + 9, 3))
+        self._c3 = np.zeros((2 * kp + O + 10 + 4 * n, 3))
         self._c3[2 * kp : 2 * kp + O] = centers
         self._cmats = np.zeros((2 * Q + 3, n))
         self._ptsJ = np.zeros((kp, 3, n))
         self._obs = np.ascontiguousarray(g.obs_data, dtype=float)
-        self._c4 = np.zeros((6, 4))
+        self._c4 = np.zeros((14, 4))
         self._G = np.zeros((k, k))
         i = 3 + 2 * L + O + 3 * Q
         self._pair_out = self._cints[i + Q : i + 2 * Q]
@@ -251,6 +513,7 @@ class AvoidingController(Controller):
                          self._G)  # fmt: skip
         p = int(self._cints[self._slot])
         self.last_rows = p
+        self.last_rows_bound = it >= 0 and self._cints[self._slot + 1] == 2
         self.last_violations = ()
         if it >= 0:
             self.last_status = SolveStatus.SOLVED
