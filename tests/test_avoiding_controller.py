@@ -1,0 +1,131 @@
+"""AvoidingController: the barrier rows in the compiled step, against Controller, the exact solver and the margin."""
+
+import os
+
+import numpy as np
+import pytest
+
+from ndso.collision import (
+    AvoidanceSettings,
+    AvoidingController,
+    Box,
+    CollisionModel,
+    Plane,
+    Sphere,
+    avoidance_rows,
+    measure,
+    with_rows,
+)
+from ndso.collision.controller import _barrier_rows
+from ndso.collision.rows import BarrierParams, barrier_rows, collision_scratch
+from ndso.config import load_experiment
+from ndso.controller import Controller
+from ndso.exceptions import ConfigError
+from ndso.scheme import build_qp
+from ndso.solvers import ExactQPSolver, SolveStatus
+from ndso.tasks import paper_pentagram
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+CROSSING_AVOID = os.path.join(ROOT, "examples", "crossing_arms_avoid.yaml")
+DT = 1e-3
+
+
+def _advance(q, dq, x):
+    """θ̈ held over one period (the sampled-data plant)."""
+    return q + DT * dq + 0.5 * DT * DT * x, dq + DT * x
+
+
+def test_the_steps_rows_are_barrier_rows():
+    """The step's own chain points, broad phase and link–link terms give barrier_rows' rows, in its order."""
+    exp = load_experiment(CROSSING_AVOID)
+    system = exp.task.system
+    obstacles = [Sphere(np.array([0.0, 0.3, 1.0]), 0.1, "ball"), Plane(np.array([0.0, 0.0, 1.0]), 0.2, "table"),
+                 Box(np.array([0.0, -0.4, 0.8]), np.array([0.1, 0.1, 0.2]), name="crate")]  # fmt: skip
+    model = CollisionModel(system, obstacles=obstacles)
+    params = BarrierParams(0.05, 0.6, 20.0, 100.0)
+    rng = np.random.default_rng(5)
+    n, q_pairs = system.n_joints, len(model.pairs)
+    counts = []
+    for _ in range(50):
+        q = exp.task.q0 + 0.5 * rng.normal(size=n)
+        dq = rng.normal(size=n)
+        a = (np.empty((q_pairs, n)), np.empty(q_pairs), np.empty(q_pairs, np.int64))
+        b = (np.empty((q_pairs, n)), np.empty(q_pairs), np.empty(q_pairs, np.int64))
+        p = barrier_rows(system.chains, model.geometry, params, q, dq, collision_scratch(model), *a)
+        p2 = _barrier_rows(system.chains, model.geometry, params, q, dq, collision_scratch(model), *b,
+                           np.zeros((4 * n + 1, 3)), np.zeros((4, 4)), np.zeros((4, 4)))  # fmt: skip
+        assert p2 == p
+        assert np.array_equal(a[2][:p], b[2][:p])
+        assert np.max(np.abs(a[0][:p] - b[0][:p]), initial=0.0) < 1e-12
+        assert np.max(np.abs(a[1][:p] - b[1][:p]), initial=0.0) < 1e-9 * (1.0 + np.max(np.abs(a[1][:p]), initial=0.0))
+        counts.append(p)
+    assert max(counts) > 5
+
+
+def test_without_close_pairs_the_step_is_controllers_bit_for_bit():
+    exp = load_experiment(CROSSING_AVOID)
+    task = exp.task
+    plain = Controller(task, exp.settings)
+    near = AvoidanceSettings(margin=0.05, influence=0.1)
+    avoid = AvoidingController(task, exp.settings, avoidance=near, model=exp.collision.model)
+    n = task.system.n_joints
+    q, dq, x, y = task.q0.copy(), np.zeros(n), np.empty(n), np.empty(n)
+    for i in range(600):  # no pair is within 0.1 m for the first 0.6 s
+        plain.step(i * DT, q, dq, out=x)
+        avoid.step(i * DT, q, dq, out=y)
+        assert avoid.last_rows == 0
+        assert np.array_equal(x, y), i
+        q, dq = _advance(q, dq, x)
+    # and on a task with no pair at all in range (one arm, its self pairs far apart)
+    pent = paper_pentagram()
+    plain, avoid = Controller(pent), AvoidingController(pent)
+    q, dq = pent.q0.copy(), np.zeros(pent.system.n_joints)
+    for i in range(300):
+        a, b = plain.step(i * DT, q, dq), avoid.step(i * DT, q, dq)
+        assert avoid.last_rows == 0 and np.array_equal(a, b)
+        q, dq = _advance(q, dq, a)
+
+
+def test_crossing_arms_closed_loop_keeps_the_margin_and_matches_the_exact_solver():
+    """The crossing driven by AvoidingController: d ≥ d_safe − 1e-6 m; θ̈ = the exact solver's with the rows."""
+    exp = load_experiment(CROSSING_AVOID)
+    task, model, settings = exp.task, exp.collision.model, exp.collision.settings
+    ctl = AvoidingController(task, exp.settings, avoidance=settings, model=model)
+    exact = ExactQPSolver()
+    n = task.system.n_joints
+    q, dq, x = task.q0.copy(), np.zeros(n), np.empty(n)
+    d_min, compared, compared_bound, infeasible, worst = np.inf, 0, 0, 0, 0.0
+    for i in range(3000):
+        t = i * DT
+        before = ctl.fallbacks
+        ctl.step(t, q, dq, out=x)
+        compiled = ctl.fallbacks == before
+        if ctl.last_status == SolveStatus.INFEASIBLE:
+            infeasible += 1
+            assert ctl.last_violations  # what was given up is named
+        if ctl.last_rows and compiled and (ctl.last_rows_bound or i % 20 == 0):
+            rows = avoidance_rows(task.system, model, q, dq, settings)
+            assert rows.n_rows == ctl.last_rows
+            ref = exact.solve(with_rows(build_qp(task, exp.settings, t, q, dq), rows))
+            assert ref.status == SolveStatus.SOLVED
+            worst = max(worst, float(np.max(np.abs(ref.x - x))))
+            compared += 1
+            compared_bound += ctl.last_rows_bound
+        q, dq = _advance(q, dq, x)
+        d_min = min(d_min, float(measure(model, q, np.zeros(n)).d.min()))
+    assert worst < 1e-8
+    assert compared > 20 and compared_bound > 0 and infeasible > 0
+    assert d_min >= settings.margin - 1e-6
+    assert d_min < settings.margin + 1e-3  # the rows held the arms at the margin
+
+
+def test_bad_set_up_is_refused():
+    exp = load_experiment(CROSSING_AVOID)
+    other = paper_pentagram()
+    with pytest.raises(ConfigError, match="another system"):
+        AvoidingController(exp.task, exp.settings, model=CollisionModel(other.system))
+    with pytest.raises(ConfigError, match="AvoidanceSettings"):
+        AvoidingController(exp.task, exp.settings, avoidance={"margin": 0.1})  # type: ignore[arg-type]
+    ctl = AvoidingController(exp.task, exp.settings, avoidance=AvoidanceSettings())
+    with pytest.raises(ConfigError, match="step"):
+        ctl.step_reference(exp.task.q0, np.zeros(14), np.zeros(6), np.zeros(6), np.zeros(6))
