@@ -146,7 +146,8 @@ def bench_controller(passes: int, offset: float) -> None:
     pm, am = float(np.median(plain[:, compiled])), float(np.median(avoid[:, compiled]))
     pb, ab = float(np.median(plain[:, bound])), float(np.median(avoid[:, bound]))
     print(f"  {len(states)} steps with 10 rows each: {int(compiled.sum())} in compiled code "
-          f"({int(bound.sum())} with some row binding), {int((~compiled).sum())} infeasible (exact solver in Python)")  # fmt: skip
+          f"({int(bound.sum())} with some row binding), {int((~compiled).sum())} infeasible "
+          "(exact solver in Python)")  # fmt: skip
     print(f"  Controller.step (out=buf)            median {pm:7.2f} µs")
     print(f"  AvoidingController.step, 10 rows     median {am:7.2f} µs  ratio {am / pm:4.2f}")
     print(f"  at the binding steps: Controller     median {pb:7.2f} µs")

@@ -125,11 +125,22 @@ def _clamp01(v):
 
 
 @njit(cache=True)
-def _link_link(geom, pts, dq, k, out, Jrel):
+def _arm_columns(starts, point):
+    """The columns [s, e) of the arm owning chain point ``point`` (points are stacked arm after arm)."""
+    a = 0
+    while a + 1 < starts.shape[0] - 1 and starts[a + 1] + a + 1 <= point:
+        a += 1
+    return starts[a], starts[a + 1]
+
+
+@njit(cache=True)
+def _link_link(geom, pts, dq, k, out, Jrel, starts):
     """Row k of ``out`` for a link–link pair: :func:`ndso.collision.distance.pair_terms` without allocations.
 
     The same witness (Ericson's clamping, :func:`ndso.collision.closest.segment_segment`) and the
-    same J̇_dθ̇ with the witness' sliding along the free segments (min-norm solve, k ≤ 2).
+    same J̇_dθ̇ with the witness' sliding along the free segments (min-norm solve, k ≤ 2). A
+    link's points move with its own arm's joints only (``starts``: the arms' first joints), so
+    only those columns are read.
     """
     n = dq.shape[0]
     i, j = geom.pair_i[k], geom.pair_j[k]
@@ -170,25 +181,32 @@ def _link_link(geom, pts, dq, k, out, Jrel):
                 s = _clamp01((b - c) / a)
     J, cc = pts.J, pts.c
     # Jrel = J_p1 − J_p2 at the witnesses; α, ė₁, ė₂, w = Jrel θ̇
-    a0 = a1 = a2 = 0.0
+    Jrel[:, :] = 0.0
     e10 = e11 = e12 = 0.0
     e20 = e21 = e22 = 0.0
-    w0 = w1 = w2 = 0.0
-    for c in range(n):
+    cs, ce = _arm_columns(starts, ia)
+    for c in range(cs, ce):
         v = dq[c]
-        x0 = (1.0 - s) * J[ia, 0, c] + s * J[ib, 0, c] - (1.0 - t) * J[jc, 0, c] - t * J[jd, 0, c]
-        x1 = (1.0 - s) * J[ia, 1, c] + s * J[ib, 1, c] - (1.0 - t) * J[jc, 1, c] - t * J[jd, 1, c]
-        x2 = (1.0 - s) * J[ia, 2, c] + s * J[ib, 2, c] - (1.0 - t) * J[jc, 2, c] - t * J[jd, 2, c]
-        Jrel[0, c], Jrel[1, c], Jrel[2, c] = x0, x1, x2
-        w0 += x0 * v
-        w1 += x1 * v
-        w2 += x2 * v
+        Jrel[0, c] += (1.0 - s) * J[ia, 0, c] + s * J[ib, 0, c]
+        Jrel[1, c] += (1.0 - s) * J[ia, 1, c] + s * J[ib, 1, c]
+        Jrel[2, c] += (1.0 - s) * J[ia, 2, c] + s * J[ib, 2, c]
         e10 += (J[ib, 0, c] - J[ia, 0, c]) * v
         e11 += (J[ib, 1, c] - J[ia, 1, c]) * v
         e12 += (J[ib, 2, c] - J[ia, 2, c]) * v
+    cs, ce = _arm_columns(starts, jc)
+    for c in range(cs, ce):
+        v = dq[c]
+        Jrel[0, c] -= (1.0 - t) * J[jc, 0, c] + t * J[jd, 0, c]
+        Jrel[1, c] -= (1.0 - t) * J[jc, 1, c] + t * J[jd, 1, c]
+        Jrel[2, c] -= (1.0 - t) * J[jc, 2, c] + t * J[jd, 2, c]
         e20 += (J[jd, 0, c] - J[jc, 0, c]) * v
         e21 += (J[jd, 1, c] - J[jc, 1, c]) * v
         e22 += (J[jd, 2, c] - J[jc, 2, c]) * v
+    w0 = w1 = w2 = 0.0
+    for c in range(n):
+        w0 += Jrel[0, c] * dq[c]
+        w1 += Jrel[1, c] * dq[c]
+        w2 += Jrel[2, c] * dq[c]
     a0 = (1.0 - s) * cc[ia, 0] + s * cc[ib, 0] - (1.0 - t) * cc[jc, 0] - t * cc[jd, 0]
     a1 = (1.0 - s) * cc[ia, 1] + s * cc[ib, 1] - (1.0 - t) * cc[jc, 1] - t * cc[jd, 1]
     a2 = (1.0 - s) * cc[ia, 2] + s * cc[ib, 2] - (1.0 - t) * cc[jc, 2] - t * cc[jd, 2]
@@ -297,7 +315,7 @@ def _barrier_rows(chains, geom, params, q, dq, scratch, A_out, b_out, pair_out, 
     for c in range(count):
         k = scratch.keep[c]
         if geom.pair_kind[k] == LINK_LINK:
-            _link_link(geom, pts, dq, k, terms, scratch.pair.Jrel)
+            _link_link(geom, pts, dq, k, terms, scratch.pair.Jrel, chains.starts)
         else:
             pair_terms(geom, pts, dq, k, terms, scratch.pair)
         if terms.d[k] <= params.influence:
@@ -321,7 +339,8 @@ def _avoid_step(t, q, dq, paths, rows, flat, zo, frames, ints, x, cints, cflat, 
     step, y_try (M + Q each), v (N).
     c3 (2K_p + O + 10 + 4N, 3): chain points P and J̇θ̇ (K_p each), obstacle centres (O), the
     pair work α, ė₁, ė₂, w, ṙ, acc, then its sliding axes (3 rows), then the work of :func:`_points`.
-    cmats (2Q + 3, N): J_d (Q), A (Q), J_p₁ − J_p₂ (3). ptsJ (K_p, 3, N); obs_data (O, 15);
+    cmats (3Q + 3 + M, N): J_d (Q), A (Q), J_p₁ − J_p₂ (3), the solver's [C; −A] (M + Q).
+    ptsJ (K_p, 3, N); obs_data (O, 15);
     c4 (14, 4): the free columns E_F, Ė_F, two transforms; G (M + Q, M + Q): the Newton matrix.
     Returns the plain step's code (≥ 0 solved, −1/−2 Python fallback, −3 infeasible) or −4:
     the QP with its rows needs the Python fallback.
@@ -402,7 +421,8 @@ def _avoid_step(t, q, dq, paths, rows, flat, zo, frames, ints, x, cints, cflat, 
     for r in range(p):
         y[m + r] = mu_pair[pair_out[r]] if warm else 0.0
     yk = y[: m + p]
-    work = RowsWork(G, g[: m + p], g_try[: m + p], step[: m + p], y_try[: m + p], free[: m + p], v)
+    work = RowsWork(G, g[: m + p], g_try[: m + p], step[: m + p], y_try[: m + p], free[: m + p], v,
+                    cmats[2 * Q + 3 : 2 * Q + 3 + m + p])  # fmt: skip
     J = rows[9 : 9 + m]
     dvec = flat[o + m : o + m + n]
     h = flat[o + m + n : o + 2 * m + n]
@@ -455,6 +475,8 @@ class AvoidingController(Controller):
         self.last_rows = 0
         #: True when the last step's rows were solved with (some row bound θ̈), not met by the plain θ̈
         self.last_rows_bound = False
+        #: the last compiled solve's Newton iterations (the rows' when they bound), < 0 when it did not answer
+        self.last_iterations = 0
         #: the rows or task rows the last step could not meet (an infeasible QP), largest first
         self.last_violations: tuple[Violation, ...] = ()
 
@@ -474,7 +496,7 @@ class AvoidingController(Controller):
                                       np.zeros(5 * Q + m + 5 * k + n)])  # fmt: skip
         self._c3 = np.zeros((2 * kp + O + 10 + 4 * n, 3))
         self._c3[2 * kp : 2 * kp + O] = centers
-        self._cmats = np.zeros((2 * Q + 3, n))
+        self._cmats = np.zeros((3 * Q + 3 + m, n))
         self._ptsJ = np.zeros((kp, 3, n))
         self._obs = np.ascontiguousarray(g.obs_data, dtype=float)
         self._c4 = np.zeros((14, 4))
@@ -514,6 +536,7 @@ class AvoidingController(Controller):
         p = int(self._cints[self._slot])
         self.last_rows = p
         self.last_rows_bound = it >= 0 and self._cints[self._slot + 1] == 2
+        self.last_iterations = it
         self.last_violations = ()
         if it >= 0:
             self.last_status = SolveStatus.SOLVED

@@ -42,7 +42,11 @@ __all__ = ["DualNewtonRowsSolver", "dual_newton_rows_solve", "RowsWork", "rows_w
 
 
 class RowsWork(NamedTuple):
-    """Work arrays of :func:`dual_newton_rows_solve` for up to M + P dual variables and N joints."""
+    """Work arrays of :func:`dual_newton_rows_solve` for up to M + P dual variables and N joints.
+
+    G (k, k) the Newton matrix; g, g_try, step, y_try (k,); free (k,) int64; v (N,) the
+    unclipped x; M (k, N) for [C; −A].
+    """
 
     G: np.ndarray
     g: np.ndarray
@@ -51,13 +55,14 @@ class RowsWork(NamedTuple):
     y_try: np.ndarray
     free: np.ndarray
     v: np.ndarray
+    M: np.ndarray
 
 
 @njit(cache=True)
 def rows_work(k, n):
     """A :class:`RowsWork` for k = M + P dual variables and n joints."""
     e = np.empty
-    return RowsWork(e((k, k)), e(k), e(k), e(k), e(k), e(k, np.int64), e(n))
+    return RowsWork(e((k, k)), e(k), e(k), e(k), e(k), e(k, np.int64), e(n), e((k, n)))
 
 
 @njit(cache=True)
@@ -123,13 +128,6 @@ def _residual(y, g, m, hn, bn):
 
 
 @njit(cache=True)
-def _coef(C, A, a, j):
-    """Entry (a, j) of M = [C; −A]."""
-    m = C.shape[0]
-    return C[a, j] if a < m else -A[a - m, j]
-
-
-@njit(cache=True)
 def dual_newton_rows_solve(w, d, C, h, A, b, lo, hi, x, y, tol, max_iter, work):
     """Solve the QP in place: x (N,) the answer, y = (η (M,), μ (P,)) the warm start, then the multipliers.
 
@@ -142,6 +140,12 @@ def dual_newton_rows_solve(w, d, C, h, A, b, lo, hi, x, y, tol, max_iter, work):
     k = m + p
     n = x.shape[0]
     G, g, g_try, step, y_try, free, v = work.G, work.g, work.g_try, work.step, work.y_try, work.free, work.v
+    M = work.M
+    for j in range(n):
+        for a in range(m):
+            M[a, j] = C[a, j]
+        for r in range(p):
+            M[m + r, j] = -A[r, j]
     hn = 0.0
     for a in range(m):
         hn = max(hn, abs(h[a]))
@@ -154,7 +158,7 @@ def dual_newton_rows_solve(w, d, C, h, A, b, lo, hi, x, y, tol, max_iter, work):
     for j in range(n):
         c2 = 0.0
         for a in range(k):
-            c2 += _coef(C, A, a, j) ** 2
+            c2 += M[a, j] ** 2
         lip += c2 / w[j]
     lip = max(lip, 1e-300)
     for i in range(m, k):
@@ -184,10 +188,10 @@ def dual_newton_rows_solve(w, d, C, h, A, b, lo, hi, x, y, tol, max_iter, work):
             if lo[j] < v[j] < hi[j]:
                 inv = 1.0 / w[j]
                 for a in range(nf):
-                    ma = _coef(C, A, free[a], j) * inv
+                    ma = M[free[a], j] * inv
                     if ma != 0.0:
                         for c in range(a + 1):
-                            G[a, c] += ma * _coef(C, A, free[c], j)
+                            G[a, c] += ma * M[free[c], j]
         trace = 0.0
         for a in range(nf):
             trace += G[a, a]
