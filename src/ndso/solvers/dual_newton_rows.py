@@ -21,9 +21,10 @@ once ‖Cx − h‖∞ ≤ tol·(1 + ‖h‖∞) and ‖min(μ, b − Ax)‖∞ 
 stationary for its box multipliers by the clip). An infeasible QP has an unbounded dual: the
 iteration stops at its cap and reports it (−1); nothing it returns then is called a solution.
 
-Measured choice (benchmarks/bench_collision.py): warm-started from the previous control
-step's multipliers it takes 1–3 Newton steps; per step it costs less than one DAQP solve
-through qpsolvers by far (no Python, no allocation of the problem).
+Measured choice (benchmarks/bench_collision.py, docs/collision.md): at the crossing-arms
+steps where some of 10 rows bind it takes 3 Newton steps (2–4; rarely ~12) from the last
+step's multipliers, the whole controller step then costing a fraction of one DAQP solve of
+the same QP through qpsolvers (no Python, nothing allocated).
 """
 
 from __future__ import annotations
