@@ -93,27 +93,41 @@ def _run_line(exp_id: str, oc: dict, drift: float | None, out: str) -> str:
     return f"{exp_id}: {text}" + ("" if drift is None else f", max |drift| {drift:.3e} rad") + f"; wrote {out}"
 
 
+def _experiment_spec(id_or_file: str) -> dict:
+    """The validated document of a shipped experiment id or a file, not yet built (``--set`` and
+    ``--seed`` change it first: the experiment is built once)."""
+    from .config import load_yaml, shipped_ids, shipped_path, validate_experiment
+
+    path = id_or_file
+    if not (os.path.sep in path or path.endswith((".yaml", ".yml")) or os.path.exists(path)):
+        path = shipped_path(path)
+    if not os.path.exists(path):
+        raise ConfigError(f"no experiment file {path!r}; shipped ids: {', '.join(shipped_ids())}")
+    return validate_experiment(load_yaml(path))
+
+
 def _cmd_run(args) -> int:
-    from ._validate import file_name, inside  # NumPy: not for `ndso --help`
-    from .config import build_experiment, load_experiment
+    from .config import build_experiment
     from .exceptions import IntegrationError
     from .outcome import EXIT_CODES, from_exception
     from .report.reproduce import ProgressLine, _write_json, reproduce
-    from .sweep import apply_params, parse_override
 
-    exp = load_experiment(args.file)
+    spec = _experiment_spec(args.file)  # its id is a checked file name (one path component) from here on
     suffix = ""
     if args.seed is not None or args.set:
+        from ._validate import file_name
+        from .sweep import apply_params, parse_override
+
         if args.seed is not None and args.seed < 0:
             raise ConfigError(f"--seed must be >= 0, got {args.seed}")
         params = dict(parse_override(s) for s in args.set)
-        exp = build_experiment(apply_params(exp.spec, params, args.seed))
+        spec = apply_params(spec, params, args.seed)
         suffix = "".join(f"-{k}{v:g}" if isinstance(v, float) else f"-{k}{v}" for k, v in params.items())
         suffix += "" if args.seed is None else f"-seed{args.seed}"
-    if args.out is None:
-        file_name("the output folder's name (id and --set values)", exp.id + suffix)
+        if args.out is None:
+            file_name("the output folder's name (id and --set values)", spec["id"] + suffix)
+    exp = build_experiment(spec)
     out = args.out or os.path.join("results", exp.id + suffix)
-    inside(out, exp.id)  # every file of the run lands in out/<id>/ or out/ itself
     existed = os.path.exists(out)
     try:
         fmt = None if args.no_figures else args.format
@@ -135,10 +149,10 @@ def _cmd_run(args) -> int:
 
 
 def _cmd_experiments(args) -> int:
-    from .config import load_experiment, shipped_ids
+    from .config import shipped_ids
 
     for i in shipped_ids():
-        spec = load_experiment(i).spec
+        spec = _experiment_spec(i)  # the documents only: nothing is built (nor compiled) to list them
         print(f"{i:10s} {spec.get('title', '')} [{spec.get('paper', '')}]")
     return 0
 
@@ -227,6 +241,17 @@ def _os_error_line(exc: OSError) -> str:
     return f"ndso: error: {reason}{where}"
 
 
+class _NeverRaised(Exception):
+    """Stands for :class:`ndso.sweep.runner.SweepInterrupted` while the runner is not imported."""
+
+
+def _sweep_interrupted() -> type[BaseException]:
+    """The sweep runner's interruption, without importing the runner (and everything it builds on)
+    for a command that never ran a sweep: only a loaded runner can have raised it."""
+    runner = sys.modules.get("ndso.sweep.runner")
+    return _NeverRaised if runner is None else runner.SweepInterrupted
+
+
 def _main(argv: list[str] | None) -> int:
     args = _parser().parse_args(argv)
     handler = {
@@ -239,7 +264,6 @@ def _main(argv: list[str] | None) -> int:
     }[args.command]
     from .exceptions import IntegrationError
     from .outcome import EXIT_BAD_INPUT, EXIT_DIVERGED, EXIT_ERROR, EXIT_INTERRUPTED
-    from .sweep.runner import SweepInterrupted
 
     try:
         return handler(args)
@@ -249,7 +273,7 @@ def _main(argv: list[str] | None) -> int:
     except NDSOError as exc:
         print(f"ndso: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    except SweepInterrupted as exc:
+    except _sweep_interrupted() as exc:  # evaluated only when an exception gets here
         print(f"\nndso: {exc}", file=sys.stderr)
         return EXIT_INTERRUPTED
     except OSError as exc:  # a file or folder that cannot be read or written: bad input, one line

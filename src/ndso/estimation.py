@@ -36,7 +36,6 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 
 import numpy as np
-from scipy.linalg import solve_discrete_are
 
 from ._validate import finite_array, non_negative, positive
 from .exceptions import ConfigError, ShapeError
@@ -59,6 +58,8 @@ def steady_state(
         H, R = np.array([[1.0, 0.0]]), np.array([[noise_q**2]])
     else:
         H, R = np.eye(2), np.diag([noise_q**2, noise_dq**2])
+    from scipy.linalg import solve_discrete_are  # SciPy on first use: a run without a filter never loads it
+
     prior = solve_discrete_are(A.T, H.T, Q, R)
     prior = 0.5 * (prior + prior.T)
     K = prior @ H.T @ np.linalg.inv(H @ prior @ H.T + R)

@@ -42,7 +42,8 @@ def MaxNLocator(n: int) -> Any:  # noqa: N802 (Matplotlib's name, imported on fi
     return locator(n)
 
 __all__ = ["figure_3d", "figure_joints", "figure_error", "figure_path", "figure_compare", "save", "draw_arms",
-           "excess_inset", "drawing_plane", "paper_panel", "PAPER_FIGURES", "JOINT_COLOURS", "ARM_COLOURS"]  # fmt: skip
+           "excess_inset", "drawing_plane", "paper_panel", "PAPER_FIGURES", "JOINT_COLOURS", "ARM_COLOURS",
+           "DPI"]  # fmt: skip
 
 ARM_COLOURS = {"L": "tab:blue", "R": "tab:red"}
 #: one colour per joint (joint j of every arm), the same in every figure
@@ -89,27 +90,65 @@ def _with_paper(text: str, panel: str) -> str:
     return f"{text}  [paper {panel}]" if panel else text
 
 
+#: resolution of every saved figure [dots per inch]; the figures here are made at it (Matplotlib's text
+#: layouts are then reused by the one draw that :func:`save` makes)
+DPI = 110
+#: blank margin kept around a figure's content when it is cropped [inch] (Matplotlib's for "tight")
+PAD_INCHES = 0.1
+
+
 def save(fig, path: str) -> str:
     """Save atomically and close; returns the path. A PNG is stored with a 256-colour palette
-    (line plots look the same, the file is about a third: the report inlines every figure)."""
+    (line plots look the same, the file is about a third: the report inlines every figure).
+
+    A PNG is drawn once on Agg at :data:`DPI` and cropped to its content plus :data:`PAD_INCHES`
+    (what ``savefig(bbox_inches="tight")`` gives, which draws twice and encodes a PNG that is
+    decoded again for the palette); a figure with content outside its canvas, or not on Agg, is
+    saved by ``savefig`` instead.
+    """
     fmt = os.path.splitext(path)[1][1:]
 
     def write(tmp: str) -> None:
         if fmt != "png":
-            fig.savefig(tmp, dpi=110, bbox_inches="tight", format=fmt)
+            fig.savefig(tmp, dpi=DPI, bbox_inches="tight", format=fmt)
             return
         from PIL import Image
 
-        buf = io.BytesIO()
-        fig.savefig(buf, dpi=110, bbox_inches="tight", format="png")
-        buf.seek(0)
-        with Image.open(buf) as im:
-            palette = im.convert("RGB").quantize(colors=256, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
-        palette.save(tmp, format="png", optimize=True)
+        rgb = _drawn_rgb(fig)
+        if rgb is None:
+            buf = io.BytesIO()
+            fig.savefig(buf, dpi=DPI, bbox_inches="tight", format="png", pil_kwargs={"compress_level": 1})
+            buf.seek(0)
+            with Image.open(buf) as im:
+                rgb = im.convert("RGB")
+        palette = rgb.quantize(colors=256, method=Image.Quantize.FASTOCTREE, dither=Image.Dither.NONE)
+        palette.save(tmp, format="png")
 
     atomic_write(path, write)
     plt.close(fig)
     return path
+
+
+def _drawn_rgb(fig) -> Any:
+    """The figure drawn once at :data:`DPI` on its Agg canvas, cropped to its tight box (a PIL RGB image);
+    None where the canvas is not Agg's or the content reaches beyond the canvas."""
+    from PIL import Image
+
+    canvas = fig.canvas
+    if not hasattr(canvas, "buffer_rgba") or not hasattr(canvas, "get_renderer"):
+        return None
+    if fig.dpi != DPI:
+        fig.set_dpi(DPI)  # as savefig(dpi=DPI) does, for the whole draw
+    canvas.draw()
+    box = fig.get_tightbbox(canvas.get_renderer()).padded(PAD_INCHES)
+    w_in, h_in = fig.get_size_inches()
+    if box.x0 < 0 or box.y0 < 0 or box.x1 > w_in or box.y1 > h_in:
+        return None  # savefig's tight box grows the canvas to hold it; a crop cannot
+    rgba = np.asarray(canvas.buffer_rgba())
+    h, w = rgba.shape[:2]
+    x0, x1 = max(0, int(np.floor(box.x0 * DPI))), min(w, int(np.ceil(box.x1 * DPI)))
+    y0, y1 = max(0, h - int(np.ceil(box.y1 * DPI))), min(h, h - int(np.floor(box.y0 * DPI)))
+    return Image.fromarray(np.ascontiguousarray(rgba[y0:y1, x0:x1, :3]))
 
 
 def draw_arms(ax, system: MultiArm, q: np.ndarray, alpha: float = 1.0) -> None:
@@ -132,7 +171,7 @@ def _few_ticks(ax, n: int = 5) -> None:
 
 def figure_3d(res: SimulationResult, system: MultiArm, title: str, n_poses: int = 5, paper: str = ""):
     """Both arms at a few instants and both paths, desired (dashed) and tracked (solid)."""
-    fig = plt.figure(figsize=(7, 6))
+    fig = plt.figure(figsize=(7, 6), dpi=DPI)
     ax = fig.add_subplot(projection="3d")
     idx = np.linspace(0, len(res.t) - 1, n_poses).astype(int)
     for j, i in enumerate(idx):
@@ -249,7 +288,8 @@ def figure_joints(res: SimulationResult, title: str, exp_id: str = ""):
     dashed in their joint's colour; an inset on the largest excess over an angle, velocity or
     acceleration limit."""
     arms = res.arm_names
-    fig, axes = plt.subplots(3, len(arms), figsize=(5 * len(arms), 8.5), sharex=True, sharey="row", squeeze=False)
+    fig, axes = plt.subplots(3, len(arms), figsize=(5 * len(arms), 8.5), sharex=True, sharey="row", squeeze=False,
+                             dpi=DPI)  # fmt: skip
     labels = [("q", "θ [rad]", "angle", "rad"), ("dq", "θ̇ [rad/s]", "velocity", "rad/s"),
               ("ddq", "θ̈ [rad/s²]", "acceleration", "rad/s²")]  # fmt: skip
     for c, name in enumerate(arms):
@@ -295,7 +335,7 @@ def _suptitle(fig, title: str, paper: str) -> None:
 def figure_error(res: SimulationResult, title: str, exp_id: str = ""):
     """Position error ε = r_d − f(θ) per axis, one panel per arm on a shared scale [m]."""
     arms = res.arm_names
-    fig, axes = plt.subplots(1, len(arms), figsize=(5 * len(arms), 3.4), squeeze=False, sharey=True)
+    fig, axes = plt.subplots(1, len(arms), figsize=(5 * len(arms), 3.4), squeeze=False, sharey=True, dpi=DPI)
     for c, name in enumerate(arms):
         eps = res.position_error(name)
         ax = axes[0, c]
@@ -332,7 +372,7 @@ def figure_path(res: SimulationResult, title: str, exp_id: str = ""):
     """Per arm (columns): desired against tracked path in its drawing plane (top, with an inset at the
     largest error), and a 3-D close-up of both paths (bottom) [m]."""
     arms = res.arm_names
-    fig = plt.figure(figsize=(5 * len(arms), 9))
+    fig = plt.figure(figsize=(5 * len(arms), 9), dpi=DPI)
     for k, name in enumerate(arms):
         col = ARM_COLOURS.get(name, "k")
         rd, r = res.rd[:, 3 * k : 3 * k + 3], res.r[:, 3 * k : 3 * k + 3]
@@ -379,7 +419,7 @@ def figure_compare(a: SimulationResult, b: SimulationResult, label_a: str, label
 
     Both panels share one y-scale (so a small error next to a large one looks small); the title says so.
     """
-    fig, axes = plt.subplots(1, 2, figsize=(11, 3.8), sharey=True)
+    fig, axes = plt.subplots(1, 2, figsize=(11, 3.8), sharey=True, dpi=DPI)
     for ax, res, lab in zip(axes, (a, b), (label_a, label_b), strict=True):
         s = res.arm_slice(arm)
         if what == "ddq":

@@ -325,12 +325,14 @@ def reproduce(
                 fig = figure_compare(results[a], results[b], a, b, what, paper=paper)
                 save(fig, os.fspath(comp_dir / f"{name}.{fmt}"))
                 comparisons[name] = f"comparisons/{name}.{fmt}"
-        from .viewer import viewer_div
+        if fmt is not None:  # the report, with a 3-D view of each run (Plotly: only here)
+            from .viewer import viewer_div
 
-        viewers = {i: viewer_div(results[i], by_id[i].task.system, f"{i}: {by_id[i].spec.get('title', '')}",
-                                 f"view-{i}") for i in ids if fmt is not None}  # fmt: skip
-        if fmt is not None:
+            viewers = {i: viewer_div(results[i], by_id[i].task.system, f"{i}: {by_id[i].spec.get('title', '')}",
+                                     f"view-{i}") for i in ids}  # fmt: skip
             write_report(stage, summary, figures, tables, comparisons, viewers)
+        if not any(comp_dir.iterdir()):
+            comp_dir.rmdir()  # no comparison (one run, or no figures): no empty folder
         for item in sorted(stage.iterdir()):
             target = out / item.name
             if target.is_dir() and not target.is_symlink():

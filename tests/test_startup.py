@@ -1,0 +1,149 @@
+"""A fast start: what ``ndso run`` builds, imports and writes, and the one-draw PNG of ``report.figures.save``."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import ndso.config
+from ndso.cli import main
+
+QUICK = ["--set", "rho_v=200"]  # the file's own value, through the --set path
+
+
+def _files(root):
+    return {p.relative_to(root).as_posix() for p in root.rglob("*")}
+
+
+def test_run_with_set_builds_the_experiment_once(tmp_path, monkeypatch, capsys):
+    built = []
+    real = ndso.config.build_experiment
+
+    def counting(spec):
+        built.append(spec["scheme"]["rho_v"])
+        return real(spec)
+
+    monkeypatch.setattr(ndso.config, "build_experiment", counting)
+    monkeypatch.setattr(ndso.config.build, "build_experiment", counting)
+    out = tmp_path / "o"
+    assert main(["run", "4.1-set4", *QUICK, "--out", str(out), "--quiet", "--no-figures"]) == 0
+    assert built == [200.0]  # once, with the override applied
+    assert "wrote" in capsys.readouterr().out
+    assert json.loads((out / "4.1-set4" / "setup.json").read_text())["experiment"]["scheme"]["rho_v"] == 200.0
+
+
+def test_run_names_its_folder_after_the_set_values_and_refuses_a_bad_one(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    assert main(["run", "4.1-set4", *QUICK, "--quiet", "--no-figures"]) == 0
+    assert (tmp_path / "results" / "4.1-set4-rho_v200" / "summary.json").is_file()
+    capsys.readouterr()
+    assert main(["run", "4.1-set4", "--set", "solver=a/b", "--quiet", "--no-figures"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("ndso: error: ") and len(err.strip().splitlines()) == 1
+
+
+def test_unknown_experiment_and_missing_file_are_one_line(tmp_path, capsys):
+    assert main(["run", "no-such-id", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "unknown experiment 'no-such-id'" in err and "4.1-set4" in err
+    assert main(["run", str(tmp_path / "missing.yaml"), "--out", str(tmp_path / "o")]) == 2
+    assert "no experiment file" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
+
+
+def test_one_run_leaves_no_empty_comparisons_folder(tmp_path):
+    out = tmp_path / "o"
+    assert main(["run", "4.1-set4", *QUICK, "--out", str(out), "--quiet", "--no-figures"]) == 0
+    assert not (out / "comparisons").exists()
+    assert not [f for f in _files(out) if f.startswith(".staging")]
+    assert {"summary.json", "4.1-set4/result.npz", "tables"} <= _files(out)
+
+
+def test_run_without_figures_loads_no_plotting_nor_cluster_library():
+    code = (
+        "import sys, tempfile; from ndso.cli import main; "
+        "rc = main(['run', '4.1-set4', '--set', 'rho_v=200', '--out', tempfile.mkdtemp(), '--quiet', "
+        "'--no-figures']); "
+        "heavy = ('matplotlib', 'PIL', 'plotly', 'dask', 'distributed', 'ndso.sweep.runner', 'ndso.report.viewer'); "
+        "print(rc, sorted(m for m in heavy if m in sys.modules))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip().splitlines()[-1] == "0 []"
+
+
+def test_estimation_loads_scipy_only_when_a_filter_is_made():
+    code = (
+        "import sys, ndso.estimation as e; before = 'scipy.linalg' in sys.modules; "
+        "e.steady_state(1e-3, 1e-4, None, 1.0); print(before, 'scipy.linalg' in sys.modules)"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert proc.stdout.split() == ["False", "True"], proc.stderr
+
+
+def test_experiments_lists_every_shipped_id_with_its_title(capsys):
+    assert main(["experiments"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    ids = ndso.config.shipped_ids()
+    assert [ln.split()[0] for ln in lines] == ids
+    assert all(len(ln.split()) > 1 for ln in lines)
+
+
+# --- report.figures.save: one draw, cropped like savefig(bbox_inches="tight") ---
+
+
+def _tight_png(fig):
+    import io
+
+    from PIL import Image
+
+    from ndso.report.figures import DPI
+
+    buf = io.BytesIO()
+    fig.savefig(buf, dpi=DPI, bbox_inches="tight", format="png")
+    buf.seek(0)
+    return np.asarray(Image.open(buf).convert("RGB"))
+
+
+def _figure(outside: bool = False):
+    from ndso.report.figures import DPI, plt
+
+    fig, ax = plt.subplots(figsize=(4, 3), dpi=DPI)
+    t = np.linspace(0, 1, 400)
+    ax.plot(t, np.sin(7 * t), color="tab:red")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("y [m]")
+    ax.set_title("a title")
+    if outside:
+        ax.text(1.3, 0.5, "beyond the right edge", transform=ax.transAxes)
+    else:
+        fig.tight_layout()
+    return fig
+
+
+@pytest.mark.parametrize("outside", [False, True])
+def test_saved_png_is_the_tight_figure_in_a_palette(tmp_path, outside):
+    from PIL import Image
+
+    from ndso.report.figures import DPI, PAD_INCHES, save
+
+    ref = _tight_png(_figure(outside))
+    path = save(_figure(outside), str(tmp_path / "f.png"))
+    with Image.open(path) as im:
+        assert im.mode == "P"
+        got = np.asarray(im.convert("RGB"))
+    assert abs(got.shape[0] - ref.shape[0]) <= 2 and abs(got.shape[1] - ref.shape[1]) <= 2
+    h, w = min(got.shape[0], ref.shape[0]) - 2, min(got.shape[1], ref.shape[1]) - 2
+    # the same picture: every pixel has its match within one pixel (a crop at whole pixels, where savefig
+    # shifts the drawing by the fraction) up to the palette's rounding
+    core = ref[1 : 1 + h, 1 : 1 + w].astype(int)
+    diff = np.min([np.abs(got[1 + dy : 1 + dy + h, 1 + dx : 1 + dx + w] - core).max(axis=2)
+                   for dy in (-1, 0, 1) for dx in (-1, 0, 1)], axis=0)  # fmt: skip
+    assert (diff <= 24).mean() > 0.98
+    ink = np.flatnonzero(np.any(got < 200, axis=2).any(axis=1)), np.flatnonzero(np.any(got < 200, axis=2).any(axis=0))
+    pad = PAD_INCHES * DPI  # nothing cut: the content ends one pad before every edge, as with savefig's tight box
+    for idx, n in zip(ink, got.shape[:2], strict=True):
+        assert abs(idx[0] - pad) <= 2 and abs(n - 1 - idx[-1] - pad) <= 2, (idx[0], n - 1 - idx[-1], pad)
+    red = (ref[..., 0] > 200) & (ref[..., 1] < 80)  # the curve is there, in its colour
+    assert red.sum() > 200 and ((got[..., 0] > 200) & (got[..., 1] < 80)).sum() > 0.9 * red.sum()
