@@ -101,10 +101,10 @@ def save(fig, path: str) -> str:
     """Save atomically and close; returns the path. A PNG is stored with a 256-colour palette
     (line plots look the same, the file is about a third: the report inlines every figure).
 
-    A PNG is drawn once on Agg at :data:`DPI` and cropped to its content plus :data:`PAD_INCHES`
-    (what ``savefig(bbox_inches="tight")`` gives, which draws twice and encodes a PNG that is
-    decoded again for the palette); a figure with content outside its canvas, or not on Agg, is
-    saved by ``savefig`` instead.
+    A PNG is drawn once on Agg at :data:`DPI` and cropped to what is drawn plus :data:`PAD_INCHES`
+    (the margin ``savefig(bbox_inches="tight")`` leaves, which draws twice, measures every artist
+    and encodes a PNG that is decoded again for the palette); a figure drawn up to its canvas's
+    edge, or not on Agg, is saved by ``savefig`` instead.
     """
     fmt = os.path.splitext(path)[1][1:]
 
@@ -130,25 +130,32 @@ def save(fig, path: str) -> str:
 
 
 def _drawn_rgb(fig) -> Any:
-    """The figure drawn once at :data:`DPI` on its Agg canvas, cropped to its tight box (a PIL RGB image);
-    None where the canvas is not Agg's or the content reaches beyond the canvas."""
+    """The figure drawn once at :data:`DPI` on its Agg canvas and cropped to what is drawn on it plus
+    :data:`PAD_INCHES` on every side (a PIL RGB image); None where the canvas is not Agg's, its
+    background is not opaque, or the drawing reaches the canvas's edge (it may go on beyond)."""
+    from matplotlib.colors import to_rgba
     from PIL import Image
 
     canvas = fig.canvas
-    if not hasattr(canvas, "buffer_rgba") or not hasattr(canvas, "get_renderer"):
+    if not hasattr(canvas, "buffer_rgba"):
         return None
     if fig.dpi != DPI:
         fig.set_dpi(DPI)  # as savefig(dpi=DPI) does, for the whole draw
+    background = np.round(np.asarray(to_rgba(fig.get_facecolor())) * 255).astype(np.uint8)
+    if background[3] != 255:
+        return None
     canvas.draw()
-    box = fig.get_tightbbox(canvas.get_renderer()).padded(PAD_INCHES)
-    w_in, h_in = fig.get_size_inches()
-    if box.x0 < 0 or box.y0 < 0 or box.x1 > w_in or box.y1 > h_in:
-        return None  # savefig's tight box grows the canvas to hold it; a crop cannot
     rgba = np.asarray(canvas.buffer_rgba())
-    h, w = rgba.shape[:2]
-    x0, x1 = max(0, int(np.floor(box.x0 * DPI))), min(w, int(np.ceil(box.x1 * DPI)))
-    y0, y1 = max(0, h - int(np.ceil(box.y1 * DPI))), min(h, h - int(np.floor(box.y0 * DPI)))
-    return Image.fromarray(np.ascontiguousarray(rgba[y0:y1, x0:x1, :3]))
+    ink = np.any(rgba != background, axis=2)
+    rows, cols = np.flatnonzero(ink.any(axis=1)), np.flatnonzero(ink.any(axis=0))
+    h, w = ink.shape
+    if not len(rows) or rows[0] == 0 or cols[0] == 0 or rows[-1] == h - 1 or cols[-1] == w - 1:
+        return None
+    pad = round(PAD_INCHES * DPI)
+    out = np.empty((rows[-1] - rows[0] + 1 + 2 * pad, cols[-1] - cols[0] + 1 + 2 * pad, 3), dtype=np.uint8)
+    out[...] = background[:3]
+    out[pad:-pad, pad:-pad] = rgba[rows[0] : rows[-1] + 1, cols[0] : cols[-1] + 1, :3]
+    return Image.fromarray(out)
 
 
 def draw_arms(ax, system: MultiArm, q: np.ndarray, alpha: float = 1.0) -> None:
