@@ -147,3 +147,18 @@ def test_saved_png_is_the_tight_figure_in_a_palette(tmp_path, outside):
         assert abs(idx[0] - pad) <= 2 and abs(n - 1 - idx[-1] - pad) <= 2, (idx[0], n - 1 - idx[-1], pad)
     red = (ref[..., 0] > 200) & (ref[..., 1] < 80)  # the curve is there, in its colour
     assert red.sum() > 200 and ((got[..., 0] > 200) & (got[..., 1] < 80)).sum() > 0.9 * red.sum()
+
+
+def test_lazy_module_loads_on_first_attribute_and_refuses_a_missing_one():
+    code = (
+        "import sys; from ndso._lazy import lazy_module; m = lazy_module('qpsolvers'); "
+        "before = any(k.startswith('qpsolvers.') for k in sys.modules); p = m.Problem; "
+        "after = any(k.startswith('qpsolvers.') for k in sys.modules); "
+        "print(before, after, p.__name__, lazy_module('qpsolvers') is m, lazy_module('json') is sys.modules['json'])"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.split() == ["False", "True", "Problem", "True", "True"]
+    from ndso._lazy import lazy_module
+
+    with pytest.raises(ModuleNotFoundError):
+        lazy_module("ndso_no_such_module")
