@@ -162,3 +162,11 @@ def test_lazy_module_loads_on_first_attribute_and_refuses_a_missing_one():
 
     with pytest.raises(ModuleNotFoundError):
         lazy_module("ndso_no_such_module")
+
+
+def test_animate_of_an_experiment_says_how_to_make_a_run_folder(tmp_path, capsys):
+    assert main(["animate", "4.1-set4"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "4.1-set4 is an experiment, not a stored run" in err and "ndso animate DIR/4.1-set4" in err
+    assert main(["animate", str(tmp_path)]) == 2
+    assert "is not a run folder" in capsys.readouterr().err

@@ -207,16 +207,14 @@ def _cmd_animate(args) -> int:
 
 def _not_a_run(path: str) -> None:
     """Refuse a RUN_DIR that is not a run folder; for an experiment id or file, say how to make one."""
-    from .config import load_experiment
-
     try:
-        exp = load_experiment(path)
+        spec = _experiment_spec(path)  # read and checked, not built
     except NDSOError:
-        exp = None
-    if exp is None or os.path.isdir(path):
+        spec = None
+    if spec is None or os.path.isdir(path):
         raise ConfigError(f"{path} is not a run folder: it needs result.npz and setup.json (written by `ndso run`)")
     raise ConfigError(f"{path} is an experiment, not a stored run: `ndso run {path} --out DIR` first, "
-                      f"then `ndso animate DIR/{exp.id}`")  # fmt: skip
+                      f"then `ndso animate DIR/{spec['id']}`")  # fmt: skip
 
 
 def _cmd_view(args) -> int:
