@@ -149,10 +149,10 @@ def _cmd_run(args) -> int:
 
 
 def _cmd_experiments(args) -> int:
-    from .config import shipped_ids
+    from .config import load_experiment, shipped_ids
 
     for i in shipped_ids():
-        spec = _experiment_spec(i)  # the documents only: nothing is built (nor compiled) to list them
+        spec = load_experiment(i).spec
         print(f"{i:10s} {spec.get('title', '')} [{spec.get('paper', '')}]")
     return 0
 
@@ -207,14 +207,16 @@ def _cmd_animate(args) -> int:
 
 def _not_a_run(path: str) -> None:
     """Refuse a RUN_DIR that is not a run folder; for an experiment id or file, say how to make one."""
+    from .config import load_experiment
+
     try:
-        spec = _experiment_spec(path)  # read and checked, not built
+        exp = load_experiment(path)
     except NDSOError:
-        spec = None
-    if spec is None or os.path.isdir(path):
+        exp = None
+    if exp is None or os.path.isdir(path):
         raise ConfigError(f"{path} is not a run folder: it needs result.npz and setup.json (written by `ndso run`)")
     raise ConfigError(f"{path} is an experiment, not a stored run: `ndso run {path} --out DIR` first, "
-                      f"then `ndso animate DIR/{spec['id']}`")  # fmt: skip
+                      f"then `ndso animate DIR/{exp.id}`")  # fmt: skip
 
 
 def _cmd_view(args) -> int:
