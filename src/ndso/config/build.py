@@ -559,9 +559,9 @@ def check_before_running(task: Task, options: SimulationOptions, spec: dict | No
 
 
 def shipped_ids() -> list[str]:
-    """Ids of the experiments shipped with ndso (files in ``ndso/experiments``)."""
+    """Ids of the experiments shipped with ndso (files in ``ndso/experiments``; hidden dot-files are not)."""
     files = resources.files("ndso.experiments")
-    return sorted(f.name[:-5] for f in files.iterdir() if f.name.endswith(".yaml"))
+    return sorted(f.name[:-5] for f in files.iterdir() if f.name.endswith(".yaml") and not f.name.startswith("."))
 
 
 def shipped_path(exp_id: str) -> str:
