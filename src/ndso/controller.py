@@ -21,7 +21,7 @@ from .robot.kernels import Chains, KinematicsScratch, PoseScratch, TaskRows, mul
 from .scheme import QP, SchemeSettings, scheme_params
 from .scheme.terms import QPTerms, Reference, SchemeParams, qp_terms, structure
 from .solvers.base import SolveStatus
-from .solvers.dual_newton import dual_newton_solve, dual_newton_solve_rows
+from .solvers.dual_newton import dual_newton_solve, dual_newton_solve6, dual_newton_solve_rows
 from .solvers.exact import INFEASIBLE_TOL, ExactQPSolver
 from .solvers.lexicographic import least_violation_solve
 from .task import Task
@@ -62,7 +62,9 @@ def _core(q, dq, rd, drd, ddrd, rows, flat, zo, frames, ints, x):
     this step's period [s], j (N) [rad/s³], the previous command (N).
     ints: starts (K+1), rlo (M), rhi (M), joint kinds (N), then :class:`ndso.robot.kernels.TaskRows`'
     tstarts (K+1), axis (M), partner (K), gstarts (G+1), gtstarts (G+1): the G blocks of C
-    (an arm, or an arm with its relative partner).
+    (an arm, or an arm with its relative partner); then 4 constants of the task's layout, fixed
+    when the controller is built: K, G, ``plain`` (1: rows x, y, z on every arm, no other rows;
+    else 0) and the blocks' common row count m_k (3 or 6; 0 when they differ or are neither).
     zo (2N + K + 2, 3): joint axes z and origins o, the arms' positions P (K), f3, e (scratch).
     x (N): θ̈ is written here, the caller's array (no copy on the way out).
     Packing by shape, not by reshaping one buffer: Numba's reshape costs more than it saves.
@@ -75,8 +77,9 @@ def _core(q, dq, rd, drd, ddrd, rows, flat, zo, frames, ints, x):
     for r in range(m):
         if not (np.isfinite(rd[r]) and np.isfinite(drd[r]) and np.isfinite(ddrd[r])):
             return -1
-    K = (frames.shape[0] - n - 3) // 5
-    G = (ints.shape[0] - 3 * K - 3 * m - n - 4) // 2
+    L = ints.shape[0]
+    K = ints[L - 4]
+    G = ints[L - 3]
     starts = ints[: K + 1]
     rlo = ints[K + 1 : K + 1 + m]
     rhi = ints[K + 1 + m : K + 1 + 2 * m]
@@ -95,10 +98,7 @@ def _core(q, dq, rd, drd, ddrd, rows, flat, zo, frames, ints, x):
     eta = flat[o + 2 * m + 3 * n : o + 3 * m + 3 * n]
     s = n + 2 * K + 2  # the pose scratch and task data in frames
     chains = Chains(frames[:n], ints[K + 1 + 2 * m : a], frames[n : n + K], rows[0], frames[n + K : n + 2 * K], starts)
-    plain = m == 3 * K  # position rows x, y, z on every arm, no relative rows
-    for r in range(m):
-        plain = plain and ints[a + K + 1 + r] == r % 3
-    if plain:  # the same numbers as task_kinematics_into, ≈0.5–1 µs sooner (a smaller compiled function)
+    if ints[L - 2] != 0:  # position rows x, y, z on every arm, no relative rows: the same numbers as task_kinematics_into, ≈0.5–1 µs sooner (a smaller compiled function)
         multi_kinematics_into(chains, q, dq, f, J, Jd, KinematicsScratch(zo[:n], zo[n : 2 * n], frames[s - 2],
                                                                          frames[s - 1]))  # fmt: skip
     else:
@@ -111,7 +111,7 @@ def _core(q, dq, rd, drd, ddrd, rows, flat, zo, frames, ints, x):
     jerk = flat[jb] != 0.0
     if jerk:
         _fold_jerk(lo, hi, flat[jb + 4 + n : jb + 4 + 2 * n], flat[jb + 4 : jb + 4 + n], flat[jb + 3])
-    it = _solve(rows[8], dvec, J, h, lo, hi, gstarts, gtstarts, x, eta, flat, held, G, n)
+    it = _solve(rows[8], dvec, J, h, lo, hi, gstarts, gtstarts, x, eta, flat, held, G, n, ints[L - 1])
     if jerk and it != -1 and it != -2:
         for i in range(n):
             flat[jb + 4 + n + i] = x[i]
@@ -157,9 +157,10 @@ def _fold_jerk(lo, hi, last, jerk, period):
 
 
 @njit(cache=True)
-def _solve(w, dvec, J, h, lo, hi, gstarts, gtstarts, x, eta, flat, held, G, n):
+def _solve(w, dvec, J, h, lo, hi, gstarts, gtstarts, x, eta, flat, held, G, n, mk):
     """Dual Newton per block of C, and the compiled rescue where it gives up (3-row blocks).
 
+    mk: the blocks' common row count (3 or 6, the kernels' unrolled specialisations), or 0.
     Returns as :func:`_rescue`, or −2 when a block with other than 3 rows (a pose or relative
     task) needs a rescue: the caller's Python fallback answers then.
     """
@@ -170,12 +171,12 @@ def _solve(w, dvec, J, h, lo, hi, gstarts, gtstarts, x, eta, flat, held, G, n):
     rescued = False
     for k in range(G):
         rescued = rescued or flags[k] != 0.0
-    three = True  # every block has 3 rows (position tasks): the kernels' 3-row specialisation, and the rescue
-    for k in range(G + 1):
-        three = three and gtstarts[k] == 3 * k
+    three = mk == 3  # every block has 3 rows (position tasks): the kernels' 3-row specialisation, and the rescue
     if not rescued:
-        if three:  # its fixed block size lets the compiler unroll the 3 × 3 loops (≈3 µs per step)
+        if three:  # a fixed block size lets the compiler unroll the m_k × m_k loops
             it = dual_newton_solve(w, dvec, J, h, lo, hi, gstarts, x, eta, 1e-12, 60)
+        elif mk == 6:  # pose tasks
+            it = dual_newton_solve6(w, dvec, J, h, lo, hi, gstarts, x, eta, 1e-12, 60)
         else:
             it = dual_newton_solve_rows(w, dvec, J, h, lo, hi, gstarts, gtstarts, x, eta, 1e-12, 60)
         if it >= 0:
@@ -274,9 +275,9 @@ def _step_at(t, q, dq, paths, rows, flat, zo, frames, ints, x):
         flat[o + m + r] = e
     flat[o + 2 * m + 1] = t_last
     flat[o + 2 * m] = t
-    K = (frames.shape[0] - n - 3) // 5
-    G = (ints.shape[0] - 3 * K - 3 * m - n - 4) // 2
-    jb = o + 2 * m + 2 + G + n
+    L = ints.shape[0]
+    K = ints[L - 4]
+    jb = o + 2 * m + 2 + ints[L - 3] + n
     if flat[jb] != 0.0:
         flat[jb + 3] = t - flat[jb + 2] if t > flat[jb + 2] else flat[jb + 1]
         flat[jb + 2] = t
@@ -355,8 +356,11 @@ class Controller:
             [[self.path_node_dt], np.array(args[:11], float), np.zeros(4 * m + 3 * n), [-np.inf, -np.inf],
              np.zeros(G + n), jerk_block]
         )  # fmt: skip
+        plain = m == 3 * K and np.array_equal(rows.axis, np.arange(m) % 3)  # position rows x, y, z on every arm
+        sizes = set(np.diff(rows.gtstarts).tolist())
+        mk = sizes.pop() if len(sizes) == 1 and sizes <= {3, 6} else 0
         self._ints = np.concatenate([starts, sp.rlo, sp.rhi, kind, rows.tstarts, rows.axis, rows.partner,
-                                     rows.gstarts, rows.gtstarts]).astype(np.int64)  # fmt: skip
+                                     rows.gstarts, rows.gtstarts, [K, G, int(plain), mk]]).astype(np.int64)  # fmt: skip
         slots = np.zeros((3 * K + 3, 4, 4))  # scratch T, tmp; R_k; two quaternions; R_d; relative poses
         slots[K + 3 : 2 * K + 3, 0, 0] = 1.0  # R_d = identity until a path sets it
         slots[2 * K + 3 :].reshape(K, 16)[:, :7] = rows.rel
@@ -411,25 +415,29 @@ class Controller:
         Returns a new array, or ``out`` (float64, shape (N,), not q or dq) filled with θ̈ when
         given. The compiled step writes θ̈ straight into that array (no copy on the way out).
         """
-        if q.shape != self._shape or dq.shape != self._shape:
-            raise ShapeError(f"q and dq must have shape {self._shape}, got {q.shape} and {dq.shape}")
+        shape = self._shape
+        if q.shape != shape or dq.shape != shape:
+            raise ShapeError(f"q and dq must have shape {shape}, got {q.shape} and {dq.shape}")
         if out is None:
-            x = np.empty(self.n)
-        elif out.shape != self._shape or (out.dtype is not _F64 and out.dtype != _F64):
+            out = np.empty(shape)
+        elif out.shape != shape or (out.dtype is not _F64 and out.dtype != _F64):
             raise self._bad_out(out)
-        else:
-            x = out
         t = float(t)
-        it = _step_at(t, q, dq, self._paths, self._rows, self._flat, self._zo, self._frames, self._ints, x)
-        if it >= 0:
-            self.last_status = _SOLVED
-        elif it == -3:
-            self.last_status = _INFEASIBLE
+        it = _step_at(t, q, dq, self._paths, self._rows, self._flat, self._zo, self._frames, self._ints, out)
+        if it < 0:
+            self._after(it, t, q, dq, out)
         else:
-            if not math.isfinite(t):
-                raise ShapeError(f"t must be a finite time [s], got {t!r}")
-            self._fall_back(q, dq, self._ref, x)
-        return x
+            self.last_status = _SOLVED
+        return out
+
+    def _after(self, it: int, t: float, q: np.ndarray, dq: np.ndarray, x: np.ndarray) -> None:
+        """The rare outcomes of a step: an infeasible QP answered in compiled code, bad input, or the fallback."""
+        if it == -3:
+            self.last_status = _INFEASIBLE
+            return
+        if not math.isfinite(t):
+            raise ShapeError(f"t must be a finite time [s], got {t!r}")
+        self._fall_back(q, dq, self._ref, x)
 
     def step_reference(self, q: np.ndarray, dq: np.ndarray, rd: np.ndarray, drd: np.ndarray, ddrd: np.ndarray,
                        out: np.ndarray | None = None, quat_d: np.ndarray | None = None) -> np.ndarray:  # fmt: skip

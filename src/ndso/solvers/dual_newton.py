@@ -24,36 +24,154 @@ from .._linalg import spd_solve_inplace
 from ..scheme import QP
 from .base import QPSolution, Solver
 
-__all__ = ["DualNewtonSolver", "dual_newton_solve", "dual_newton_solve_rows"]
+__all__ = ["DualNewtonSolver", "dual_newton_solve", "dual_newton_solve6", "dual_newton_solve_rows"]
 
 
-@njit(cache=True)
-def _x_of_eta(w, d, C, lo, hi, s, e, rows, mk, y, x):
+@njit(cache=True, inline="always")
+def _trial(w, d, C, h, lo, hi, s, e, rows, mk, y, x, c):
+    """x = clip(W⁻¹(Cᵀy − d), lo, hi) on joints s:e, c = C x on the block's rows; returns the dual value q(y).
+
+    One pass over the joints: the same sums, in the same order, as computing x, then C x, then
+    q = ½ xᵀW x + dᵀx − yᵀ(C x − h) apart (bit-identical results).
+    """
+    for a in range(mk):
+        c[a] = 0.0
+    q = 0.0
     for j in range(s, e):
         v = 0.0
         for a in range(mk):
             v += C[rows + a, j] * y[a]
         v = (v - d[j]) / w[j]
-        x[j] = min(max(v, lo[j]), hi[j])
-
-
-@njit(cache=True)
-def _dual_value(w, d, C, h, s, e, rows, mk, y, x):
-    q = 0.0
-    for j in range(s, e):
-        q += 0.5 * w[j] * x[j] * x[j] + d[j] * x[j]
+        xj = min(max(v, lo[j]), hi[j])
+        x[j] = xj
+        q += 0.5 * w[j] * xj * xj + d[j] * xj
+        for a in range(mk):
+            c[a] += C[rows + a, j] * xj
     for a in range(mk):
-        cx = 0.0
-        for j in range(s, e):
-            cx += C[rows + a, j] * x[j]
-        q -= y[a] * (cx - h[rows + a])
+        q -= y[a] * (c[a] - h[rows + a])
     return q
+
+
+@njit(cache=True, inline="always")
+def _block(w, d, C, h, lo, hi, s, e, rows, mk, x, eta, tol, max_iter, work):
+    """Dual Newton on one block (joints s:e, rows rows:rows+mk); returns its iterations, −1 at the cap.
+
+    work (mk + 6, mk): scratch (the Newton matrix, then g, the step, y, y_try, C x, C x at y_try).
+    Each trial point's x, C x and q come from one :func:`_trial` pass, reused by the next
+    iteration's residual and Armijo test (the iterates are those of the textbook loop that
+    recomputes them).
+    """
+    G = work[:mk]
+    g, step, y, y_try, c, c_try = work[mk], work[mk + 1], work[mk + 2], work[mk + 3], work[mk + 4], work[mk + 5]
+    hn = 0.0
+    for a in range(mk):
+        hn = max(hn, abs(h[rows + a]))
+    hn = 1.0 + hn
+    lip = 0.0
+    for j in range(s, e):
+        c2 = 0.0
+        for a in range(mk):
+            c2 += C[rows + a, j] ** 2
+        lip += c2 / w[j]
+    lip = max(lip, 1e-300)
+    for a in range(mk):
+        y[a] = eta[rows + a]
+    q = _trial(w, d, C, h, lo, hi, s, e, rows, mk, y, x, c)
+    ok = False
+    it = 0
+    while it < max_iter:
+        gmax = 0.0
+        for a in range(mk):
+            g[a] = h[rows + a] - c[a]
+            gmax = max(gmax, abs(g[a]))
+        if gmax <= tol * hn:
+            ok = True
+            break
+        it += 1
+        # generalised Hessian on the free set (lo < x < hi: exactly where x(y) is not clipped), plus a
+        # Levenberg term
+        for a in range(mk):
+            for b in range(mk):
+                G[a, b] = 0.0
+        for j in range(s, e):
+            if lo[j] < x[j] < hi[j]:
+                inv = 1.0 / w[j]
+                for a in range(mk):
+                    for b in range(mk):
+                        G[a, b] += C[rows + a, j] * C[rows + b, j] * inv
+        trace = 0.0
+        for a in range(mk):
+            trace += G[a, a]
+        # Levenberg–Marquardt term ∝ the residual: bounded steps when the free set is
+        # rank-deficient, full Newton (quadratic convergence) as the residual vanishes
+        mu = 1e-12 * trace + 1e-2 * lip * min(1.0, gmax / hn) ** 2 + 1e-300
+        for a in range(mk):
+            G[a, a] += mu
+            step[a] = g[a]
+        solved = spd_solve_inplace(G, step, mk)
+        # Armijo line search on the concave dual
+        accepted = False
+        q_try = q
+        if solved:
+            slope = 0.0
+            for a in range(mk):
+                slope += g[a] * step[a]
+            t = 1.0
+            for _ls in range(30):
+                for a in range(mk):
+                    y_try[a] = y[a] + t * step[a]
+                q_try = _trial(w, d, C, h, lo, hi, s, e, rows, mk, y_try, x, c_try)
+                # Armijo on the dual, or (near the solution, where round-off hides the change
+                # of q) a halving of the residual ‖h − Cx‖∞
+                if q_try >= q + 1e-4 * t * slope:
+                    accepted = True
+                    break
+                gnew = 0.0
+                for a in range(mk):
+                    gnew = max(gnew, abs(h[rows + a] - c_try[a]))
+                if gnew <= 0.5 * gmax:
+                    accepted = True
+                    break
+                t *= 0.5
+        if not accepted:
+            # a kink or a rank-deficient free set stalled Newton: take a gradient step of
+            # length 1/L (L ≥ λ_max(C W⁻¹ Cᵀ) bounds the Lipschitz constant of ∇q): it always ascends
+            for a in range(mk):
+                y_try[a] = y[a] + g[a] / lip
+            q_try = _trial(w, d, C, h, lo, hi, s, e, rows, mk, y_try, x, c_try)
+        for a in range(mk):
+            y[a] = y_try[a]
+            c[a] = c_try[a]
+        q = q_try
+    for a in range(mk):
+        eta[rows + a] = y[a]
+    return it if ok else -1
 
 
 @njit(cache=True)
 def dual_newton_solve(w, d, C, h, lo, hi, starts, x, eta, tol, max_iter):
-    """:func:`dual_newton_solve_rows` with 3 task rows per arm (position tasks)."""
-    return dual_newton_solve_rows(w, d, C, h, lo, hi, starts, None, x, eta, tol, max_iter)
+    """:func:`dual_newton_solve_rows` with 3 task rows per arm (position tasks), its loops unrolled."""
+    work = np.empty((9, 3))
+    worst = 0
+    for k in range(starts.shape[0] - 1):
+        it = _block(w, d, C, h, lo, hi, starts[k], starts[k + 1], 3 * k, 3, x, eta, tol, max_iter, work)
+        if it < 0:
+            return -1
+        worst = max(worst, it)
+    return worst
+
+
+@njit(cache=True)
+def dual_newton_solve6(w, d, C, h, lo, hi, starts, x, eta, tol, max_iter):
+    """:func:`dual_newton_solve_rows` with 6 task rows per arm (pose tasks), its loops unrolled."""
+    work = np.empty((12, 6))
+    worst = 0
+    for k in range(starts.shape[0] - 1):
+        it = _block(w, d, C, h, lo, hi, starts[k], starts[k + 1], 6 * k, 6, x, eta, tol, max_iter, work)
+        if it < 0:
+            return -1
+        worst = max(worst, it)
+    return worst
 
 
 @njit(cache=True)
@@ -65,115 +183,19 @@ def dual_newton_solve_rows(w, d, C, h, lo, hi, starts, tstarts, x, eta, tol, max
     Returns the largest iteration count over the arms, or −1 if some arm did not reach
     ‖C_k x_k − h_k‖∞ ≤ tol·(1 + ‖h_k‖∞) within ``max_iter`` (infeasible or degenerate QP).
     """
+    if tstarts is None:
+        return dual_newton_solve(w, d, C, h, lo, hi, starts, x, eta, tol, max_iter)
     K = starts.shape[0] - 1
     mmax = 3
-    if tstarts is not None:
-        for k in range(K):
-            mmax = max(mmax, tstarts[k + 1] - tstarts[k])
-    G = np.empty((mmax, mmax))
-    g = np.empty(mmax)
-    step = np.empty(mmax)
-    y = np.empty(mmax)
-    y_try = np.empty(mmax)
+    for k in range(K):
+        mmax = max(mmax, tstarts[k + 1] - tstarts[k])
+    work = np.empty((mmax + 6, mmax))
     worst = 0
     for k in range(K):
-        s = starts[k]
-        e = starts[k + 1]
-        rows = 3 * k
-        mk = 3
-        if tstarts is not None:
-            rows = tstarts[k]
-            mk = tstarts[k + 1] - rows
-        hn = 0.0
-        for a in range(mk):
-            hn = max(hn, abs(h[rows + a]))
-        hn = 1.0 + hn
-        lip = 0.0
-        for j in range(s, e):
-            c2 = 0.0
-            for a in range(mk):
-                c2 += C[rows + a, j] ** 2
-            lip += c2 / w[j]
-        lip = max(lip, 1e-300)
-        for a in range(mk):
-            y[a] = eta[rows + a]
-        _x_of_eta(w, d, C, lo, hi, s, e, rows, mk, y, x)
-        ok = False
-        it = 0
-        while it < max_iter:
-            gmax = 0.0
-            for a in range(mk):
-                cx = 0.0
-                for j in range(s, e):
-                    cx += C[rows + a, j] * x[j]
-                g[a] = h[rows + a] - cx
-                gmax = max(gmax, abs(g[a]))
-            if gmax <= tol * hn:
-                ok = True
-                break
-            it += 1
-            # generalised Hessian on the free set, plus a Levenberg term
-            for a in range(mk):
-                for b in range(mk):
-                    G[a, b] = 0.0
-            trace = 0.0
-            for j in range(s, e):
-                v = 0.0
-                for a in range(mk):
-                    v += C[rows + a, j] * y[a]
-                v = (v - d[j]) / w[j]
-                if lo[j] < v < hi[j]:
-                    inv = 1.0 / w[j]
-                    for a in range(mk):
-                        for b in range(mk):
-                            G[a, b] += C[rows + a, j] * C[rows + b, j] * inv
-            for a in range(mk):
-                trace += G[a, a]
-            # Levenberg–Marquardt term ∝ the residual: bounded steps when the free set is
-            # rank-deficient, full Newton (quadratic convergence) as the residual vanishes
-            mu = 1e-12 * trace + 1e-2 * lip * min(1.0, gmax / hn) ** 2 + 1e-300
-            for a in range(mk):
-                G[a, a] += mu
-                step[a] = g[a]
-            solved = spd_solve_inplace(G, step, mk)
-            # Armijo line search on the concave dual
-            accepted = False
-            if solved:
-                q0 = _dual_value(w, d, C, h, s, e, rows, mk, y, x)
-                slope = 0.0
-                for a in range(mk):
-                    slope += g[a] * step[a]
-                t = 1.0
-                for _ls in range(30):
-                    for a in range(mk):
-                        y_try[a] = y[a] + t * step[a]
-                    _x_of_eta(w, d, C, lo, hi, s, e, rows, mk, y_try, x)
-                    # Armijo on the dual, or (near the solution, where round-off hides the change
-                    # of q) a halving of the residual ‖h − Cx‖∞
-                    if _dual_value(w, d, C, h, s, e, rows, mk, y_try, x) >= q0 + 1e-4 * t * slope:
-                        accepted = True
-                        break
-                    gnew = 0.0
-                    for a in range(mk):
-                        cx = 0.0
-                        for j in range(s, e):
-                            cx += C[rows + a, j] * x[j]
-                        gnew = max(gnew, abs(h[rows + a] - cx))
-                    if gnew <= 0.5 * gmax:
-                        accepted = True
-                        break
-                    t *= 0.5
-            if not accepted:
-                # a kink or a rank-deficient free set stalled Newton: take a gradient step of
-                # length 1/L (L ≥ λ_max(C W⁻¹ Cᵀ) bounds the Lipschitz constant of ∇q): it always ascends
-                for a in range(mk):
-                    y_try[a] = y[a] + g[a] / lip
-                _x_of_eta(w, d, C, lo, hi, s, e, rows, mk, y_try, x)
-            for a in range(mk):
-                y[a] = y_try[a]
-        for a in range(mk):
-            eta[rows + a] = y[a]
-        if not ok:
+        rows = tstarts[k]
+        mk = tstarts[k + 1] - rows
+        it = _block(w, d, C, h, lo, hi, starts[k], starts[k + 1], rows, mk, x, eta, tol, max_iter, work)
+        if it < 0:
             return -1
         worst = max(worst, it)
     return worst
