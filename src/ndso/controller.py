@@ -21,7 +21,7 @@ from .robot.kernels import Chains, KinematicsScratch, PoseScratch, TaskRows, mul
 from .scheme import QP, SchemeSettings, scheme_params
 from .scheme.terms import QPTerms, Reference, SchemeParams, qp_terms, structure
 from .solvers.base import SolveStatus
-from .solvers.dual_newton import dual_newton_solve, dual_newton_solve6, dual_newton_solve_rows
+from .solvers.dual_newton import dual_newton_solve, dual_newton_solve6, dual_newton_solve_into, dual_newton_solve_rows
 from .solvers.exact import INFEASIBLE_TOL, ExactQPSolver
 from .solvers.lexicographic import least_violation_solve
 from .task import Task
@@ -65,7 +65,8 @@ def _core(q, dq, rd, drd, ddrd, rows, flat, zo, frames, ints, x):
     (an arm, or an arm with its relative partner); then 4 constants of the task's layout, fixed
     when the controller is built: K, G, ``plain`` (1: rows x, y, z on every arm, no other rows;
     else 0) and the blocks' common row count m_k (3 or 6; 0 when they differ or are neither).
-    zo (2N + K + 2, 3): joint axes z and origins o, the arms' positions P (K), f3, e (scratch).
+    zo (2N + K + 11, 3): joint axes z and origins o, the arms' positions P (K), f3, e, then the
+    3-row dual Newton's work (9 rows; a zo without them: allocated per step) (scratch).
     x (N): θ̈ is written here, the caller's array (no copy on the way out).
     Packing by shape, not by reshaping one buffer: Numba's reshape costs more than it saves.
     """
@@ -98,7 +99,8 @@ def _core(q, dq, rd, drd, ddrd, rows, flat, zo, frames, ints, x):
     eta = flat[o + 2 * m + 3 * n : o + 3 * m + 3 * n]
     s = n + 2 * K + 2  # the pose scratch and task data in frames
     chains = Chains(frames[:n], ints[K + 1 + 2 * m : a], frames[n : n + K], rows[0], frames[n + K : n + 2 * K], starts)
-    if ints[L - 2] != 0:  # position rows x, y, z on every arm, no relative rows: the same numbers as task_kinematics_into, ≈0.5–1 µs sooner (a smaller compiled function)
+    if ints[L - 2] != 0:  # position rows x, y, z on every arm, no relative rows: the same numbers as
+        # task_kinematics_into, ≈0.5–1 µs sooner (a smaller compiled function)
         multi_kinematics_into(chains, q, dq, f, J, Jd, KinematicsScratch(zo[:n], zo[n : 2 * n], frames[s - 2],
                                                                          frames[s - 1]))  # fmt: skip
     else:
@@ -111,7 +113,8 @@ def _core(q, dq, rd, drd, ddrd, rows, flat, zo, frames, ints, x):
     jerk = flat[jb] != 0.0
     if jerk:
         _fold_jerk(lo, hi, flat[jb + 4 + n : jb + 4 + 2 * n], flat[jb + 4 : jb + 4 + n], flat[jb + 3])
-    it = _solve(rows[8], dvec, J, h, lo, hi, gstarts, gtstarts, x, eta, flat, held, G, n, ints[L - 1])
+    work = zo[2 * n + K + 2 : 2 * n + K + 11] if zo.shape[0] >= 2 * n + K + 11 else np.empty((9, 3))
+    it = _solve(rows[8], dvec, J, h, lo, hi, gstarts, gtstarts, x, eta, flat, held, G, n, ints[L - 1], work)
     if jerk and it != -1 and it != -2:
         for i in range(n):
             flat[jb + 4 + n + i] = x[i]
@@ -157,10 +160,11 @@ def _fold_jerk(lo, hi, last, jerk, period):
 
 
 @njit(cache=True)
-def _solve(w, dvec, J, h, lo, hi, gstarts, gtstarts, x, eta, flat, held, G, n, mk):
+def _solve(w, dvec, J, h, lo, hi, gstarts, gtstarts, x, eta, flat, held, G, n, mk, work):
     """Dual Newton per block of C, and the compiled rescue where it gives up (3-row blocks).
 
-    mk: the blocks' common row count (3 or 6, the kernels' unrolled specialisations), or 0.
+    mk: the blocks' common row count (3 or 6, the kernels' unrolled specialisations), or 0;
+    work (9, 3): the 3-row kernel's scratch.
     Returns as :func:`_rescue`, or −2 when a block with other than 3 rows (a pose or relative
     task) needs a rescue: the caller's Python fallback answers then.
     """
@@ -174,7 +178,7 @@ def _solve(w, dvec, J, h, lo, hi, gstarts, gtstarts, x, eta, flat, held, G, n, m
     three = mk == 3  # every block has 3 rows (position tasks): the kernels' 3-row specialisation, and the rescue
     if not rescued:
         if three:  # a fixed block size lets the compiler unroll the m_k × m_k loops
-            it = dual_newton_solve(w, dvec, J, h, lo, hi, gstarts, x, eta, 1e-12, 60)
+            it = dual_newton_solve_into(w, dvec, J, h, lo, hi, gstarts, x, eta, 1e-12, 60, work)
         elif mk == 6:  # pose tasks
             it = dual_newton_solve6(w, dvec, J, h, lo, hi, gstarts, x, eta, 1e-12, 60)
         else:
@@ -378,7 +382,7 @@ class Controller:
             sampled = np.concatenate([sampled, extra], axis=2)
         self._paths = np.ascontiguousarray(np.concatenate([sampled, np.zeros((3, 1, sampled.shape[2]))], axis=1))
         self._ref = self._paths[:, -1, :m]
-        self._zo = np.empty((2 * n + K + 2, 3))
+        self._zo = np.empty((2 * n + K + 11, 3))
         v = self._flat[12:]  # views of the kernel's outputs, for the fallback and the caller
         self._J = self._rows[9 : 9 + m]
         self._d, self._h = v[m : m + n], v[m + n : 2 * m + n]

@@ -24,7 +24,13 @@ from .._linalg import spd_solve_inplace
 from ..scheme import QP
 from .base import QPSolution, Solver
 
-__all__ = ["DualNewtonSolver", "dual_newton_solve", "dual_newton_solve6", "dual_newton_solve_rows"]
+__all__ = [
+    "DualNewtonSolver",
+    "dual_newton_solve",
+    "dual_newton_solve6",
+    "dual_newton_solve_into",
+    "dual_newton_solve_rows",
+]
 
 
 @njit(cache=True, inline="always")
@@ -151,7 +157,12 @@ def _block(w, d, C, h, lo, hi, s, e, rows, mk, x, eta, tol, max_iter, work):
 @njit(cache=True)
 def dual_newton_solve(w, d, C, h, lo, hi, starts, x, eta, tol, max_iter):
     """:func:`dual_newton_solve_rows` with 3 task rows per arm (position tasks), its loops unrolled."""
-    work = np.empty((9, 3))
+    return dual_newton_solve_into(w, d, C, h, lo, hi, starts, x, eta, tol, max_iter, np.empty((9, 3)))
+
+
+@njit(cache=True)
+def dual_newton_solve_into(w, d, C, h, lo, hi, starts, x, eta, tol, max_iter, work):
+    """:func:`dual_newton_solve` with the caller's scratch ``work`` (9, 3) (no allocation, for the controller)."""
     worst = 0
     for k in range(starts.shape[0] - 1):
         it = _block(w, d, C, h, lo, hi, starts[k], starts[k + 1], 3 * k, 3, x, eta, tol, max_iter, work)
