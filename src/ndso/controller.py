@@ -114,7 +114,7 @@ def _core(q, dq, rd, drd, ddrd, rows, flat, zo, frames, ints, x):
     if jerk:
         _fold_jerk(lo, hi, flat[jb + 4 + n : jb + 4 + 2 * n], flat[jb + 4 : jb + 4 + n], flat[jb + 3])
     work = zo[2 * n + K + 2 : 2 * n + K + 11] if zo.shape[0] >= 2 * n + K + 11 else np.empty((9, 3))
-    it = _solve(rows[8], dvec, J, h, lo, hi, gstarts, gtstarts, x, eta, flat, held, G, n, ints[L - 1], work)
+    it = _solve(rows[8], dvec, J, h, lo, hi, gstarts, gtstarts, x, eta, flat, held, G, ints[L - 1], work)
     if jerk and it != -1 and it != -2:
         for i in range(n):
             flat[jb + 4 + n + i] = x[i]
@@ -160,7 +160,7 @@ def _fold_jerk(lo, hi, last, jerk, period):
 
 
 @njit(cache=True)
-def _solve(w, dvec, J, h, lo, hi, gstarts, gtstarts, x, eta, flat, held, G, n, mk, work):
+def _solve(w, dvec, J, h, lo, hi, gstarts, gtstarts, x, eta, flat, held, G, mk, work):
     """Dual Newton per block of C, and the compiled rescue where it gives up (3-row blocks).
 
     mk: the blocks' common row count (3 or 6, the kernels' unrolled specialisations), or 0;
@@ -170,6 +170,7 @@ def _solve(w, dvec, J, h, lo, hi, gstarts, gtstarts, x, eta, flat, held, G, n, m
     """
     o = 12
     m = h.shape[0]
+    n = x.shape[0]
     flags = flat[held : held + G]
     first = -1
     rescued = False
