@@ -86,3 +86,60 @@ def test_limit_errors_carry_their_data():
         ndso.JointLimits(lim.angle_upper, lim.angle_lower, lim.velocity_lower, lim.velocity_upper,
                          lim.acceleration_lower, lim.acceleration_upper, name="X")  # fmt: skip
     assert (err.value.arm, err.value.joint, err.value.level) == ("X", 1, "angle")
+
+
+def _module_imports(name: str, path: str, modules: set[str]) -> set[str]:
+    """The ndso modules ``name`` imports when it is loaded (module level, outside ``if TYPE_CHECKING``)."""
+    package = name if path.endswith("__init__.py") else name.rsplit(".", 1)[0]
+    found: set[str] = set()
+
+    def visit(body):
+        for node in body:
+            if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test):
+                continue
+            if isinstance(node, ast.If | ast.Try):
+                visit(node.body)
+                for handler in getattr(node, "handlers", []):
+                    visit(handler.body)
+                visit(node.orelse)
+            elif isinstance(node, ast.Import):
+                found.update(a.name for a in node.names if a.name.startswith("ndso"))
+            elif isinstance(node, ast.ImportFrom):
+                base = package.split(".")[: len(package.split(".")) - node.level + 1] if node.level else []
+                mod = ".".join(base + ([node.module] if node.module else []))
+                if mod.startswith("ndso"):
+                    found.add(mod)
+                    found.update(f"{mod}.{a.name}" for a in node.names if f"{mod}.{a.name}" in modules)
+
+    visit(ast.parse(open(path, encoding="utf-8").read(), path).body)
+    loaded = set()  # importing a.b.c runs a and a.b first; a module's own parents are loaded before it
+    for dep in found:
+        parts = dep.split(".")
+        for i in range(1, len(parts) + 1):
+            m = ".".join(parts[:i])
+            if m in modules and m != name and not name.startswith(m + "."):
+                loaded.add(m)
+    return loaded
+
+
+def test_no_import_cycles():
+    """No module imports, through others, one that imports it back (any of them would then fail when imported first)."""
+    paths = {}
+    for folder, _, files in os.walk(SRC):
+        for f in files:
+            if f.endswith(".py"):
+                rel = os.path.relpath(os.path.join(folder, f), os.path.dirname(SRC))[:-3].replace(os.sep, ".")
+                paths[rel.removesuffix(".__init__")] = os.path.join(folder, f)
+    graph = {m: _module_imports(m, p, set(paths)) for m, p in paths.items()}
+    cycles = []
+    for start in graph:  # a path from a module back to itself
+        stack, seen = [(start, [start])], set()
+        while stack:
+            node, trail = stack.pop()
+            for nxt in graph[node]:
+                if nxt == start:
+                    cycles.append(" → ".join([*trail, start]))
+                elif nxt not in seen:
+                    seen.add(nxt)
+                    stack.append((nxt, [*trail, nxt]))
+    assert not cycles, cycles[:3]

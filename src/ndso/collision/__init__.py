@@ -10,7 +10,6 @@ docs/collision.md has the maths.
 
 from .avoidance import AvoidanceRows, AvoidanceSettings, avoidance_rows, with_rows
 from .broadphase import close_pairs, measure
-from .controller import AvoidingController
 from .distance import LinkPoints, PairTerms
 from .geometry import Box, CapsuleObstacle, LinkCapsule, Obstacle, Plane, Sphere
 from .model import DEFAULT_LINK_RADIUS, CollisionModel, chain_links
@@ -44,3 +43,13 @@ __all__ = [
     "measure",
     "with_rows",
 ]
+
+
+def __getattr__(name: str):
+    """``AvoidingController`` on first use: it builds on :mod:`ndso.controller`, which needs the solvers,
+    which take collision rows from this package — importing it eagerly would close that loop."""
+    if name == "AvoidingController":
+        from .controller import AvoidingController
+
+        return AvoidingController
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
