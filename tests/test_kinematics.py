@@ -1,4 +1,4 @@
-"""Kinematics against finite differences, the SPEC §3 checks and the multi-arm stacking."""
+"""Kinematics against finite differences, the PA10 model's known poses and the multi-arm stacking."""
 
 import numpy as np
 import pytest

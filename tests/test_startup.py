@@ -61,6 +61,17 @@ def test_one_run_leaves_no_empty_comparisons_folder(tmp_path):
     assert {"summary.json", "4.1-set4/result.npz", "tables"} <= _files(out)
 
 
+def test_a_run_into_a_used_folder_leaves_no_stale_report(tmp_path):
+    out = tmp_path / "o"
+    (out / "comparisons").mkdir(parents=True)
+    (out / "comparisons" / "old.png").write_bytes(b"an earlier run's figure")
+    (out / "report.html").write_text("an earlier run's report")
+    (out / "notes.txt").write_text("the user's own file")
+    assert main(["run", "4.1-set4", *QUICK, "--out", str(out), "--quiet", "--no-figures"]) == 0
+    assert not (out / "comparisons").exists() and not (out / "report.html").exists()
+    assert (out / "notes.txt").read_text() == "the user's own file"
+
+
 def test_run_without_figures_loads_no_plotting_nor_cluster_library():
     code = (
         "import sys, tempfile; from ndso.cli import main; "

@@ -63,10 +63,10 @@ def test_import_ndso_is_light():
 
 def test_no_reference_to_a_file_users_do_not_have():
     hits = []
-    for folder in ("src", "docs", "examples", "benchmarks"):
+    for folder in ("src", "docs", "examples", "benchmarks", "tests"):
         for base, _, files in os.walk(os.path.join(ROOT, folder)):
             for name in files:
-                if name.endswith((".py", ".md", ".yaml")):
+                if name.endswith((".py", ".md", ".yaml")) and name != "test_structure.py":  # this test names it
                     text = open(os.path.join(base, name), encoding="utf-8").read()
                     if re.search(r"\bSPEC\b", text):
                         hits.append(os.path.join(base, name))

@@ -10,6 +10,7 @@ from ndso.config import build_experiment
 from ndso.network.feasibility import decide_instants
 from ndso.simulation.sampled import flag_infeasible
 from ndso.solvers import get_solver
+from ndso.solvers.exact import SUSPECT_RESIDUAL
 from ndso.sweep import RowStore, load_sweep, run_one, run_sweep
 from ndso.sweep.batch import batch_size, batches, run_batch
 from ndso.sweep.spec import apply_params
@@ -70,12 +71,12 @@ def test_compiled_instant_check_gives_the_python_checks_flags(seed):
     slv = get_solver(exp.solver, **exp.solver_options)
     series = slv.integrate(exp.task, exp.settings, exp.task.duration, exp.options.record_dt)
     python = {k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in series.items()}
-    suspect = (series["residual"] > 1e-6) & ~series["infeasible"] & ~series["_certified"]
+    suspect = (series["residual"] > SUSPECT_RESIDUAL) & ~series["infeasible"] & ~series["_certified"]
     assert suspect.sum() > 50  # the perturbed network leaves a residual: there is something to decide
     flag_infeasible(exp.task, exp.settings, python)
     decided = decide_instants(exp.task, exp.settings, series)
     assert decided == suspect.sum()
-    assert not np.any((series["residual"] > 1e-6) & ~series["infeasible"] & ~series["_certified"])
+    assert not np.any((series["residual"] > SUSPECT_RESIDUAL) & ~series["infeasible"] & ~series["_certified"])
     flag_infeasible(exp.task, exp.settings, series)  # nothing left for it
     assert np.array_equal(series["infeasible"], python["infeasible"])
     assert (python["infeasible"].sum() > 0) == (seed == 4)

@@ -26,14 +26,12 @@ from numba import njit
 from ..robot.kernels import task_kinematics
 from ..scheme import SchemeSettings, scheme_params
 from ..scheme.terms import Reference, qp_terms, qp_terms_buffers, structure
-from ..solvers.exact import INFEASIBLE_TOL
+from ..solvers.exact import INFEASIBLE_TOL, SUSPECT_RESIDUAL
 from ..solvers.lexicographic import least_violation_solve
 from ..task import Task
 
 __all__ = ["Instants", "feasibility_flags", "decide_instants", "SUSPECT_RESIDUAL", "MAX_ITER"]
 
-#: task residual [m/s²] above which a recorded instant is checked (as in ``flag_infeasible``)
-SUSPECT_RESIDUAL = 1e-6
 #: active-set iterations per stage of the compiled least-violation solve before it gives up
 MAX_ITER = 100
 

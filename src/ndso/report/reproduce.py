@@ -333,6 +333,13 @@ def reproduce(
             write_report(stage, summary, figures, tables, comparisons, viewers)
         if not any(comp_dir.iterdir()):
             comp_dir.rmdir()  # no comparison (one run, or no figures): no empty folder
+        for stale in ("comparisons", "report.html"):  # an earlier run's, which this run does not replace
+            old = out / stale
+            if not (stage / stale).exists() and (old.exists() or old.is_symlink()):
+                if old.is_dir() and not old.is_symlink():
+                    shutil.rmtree(old)
+                else:
+                    old.unlink()
         for item in sorted(stage.iterdir()):
             target = out / item.name
             if target.is_dir() and not target.is_symlink():

@@ -19,6 +19,7 @@ from ..result import SimulationResult
 from ..robot import MultiArm
 from ..scheme import SchemeSettings
 from ..solvers import ContinuousSolver, Solver, get_solver
+from ..solvers.exact import SUSPECT_RESIDUAL
 from ..solvers.registry import refuse_disturbed_continuous
 from ..task import Task
 from .options import SimulationOptions
@@ -172,7 +173,7 @@ def _flag_infeasible_with_rows(task: Task, settings: SchemeSettings, series: dic
     from ..scheme.terms import Reference, qp_terms, qp_terms_buffers, structure
     from ..solvers import is_infeasible
 
-    check = [i for i in np.flatnonzero(series["residual"] > 1e-6) if not series["infeasible"][i]]
+    check = [i for i in np.flatnonzero(series["residual"] > SUSPECT_RESIDUAL) if not series["infeasible"][i]]
     if not check:
         return
     sys = task.system

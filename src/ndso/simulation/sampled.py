@@ -17,6 +17,7 @@ from ..robot.kernels import task_kinematics
 from ..scheme import QP, SchemeSettings, build_qp, scheme_params
 from ..scheme.terms import Reference, qp_terms, qp_terms_buffers, structure
 from ..solvers import Solver, is_infeasible
+from ..solvers.exact import SUSPECT_RESIDUAL
 from ..task import Task
 from ..timegrid import check_budget, new_series
 from .options import SimulationOptions
@@ -196,10 +197,6 @@ def _true_position(model: MultiArm, plant: MultiArm | None, q: np.ndarray) -> np
     return (model if plant is None else plant).positions(q)
 
 
-#: Task residual ‖Cx − h‖ [m/s²] above which a recorded instant is checked for feasibility.
-_SUSPECT_RESIDUAL = 1e-6
-
-
 def flag_infeasible(task: Task, settings: SchemeSettings, rec: dict[str, np.ndarray]) -> None:
     """Mark recorded instants whose QP has no feasible point (checked where the residual is large).
 
@@ -212,7 +209,7 @@ def flag_infeasible(task: Task, settings: SchemeSettings, rec: dict[str, np.ndar
     rec.pop("_jerk_box", None)
     if not settings.limits:
         return  # the box is ±ϖ: every QP with full-rank J is feasible
-    for i in np.flatnonzero(rec["residual"] > _SUSPECT_RESIDUAL):
+    for i in np.flatnonzero(rec["residual"] > SUSPECT_RESIDUAL):
         if not (rec["infeasible"][i] or certified[i]):
             qp = build_qp(task, settings, rec["t"][i], q_qp[i], dq_qp[i])
             if jerk_box:

@@ -33,6 +33,9 @@ __all__ = ["ExactQPSolver", "least_violation", "inequality_excess", "is_infeasib
 #: A QP counts as infeasible when even the best x in the box leaves ‖Cx − h‖ above
 #: INFEASIBLE_TOL·(1 + ‖h‖) [m/s²], or a row of Ax ≤ b above INFEASIBLE_TOL·(1 + ‖b‖∞).
 INFEASIBLE_TOL = 1e-9
+#: Task residual ‖Cx − h‖ [m/s²] above which a recorded instant of a run is checked for feasibility
+#: (``ndso.simulation.sampled.flag_infeasible`` and its compiled form ``ndso.network.feasibility``).
+SUSPECT_RESIDUAL = 1e-6
 
 #: DAQP settings for QPs with inequality rows. DAQP accepts rows violated by up to its
 #: ``primal_tol`` (default 1e-6), which would let a collision row sit 1e-6 m inside its margin;
