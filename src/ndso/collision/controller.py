@@ -134,13 +134,13 @@ def _arm_columns(starts, point):
 
 
 @njit(cache=True)
-def _link_link(geom, pts, dq, k, out, Jrel, starts):
+def _link_link(geom, pts, dq, k, out, starts):
     """Row k of ``out`` for a link–link pair: :func:`ndso.collision.distance.pair_terms` without allocations.
 
     The same witness (Ericson's clamping, :func:`ndso.collision.closest.segment_segment`) and the
     same J̇_dθ̇ with the witness' sliding along the free segments (min-norm solve, k ≤ 2). A
     link's points move with its own arm's joints only (``starts``: the arms' first joints), so
-    only those columns are read.
+    only those columns are read, and J_d is accumulated there directly (no J_p₁ − J_p₂ array).
     """
     n = dq.shape[0]
     i, j = geom.pair_i[k], geom.pair_j[k]
@@ -180,36 +180,6 @@ def _link_link(geom, pts, dq, k, out, Jrel, starts):
                 t = 1.0
                 s = _clamp01((b - c) / a)
     J, cc = pts.J, pts.c
-    # Jrel = J_p1 − J_p2 at the witnesses; α, ė₁, ė₂, w = Jrel θ̇
-    Jrel[:, :] = 0.0
-    e10 = e11 = e12 = 0.0
-    e20 = e21 = e22 = 0.0
-    cs, ce = _arm_columns(starts, ia)
-    for c in range(cs, ce):
-        v = dq[c]
-        Jrel[0, c] += (1.0 - s) * J[ia, 0, c] + s * J[ib, 0, c]
-        Jrel[1, c] += (1.0 - s) * J[ia, 1, c] + s * J[ib, 1, c]
-        Jrel[2, c] += (1.0 - s) * J[ia, 2, c] + s * J[ib, 2, c]
-        e10 += (J[ib, 0, c] - J[ia, 0, c]) * v
-        e11 += (J[ib, 1, c] - J[ia, 1, c]) * v
-        e12 += (J[ib, 2, c] - J[ia, 2, c]) * v
-    cs, ce = _arm_columns(starts, jc)
-    for c in range(cs, ce):
-        v = dq[c]
-        Jrel[0, c] -= (1.0 - t) * J[jc, 0, c] + t * J[jd, 0, c]
-        Jrel[1, c] -= (1.0 - t) * J[jc, 1, c] + t * J[jd, 1, c]
-        Jrel[2, c] -= (1.0 - t) * J[jc, 2, c] + t * J[jd, 2, c]
-        e20 += (J[jd, 0, c] - J[jc, 0, c]) * v
-        e21 += (J[jd, 1, c] - J[jc, 1, c]) * v
-        e22 += (J[jd, 2, c] - J[jc, 2, c]) * v
-    w0 = w1 = w2 = 0.0
-    for c in range(n):
-        w0 += Jrel[0, c] * dq[c]
-        w1 += Jrel[1, c] * dq[c]
-        w2 += Jrel[2, c] * dq[c]
-    a0 = (1.0 - s) * cc[ia, 0] + s * cc[ib, 0] - (1.0 - t) * cc[jc, 0] - t * cc[jd, 0]
-    a1 = (1.0 - s) * cc[ia, 1] + s * cc[ib, 1] - (1.0 - t) * cc[jc, 1] - t * cc[jd, 1]
-    a2 = (1.0 - s) * cc[ia, 2] + s * cc[ib, 2] - (1.0 - t) * cc[jc, 2] - t * cc[jd, 2]
     rho = geom.link_radius[i] + geom.link_radius[j]
     r0 = P[ia, 0] + s * d1x - P[jc, 0] - t * d2x
     r1 = P[ia, 1] + s * d1y - P[jc, 1] - t * d2y
@@ -222,8 +192,43 @@ def _link_link(geom, pts, dq, k, out, Jrel, starts):
         out.jdot[k] = 0.0
         return
     n0, n1, n2 = r0 / dc, r1 / dc, r2 / dc
+    # J_d = nᵀ(J_p1 − J_p2) at the witnesses, accumulated in each link's arm columns (one arm's
+    # columns for a pair of one arm); w = (J_p1 − J_p2) θ̇; ė₁, ė₂ the segments' rates
+    Jd = out.Jd
     for c in range(n):
-        out.Jd[k, c] = n0 * Jrel[0, c] + n1 * Jrel[1, c] + n2 * Jrel[2, c]
+        Jd[k, c] = 0.0
+    w0 = w1 = w2 = 0.0
+    e10 = e11 = e12 = 0.0
+    e20 = e21 = e22 = 0.0
+    cs, ce = _arm_columns(starts, ia)
+    for c in range(cs, ce):
+        v = dq[c]
+        j0 = (1.0 - s) * J[ia, 0, c] + s * J[ib, 0, c]
+        j1 = (1.0 - s) * J[ia, 1, c] + s * J[ib, 1, c]
+        j2 = (1.0 - s) * J[ia, 2, c] + s * J[ib, 2, c]
+        Jd[k, c] += n0 * j0 + n1 * j1 + n2 * j2
+        w0 += j0 * v
+        w1 += j1 * v
+        w2 += j2 * v
+        e10 += (J[ib, 0, c] - J[ia, 0, c]) * v
+        e11 += (J[ib, 1, c] - J[ia, 1, c]) * v
+        e12 += (J[ib, 2, c] - J[ia, 2, c]) * v
+    cs, ce = _arm_columns(starts, jc)
+    for c in range(cs, ce):
+        v = dq[c]
+        j0 = (1.0 - t) * J[jc, 0, c] + t * J[jd, 0, c]
+        j1 = (1.0 - t) * J[jc, 1, c] + t * J[jd, 1, c]
+        j2 = (1.0 - t) * J[jc, 2, c] + t * J[jd, 2, c]
+        Jd[k, c] -= n0 * j0 + n1 * j1 + n2 * j2
+        w0 -= j0 * v
+        w1 -= j1 * v
+        w2 -= j2 * v
+        e20 += (J[jd, 0, c] - J[jc, 0, c]) * v
+        e21 += (J[jd, 1, c] - J[jc, 1, c]) * v
+        e22 += (J[jd, 2, c] - J[jc, 2, c]) * v
+    a0 = (1.0 - s) * cc[ia, 0] + s * cc[ib, 0] - (1.0 - t) * cc[jc, 0] - t * cc[jd, 0]
+    a1 = (1.0 - s) * cc[ia, 1] + s * cc[ib, 1] - (1.0 - t) * cc[jc, 1] - t * cc[jd, 1]
+    a2 = (1.0 - s) * cc[ia, 2] + s * cc[ib, 2] - (1.0 - t) * cc[jc, 2] - t * cc[jd, 2]
     out.dd[k] = n0 * w0 + n1 * w1 + n2 * w2
     # the free columns E (the segments along which a witness slides) and their rates Ė
     f1 = 0.0 < s < 1.0 and a > 1e-18
@@ -307,15 +312,44 @@ def _barrier_rows(chains, geom, params, q, dq, scratch, A_out, b_out, pair_out, 
     The same rows, in the same order, to round-off (the tests compare them); none of the three
     allocates, which is most of the time they save at 1 kHz.
     """
+    _points(chains, q, dq, scratch.pts, work, T, tmp)
+    count = _candidates(geom, scratch.pts.P, scratch.obs_center, scratch.obs_radius, params.influence, scratch.keep)
+    links_only = True
+    for c in range(count):
+        links_only = links_only and geom.pair_kind[scratch.keep[c]] == LINK_LINK
+    if links_only:  # a smaller compiled loop (≈1.5 µs sooner with 10 rows) than the one with every pair type
+        return _link_rows(chains.starts, geom, params, dq, scratch, count, A_out, b_out, pair_out)
+    return _any_rows(chains.starts, geom, params, dq, scratch, count, A_out, b_out, pair_out)
+
+
+@njit(cache=True)
+def _link_rows(starts, geom, params, dq, scratch, count, A_out, b_out, pair_out):
+    """The rows of the ``count`` kept pairs of :func:`_barrier_rows` when they are all link–link pairs."""
     pts, terms = scratch.pts, scratch.terms
-    _points(chains, q, dq, pts, work, T, tmp)
-    count = _candidates(geom, pts.P, scratch.obs_center, scratch.obs_radius, params.influence, scratch.keep)
-    n = q.shape[0]
+    n = dq.shape[0]
+    rows = 0
+    for c in range(count):
+        k = scratch.keep[c]
+        _link_link(geom, pts, dq, k, terms, starts)
+        if terms.d[k] <= params.influence:
+            for j in range(n):
+                A_out[rows, j] = -terms.Jd[k, j]
+            b_out[rows] = terms.jdot[k] + params.k1 * terms.dd[k] + params.k2 * (terms.d[k] - params.margin)
+            pair_out[rows] = k
+            rows += 1
+    return rows
+
+
+@njit(cache=True)
+def _any_rows(starts, geom, params, dq, scratch, count, A_out, b_out, pair_out):
+    """The rows of the ``count`` kept pairs of :func:`_barrier_rows`, of any pair type."""
+    pts, terms = scratch.pts, scratch.terms
+    n = dq.shape[0]
     rows = 0
     for c in range(count):
         k = scratch.keep[c]
         if geom.pair_kind[k] == LINK_LINK:
-            _link_link(geom, pts, dq, k, terms, scratch.pair.Jrel, chains.starts)
+            _link_link(geom, pts, dq, k, terms, starts)
         else:
             pair_terms(geom, pts, dq, k, terms, scratch.pair)
         if terms.d[k] <= params.influence:
