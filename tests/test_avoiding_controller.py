@@ -62,6 +62,31 @@ def test_the_steps_rows_are_barrier_rows():
     assert max(counts) > 5
 
 
+def test_the_step_builds_its_rows_from_the_plain_steps_kinematics_bit_for_bit():
+    """The rows of a step (chain points from the plain step's frames and hands) are _barrier_rows' own, exactly."""
+    exp = load_experiment(CROSSING_AVOID)
+    task, system = exp.task, exp.task.system
+    model = CollisionModel(system, obstacles=[Sphere(np.array([0.0, 0.3, 1.0]), 0.1, "ball")])
+    settings = AvoidanceSettings(margin=0.05, influence=0.6)
+    params = BarrierParams(settings.margin, settings.influence, settings.k1, settings.k2)
+    ctl = AvoidingController(task, exp.settings, avoidance=settings, model=model)
+    rng = np.random.default_rng(11)
+    n, q_pairs = system.n_joints, len(model.pairs)
+    counts = []
+    for i in range(40):
+        q = task.q0 + 0.5 * rng.normal(size=n)
+        dq = rng.normal(size=n)
+        ctl.step(i * DT, q, dq)
+        a = (np.empty((q_pairs, n)), np.empty(q_pairs), np.empty(q_pairs, np.int64))
+        p = _barrier_rows(system.chains, model.geometry, params, q, dq, collision_scratch(model), *a,
+                          np.zeros((4 * n + 1, 3)), np.zeros((4, 4)), np.zeros((4, 4)))  # fmt: skip
+        assert ctl.last_rows == p
+        assert np.array_equal(ctl._pair_out[:p], a[2][:p])
+        assert np.array_equal(ctl._A[:p], a[0][:p]) and np.array_equal(ctl._b[:p], a[1][:p])
+        counts.append(p)
+    assert max(counts) > 5
+
+
 def test_without_close_pairs_the_step_is_controllers_bit_for_bit():
     exp = load_experiment(CROSSING_AVOID)
     task = exp.task

@@ -63,60 +63,72 @@ def _points(chains, q, dq, pts, work, T, tmp):
         s, e = chains.starts[arm], chains.starts[arm + 1]
         _frames_block(chains.pre, chains.kind, chains.tip[arm], chains.offset, chains.bases[arm], q, s, e, z, o, T,
                       tmp, f, 0)  # fmt: skip
-        w0 = w1 = w2 = 0.0  # ω before joint i
-        v0 = v1 = v2 = 0.0  # ȯ_i
-        for i in range(s, e):
-            if i > s:
-                dx, dy, dz = o[i, 0] - o[i - 1, 0], o[i, 1] - o[i - 1, 1], o[i, 2] - o[i - 1, 2]
-                v0 += w1 * dz - w2 * dy
-                v1 += w2 * dx - w0 * dz
-                v2 += w0 * dy - w1 * dx
-                if chains.kind[i - 1] != 0:
-                    v0 += dq[i - 1] * z[i - 1, 0]
-                    v1 += dq[i - 1] * z[i - 1, 1]
-                    v2 += dq[i - 1] * z[i - 1, 2]
-            od[i, 0], od[i, 1], od[i, 2] = v0, v1, v2
-            zd[i, 0] = w1 * z[i, 2] - w2 * z[i, 1]
-            zd[i, 1] = w2 * z[i, 0] - w0 * z[i, 2]
-            zd[i, 2] = w0 * z[i, 1] - w1 * z[i, 0]
-            if chains.kind[i] == 0:
-                w0 += dq[i] * z[i, 0]
-                w1 += dq[i] * z[i, 1]
-                w2 += dq[i] * z[i, 2]
-        first = s + arm
-        for j in range(e - s + 1):
-            idx = first + j
-            p = o[s + j] if s + j < e else f
-            p0, p1, p2 = p[0], p[1], p[2]
-            pts.P[idx, 0], pts.P[idx, 1], pts.P[idx, 2] = p0, p1, p2
-            pd0 = pd1 = pd2 = 0.0
-            for i in range(s, s + j):
-                if chains.kind[i] == 0:
-                    rx, ry, rz = p0 - o[i, 0], p1 - o[i, 1], p2 - o[i, 2]
-                    c0 = z[i, 1] * rz - z[i, 2] * ry
-                    c1 = z[i, 2] * rx - z[i, 0] * rz
-                    c2 = z[i, 0] * ry - z[i, 1] * rx
-                else:
-                    c0, c1, c2 = z[i, 0], z[i, 1], z[i, 2]
-                pts.J[idx, 0, i], pts.J[idx, 1, i], pts.J[idx, 2, i] = c0, c1, c2
-                pd0 += c0 * dq[i]
-                pd1 += c1 * dq[i]
-                pd2 += c2 * dq[i]
-            a0 = a1 = a2 = 0.0
-            for i in range(s, s + j):
-                zx, zy, zz = z[i, 0], z[i, 1], z[i, 2]
-                ex, ey, ez = zd[i, 0], zd[i, 1], zd[i, 2]
-                if chains.kind[i] == 0:
-                    rx, ry, rz = p0 - o[i, 0], p1 - o[i, 1], p2 - o[i, 2]
-                    vx, vy, vz = pd0 - od[i, 0], pd1 - od[i, 1], pd2 - od[i, 2]
-                    a0 += dq[i] * ((ey * rz - ez * ry) + (zy * vz - zz * vy))
-                    a1 += dq[i] * ((ez * rx - ex * rz) + (zz * vx - zx * vz))
-                    a2 += dq[i] * ((ex * ry - ey * rx) + (zx * vy - zy * vx))
-                else:
-                    a0 += dq[i] * ex
-                    a1 += dq[i] * ey
-                    a2 += dq[i] * ez
-            pts.c[idx, 0], pts.c[idx, 1], pts.c[idx, 2] = a0, a1, a2
+        _arm_points(chains.kind, dq, pts, z, o, f, 0, s, e, arm, zd, od)
+
+
+@njit(cache=True)
+def _arm_points(kind, dq, pts, z, o, f, row, s, e, arm, zd, od):
+    """The chain points of the arm owning joints s:e (its joint origins, then its hand), from its frames.
+
+    z, o (N, 3): the joints' axes and origins (:func:`ndso.robot.kernels._frames_block`), f[row:row + 3]
+    the hand's position; zd, od (N, 3): scratch for ż, ȯ.
+    """
+    w0 = w1 = w2 = 0.0  # ω before joint i
+    v0 = v1 = v2 = 0.0  # ȯ_i
+    for i in range(s, e):
+        if i > s:
+            dx, dy, dz = o[i, 0] - o[i - 1, 0], o[i, 1] - o[i - 1, 1], o[i, 2] - o[i - 1, 2]
+            v0 += w1 * dz - w2 * dy
+            v1 += w2 * dx - w0 * dz
+            v2 += w0 * dy - w1 * dx
+            if kind[i - 1] != 0:
+                v0 += dq[i - 1] * z[i - 1, 0]
+                v1 += dq[i - 1] * z[i - 1, 1]
+                v2 += dq[i - 1] * z[i - 1, 2]
+        od[i, 0], od[i, 1], od[i, 2] = v0, v1, v2
+        zd[i, 0] = w1 * z[i, 2] - w2 * z[i, 1]
+        zd[i, 1] = w2 * z[i, 0] - w0 * z[i, 2]
+        zd[i, 2] = w0 * z[i, 1] - w1 * z[i, 0]
+        if kind[i] == 0:
+            w0 += dq[i] * z[i, 0]
+            w1 += dq[i] * z[i, 1]
+            w2 += dq[i] * z[i, 2]
+    first = s + arm
+    for j in range(e - s + 1):
+        idx = first + j
+        if s + j < e:
+            p0, p1, p2 = o[s + j, 0], o[s + j, 1], o[s + j, 2]
+        else:
+            p0, p1, p2 = f[row], f[row + 1], f[row + 2]
+        pts.P[idx, 0], pts.P[idx, 1], pts.P[idx, 2] = p0, p1, p2
+        pd0 = pd1 = pd2 = 0.0
+        for i in range(s, s + j):
+            if kind[i] == 0:
+                rx, ry, rz = p0 - o[i, 0], p1 - o[i, 1], p2 - o[i, 2]
+                c0 = z[i, 1] * rz - z[i, 2] * ry
+                c1 = z[i, 2] * rx - z[i, 0] * rz
+                c2 = z[i, 0] * ry - z[i, 1] * rx
+            else:
+                c0, c1, c2 = z[i, 0], z[i, 1], z[i, 2]
+            pts.J[idx, 0, i], pts.J[idx, 1, i], pts.J[idx, 2, i] = c0, c1, c2
+            pd0 += c0 * dq[i]
+            pd1 += c1 * dq[i]
+            pd2 += c2 * dq[i]
+        a0 = a1 = a2 = 0.0
+        for i in range(s, s + j):
+            zx, zy, zz = z[i, 0], z[i, 1], z[i, 2]
+            ex, ey, ez = zd[i, 0], zd[i, 1], zd[i, 2]
+            if kind[i] == 0:
+                rx, ry, rz = p0 - o[i, 0], p1 - o[i, 1], p2 - o[i, 2]
+                vx, vy, vz = pd0 - od[i, 0], pd1 - od[i, 1], pd2 - od[i, 2]
+                a0 += dq[i] * ((ey * rz - ez * ry) + (zy * vz - zz * vy))
+                a1 += dq[i] * ((ez * rx - ex * rz) + (zz * vx - zx * vz))
+                a2 += dq[i] * ((ex * ry - ey * rx) + (zx * vy - zy * vx))
+            else:
+                a0 += dq[i] * ex
+                a1 += dq[i] * ey
+                a2 += dq[i] * ez
+        pts.c[idx, 0], pts.c[idx, 1], pts.c[idx, 2] = a0, a1, a2
 
 
 @njit(cache=True)
@@ -313,13 +325,19 @@ def _barrier_rows(chains, geom, params, q, dq, scratch, A_out, b_out, pair_out, 
     allocates, which is most of the time they save at 1 kHz.
     """
     _points(chains, q, dq, scratch.pts, work, T, tmp)
+    return _rows_of_points(chains.starts, geom, params, dq, scratch, A_out, b_out, pair_out)
+
+
+@njit(cache=True)
+def _rows_of_points(starts, geom, params, dq, scratch, A_out, b_out, pair_out):
+    """The rows of :func:`_barrier_rows` once ``scratch.pts`` holds this step's chain points."""
     count = _candidates(geom, scratch.pts.P, scratch.obs_center, scratch.obs_radius, params.influence, scratch.keep)
     links_only = True
     for c in range(count):
         links_only = links_only and geom.pair_kind[scratch.keep[c]] == LINK_LINK
     if links_only:  # a smaller compiled loop (≈1.5 µs sooner with 10 rows) than the one with every pair type
-        return _link_rows(chains.starts, geom, params, dq, scratch, count, A_out, b_out, pair_out)
-    return _any_rows(chains.starts, geom, params, dq, scratch, count, A_out, b_out, pair_out)
+        return _link_rows(starts, geom, params, dq, scratch, count, A_out, b_out, pair_out)
+    return _any_rows(starts, geom, params, dq, scratch, count, A_out, b_out, pair_out)
 
 
 @njit(cache=True)
@@ -422,10 +440,22 @@ def _avoid_step(t, q, dq, paths, rows, flat, zo, frames, ints, x, cints, cflat, 
         if not (np.isfinite(q[j]) and np.isfinite(dq[j])):
             return -1  # the caller validates and raises
     A = cmats[Q : 2 * Q]
-    p = _barrier_rows(chains, geom, BarrierParams(cflat[0], cflat[1], cflat[2], cflat[3]), q, dq, scratch, A, bvec,
-                      pair_out, c3[s + 9 : s + 10 + 4 * n], c4[6:10], c4[10:14])  # fmt: skip
-    cints[slot] = p
     it = _step_at(t, q, dq, paths, rows, flat, zo, frames, ints, x)
+    params = BarrierParams(cflat[0], cflat[1], cflat[2], cflat[3])
+    a = K + 1 + 2 * m + n  # TaskRows in ints: a position task on every arm has its hand at f[3k:3k + 3]
+    plain = m == 3 * K
+    for r in range(m):
+        plain = plain and ints[a + K + 1 + r] == r % 3
+    if it != -1 and plain:  # the plain step's frames (zo: z, o) and hands (f) give the chain points
+        pw = c3[s + 9 : s + 10 + 4 * n]
+        for arm in range(K):
+            _arm_points(chains.kind, dq, scratch.pts, zo[:n], zo[n : 2 * n], flat[12 : 12 + m], 3 * arm,
+                        starts[arm], starts[arm + 1], arm, pw[2 * n : 3 * n], pw[3 * n : 4 * n])  # fmt: skip
+        p = _rows_of_points(starts, geom, params, dq, scratch, A, bvec, pair_out)
+    else:  # the kinematics of the plain step may not have run (−1), or its hands are not at f
+        p = _barrier_rows(chains, geom, params, q, dq, scratch, A, bvec, pair_out, c3[s + 9 : s + 10 + 4 * n],
+                          c4[6:10], c4[10:14])  # fmt: skip
+    cints[slot] = p
     if p == 0:
         cints[slot + 1] = 0
         for r in range(Q):
