@@ -5,10 +5,12 @@ rows −J_d θ̈ ≤ J̇_dθ̇ + k₁ḋ + k₂(d − d_safe) of every pair with
 (:func:`ndso.collision.rows.barrier_rows`), solved with the QP by the projected dual Newton
 method of :mod:`ndso.solvers.dual_newton_rows`. One step:
 
-1. the barrier rows at (θ, θ̇) — P of them;
-2. the plain controller step (:func:`ndso.controller._step_at`: path at t, kinematics, the
-   QP's terms, jerk folding, the per-arm dual Newton); with P = 0 its answer is the step's,
-   bit for bit the same as :meth:`ndso.Controller.step`;
+1. the plain controller step (:func:`ndso.controller._step_at`: path at t, kinematics, the
+   QP's terms, jerk folding, the per-arm dual Newton);
+2. the barrier rows at (θ, θ̇) — P of them — from the chain points of the plain step's joint
+   frames and hands (``zo`` and f of :func:`ndso.controller._core`) when every arm has a
+   position task, else from their own pass of frames (:func:`_barrier_rows`); with P = 0 the
+   plain answer is the step's, bit for bit the same as :meth:`ndso.Controller.step`;
 3. with P > 0: if the plain θ̈ meets every row it is also the solution with the rows (μ = 0);
    otherwise the QP with the rows is solved, warm-started from the last step's multipliers
    (μ remembered per pair).
