@@ -5,10 +5,12 @@ rows −J_d θ̈ ≤ J̇_dθ̇ + k₁ḋ + k₂(d − d_safe) of every pair with
 (:func:`ndso.collision.rows.barrier_rows`), solved with the QP by the projected dual Newton
 method of :mod:`ndso.solvers.dual_newton_rows`. One step:
 
-1. the barrier rows at (θ, θ̇) — P of them;
-2. the plain controller step (:func:`ndso.controller._step_at`: path at t, kinematics, the
-   QP's terms, jerk folding, the per-arm dual Newton); with P = 0 its answer is the step's,
-   bit for bit the same as :meth:`ndso.Controller.step`;
+1. the plain controller step (:func:`ndso.controller._step_at`: path at t, kinematics, the
+   QP's terms, jerk folding, the per-arm dual Newton);
+2. the barrier rows at (θ, θ̇) — P of them — from the chain points of the plain step's joint
+   frames and hands (``zo`` and f of :func:`ndso.controller._core`) when every arm has a
+   position task, else from their own pass of frames (:func:`_barrier_rows`); with P = 0 the
+   plain answer is the step's, bit for bit the same as :meth:`ndso.Controller.step`;
 3. with P > 0: if the plain θ̈ meets every row it is also the solution with the rows (μ = 0);
    otherwise the QP with the rows is solved, warm-started from the last step's multipliers
    (μ remembered per pair).
@@ -63,60 +65,72 @@ def _points(chains, q, dq, pts, work, T, tmp):
         s, e = chains.starts[arm], chains.starts[arm + 1]
         _frames_block(chains.pre, chains.kind, chains.tip[arm], chains.offset, chains.bases[arm], q, s, e, z, o, T,
                       tmp, f, 0)  # fmt: skip
-        w0 = w1 = w2 = 0.0  # ω before joint i
-        v0 = v1 = v2 = 0.0  # ȯ_i
-        for i in range(s, e):
-            if i > s:
-                dx, dy, dz = o[i, 0] - o[i - 1, 0], o[i, 1] - o[i - 1, 1], o[i, 2] - o[i - 1, 2]
-                v0 += w1 * dz - w2 * dy
-                v1 += w2 * dx - w0 * dz
-                v2 += w0 * dy - w1 * dx
-                if chains.kind[i - 1] != 0:
-                    v0 += dq[i - 1] * z[i - 1, 0]
-                    v1 += dq[i - 1] * z[i - 1, 1]
-                    v2 += dq[i - 1] * z[i - 1, 2]
-            od[i, 0], od[i, 1], od[i, 2] = v0, v1, v2
-            zd[i, 0] = w1 * z[i, 2] - w2 * z[i, 1]
-            zd[i, 1] = w2 * z[i, 0] - w0 * z[i, 2]
-            zd[i, 2] = w0 * z[i, 1] - w1 * z[i, 0]
-            if chains.kind[i] == 0:
-                w0 += dq[i] * z[i, 0]
-                w1 += dq[i] * z[i, 1]
-                w2 += dq[i] * z[i, 2]
-        first = s + arm
-        for j in range(e - s + 1):
-            idx = first + j
-            p = o[s + j] if s + j < e else f
-            p0, p1, p2 = p[0], p[1], p[2]
-            pts.P[idx, 0], pts.P[idx, 1], pts.P[idx, 2] = p0, p1, p2
-            pd0 = pd1 = pd2 = 0.0
-            for i in range(s, s + j):
-                if chains.kind[i] == 0:
-                    rx, ry, rz = p0 - o[i, 0], p1 - o[i, 1], p2 - o[i, 2]
-                    c0 = z[i, 1] * rz - z[i, 2] * ry
-                    c1 = z[i, 2] * rx - z[i, 0] * rz
-                    c2 = z[i, 0] * ry - z[i, 1] * rx
-                else:
-                    c0, c1, c2 = z[i, 0], z[i, 1], z[i, 2]
-                pts.J[idx, 0, i], pts.J[idx, 1, i], pts.J[idx, 2, i] = c0, c1, c2
-                pd0 += c0 * dq[i]
-                pd1 += c1 * dq[i]
-                pd2 += c2 * dq[i]
-            a0 = a1 = a2 = 0.0
-            for i in range(s, s + j):
-                zx, zy, zz = z[i, 0], z[i, 1], z[i, 2]
-                ex, ey, ez = zd[i, 0], zd[i, 1], zd[i, 2]
-                if chains.kind[i] == 0:
-                    rx, ry, rz = p0 - o[i, 0], p1 - o[i, 1], p2 - o[i, 2]
-                    vx, vy, vz = pd0 - od[i, 0], pd1 - od[i, 1], pd2 - od[i, 2]
-                    a0 += dq[i] * ((ey * rz - ez * ry) + (zy * vz - zz * vy))
-                    a1 += dq[i] * ((ez * rx - ex * rz) + (zz * vx - zx * vz))
-                    a2 += dq[i] * ((ex * ry - ey * rx) + (zx * vy - zy * vx))
-                else:
-                    a0 += dq[i] * ex
-                    a1 += dq[i] * ey
-                    a2 += dq[i] * ez
-            pts.c[idx, 0], pts.c[idx, 1], pts.c[idx, 2] = a0, a1, a2
+        _arm_points(chains.kind, dq, pts, z, o, f, 0, s, e, arm, zd, od)
+
+
+@njit(cache=True)
+def _arm_points(kind, dq, pts, z, o, f, row, s, e, arm, zd, od):
+    """The chain points of the arm owning joints s:e (its joint origins, then its hand), from its frames.
+
+    z, o (N, 3): the joints' axes and origins (:func:`ndso.robot.kernels._frames_block`), f[row:row + 3]
+    the hand's position; zd, od (N, 3): scratch for ż, ȯ.
+    """
+    w0 = w1 = w2 = 0.0  # ω before joint i
+    v0 = v1 = v2 = 0.0  # ȯ_i
+    for i in range(s, e):
+        if i > s:
+            dx, dy, dz = o[i, 0] - o[i - 1, 0], o[i, 1] - o[i - 1, 1], o[i, 2] - o[i - 1, 2]
+            v0 += w1 * dz - w2 * dy
+            v1 += w2 * dx - w0 * dz
+            v2 += w0 * dy - w1 * dx
+            if kind[i - 1] != 0:
+                v0 += dq[i - 1] * z[i - 1, 0]
+                v1 += dq[i - 1] * z[i - 1, 1]
+                v2 += dq[i - 1] * z[i - 1, 2]
+        od[i, 0], od[i, 1], od[i, 2] = v0, v1, v2
+        zd[i, 0] = w1 * z[i, 2] - w2 * z[i, 1]
+        zd[i, 1] = w2 * z[i, 0] - w0 * z[i, 2]
+        zd[i, 2] = w0 * z[i, 1] - w1 * z[i, 0]
+        if kind[i] == 0:
+            w0 += dq[i] * z[i, 0]
+            w1 += dq[i] * z[i, 1]
+            w2 += dq[i] * z[i, 2]
+    first = s + arm
+    for j in range(e - s + 1):
+        idx = first + j
+        if s + j < e:
+            p0, p1, p2 = o[s + j, 0], o[s + j, 1], o[s + j, 2]
+        else:
+            p0, p1, p2 = f[row], f[row + 1], f[row + 2]
+        pts.P[idx, 0], pts.P[idx, 1], pts.P[idx, 2] = p0, p1, p2
+        pd0 = pd1 = pd2 = 0.0
+        for i in range(s, s + j):
+            if kind[i] == 0:
+                rx, ry, rz = p0 - o[i, 0], p1 - o[i, 1], p2 - o[i, 2]
+                c0 = z[i, 1] * rz - z[i, 2] * ry
+                c1 = z[i, 2] * rx - z[i, 0] * rz
+                c2 = z[i, 0] * ry - z[i, 1] * rx
+            else:
+                c0, c1, c2 = z[i, 0], z[i, 1], z[i, 2]
+            pts.J[idx, 0, i], pts.J[idx, 1, i], pts.J[idx, 2, i] = c0, c1, c2
+            pd0 += c0 * dq[i]
+            pd1 += c1 * dq[i]
+            pd2 += c2 * dq[i]
+        a0 = a1 = a2 = 0.0
+        for i in range(s, s + j):
+            zx, zy, zz = z[i, 0], z[i, 1], z[i, 2]
+            ex, ey, ez = zd[i, 0], zd[i, 1], zd[i, 2]
+            if kind[i] == 0:
+                rx, ry, rz = p0 - o[i, 0], p1 - o[i, 1], p2 - o[i, 2]
+                vx, vy, vz = pd0 - od[i, 0], pd1 - od[i, 1], pd2 - od[i, 2]
+                a0 += dq[i] * ((ey * rz - ez * ry) + (zy * vz - zz * vy))
+                a1 += dq[i] * ((ez * rx - ex * rz) + (zz * vx - zx * vz))
+                a2 += dq[i] * ((ex * ry - ey * rx) + (zx * vy - zy * vx))
+            else:
+                a0 += dq[i] * ex
+                a1 += dq[i] * ey
+                a2 += dq[i] * ez
+        pts.c[idx, 0], pts.c[idx, 1], pts.c[idx, 2] = a0, a1, a2
 
 
 @njit(cache=True)
@@ -134,13 +148,13 @@ def _arm_columns(starts, point):
 
 
 @njit(cache=True)
-def _link_link(geom, pts, dq, k, out, Jrel, starts):
+def _link_link(geom, pts, dq, k, out, starts):
     """Row k of ``out`` for a link–link pair: :func:`ndso.collision.distance.pair_terms` without allocations.
 
     The same witness (Ericson's clamping, :func:`ndso.collision.closest.segment_segment`) and the
     same J̇_dθ̇ with the witness' sliding along the free segments (min-norm solve, k ≤ 2). A
     link's points move with its own arm's joints only (``starts``: the arms' first joints), so
-    only those columns are read.
+    only those columns are read, and J_d is accumulated there directly (no J_p₁ − J_p₂ array).
     """
     n = dq.shape[0]
     i, j = geom.pair_i[k], geom.pair_j[k]
@@ -180,36 +194,6 @@ def _link_link(geom, pts, dq, k, out, Jrel, starts):
                 t = 1.0
                 s = _clamp01((b - c) / a)
     J, cc = pts.J, pts.c
-    # Jrel = J_p1 − J_p2 at the witnesses; α, ė₁, ė₂, w = Jrel θ̇
-    Jrel[:, :] = 0.0
-    e10 = e11 = e12 = 0.0
-    e20 = e21 = e22 = 0.0
-    cs, ce = _arm_columns(starts, ia)
-    for c in range(cs, ce):
-        v = dq[c]
-        Jrel[0, c] += (1.0 - s) * J[ia, 0, c] + s * J[ib, 0, c]
-        Jrel[1, c] += (1.0 - s) * J[ia, 1, c] + s * J[ib, 1, c]
-        Jrel[2, c] += (1.0 - s) * J[ia, 2, c] + s * J[ib, 2, c]
-        e10 += (J[ib, 0, c] - J[ia, 0, c]) * v
-        e11 += (J[ib, 1, c] - J[ia, 1, c]) * v
-        e12 += (J[ib, 2, c] - J[ia, 2, c]) * v
-    cs, ce = _arm_columns(starts, jc)
-    for c in range(cs, ce):
-        v = dq[c]
-        Jrel[0, c] -= (1.0 - t) * J[jc, 0, c] + t * J[jd, 0, c]
-        Jrel[1, c] -= (1.0 - t) * J[jc, 1, c] + t * J[jd, 1, c]
-        Jrel[2, c] -= (1.0 - t) * J[jc, 2, c] + t * J[jd, 2, c]
-        e20 += (J[jd, 0, c] - J[jc, 0, c]) * v
-        e21 += (J[jd, 1, c] - J[jc, 1, c]) * v
-        e22 += (J[jd, 2, c] - J[jc, 2, c]) * v
-    w0 = w1 = w2 = 0.0
-    for c in range(n):
-        w0 += Jrel[0, c] * dq[c]
-        w1 += Jrel[1, c] * dq[c]
-        w2 += Jrel[2, c] * dq[c]
-    a0 = (1.0 - s) * cc[ia, 0] + s * cc[ib, 0] - (1.0 - t) * cc[jc, 0] - t * cc[jd, 0]
-    a1 = (1.0 - s) * cc[ia, 1] + s * cc[ib, 1] - (1.0 - t) * cc[jc, 1] - t * cc[jd, 1]
-    a2 = (1.0 - s) * cc[ia, 2] + s * cc[ib, 2] - (1.0 - t) * cc[jc, 2] - t * cc[jd, 2]
     rho = geom.link_radius[i] + geom.link_radius[j]
     r0 = P[ia, 0] + s * d1x - P[jc, 0] - t * d2x
     r1 = P[ia, 1] + s * d1y - P[jc, 1] - t * d2y
@@ -222,8 +206,43 @@ def _link_link(geom, pts, dq, k, out, Jrel, starts):
         out.jdot[k] = 0.0
         return
     n0, n1, n2 = r0 / dc, r1 / dc, r2 / dc
+    # J_d = nᵀ(J_p1 − J_p2) at the witnesses, accumulated in each link's arm columns (one arm's
+    # columns for a pair of one arm); w = (J_p1 − J_p2) θ̇; ė₁, ė₂ the segments' rates
+    Jd = out.Jd
     for c in range(n):
-        out.Jd[k, c] = n0 * Jrel[0, c] + n1 * Jrel[1, c] + n2 * Jrel[2, c]
+        Jd[k, c] = 0.0
+    w0 = w1 = w2 = 0.0
+    e10 = e11 = e12 = 0.0
+    e20 = e21 = e22 = 0.0
+    cs, ce = _arm_columns(starts, ia)
+    for c in range(cs, ce):
+        v = dq[c]
+        j0 = (1.0 - s) * J[ia, 0, c] + s * J[ib, 0, c]
+        j1 = (1.0 - s) * J[ia, 1, c] + s * J[ib, 1, c]
+        j2 = (1.0 - s) * J[ia, 2, c] + s * J[ib, 2, c]
+        Jd[k, c] += n0 * j0 + n1 * j1 + n2 * j2
+        w0 += j0 * v
+        w1 += j1 * v
+        w2 += j2 * v
+        e10 += (J[ib, 0, c] - J[ia, 0, c]) * v
+        e11 += (J[ib, 1, c] - J[ia, 1, c]) * v
+        e12 += (J[ib, 2, c] - J[ia, 2, c]) * v
+    cs, ce = _arm_columns(starts, jc)
+    for c in range(cs, ce):
+        v = dq[c]
+        j0 = (1.0 - t) * J[jc, 0, c] + t * J[jd, 0, c]
+        j1 = (1.0 - t) * J[jc, 1, c] + t * J[jd, 1, c]
+        j2 = (1.0 - t) * J[jc, 2, c] + t * J[jd, 2, c]
+        Jd[k, c] -= n0 * j0 + n1 * j1 + n2 * j2
+        w0 -= j0 * v
+        w1 -= j1 * v
+        w2 -= j2 * v
+        e20 += (J[jd, 0, c] - J[jc, 0, c]) * v
+        e21 += (J[jd, 1, c] - J[jc, 1, c]) * v
+        e22 += (J[jd, 2, c] - J[jc, 2, c]) * v
+    a0 = (1.0 - s) * cc[ia, 0] + s * cc[ib, 0] - (1.0 - t) * cc[jc, 0] - t * cc[jd, 0]
+    a1 = (1.0 - s) * cc[ia, 1] + s * cc[ib, 1] - (1.0 - t) * cc[jc, 1] - t * cc[jd, 1]
+    a2 = (1.0 - s) * cc[ia, 2] + s * cc[ib, 2] - (1.0 - t) * cc[jc, 2] - t * cc[jd, 2]
     out.dd[k] = n0 * w0 + n1 * w1 + n2 * w2
     # the free columns E (the segments along which a witness slides) and their rates Ė
     f1 = 0.0 < s < 1.0 and a > 1e-18
@@ -307,15 +326,50 @@ def _barrier_rows(chains, geom, params, q, dq, scratch, A_out, b_out, pair_out, 
     The same rows, in the same order, to round-off (the tests compare them); none of the three
     allocates, which is most of the time they save at 1 kHz.
     """
+    _points(chains, q, dq, scratch.pts, work, T, tmp)
+    return _rows_of_points(chains.starts, geom, params, dq, scratch, A_out, b_out, pair_out)
+
+
+@njit(cache=True)
+def _rows_of_points(starts, geom, params, dq, scratch, A_out, b_out, pair_out):
+    """The rows of :func:`_barrier_rows` once ``scratch.pts`` holds this step's chain points."""
+    count = _candidates(geom, scratch.pts.P, scratch.obs_center, scratch.obs_radius, params.influence, scratch.keep)
+    links_only = True
+    for c in range(count):
+        links_only = links_only and geom.pair_kind[scratch.keep[c]] == LINK_LINK
+    if links_only:  # a smaller compiled loop (≈1.5 µs sooner with 10 rows) than the one with every pair type
+        return _link_rows(starts, geom, params, dq, scratch, count, A_out, b_out, pair_out)
+    return _any_rows(starts, geom, params, dq, scratch, count, A_out, b_out, pair_out)
+
+
+@njit(cache=True)
+def _link_rows(starts, geom, params, dq, scratch, count, A_out, b_out, pair_out):
+    """The rows of the ``count`` kept pairs of :func:`_barrier_rows` when they are all link–link pairs."""
     pts, terms = scratch.pts, scratch.terms
-    _points(chains, q, dq, pts, work, T, tmp)
-    count = _candidates(geom, pts.P, scratch.obs_center, scratch.obs_radius, params.influence, scratch.keep)
-    n = q.shape[0]
+    n = dq.shape[0]
+    rows = 0
+    for c in range(count):
+        k = scratch.keep[c]
+        _link_link(geom, pts, dq, k, terms, starts)
+        if terms.d[k] <= params.influence:
+            for j in range(n):
+                A_out[rows, j] = -terms.Jd[k, j]
+            b_out[rows] = terms.jdot[k] + params.k1 * terms.dd[k] + params.k2 * (terms.d[k] - params.margin)
+            pair_out[rows] = k
+            rows += 1
+    return rows
+
+
+@njit(cache=True)
+def _any_rows(starts, geom, params, dq, scratch, count, A_out, b_out, pair_out):
+    """The rows of the ``count`` kept pairs of :func:`_barrier_rows`, of any pair type."""
+    pts, terms = scratch.pts, scratch.terms
+    n = dq.shape[0]
     rows = 0
     for c in range(count):
         k = scratch.keep[c]
         if geom.pair_kind[k] == LINK_LINK:
-            _link_link(geom, pts, dq, k, terms, scratch.pair.Jrel, chains.starts)
+            _link_link(geom, pts, dq, k, terms, starts)
         else:
             pair_terms(geom, pts, dq, k, terms, scratch.pair)
         if terms.d[k] <= params.influence:
@@ -388,10 +442,22 @@ def _avoid_step(t, q, dq, paths, rows, flat, zo, frames, ints, x, cints, cflat, 
         if not (np.isfinite(q[j]) and np.isfinite(dq[j])):
             return -1  # the caller validates and raises
     A = cmats[Q : 2 * Q]
-    p = _barrier_rows(chains, geom, BarrierParams(cflat[0], cflat[1], cflat[2], cflat[3]), q, dq, scratch, A, bvec,
-                      pair_out, c3[s + 9 : s + 10 + 4 * n], c4[6:10], c4[10:14])  # fmt: skip
-    cints[slot] = p
     it = _step_at(t, q, dq, paths, rows, flat, zo, frames, ints, x)
+    params = BarrierParams(cflat[0], cflat[1], cflat[2], cflat[3])
+    a = K + 1 + 2 * m + n  # TaskRows in ints: a position task on every arm has its hand at f[3k:3k + 3]
+    plain = m == 3 * K
+    for r in range(m):
+        plain = plain and ints[a + K + 1 + r] == r % 3
+    if it != -1 and plain:  # the plain step's frames (zo: z, o) and hands (f) give the chain points
+        pw = c3[s + 9 : s + 10 + 4 * n]
+        for arm in range(K):
+            _arm_points(chains.kind, dq, scratch.pts, zo[:n], zo[n : 2 * n], flat[12 : 12 + m], 3 * arm,
+                        starts[arm], starts[arm + 1], arm, pw[2 * n : 3 * n], pw[3 * n : 4 * n])  # fmt: skip
+        p = _rows_of_points(starts, geom, params, dq, scratch, A, bvec, pair_out)
+    else:  # the kinematics of the plain step may not have run (−1), or its hands are not at f
+        p = _barrier_rows(chains, geom, params, q, dq, scratch, A, bvec, pair_out, c3[s + 9 : s + 10 + 4 * n],
+                          c4[6:10], c4[10:14])  # fmt: skip
+    cints[slot] = p
     if p == 0:
         cints[slot + 1] = 0
         for r in range(Q):
