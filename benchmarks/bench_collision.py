@@ -30,9 +30,9 @@ import time
 
 import numpy as np
 
+from ndso import Controller
 from ndso.collision import AvoidanceSettings, AvoidingController, CollisionModel, avoidance_rows, with_rows
 from ndso.config import build_experiment, load_experiment
-from ndso.controller import Controller  # after ndso.collision: `from ndso import Controller` first is a circular import
 from ndso.scheme import build_qp
 from ndso.solvers import ExactQPSolver
 

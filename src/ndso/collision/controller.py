@@ -403,8 +403,8 @@ def _avoid_step(t, q, dq, paths, rows, flat, zo, frames, ints, x, cints, cflat, 
     m = (rows.shape[0] - 21) // 2
     L, O, Q = cints[0], cints[1], cints[2]
     kp = ptsJ.shape[0]
-    K = (frames.shape[0] - n - 3) // 5
-    G_blocks = ints[ints.shape[0] - 3]  # the controller's layout constants K, G, plain, m_k end ints
+    K = ints[ints.shape[0] - 4]  # the controller's layout constants K, G, plain, m_k end ints
+    G_blocks = ints[ints.shape[0] - 3]
     i = 3
     link_a, link_b = cints[i : i + L], cints[i + L : i + 2 * L]
     i += 2 * L
