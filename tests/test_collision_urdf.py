@@ -138,6 +138,18 @@ def test_panda_capsules_hold_its_collision_shapes_at_any_configuration():
     assert checked >= 5 * 30
 
 
+def test_a_mesh_on_a_link_that_gets_no_capsule_is_not_read(tmp_path):
+    base_mesh = '<link name="base"><collision><geometry><mesh filename="base.stl"/></geometry></collision></link>'
+    text = ARM_URDF.format(tool=SPHERE_TOOL)
+    path = _write(tmp_path, text.replace(text.splitlines()[2].strip(), base_mesh))
+    want = _write(tmp_path, text, "plain.urdf")
+    system, _ = urdf_arms(path, ARM)
+    got = urdf_link_capsules(path, system, ARM)  # the base does not move: its mesh is not looked at
+    assert got == urdf_link_capsules(want, urdf_arms(want, ARM)[0], ARM)
+    with pytest.raises(ConfigError, match=r"link 'base' collision: mesh geometry"):
+        collision_shapes(path)  # asked for every link, it is
+
+
 def test_meshes_and_urdfs_without_collision_are_refused_in_one_line(tmp_path):
     mesh = ARM_URDF.format(tool='<collision><geometry><mesh filename="hand.stl"/></geometry></collision>')
     path = _write(tmp_path, mesh)

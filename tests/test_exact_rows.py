@@ -118,3 +118,33 @@ def test_crossing_arms_with_stiff_gains_report_the_infeasible_instants():
     assert m.collision.min_distance_m >= margin - 1e-6 and m.collision.below_floor == 0
     assert m.infeasible_steps > 0 and m.collision.rows_given_up == 0  # the task, not the rows, was given up
     assert res.series["infeasible"][-20:].all()  # around 3.109 s too
+
+
+def test_a_backend_that_fails_everywhere_gives_a_reported_answer_not_an_exception(monkeypatch):
+    """Whichever solve the backend fails on (the first, the least-violation or the refinement), solve() reports."""
+    _, qp = unreachable_qp(3)
+    calls = []
+
+    def failing(problem, backend, settings=None):
+        calls.append(backend)
+        raise exact_module.SolverError(f"{backend} failed: a test")
+
+    monkeypatch.setattr(exact_module, "_daqp", failing)
+    sol = ExactQPSolver().solve(qp)
+    assert calls  # the backend was asked
+    assert sol.status is SolveStatus.LEAST_VIOLATION and sol.infeasible
+    assert "a test" in sol.detail
+    assert np.all(sol.x >= qp.lower) and np.all(sol.x <= qp.upper)  # the limits kept
+
+
+def test_a_failed_refinement_keeps_the_least_violation_point(monkeypatch):
+    _, qp = unreachable_qp(3)
+    want = ExactQPSolver().solve(qp)
+
+    def failing(self, relaxed):
+        raise exact_module.SolverError("daqp failed: a test")
+
+    monkeypatch.setattr(ExactQPSolver, "_refine", failing)
+    sol = ExactQPSolver().solve(qp)
+    assert sol.status is SolveStatus.LEAST_VIOLATION and sol.infeasible
+    assert np.linalg.norm(qp.C @ sol.x - qp.h) == pytest.approx(np.linalg.norm(qp.C @ want.x - qp.h), rel=1e-6)

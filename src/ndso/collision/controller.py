@@ -18,8 +18,9 @@ method of :mod:`ndso.solvers.dual_newton_rows`. One step:
 When the compiled solvers cannot answer — the QP with the rows is infeasible (the rows, the
 box and the task cannot all be met; the dual iteration does not settle) or degenerate — the
 exact qpsolvers solver answers in Python with the rows (limits first, then the rows, then the
-task; :mod:`ndso.solvers.exact`): ``last_status`` is then INFEASIBLE, ``last_violations``
-names the rows or task rows given up, and ``fallbacks`` counts the step.
+task; :mod:`ndso.solvers.exact`): ``last_status`` is then that solver's status (INFEASIBLE;
+LEAST_VIOLATION when its backend gave up; SOLVED for a degenerate but feasible QP),
+``last_violations`` names the rows or task rows given up, and ``fallbacks`` counts the step.
 """
 
 from __future__ import annotations
@@ -519,9 +520,10 @@ class AvoidingController(Controller):
     :class:`AvoidanceSettings`); ``model``: the link capsules, obstacles and pairs (default:
     ``CollisionModel(task.system)``, the default pairs and link radius). Other arguments as
     :class:`ndso.Controller`. ``step(t, q, dq, out=...)`` as there; after each step
-    ``last_rows`` is the number of barrier rows in its QP, ``last_status`` SOLVED or
-    INFEASIBLE (answered by the exact solver with the rows, ``last_violations`` naming what it
-    gave up), ``fallbacks`` the steps answered in Python. See the module docstring for how a
+    ``last_rows`` is the number of barrier rows in its QP, ``last_status`` a
+    :class:`ndso.solvers.SolveStatus` (SOLVED, INFEASIBLE, or the exact solver's status on a
+    step it answered with the rows), ``last_violations`` what was given up, ``fallbacks`` the
+    steps answered in Python. See the module docstring for how a
     step is computed, docs/collision.md for the barrier.
     """
 

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import os
 import xml.etree.ElementTree as ET
-from collections.abc import Sequence
+from collections.abc import Collection, Sequence
 
 import numpy as np
 
@@ -52,17 +52,21 @@ def _floats(text: str | None, n: int, what: str) -> np.ndarray:
     return v
 
 
-def collision_shapes(path: str | os.PathLike) -> dict[str, list[tuple[str, np.ndarray, dict[str, float]]]]:
+def collision_shapes(path: str | os.PathLike, links: Collection[str] | None = None
+                     ) -> dict[str, list[tuple[str, np.ndarray, dict[str, float]]]]:  # fmt: skip
     """Per link name, its collision shapes: (kind, 4×4 pose in the link frame, sizes [m]).
 
     Kinds: sphere {radius}, cylinder {radius, length}, box {x, y, z} (full sizes); a mesh or any
-    other geometry raises ConfigError naming the link.
+    other geometry raises ConfigError naming the link. ``links``: read only these (the others,
+    a base or a table with a mesh for instance, are not looked at); None: every link.
     """
     p = os.fspath(path)
     root = ET.parse(p).getroot()
     out: dict[str, list] = {}
     for link in root.iter("link"):
         name = link.get("name", "")
+        if links is not None and name not in links:
+            continue
         for col in link.findall("collision"):
             where = f"{os.path.basename(p)}: link {name!r} collision"
             o = col.find("origin")
@@ -158,18 +162,23 @@ def _bodies(robot, arm: UrdfArm, joint_names: Sequence[str], where: str) -> dict
 def urdf_link_capsules(path: str | os.PathLike, system: MultiArm, arms: Sequence[UrdfArm]) -> list[LinkCapsule]:
     """The bounding capsule of every link of ``system`` (built from ``arms`` of the URDF at ``path``) with shapes.
 
-    Names as :func:`ndso.collision.chain_links` (``"<arm>.link<j+1>"``). Raises ConfigError when the
-    URDF has no collision element on any moving link of the arms, or has a mesh.
+    Names as :func:`ndso.collision.chain_links` (``"<arm>.link<j+1>"``). A body is the links its
+    joint moves, with the links fixed to them; links below a movable joint off the chain (a
+    gripper's fingers) are not in it: give their capsule in ``collision.capsules``. Raises
+    ConfigError when the URDF has no collision element on any moving link of the arms, or a mesh
+    on one of them (meshes elsewhere, on a base or a table, are not read).
     """
     robot = load_urdf(path)
-    shapes = collision_shapes(path)
+    bodies = {spec.name: _bodies(robot, spec, system.arms[system.index(spec.name)].joints.joint_names,
+                                 f"arm {spec.name!r}") for spec in arms}  # fmt: skip
+    shapes = collision_shapes(path, {link for b in bodies.values() for ls in b.values() for link, _ in ls})
     out: list[LinkCapsule] = []
     for spec in arms:
         k = system.index(spec.name)
         chain = system.arms[k]
         n = chain.n_joints
         pts = chain.frame_origins(np.zeros(n))  # (n + 1, 3): joint origins, then the end-effector
-        for j, links in sorted(_bodies(robot, spec, chain.joints.joint_names, f"arm {spec.name!r}").items()):
+        for j, links in sorted(bodies[spec.name].items()):
             bound = [segment_bound(kind, Tl @ Ts, sizes, pts[j], pts[j + 1])
                      for link, Tl in links for kind, Ts, sizes in shapes.get(link, ())]  # fmt: skip
             if bound:

@@ -196,6 +196,8 @@ def _flag_infeasible_with_rows(task: Task, settings: SchemeSettings, series: dic
         d, h, lo, hi = terms
         qp = QP(W, d, J, h, lo, hi, int(crossed), blocks, task_blocks, *((A, b, labels) if labels else ()))
         series["infeasible"][i] = is_infeasible(qp)
+        if "_certified" in series:  # feasible with the rows, so without them: flag_infeasible need not look again
+            series["_certified"][i] = not series["infeasible"][i]
 
 
 def _system_dict(task: Task, arms: MultiArm | None = None) -> dict:

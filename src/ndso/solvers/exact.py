@@ -282,7 +282,10 @@ class ExactQPSolver(Solver):
     def solve(self, qp: QP, warm_start: np.ndarray | None = None) -> QPSolution:
         """Solve one QP (see :meth:`ndso.solvers.Solver.solve`)."""
         red, kept = distinct_rows(qp)
-        sol = self._solve(red, red.h, red.b)
+        try:
+            sol = self._solve(red, red.h, red.b)
+        except SolverError:  # the backend gave up: the lexicographic answer below, reported, not raised
+            sol = None
         if sol is not None:
             x = np.clip(sol.x, qp.lower, qp.upper)
             if not _violates(qp, x, self.infeasible_tol) and self._meets_rows(qp, x):
@@ -306,7 +309,10 @@ class ExactQPSolver(Solver):
         tol = self.infeasible_tol
         infeasible = bool(np.any(s_full > _ineq_tol(qp, tol))) or _violates(qp, x_ls, tol)
         relaxed = replace(relaxed, h=qp.C @ x_ls)
-        sol = self._refine(relaxed)
+        try:
+            sol = self._refine(relaxed)
+        except SolverError:  # the least-violation point stands
+            sol = None
         x = x_ls if sol is None else np.clip(sol.x, qp.lower, qp.upper)
         found = violations(qp, x, self.infeasible_tol) if infeasible and qp.n_ineq else ()
         if sol is None:
