@@ -90,7 +90,7 @@ def simulate(
         _check_collision(collision, task, slv)
     avoiding = collision is not None and collision.avoid
     if isinstance(slv, ContinuousSolver) and avoiding:  # the rows join the network (docs/collision.md)
-        series = slv.integrate(task, settings, T, options.record_dt, progress, collision=collision)  # type: ignore[call-arg]
+        series = slv.integrate(task, settings, T, options.record_dt, progress, collision=collision)
     elif isinstance(slv, ContinuousSolver):
         series = slv.integrate(task, settings, T, options.record_dt, progress)
     else:

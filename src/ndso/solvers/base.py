@@ -13,6 +13,7 @@ import numpy as np
 from ..scheme import QP
 
 if TYPE_CHECKING:
+    from ..collision.monitor import Collision
     from ..scheme import SchemeSettings
     from ..task import Task
 
@@ -123,5 +124,10 @@ class ContinuousSolver(Solver):
         duration: float,
         record_dt: float,
         progress: Callable[[float, float], None] | None = None,
+        collision: Collision | None = None,
     ) -> dict[str, np.ndarray]:
-        """The recorded series of the coupled run over [0, duration] [s], sampled every record_dt [s]."""
+        """The recorded series of the coupled run over [0, duration] [s], sampled every record_dt [s].
+
+        ``collision`` (avoiding): the barrier rows join the run; a solver whose
+        ``supports_inequalities`` is False is never handed one.
+        """
