@@ -20,10 +20,11 @@ __all__ = ["candidate_pairs", "measure", "close_pairs"]
 
 @njit(cache=True)
 def _link_sphere(geom, P, i):
-    a = P[geom.link_a[i]]
-    b = P[geom.link_b[i]]
-    d = b - a
-    return 0.5 * (a + b), 0.5 * np.sqrt(d @ d) + geom.link_radius[i]
+    """Centre (3 scalars) [m] and radius [m] of link i's bounding sphere (scalars: no BLAS call, no allocation)."""
+    a, b = geom.link_a[i], geom.link_b[i]
+    dx, dy, dz = P[b, 0] - P[a, 0], P[b, 1] - P[a, 1], P[b, 2] - P[a, 2]
+    r = 0.5 * np.sqrt(dx * dx + dy * dy + dz * dz) + geom.link_radius[i]
+    return 0.5 * (P[a, 0] + P[b, 0]), 0.5 * (P[a, 1] + P[b, 1]), 0.5 * (P[a, 2] + P[b, 2]), r
 
 
 @njit(cache=True)
@@ -35,14 +36,14 @@ def candidate_pairs(geom, P, obs_center, obs_radius, influence, keep):
     """
     count = 0
     for k in range(geom.pair_i.shape[0]):
-        c1, r1 = _link_sphere(geom, P, geom.pair_i[k])
+        x1, y1, z1, r1 = _link_sphere(geom, P, geom.pair_i[k])
         j = geom.pair_j[k]
         if geom.pair_kind[k] == LINK_LINK:
-            c2, r2 = _link_sphere(geom, P, j)
+            x2, y2, z2, r2 = _link_sphere(geom, P, j)
         else:
-            c2, r2 = obs_center[j], obs_radius[j]
-        gap = c1 - c2
-        if not np.isfinite(r2) or np.sqrt(gap @ gap) - r1 - r2 <= influence:
+            x2, y2, z2, r2 = obs_center[j, 0], obs_center[j, 1], obs_center[j, 2], obs_radius[j]
+        gx, gy, gz = x1 - x2, y1 - y2, z1 - z2
+        if not np.isfinite(r2) or np.sqrt(gx * gx + gy * gy + gz * gz) - r1 - r2 <= influence:
             keep[count] = k
             count += 1
     return count

@@ -11,7 +11,16 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["segment_segment", "segment_point", "segment_box", "segment_plane", "dot", "tmatvec", "EPS"]
+__all__ = [
+    "segment_segment",
+    "segment_params",
+    "segment_point",
+    "segment_box",
+    "segment_plane",
+    "dot",
+    "tmatvec",
+    "EPS",
+]
 
 #: Squared lengths below EPS [m²] make a segment a point; relative tolerance of parallelism.
 EPS = 1e-18
@@ -47,17 +56,22 @@ def segment_segment(p1, q1, p2, q2):
     d1 = q1 - p1
     d2 = q2 - p2
     r = p1 - p2
-    a = dot(d1, d1)
-    e = dot(d2, d2)
-    f = dot(d2, r)
+    return segment_params(dot(d1, d1), dot(d1, d2), dot(d1, r), dot(d2, d2), dot(d2, r))
+
+
+@njit(cache=True, inline="always")
+def segment_params(a, b, c, e, f):
+    """(s, t) of :func:`segment_segment` from the segments' dot products.
+
+    a = d₁ᵀd₁, b = d₁ᵀd₂, c = d₁ᵀr, e = d₂ᵀd₂, f = d₂ᵀr with d₁ = q₁ − p₁, d₂ = q₂ − p₂,
+    r = p₁ − p₂ [m²]; a segment with a, e ≤ EPS is a point.
+    """
     if a <= EPS and e <= EPS:
         return 0.0, 0.0
     if a <= EPS:
         return 0.0, _clamp01(f / e)
-    c = dot(d1, r)
     if e <= EPS:
         return _clamp01(-c / a), 0.0
-    b = dot(d1, d2)
     denom = a * e - b * b
     if denom > 1e-12 * a * e:
         s = _clamp01((b * f - c * e) / denom)

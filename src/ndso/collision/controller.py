@@ -39,9 +39,11 @@ from ..solvers.dual_newton_rows import RowsWork, dual_newton_rows_solve
 from ..solvers.exact import ExactQPSolver
 from ..task import Task
 from .avoidance import AvoidanceSettings
-from .distance import LINK_LINK, Geometry, LinkPoints, PairScratch, PairTerms, pair_terms
+from .broadphase import candidate_pairs
+from .closest import segment_params
+from .distance import LINK_LINK, Geometry, LinkPoints, PairScratch, PairTerms, min_norm2, pair_terms
 from .model import CollisionModel
-from .rows import BarrierParams, CollisionScratch
+from .rows import BarrierParams, CollisionScratch, put_row
 
 __all__ = ["AvoidingController"]
 
@@ -135,11 +137,6 @@ def _arm_points(kind, dq, pts, z, o, f, row, s, e, arm, zd, od):
 
 
 @njit(cache=True)
-def _clamp01(v):
-    return min(max(v, 0.0), 1.0)
-
-
-@njit(cache=True)
 def _arm_columns(starts, point):
     """The columns [s, e) of the arm owning chain point ``point`` (points are stacked arm after arm)."""
     a = 0
@@ -167,33 +164,9 @@ def _link_link(geom, pts, dq, k, out, starts):
     a = d1x * d1x + d1y * d1y + d1z * d1z
     e = d2x * d2x + d2y * d2y + d2z * d2z
     f = d2x * rx + d2y * ry + d2z * rz
-    eps = 1e-18
-    if a <= eps and e <= eps:
-        s, t = 0.0, 0.0
-    elif a <= eps:
-        s, t = 0.0, _clamp01(f / e)
-    else:
-        c = d1x * rx + d1y * ry + d1z * rz
-        if e <= eps:
-            s, t = _clamp01(-c / a), 0.0
-        else:
-            b = d1x * d2x + d1y * d2y + d1z * d2z
-            denom = a * e - b * b
-            if denom > 1e-12 * a * e:
-                s = _clamp01((b * f - c * e) / denom)
-            else:
-                s0 = -c / a
-                s1 = (b - c) / a
-                lo = max(0.0, min(s0, s1))
-                hi = min(1.0, max(s0, s1))
-                s = 0.5 * (lo + hi) if lo <= hi else 0.0
-            t = (b * s + f) / e
-            if t < 0.0:
-                t = 0.0
-                s = _clamp01(-c / a)
-            elif t > 1.0:
-                t = 1.0
-                s = _clamp01((b - c) / a)
+    b = d1x * d2x + d1y * d2y + d1z * d2z
+    c = d1x * rx + d1y * ry + d1z * rz
+    s, t = segment_params(a, b, c, e, f)
     J, cc = pts.J, pts.c
     rho = geom.link_radius[i] + geom.link_radius[j]
     r0 = P[ia, 0] + s * d1x - P[jc, 0] - t * d2x
@@ -256,7 +229,7 @@ def _link_link(geom, pts, dq, k, out, starts):
     rd0, rd1, rd2 = w0, w1, w2
     ac0, ac1, ac2 = a0, a1, a2
     if nfree > 0:
-        # rhs = Ėᵀ r + Eᵀ w, ż = −G⁺ rhs with G = EᵀE (as ndso.collision.distance._min_norm_solve)
+        # rhs = Ėᵀ r + Eᵀ w, ż = −G⁺ rhs with G = EᵀE (:func:`ndso.collision.distance.min_norm2`)
         b0 = udx * r0 + udy * r1 + udz * r2 + ux * w0 + uy * w1 + uz * w2
         g00 = ux * ux + uy * uy + uz * uz
         z0 = z1 = 0.0
@@ -267,21 +240,8 @@ def _link_link(geom, pts, dq, k, out, starts):
             b1 = vdx * r0 + vdy * r1 + vdz * r2 + vx * w0 + vy * w1 + vz * w2
             g01 = ux * vx + uy * vy + uz * vz
             g11 = vx * vx + vy * vy + vz * vz
-            det = g00 * g11 - g01 * g01
-            scale = max(g00 + g11, 1e-300)
-            if det > 1e-10 * scale * scale:
-                z0 = -(g11 * b0 - g01 * b1) / det
-                z1 = -(g00 * b1 - g01 * b0) / det
-            elif scale > 1e-12:
-                if g00 >= g11:
-                    p0, p1 = g00, g01
-                else:
-                    p0, p1 = g01, g11
-                nv = np.sqrt(p0 * p0 + p1 * p1)
-                p0 /= nv
-                p1 /= nv
-                proj = (p0 * b0 + p1 * b1) / (g00 + g11)
-                z0, z1 = -p0 * proj, -p1 * proj
+            p0, p1 = min_norm2(g00, g01, g11, b0, b1)
+            z0, z1 = -p0, -p1
         rd0 += ux * z0 + vx * z1
         rd1 += uy * z0 + vy * z1
         rd2 += uz * z0 + vz * z1
@@ -294,37 +254,10 @@ def _link_link(geom, pts, dq, k, out, starts):
 
 
 @njit(cache=True)
-def _sphere(geom, P, i):
-    """Centre (3 scalars) and radius of link i's bounding sphere (:mod:`ndso.collision.broadphase`)."""
-    a, b = geom.link_a[i], geom.link_b[i]
-    dx, dy, dz = P[b, 0] - P[a, 0], P[b, 1] - P[a, 1], P[b, 2] - P[a, 2]
-    r = 0.5 * np.sqrt(dx * dx + dy * dy + dz * dz) + geom.link_radius[i]
-    return 0.5 * (P[a, 0] + P[b, 0]), 0.5 * (P[a, 1] + P[b, 1]), 0.5 * (P[a, 2] + P[b, 2]), r
-
-
-@njit(cache=True)
-def _candidates(geom, P, obs_center, obs_radius, influence, keep):
-    """:func:`ndso.collision.broadphase.candidate_pairs` by scalars (no BLAS call, no allocation)."""
-    count = 0
-    for k in range(geom.pair_i.shape[0]):
-        x1, y1, z1, r1 = _sphere(geom, P, geom.pair_i[k])
-        j = geom.pair_j[k]
-        if geom.pair_kind[k] == LINK_LINK:
-            x2, y2, z2, r2 = _sphere(geom, P, j)
-        else:
-            x2, y2, z2, r2 = obs_center[j, 0], obs_center[j, 1], obs_center[j, 2], obs_radius[j]
-        gx, gy, gz = x1 - x2, y1 - y2, z1 - z2
-        if not np.isfinite(r2) or np.sqrt(gx * gx + gy * gy + gz * gz) - r1 - r2 <= influence:
-            keep[count] = k
-            count += 1
-    return count
-
-
-@njit(cache=True)
 def _barrier_rows(chains, geom, params, q, dq, scratch, A_out, b_out, pair_out, work, T, tmp):
-    """:func:`ndso.collision.rows.barrier_rows` by :func:`_points`, :func:`_candidates` and :func:`_link_link`.
+    """:func:`ndso.collision.rows.barrier_rows` by :func:`_points`, the broad phase and :func:`_link_link`.
 
-    The same rows, in the same order, to round-off (the tests compare them); none of the three
+    The same rows, in the same order, to round-off (the tests compare them); none of them
     allocates, which is most of the time they save at 1 kHz.
     """
     _points(chains, q, dq, scratch.pts, work, T, tmp)
@@ -334,7 +267,7 @@ def _barrier_rows(chains, geom, params, q, dq, scratch, A_out, b_out, pair_out, 
 @njit(cache=True)
 def _rows_of_points(starts, geom, params, dq, scratch, A_out, b_out, pair_out):
     """The rows of :func:`_barrier_rows` once ``scratch.pts`` holds this step's chain points."""
-    count = _candidates(geom, scratch.pts.P, scratch.obs_center, scratch.obs_radius, params.influence, scratch.keep)
+    count = candidate_pairs(geom, scratch.pts.P, scratch.obs_center, scratch.obs_radius, params.influence, scratch.keep)
     links_only = True
     for c in range(count):
         links_only = links_only and geom.pair_kind[scratch.keep[c]] == LINK_LINK
@@ -347,17 +280,11 @@ def _rows_of_points(starts, geom, params, dq, scratch, A_out, b_out, pair_out):
 def _link_rows(starts, geom, params, dq, scratch, count, A_out, b_out, pair_out):
     """The rows of the ``count`` kept pairs of :func:`_barrier_rows` when they are all link–link pairs."""
     pts, terms = scratch.pts, scratch.terms
-    n = dq.shape[0]
     rows = 0
     for c in range(count):
         k = scratch.keep[c]
         _link_link(geom, pts, dq, k, terms, starts)
-        if terms.d[k] <= params.influence:
-            for j in range(n):
-                A_out[rows, j] = -terms.Jd[k, j]
-            b_out[rows] = terms.jdot[k] + params.k1 * terms.dd[k] + params.k2 * (terms.d[k] - params.margin)
-            pair_out[rows] = k
-            rows += 1
+        rows = put_row(terms, k, params, rows, A_out, b_out, pair_out)
     return rows
 
 
@@ -365,7 +292,6 @@ def _link_rows(starts, geom, params, dq, scratch, count, A_out, b_out, pair_out)
 def _any_rows(starts, geom, params, dq, scratch, count, A_out, b_out, pair_out):
     """The rows of the ``count`` kept pairs of :func:`_barrier_rows`, of any pair type."""
     pts, terms = scratch.pts, scratch.terms
-    n = dq.shape[0]
     rows = 0
     for c in range(count):
         k = scratch.keep[c]
@@ -373,12 +299,7 @@ def _any_rows(starts, geom, params, dq, scratch, count, A_out, b_out, pair_out):
             _link_link(geom, pts, dq, k, terms, starts)
         else:
             pair_terms(geom, pts, dq, k, terms, scratch.pair)
-        if terms.d[k] <= params.influence:
-            for j in range(n):
-                A_out[rows, j] = -terms.Jd[k, j]
-            b_out[rows] = terms.jdot[k] + params.k1 * terms.dd[k] + params.k2 * (terms.d[k] - params.margin)
-            pair_out[rows] = k
-            rows += 1
+        rows = put_row(terms, k, params, rows, A_out, b_out, pair_out)
     return rows
 
 

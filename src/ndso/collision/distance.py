@@ -149,6 +149,27 @@ def _tcols(E, k, x):
     return out
 
 
+@njit(cache=True, inline="always")
+def min_norm2(a, b, c, r0, r1):
+    """G⁺ r for the 2×2 positive semi-definite G = [[a, b], [b, c]]: its inverse, or on rank one
+    (parallel columns, G ≈ λ v vᵀ with λ = a + c) the projection onto v; zero for G ≈ 0."""
+    det = a * c - b * b
+    scale = max(a + c, 1e-300)
+    if det > 1e-10 * scale * scale:
+        return (c * r0 - b * r1) / det, (a * r1 - b * r0) / det
+    if scale <= 1e-12:
+        return 0.0, 0.0
+    if a >= c:
+        v0, v1 = a, b
+    else:
+        v0, v1 = b, c
+    nv = np.sqrt(v0 * v0 + v1 * v1)
+    v0 /= nv
+    v1 /= nv
+    proj = (v0 * r0 + v1 * r1) / (a + c)
+    return v0 * proj, v1 * proj
+
+
 @njit(cache=True)
 def _min_norm_solve(G, rhs):
     """G⁺ rhs for a symmetric positive semi-definite G (k×k, k ≤ 3); closed form up to k = 2."""
@@ -159,27 +180,7 @@ def _min_norm_solve(G, rhs):
             out[0] = rhs[0] / G[0, 0]
         return out
     if k == 2:
-        a, b, c = G[0, 0], G[0, 1], G[1, 1]
-        det = a * c - b * b
-        scale = max(a + c, 1e-300)
-        if det > 1e-10 * scale * scale:
-            out[0] = (c * rhs[0] - b * rhs[1]) / det
-            out[1] = (a * rhs[1] - b * rhs[0]) / det
-            return out
-        # rank one (parallel columns): G ≈ λ v vᵀ with λ = a + c
-        if scale <= 1e-12:
-            return out
-        if a >= c:
-            v0, v1 = a, b
-        else:
-            v0, v1 = b, c
-        nv = np.sqrt(v0 * v0 + v1 * v1)
-        v0 /= nv
-        v1 /= nv
-        lam = a + c
-        proj = (v0 * rhs[0] + v1 * rhs[1]) / lam
-        out[0] = v0 * proj
-        out[1] = v1 * proj
+        out[0], out[1] = min_norm2(G[0, 0], G[0, 1], G[1, 1], rhs[0], rhs[1])
         return out
     return np.linalg.pinv(G, 1e-10) @ rhs
 

@@ -18,7 +18,7 @@ from .distance import LinkPoints, PairScratch, PairTerms, pair_scratch, pair_ter
 from .model import CollisionModel
 from .points import link_points
 
-__all__ = ["BarrierParams", "CollisionScratch", "collision_scratch", "barrier_rows"]
+__all__ = ["BarrierParams", "CollisionScratch", "collision_scratch", "barrier_rows", "put_row"]
 
 
 class BarrierParams(NamedTuple):
@@ -64,15 +64,22 @@ def barrier_rows(chains, geom, params, q, dq, scratch, A_out, b_out, pair_out):
     pts, terms = scratch.pts, scratch.terms
     link_points(chains, q, dq, pts)
     count = candidate_pairs(geom, pts.P, scratch.obs_center, scratch.obs_radius, params.influence, scratch.keep)
-    n = q.shape[0]
     rows = 0
     for c in range(count):
         k = scratch.keep[c]
         pair_terms(geom, pts, dq, k, terms, scratch.pair)
-        if terms.d[k] <= params.influence:
-            for j in range(n):
-                A_out[rows, j] = -terms.Jd[k, j]
-            b_out[rows] = terms.jdot[k] + params.k1 * terms.dd[k] + params.k2 * (terms.d[k] - params.margin)
-            pair_out[rows] = k
-            rows += 1
+        rows = put_row(terms, k, params, rows, A_out, b_out, pair_out)
     return rows
+
+
+@njit(cache=True, inline="always")
+def put_row(terms, k, params, row, A_out, b_out, pair_out):
+    """Pair k's barrier row −J_d x ≤ J̇_dθ̇ + k₁ḋ + k₂(d − d_safe) into row ``row`` of A_out, b_out when
+    d ≤ the influence distance (``terms``: :class:`ndso.collision.distance.PairTerms`); the next free row."""
+    if not terms.d[k] <= params.influence:  # far (or not a number): no row
+        return row
+    for j in range(A_out.shape[1]):
+        A_out[row, j] = -terms.Jd[k, j]
+    b_out[row] = terms.jdot[k] + params.k1 * terms.dd[k] + params.k2 * (terms.d[k] - params.margin)
+    pair_out[row] = k
+    return row + 1
