@@ -42,6 +42,7 @@ def _phases(spec, n: int) -> None:
     The phases are timed inside one ``run_one`` call each, by wrapping the functions it calls.
     """
     import ndso.config
+    import ndso.config.build as build
     import ndso.network.feasibility as feas
     import ndso.simulation as sim
     import ndso.solvers.lvi_pdnn as lvi
@@ -63,7 +64,7 @@ def _phases(spec, n: int) -> None:
     t0 = time.perf_counter()
     run_one(spec.base, *tasks[0])
     print(f"first run in a fresh process (Numba kernels loaded from the cache): {time.perf_counter() - t0:.2f} s")
-    targets = ((ndso.config, "build_experiment", "set-up"), (sim, "simulate", "simulate"),
+    targets = ((ndso.config, "build_experiment", "set-up"), (build, "simulate", "simulate"),
                (lvi, "integrate_network", "integration"), (feas, "decide_instants", "compiled check"),
                (sim, "flag_infeasible", "infeasible-instant check"))  # fmt: skip
     real = [getattr(mod, attr) for mod, attr, _ in targets]
