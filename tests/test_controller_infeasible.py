@@ -75,6 +75,47 @@ def test_least_violation_kernel_matches_the_exact_solver_on_random_qps():
     assert infeasible >= 100 and feasible >= 50  # both kinds were drawn
 
 
+def random_block_qp(rng: np.random.Generator, trial: int, rows: tuple[int, ...], cols: tuple[int, ...]) -> QP:
+    """As :func:`random_qp`, with blocks of any row count: 6 (a pose task), 3, or 9 rows on 14 joints (two
+    arms a relative task couples); rows mixed in scale as metres and radians are."""
+    n, m = sum(cols), sum(rows)
+    C = np.zeros((m, n))
+    r0 = c0 = 0
+    for r, c in zip(rows, cols, strict=True):
+        C[r0 : r0 + r, c0 : c0 + c] = rng.normal(size=(r, c)) * rng.choice([0.2, 1.0], size=(r, 1))
+        if trial % 3 == 0:
+            C[r0 : r0 + r, c0 + c - 1] = 0.0
+        if trial % 5 == 0:
+            C[r0 : r0 + r, c0 + 1] = 2.0 * C[r0 : r0 + r, c0 + 2]
+        r0, c0 = r0 + r, c0 + c
+    lo, hi = -rng.uniform(0.1, 2.0, n), rng.uniform(0.1, 2.0, n)
+    if trial % 4 == 0:
+        lo[3] = hi[3] = 0.3
+    h = C @ rng.uniform(lo, hi) + rng.normal(size=m) * rng.choice([0.0, 0.01, 0.3, 1.0, 5.0, 50.0])
+    return QP(np.diag(rng.uniform(0.5, 2.0, n)), rng.normal(size=n), C, h, lo, hi,
+              blocks=tuple(np.cumsum((0,) + cols)), task_blocks=tuple(np.cumsum((0,) + rows)))  # fmt: skip
+
+
+@pytest.mark.parametrize("rows, cols", [((6, 6), (7, 7)), ((6, 3), (7, 7)), ((9,), (14,)), ((6,), (6,))])
+def test_least_violation_kernel_matches_the_exact_solver_on_blocks_of_any_row_count(rows, cols):
+    rng = np.random.default_rng(sum(rows) * 100 + sum(cols))
+    exact = ExactQPSolver()
+    infeasible = feasible = 0
+    for trial in range(120):
+        qp = random_block_qp(rng, trial, rows, cols)
+        x, eta, it = solve_least_violation(qp)
+        assert it >= 0
+        assert np.all(x >= qp.lower) and np.all(x <= qp.upper)
+        np.testing.assert_allclose(x, exact.solve(qp).x, rtol=0, atol=1e-8)
+        np.testing.assert_allclose(qp.C @ x, qp.C @ least_violation(qp), rtol=0, atol=1e-10)
+        if is_infeasible(qp):
+            infeasible += 1
+        else:
+            feasible += 1
+            assert qp.kkt_residual(x, eta) < 1e-9
+    assert infeasible >= 30 and feasible >= 10  # both kinds were drawn
+
+
 def test_least_violation_kernel_answers_a_point_box_and_a_tip_that_does_not_move():
     C = np.zeros((3, 3))
     C[:, 0] = [1.0, 0.0, 0.0]

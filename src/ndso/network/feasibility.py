@@ -8,7 +8,7 @@ the task (bounded least squares). That check runs in Python, one SciPy ``lsq_lin
 instant. :func:`decide_instants` makes the same decision for those instants in one compiled
 call: the same QP (the same kinematics and QP-term kernels as :func:`ndso.scheme.build_qp`,
 the path sampled at the same instants), x* from the compiled least-violation solve
-(:func:`ndso.solvers.lexicographic.least_violation_solve`, whose stage 1 is that bounded least
+(:func:`ndso.solvers.lexicographic.least_violation_blocks`, whose stage 1 is that bounded least
 squares problem, so ‖C x* − h‖ is the same minimum), and the same threshold. It writes its
 answers into the series the way the run itself would: ``infeasible`` where no point reaches
 the task, ``_certified`` (feasible) where one does; ``flag_infeasible`` then has nothing left
@@ -27,7 +27,7 @@ from ..robot.kernels import task_kinematics
 from ..scheme import SchemeSettings, scheme_params
 from ..scheme.terms import Reference, qp_terms, qp_terms_buffers, structure
 from ..solvers.exact import INFEASIBLE_TOL, SUSPECT_RESIDUAL
-from ..solvers.lexicographic import least_violation_solve
+from ..solvers.lexicographic import least_violation_blocks
 from ..task import Task
 
 __all__ = ["Instants", "feasibility_flags", "decide_instants", "SUSPECT_RESIDUAL", "MAX_ITER"]
@@ -48,14 +48,16 @@ class Instants(NamedTuple):
 
 
 @njit(cache=True)
-def feasibility_flags(chains, rows, sp, scheme, w, starts, inst, tol, max_iter, out):
+def feasibility_flags(chains, rows, sp, scheme, w, blocks, inst, tol, max_iter, out):
     """out[i] = 1 if instant i's QP has no point of the box on Cx = h, 0 if it has, −1 if undecided.
 
     ``chains``, ``rows``: the system's kinematic chains and task rows; ``sp``:
     :class:`ndso.scheme.terms.Sparsity`; ``scheme``: :class:`ndso.scheme.terms.SchemeParams`;
-    ``w`` (N,): the positive diagonal of W; ``starts`` (K+1,): the arms' first joints (3 task rows
-    each); ``inst``: :class:`Instants`; infeasible means ‖C x* − h‖₂ > ``tol`` (1 + ‖h‖₂).
+    ``w`` (N,): the positive diagonal of W; ``blocks`` = (starts, tstarts): the first joint and
+    the first task row of each block of C, and the totals; ``inst``: :class:`Instants`;
+    infeasible means ‖C x* − h‖₂ > ``tol`` (1 + ‖h‖₂).
     """
+    starts, tstarts = blocks
     k_all = inst.q.shape[0]
     n = inst.q.shape[1]
     m = inst.R.shape[1]
@@ -72,7 +74,8 @@ def feasibility_flags(chains, rows, sp, scheme, w, starts, inst, tol, max_iter, 
         qp_terms(q, dq, f, J, Jd, Reference(inst.R[i], inst.dR[i], inst.ddR[i]), scheme, sp, terms)
         for j in range(n):
             x[j] = 0.0
-        if least_violation_solve(w, terms.d, J, terms.h, terms.lower, terms.upper, starts, x, eta, max_iter) < 0:
+        if least_violation_blocks(w, terms.d, J, terms.h, terms.lower, terms.upper, starts, tstarts, x, eta,
+                                  max_iter) < 0:  # fmt: skip
             out[i] = -1
             continue
         res = 0.0
@@ -93,7 +96,7 @@ def decide_instants(task: Task, settings: SchemeSettings, series: dict[str, np.n
     updated in place (``infeasible``, ``_certified``). Nothing is decided (0) where
     ``flag_infeasible`` checks other QPs than the recorded state's (a jerk-folded box, a measured
     state), without limits (no instant is checked then), or for a QP the compiled solve does not
-    take (a non-diagonal W, task blocks other than 3 position rows per arm).
+    take (a non-diagonal W).
     """
     if not settings.limits or "_certified" not in series or "_jerk_box" in series or "_q_qp" in series:
         return 0
@@ -102,7 +105,7 @@ def decide_instants(task: Task, settings: SchemeSettings, series: dict[str, np.n
     W = settings.weight_matrix(n)
     w = np.diag(W).copy()
     starts, tstarts = (np.asarray(b, np.int64) for b in sys.blocks)
-    if np.any(W - np.diag(w)) or not np.all(w > 0) or not np.array_equal(tstarts, 3 * np.arange(len(starts))):
+    if np.any(W - np.diag(w)) or not np.all(w > 0):
         return 0
     infeasible, certified = series["infeasible"], series["_certified"]
     idx = np.flatnonzero((series["residual"] > SUSPECT_RESIDUAL) & ~infeasible & ~certified)
@@ -116,7 +119,7 @@ def decide_instants(task: Task, settings: SchemeSettings, series: dict[str, np.n
     sp = structure(W, J0, sys.starts, sys.rows)
     out = np.empty(len(idx), np.int64)
     scheme = scheme_params(settings, task.stacked_limits, task.q0)
-    feasibility_flags(sys.chains, sys.rows, sp, scheme, w, starts, inst, INFEASIBLE_TOL, MAX_ITER, out)
+    feasibility_flags(sys.chains, sys.rows, sp, scheme, w, (starts, tstarts), inst, INFEASIBLE_TOL, MAX_ITER, out)
     infeasible[idx[out == 1]] = True
     certified[idx[out == 0]] = True
     return int(np.count_nonzero(out >= 0))
