@@ -25,12 +25,12 @@ from numba import njit
 
 from ..robot.kernels import task_kinematics
 from ..scheme import SchemeSettings, scheme_params
-from ..scheme.terms import Reference, qp_terms, qp_terms_buffers, structure
+from ..scheme.terms import Reference, SchemeParams, Sparsity, qp_terms, qp_terms_buffers, structure
 from ..solvers.exact import INFEASIBLE_TOL, SUSPECT_RESIDUAL
 from ..solvers.lexicographic import least_violation_blocks
 from ..task import Task
 
-__all__ = ["Instants", "feasibility_flags", "decide_instants", "SUSPECT_RESIDUAL", "MAX_ITER"]
+__all__ = ["Instants", "feasibility_flags", "recorded_instants", "decide_instants", "SUSPECT_RESIDUAL", "MAX_ITER"]
 
 #: active-set iterations per stage of the compiled least-violation solve before it gives up
 MAX_ITER = 100
@@ -89,6 +89,24 @@ def feasibility_flags(chains, rows, sp, scheme, w, blocks, inst, tol, max_iter, 
         out[i] = 1 if np.sqrt(res) > tol * (1.0 + np.sqrt(hn)) else 0
 
 
+def recorded_instants(task: Task, settings: SchemeSettings, series: dict[str, np.ndarray],
+                      idx: np.ndarray) -> tuple[Instants, Sparsity, SchemeParams]:  # fmt: skip
+    """What rebuilds the QPs of the recorded instants ``idx`` of ``series`` (at their recorded states).
+
+    The :class:`Instants` (states, path samples and desired orientations at those times), and
+    the :class:`ndso.scheme.terms.Sparsity` and :class:`ndso.scheme.terms.SchemeParams` that
+    :func:`ndso.robot.kernels.task_kinematics` and :func:`ndso.scheme.terms.qp_terms` take.
+    """
+    sys = task.system
+    ts = series["t"][idx]
+    R, dR, ddR = task.sample_paths(ts)
+    inst = Instants(np.ascontiguousarray(series["q"][idx]), np.ascontiguousarray(series["dq"][idx]), R, dR, ddR,
+                    np.ascontiguousarray(task.sample_orientations(ts)))  # fmt: skip
+    W = settings.weight_matrix(sys.n_joints)
+    sp = structure(W, np.zeros((sys.n_task, sys.n_joints)), sys.starts, sys.rows)
+    return inst, sp, scheme_params(settings, task.stacked_limits, task.q0)
+
+
 def decide_instants(task: Task, settings: SchemeSettings, series: dict[str, np.ndarray]) -> int:
     """Decide in compiled code the recorded instants ``flag_infeasible`` would check; return how many.
 
@@ -111,14 +129,8 @@ def decide_instants(task: Task, settings: SchemeSettings, series: dict[str, np.n
     idx = np.flatnonzero((series["residual"] > SUSPECT_RESIDUAL) & ~infeasible & ~certified)
     if not len(idx):
         return 0
-    ts = series["t"][idx]
-    R, dR, ddR = task.sample_paths(ts)
-    inst = Instants(np.ascontiguousarray(series["q"][idx]), np.ascontiguousarray(series["dq"][idx]), R, dR, ddR,
-                    np.ascontiguousarray(task.sample_orientations(ts)))  # fmt: skip
-    J0 = np.zeros((sys.n_task, n))
-    sp = structure(W, J0, sys.starts, sys.rows)
+    inst, sp, scheme = recorded_instants(task, settings, series, idx)
     out = np.empty(len(idx), np.int64)
-    scheme = scheme_params(settings, task.stacked_limits, task.q0)
     feasibility_flags(sys.chains, sys.rows, sp, scheme, w, (starts, tstarts), inst, INFEASIBLE_TOL, MAX_ITER, out)
     infeasible[idx[out == 1]] = True
     certified[idx[out == 0]] = True

@@ -168,9 +168,10 @@ def _flag_infeasible_with_rows(task: Task, settings: SchemeSettings, series: dic
     network's certificate ignores rows).
     """
     from ..collision.monitor import CollisionLoop
+    from ..network.feasibility import recorded_instants
     from ..robot.kernels import task_kinematics
-    from ..scheme import QP, scheme_params
-    from ..scheme.terms import Reference, qp_terms, qp_terms_buffers, structure
+    from ..scheme import QP
+    from ..scheme.terms import Reference, qp_terms, qp_terms_buffers
     from ..solvers import is_infeasible
 
     check = [i for i in np.flatnonzero(series["residual"] > SUSPECT_RESIDUAL) if not series["infeasible"][i]]
@@ -178,20 +179,16 @@ def _flag_infeasible_with_rows(task: Task, settings: SchemeSettings, series: dic
         return
     sys = task.system
     n, m = sys.n_joints, sys.n_task
-    times = series["t"][check]
-    R, dR, ddR = task.sample_paths(times)
-    Qd = task.sample_orientations(times)
-    scheme = scheme_params(settings, task.stacked_limits, task.q0)
+    inst, sp, scheme = recorded_instants(task, settings, series, np.asarray(check))
     W = settings.weight_matrix(n)
     f, J, Jd = np.empty(m), np.empty((m, n)), np.empty((m, n))
-    sp = structure(W, J, sys.starts, sys.rows)
     blocks, task_blocks = sys.blocks
     terms = qp_terms_buffers(n, m)
     guard = CollisionLoop(collision, 0)
     for k, i in enumerate(check):
-        q, dq = np.ascontiguousarray(series["q"][i]), np.ascontiguousarray(series["dq"][i])
-        task_kinematics(sys.chains, sp, q, dq, Qd[k], f, J, Jd)
-        crossed = qp_terms(q, dq, f, J, Jd, Reference(R[k], dR[k], ddR[k]), scheme, sp, terms)
+        q, dq = inst.q[k], inst.dq[k]
+        task_kinematics(sys.chains, sp, q, dq, inst.Q[k], f, J, Jd)
+        crossed = qp_terms(q, dq, f, J, Jd, Reference(inst.R[k], inst.dR[k], inst.ddR[k]), scheme, sp, terms)
         A, b, labels = guard.rows(q, dq)
         d, h, lo, hi = terms
         qp = QP(W, d, J, h, lo, hi, int(crossed), blocks, task_blocks, *((A, b, labels) if labels else ()))
