@@ -126,11 +126,14 @@ def _prox_solve(P: np.ndarray, q: np.ndarray, G: np.ndarray, g: np.ndarray, lo: 
 
 
 def inequality_excess(qp: QP, backend: str = "daqp") -> np.ndarray:
-    """s (P,) ≥ 0: the least ‖s‖₂ such that some x in the box has Ax ≤ b + s (zero when feasible).
+    """s (P,) ≥ 0: each row's excess max(a_k x − b_k, 0) at an x in the box of least total excess (zero when feasible).
 
-    Solves min ½‖s‖² s.t. Ax − s ≤ b, s ≥ 0, ζ⁻ ≤ x ≤ ζ⁺ (s is unique, x need not be), after
-    a strictly convex feasibility problem (min ½‖x‖² over the box and Ax ≤ b) has failed: when the
-    rows can be met, s is exactly zero.
+    The x solves min ½‖s‖² s.t. Ax − s ≤ b, s ≥ 0, ζ⁻ ≤ x ≤ ζ⁺ on the *distinct* rows (repeated
+    rows merged by :func:`distinct_rows`, so a row given twice does not weigh twice; s is unique
+    there, x need not be), after a strictly convex feasibility problem (min ½‖x‖² over the box
+    and Ax ≤ b) has failed: when the rows can be met, s is exactly zero. A merged copy of a row
+    reports its own excess at that x. Raises SolverError when no
+    proximal step reaches the minimiser.
     """
     if qp.n_ineq == 0:
         return np.zeros(0)
