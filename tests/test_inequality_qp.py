@@ -62,36 +62,39 @@ def test_network_equals_exact_with_inequalities(seed):
     assert net.kkt_residual(qp) < 1e-8
 
 
-def _dense_field(qp: QP, u: np.ndarray, gamma: float) -> tuple[np.ndarray, np.ndarray]:
-    """(e, u̇) of the LVI-PDNN for u = [x; η; μ] from the dense M, q of ``QP.lvi``."""
+def _dense_field(qp: QP, u: np.ndarray, gamma: float, varpi: float = VARPI) -> tuple[np.ndarray, np.ndarray]:
+    """(e, u̇) of the LVI-PDNN for u = [x; η; μ] from the dense M, q of ``QP.lvi``; Ω's bound ϖ on η and μ."""
     M, q, lo, hi = qp.lvi()
     n, m, p = qp.n_vars, qp.n_eq, qp.n_ineq
-    lower = np.concatenate([lo, np.full(m, -VARPI), np.zeros(p)])
-    upper = np.concatenate([hi, np.full(m, VARPI), np.full(p, VARPI)])
+    lower = np.concatenate([lo, np.full(m, -varpi), np.zeros(p)])
+    upper = np.concatenate([hi, np.full(m, varpi), np.full(p, varpi)])
     e = np.clip(u - (M @ u + q), lower, upper) - u
     return e, gamma * (np.eye(n + m + p) + M.T) @ e
 
 
-def _compiled_field(qp: QP, u: np.ndarray, gamma: float):
+def _compiled_field(qp: QP, u: np.ndarray, gamma: float, varpi: float = VARPI):
     n, m = qp.n_vars, qp.n_eq
     x, eta, mu = u[:n].copy(), u[n : n + m].copy(), u[n + m :].copy()
     work = field_work(n, m)
     ineq = inequality_terms(qp.A, qp.b, mu)
-    net = NetworkParams(qp.W, gamma, VARPI)
+    net = NetworkParams(qp.W, gamma, varpi, varpi)
     terms = QPTerms(qp.d, qp.h, qp.lower, qp.upper)
     err = network_field(x, eta, qp.C, net, structure(qp.W, qp.C), terms, work, ineq)
     return err, work, ineq
 
 
-@pytest.mark.parametrize("seed", [0, 1])
-def test_compiled_field_is_the_lvi_field_with_inequalities(seed):
-    """network_field with rows = γ(I + Mᵀ)(P_Ω(u − (Mu + q)) − u), M and Ω of docs/equations.md."""
+@pytest.mark.parametrize("seed, varpi", [(0, VARPI), (1, VARPI), (2, 0.4)])
+def test_compiled_field_is_the_lvi_field_with_inequalities(seed, varpi):
+    """network_field with rows = γ(I + Mᵀ)(P_Ω(u − (Mu + q)) − u), M and Ω of docs/equations.md (a small ϖ: η
+    and μ clamped by the scheme's ϖ alike)."""
     qp = random_qp(seed, diagonal=seed == 0)
     rng = np.random.default_rng(seed + 10)
     u = rng.normal(size=qp.n_vars + qp.n_eq + qp.n_ineq)
     u[-qp.n_ineq :] = np.abs(u[-qp.n_ineq :]) * (rng.uniform(size=qp.n_ineq) > 0.3)
-    e, du = _dense_field(qp, u, 7.0)
-    err, work, ineq = _compiled_field(qp, u, 7.0)
+    if varpi < 1.0:
+        assert np.any(u[-qp.n_ineq :] + qp.A @ u[: qp.n_vars] - qp.b > varpi)  # μ + Ax − b above ϖ: the bound binds
+    e, du = _dense_field(qp, u, 7.0, varpi)
+    err, work, ineq = _compiled_field(qp, u, 7.0, varpi)
     got = np.concatenate([work.dx, work.deta, ineq.dmu])
     assert np.allclose(got, du, rtol=0, atol=1e-12)
     assert err == pytest.approx(np.max(np.abs(e)), abs=1e-14)

@@ -17,18 +17,24 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-#: Upper bound of the inequality multipliers μ: ϖ = 1e10 of the scheme (stands in for +∞).
+#: Default upper bound of the inequality multipliers μ: the scheme's default ϖ = 1e10 (stands in for +∞).
 MU_MAX = 1e10
 
 __all__ = ["MU_MAX", "NetworkParams", "FieldWork", "InequalityTerms", "field_work", "inequality_terms", "network_field"]
 
 
 class NetworkParams(NamedTuple):
-    """The network's constants: W (N, N), the gain γ [1/s] and ϖ, the bound on |η|."""
+    """The network's constants: W (N, N), the gain γ [1/s], ϖ the bound on |η|, and μ's upper bound.
+
+    ``mu_max``: the bound of the inequality multipliers, the scheme's ϖ (``varpi`` is that too,
+    except in a coupled run with avoidance rows, where |η| has the tighter
+    :data:`ndso.network.rows.ETA_BOUND`): the implicit integration bounds μ by the same ϖ.
+    """
 
     W: np.ndarray
     gamma: float
     varpi: float
+    mu_max: float = MU_MAX
 
 
 class FieldWork(NamedTuple):
@@ -77,7 +83,7 @@ def network_field(x, eta, C, net, sp, terms, work, ineq=None):
     ‖e‖∞ is the network's distance from equilibrium. ``ineq`` (optional
     :class:`InequalityTerms`): the rows Ax ≤ b, u = [x; η; μ]; μ's error and μ̇ go into
     ``ineq``. Omitted, the branches are compiled out and the field is (61) exactly. μ's bound
-    is :data:`MU_MAX` (the scheme's ϖ); η's is ``net.varpi`` (a coupled run with avoidance
+    is ``net.mu_max`` (the scheme's ϖ); η's is ``net.varpi`` (a coupled run with avoidance
     rows bounds η tighter, :data:`ndso.network.rows.ETA_BOUND`).
     """
     n = x.shape[0]
@@ -117,7 +123,7 @@ def network_field(x, eta, C, net, sp, terms, work, ineq=None):
             for i in range(n):
                 ax += ineq.A[k, i] * x[i]
             v = ineq.mu[k] + ax - ineq.b[k]
-            v = min(max(v, 0.0), MU_MAX)
+            v = min(max(v, 0.0), net.mu_max)
             ineq.e_mu[k] = v - ineq.mu[k]
             err = max(err, abs(ineq.e_mu[k]))
     # (I + Mᵀ) e with Mᵀ = [[Wᵀ, Cᵀ], [−C, 0]] (with inequalities [[Wᵀ, Cᵀ, −Aᵀ], [−C, 0, 0], [A, 0, 0]])

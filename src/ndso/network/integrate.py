@@ -143,7 +143,8 @@ def integrate_network(
     else:
         euler = EulerState(q, dq, np.zeros(n), np.zeros(m))
         x = euler.x
-        net = NetworkParams(W, float(gamma), settings.varpi if rows is None else min(settings.varpi, rows.eta_max))
+        eta_max = settings.varpi if rows is None else min(settings.varpi, rows.eta_max)
+        net = NetworkParams(W, float(gamma), eta_max, settings.varpi)
         stiffness = np.zeros(1)
     chunk = max(rec_every, (int(0.05 / dt) // rec_every) * rec_every)
     ri = 0
