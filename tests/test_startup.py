@@ -73,15 +73,39 @@ def test_a_run_into_a_used_folder_leaves_no_stale_report(tmp_path):
 
 
 def test_run_without_figures_loads_no_plotting_nor_cluster_library():
+    """Neither the plotting and cluster libraries nor qpsolvers (with SciPy's sparse matrices) and
+    scipy.optimize, which only the exact solver's calls need: the lazy ``qpsolvers`` placeholder
+    may sit in sys.modules, but none of its submodules is loaded."""
     code = (
         "import sys, tempfile; from ndso.cli import main; "
         "rc = main(['run', '4.1-set4', '--set', 'rho_v=200', '--out', tempfile.mkdtemp(), '--quiet', "
         "'--no-figures']); "
-        "heavy = ('matplotlib', 'PIL', 'plotly', 'dask', 'distributed', 'ndso.sweep.runner', 'ndso.report.viewer'); "
-        "print(rc, sorted(m for m in heavy if m in sys.modules))"
+        "heavy = ('matplotlib', 'PIL', 'plotly', 'dask', 'distributed', 'ndso.sweep.runner', 'ndso.report.viewer', "
+        "'scipy.optimize', 'scipy.sparse', 'qpsolvers.problem', 'qpsolvers.solve_problem'); "
+        "loaded = [m for m in heavy if m in sys.modules] + [m for m in sys.modules if m.startswith('qpsolvers.')]; "
+        "print(rc, sorted(set(loaded)))"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip().splitlines()[-1] == "0 []"
+
+
+def test_the_exact_solver_loads_qpsolvers_when_it_solves():
+    """The lazy imports of the exact solver still reach qpsolvers (DAQP) and scipy.optimize's
+    bounded least squares: a QP whose box cuts the task gets the least-violation answer."""
+    code = (
+        "import sys, numpy as np; from ndso.solvers import get_solver; from ndso.scheme import QP; "
+        "before = [m for m in ('scipy.optimize', 'qpsolvers.problem') if m in sys.modules]; "
+        "n = 3; qp = QP(W=np.eye(n), d=np.zeros(n), C=np.ones((1, n)), h=np.array([6.0]), "
+        "lower=-np.ones(n), upper=np.ones(n)); "
+        "sol = get_solver('exact').solve(qp); "
+        "print(before, [m for m in ('scipy.optimize', 'qpsolvers.problem') if m in sys.modules], "
+        "sol.status.name, np.round(sol.x, 9).tolist())"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    line = proc.stdout.strip().splitlines()[-1]
+    assert line.startswith("[] ['scipy.optimize', 'qpsolvers.problem'] "), line
+    assert line.endswith(" [1.0, 1.0, 1.0]"), line  # each joint on its upper bound: Cx = 3, nearest 6 in the box
 
 
 def test_estimation_loads_scipy_only_when_a_filter_is_made():
@@ -173,6 +197,20 @@ def test_lazy_module_loads_on_first_attribute_and_refuses_a_missing_one():
 
     with pytest.raises(ModuleNotFoundError):
         lazy_module("ndso_no_such_module")
+
+
+def test_lazy_function_imports_its_module_on_the_first_call_only():
+    code = (
+        "import sys; from ndso._lazy import lazy_function; f = lazy_function('fractions', 'gcd_free_name'); "
+        "g = lazy_function('fractions', 'Fraction'); before = 'fractions' in sys.modules; x = g(3, 6); "
+        "print(before, 'fractions' in sys.modules, x, g.__name__)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.split() == ["False", "True", "1/2", "Fraction"]
+    from ndso._lazy import lazy_function
+
+    with pytest.raises(AttributeError):
+        lazy_function("json", "no_such_function")()
 
 
 def test_animate_of_an_experiment_says_how_to_make_a_run_folder(tmp_path, capsys):

@@ -4,6 +4,7 @@ Needs Debian's chromium and chromium-driver (``.ci/run`` installs them). Without
 skip, unless NDSO_REQUIRE_BROWSER=1 (set by ``.ci/run``), where they fail.
 """
 
+import base64
 import io
 import os
 import re
@@ -120,3 +121,45 @@ def test_viewer_embeds_its_library_once(view_file, name):
     assert text.count("Plotly.newPlot(") == 1  # one viewer: the run's one experiment
     assert not re.search(r"<script[^>]*\bsrc=", text)  # no script loaded from anywhere
     assert page.stat().st_size < 8_000_000
+
+
+@pytest.fixture(scope="module")
+def short_run(tmp_path_factory):
+    from ndso.report.viewer import load_run
+
+    out = tmp_path_factory.mktemp("short")
+    main(["run", "4.1-set4", "--set", "duration=0.3", "--out", str(out), "--quiet", "--no-figures"])
+    return load_run(out / "4.1-set4")
+
+
+def test_viewer_spec_is_what_plotlys_figure_classes_write(short_run):
+    """The plain figure of the viewer passes Plotly's validation unchanged: a graph_objects Figure made
+    from it writes the same JSON (typed arrays, titles as {"text": ...}, the default template)."""
+    import json
+
+    import plotly.graph_objects as go
+    import plotly.io as pio
+    from plotly.io.json import to_json_plotly
+
+    from ndso.report.viewer import MAX_FRAMES, viewer_spec
+
+    res, system, _ = short_run
+    spec = viewer_spec(res, system, "a title")
+    assert json.loads(to_json_plotly(go.Figure(spec).to_plotly_json())) == json.loads(to_json_plotly(spec))
+    assert spec["layout"]["template"] == json.loads(to_json_plotly(pio.templates["plotly"]))
+    assert len(spec["frames"]) == min(MAX_FRAMES, len(res.t))
+    # the first frame's arm L: base at its pedestal's top, the end-effector where the run's r starts
+    arm = spec["frames"][0]["data"][0]
+    pts = np.column_stack([np.frombuffer(base64.b64decode(arm[a]["bdata"]), "<f8") for a in "xyz"])
+    assert np.allclose(pts[-1], res.r[0, :3], atol=1e-12)
+    assert np.allclose(pts[0], system.arms[0].transform_base_to_world[:3, 3], atol=1e-12)
+
+
+def test_viewer_div_is_plotlys_fragment_without_autoplay(short_run):
+    from ndso.report.viewer import viewer_div
+
+    res, system, _ = short_run
+    div = viewer_div(res, system, "a title", "view-x")
+    assert div.count("Plotly.newPlot(") == 1 and '<div id="view-x"' in div
+    assert "Plotly.addFrames('view-x'" in div and "Plotly.animate(" not in div
+    assert '"height":620' in div and "plotly.js v" not in div  # the page embeds the library once

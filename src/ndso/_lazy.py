@@ -1,4 +1,5 @@
-"""Modules imported on first use: ``name = lazy_module("name")`` in place of ``import name``.
+"""Modules imported on first use: ``name = lazy_module("name")`` in place of ``import name``, and
+``f = lazy_function("module", "f")`` in place of ``from module import f``.
 
 For a heavy dependency that only some code paths call (qpsolvers, SciPy's optimisers): the
 module object is bound at once and loaded when one of its attributes is first read, so
@@ -9,11 +10,14 @@ once, as ``import`` would.
 
 from __future__ import annotations
 
+import importlib
 import importlib.util
 import sys
+from collections.abc import Callable
 from types import ModuleType
+from typing import Any
 
-__all__ = ["lazy_module"]
+__all__ = ["lazy_module", "lazy_function"]
 
 
 def lazy_module(name: str) -> ModuleType:
@@ -31,3 +35,18 @@ def lazy_module(name: str) -> ModuleType:
     sys.modules[name] = module
     loader.exec_module(module)
     return module
+
+
+def lazy_function(module: str, name: str) -> Callable[..., Any]:
+    """A stand-in for ``from module import name``: calling it imports ``module`` (once) and calls
+    ``module.name`` with the same arguments. Nothing is imported or looked up before the first call."""
+    target: list[Callable[..., Any]] = []
+
+    def call(*args: Any, **kwargs: Any) -> Any:
+        if not target:
+            target.append(getattr(importlib.import_module(module), name))
+        return target[0](*args, **kwargs)
+
+    call.__name__ = call.__qualname__ = name
+    call.__doc__ = f"``{module}.{name}``, imported on the first call."
+    return call

@@ -8,8 +8,10 @@ simulating again.
 
 from __future__ import annotations
 
+import base64
 import json
 import os
+import pkgutil
 from pathlib import Path
 
 import numpy as np
@@ -19,7 +21,7 @@ from ..result import SimulationResult, atomic_write
 from ..robot import MultiArm, SerialChain
 from .scene import pedestal, scene_points
 
-__all__ = ["arms_from_setup", "viewer_figure", "write_viewer", "view_run", "viewer_div", "plotly_script",
+__all__ = ["arms_from_setup", "viewer_spec", "viewer_figure", "write_viewer", "view_run", "viewer_div", "plotly_script",
            "load_run"]  # fmt: skip
 
 #: arm colours, in the order of the arms (the first two match the report's figures)
@@ -43,75 +45,105 @@ def _links(system: MultiArm, q: np.ndarray) -> list[np.ndarray]:
     return [system.arms[k].frame_origins(q[system.arm_slice(k)]) for k in range(system.n_arms)]
 
 
-def viewer_figure(res: SimulationResult, system: MultiArm, title: str = ""):
-    """A Plotly figure of the run: paths, the arms at every frame, a slider and play/pause."""
-    import plotly.graph_objects as go
+def _array(a: np.ndarray) -> dict:
+    """A float series as plotly.js's typed-array form (little-endian float64, base64), as Plotly's
+    own figure classes write a NumPy array."""
+    data = np.ascontiguousarray(a, dtype="<f8").tobytes()
+    return {"dtype": "f8", "bdata": base64.b64encode(data).decode("ascii")}
 
+
+def _trace(pts: np.ndarray, **props) -> dict:
+    return {**props, "x": _array(pts[:, 0]), "y": _array(pts[:, 1]), "z": _array(pts[:, 2]), "type": "scatter3d"}
+
+
+def _template() -> dict:
+    """Plotly's default template ("plotly"), as its figure classes embed it in every figure's layout."""
+    return json.loads(pkgutil.get_data("plotly", "package_data/templates/plotly.json") or b"{}")
+
+
+def viewer_spec(res: SimulationResult, system: MultiArm, title: str = "") -> dict:
+    """The viewer of the run as a plotly.js figure (``data``, ``layout``, ``frames``; plain JSON types):
+    paths, the arms at every frame, a slider and play/pause. The same figure as :func:`viewer_figure`,
+    written directly (Plotly's figure classes validate every property and take ≈1 s for this one)."""
     idx = np.unique(np.linspace(0, len(res.t) - 1, min(MAX_FRAMES, len(res.t))).astype(int))
     keep = np.unique(np.linspace(0, len(res.t) - 1, min(MAX_PATH_POINTS, len(res.t))).astype(int))
     static = []
     for k, name in enumerate(res.arm_names):
         col = COLOURS[k % len(COLOURS)]
         rd, r = res.rd[keep, 3 * k : 3 * k + 3], res.r[keep, 3 * k : 3 * k + 3]
-        static.append(go.Scatter3d(x=rd[:, 0], y=rd[:, 1], z=rd[:, 2], mode="lines", name=f"{name}: desired r_d",
-                                   line={"color": "black", "dash": "dash", "width": 2}))  # fmt: skip
-        static.append(go.Scatter3d(x=r[:, 0], y=r[:, 1], z=r[:, 2], mode="lines", name=f"{name}: tracked f(θ)",
-                                   line={"color": col, "width": 4}))  # fmt: skip
+        static.append(_trace(rd, line={"color": "black", "dash": "dash", "width": 2}, mode="lines",
+                             name=f"{name}: desired r_d"))  # fmt: skip
+        static.append(_trace(r, line={"color": col, "width": 4}, mode="lines", name=f"{name}: tracked f(θ)"))
     for k, arm in enumerate(system.arms):
         foot, top = pedestal(arm)
-        static.append(go.Scatter3d(x=[foot[0], top[0]], y=[foot[1], top[1]], z=[foot[2], top[2]], mode="lines",
-                                   name=f"{res.arm_names[k]}: pedestal", showlegend=k == 0,
-                                   line={"color": "#666666", "width": 10}))  # fmt: skip
+        ends = {a: [float(foot[j]), float(top[j])] for j, a in enumerate("xyz")}
+        static.append({"line": {"color": "#666666", "width": 10}, "mode": "lines",
+                       "name": f"{res.arm_names[k]}: pedestal", "showlegend": k == 0, **ends,
+                       "type": "scatter3d"})  # fmt: skip
 
-    def arm_traces(i: int) -> list:
+    def arm_traces(i: int) -> list[dict]:
         out = []
         for k, pts in enumerate(_links(system, res.q[i])):
             col = COLOURS[k % len(COLOURS)]
-            out.append(go.Scatter3d(x=pts[:, 0], y=pts[:, 1], z=pts[:, 2], mode="lines+markers",
-                                    name=f"{res.arm_names[k]}: arm", line={"color": col, "width": 8},
-                                    marker={"size": 4, "color": col}))  # fmt: skip
+            out.append(_trace(pts, line={"color": col, "width": 8}, marker={"color": col, "size": 4},
+                              mode="lines+markers", name=f"{res.arm_names[k]}: arm"))  # fmt: skip
         return out
 
     n_static = len(static)
-    fig = go.Figure(data=static + arm_traces(int(idx[0])))
     arm_ids = list(range(n_static, n_static + system.n_arms))
-    fig.frames = [go.Frame(data=arm_traces(int(i)), traces=arm_ids, name=f"{res.t[i]:.3f}") for i in idx]
+    frames = [{"data": arm_traces(int(i)), "name": f"{res.t[i]:.3f}", "traces": arm_ids} for i in idx]
     everything = scene_points(res, system)
     lo, hi = everything.min(axis=0), everything.max(axis=0)
     centre, half = (lo + hi) / 2, max(float(np.max(hi - lo)) / 2, 1e-3) * 1.05
-    axis = {f"{a}axis": {"title": f"{a} [m]", "range": [centre[j] - half, centre[j] + half]}
+    axis = {f"{a}axis": {"title": {"text": f"{a} [m]"}, "range": [float(centre[j] - half), float(centre[j] + half)]}
             for j, a in enumerate("xyz")}  # fmt: skip
     step_ms = 1000.0 * float(res.t[idx[-1]] - res.t[idx[0]]) / max(len(idx) - 1, 1)
     play = {"frame": {"duration": step_ms, "redraw": True}, "fromcurrent": True, "transition": {"duration": 0}}
-    fig.update_layout(
-        title=title or "ndso run",
-        scene={**axis, "aspectmode": "cube"},
-        margin={"l": 0, "r": 0, "t": 40, "b": 0},
-        legend={"x": 0.0, "y": 1.0},
-        updatemenus=[{
-            "type": "buttons", "direction": "left", "x": 0.05, "y": 0.02, "xanchor": "left", "yanchor": "bottom",
+    layout = {
+        "template": _template(),
+        "scene": {**axis, "aspectmode": "cube"},
+        "margin": {"l": 0, "r": 0, "t": 40, "b": 0},
+        "legend": {"x": 0.0, "y": 1.0},
+        "title": {"text": title or "ndso run"},
+        "updatemenus": [{
             "buttons": [
-                {"label": "play", "method": "animate", "args": [None, play]},
-                {"label": "pause", "method": "animate",
-                 "args": [[None], {"frame": {"duration": 0, "redraw": False}, "mode": "immediate"}]},
+                {"args": [None, play], "label": "play", "method": "animate"},
+                {"args": [[None], {"frame": {"duration": 0, "redraw": False}, "mode": "immediate"}], "label": "pause",
+                 "method": "animate"},
             ],
+            "direction": "left", "type": "buttons", "x": 0.05, "xanchor": "left", "y": 0.02, "yanchor": "bottom",
         }],
-        sliders=[{
-            "active": 0, "x": 0.2, "len": 0.75, "y": 0.02, "currentvalue": {"prefix": "t = ", "suffix": " s"},
-            "steps": [{"label": f.name, "method": "animate",
-                       "args": [[f.name], {"frame": {"duration": 0, "redraw": True}, "mode": "immediate"}]}
-                      for f in fig.frames],
+        "sliders": [{
+            "active": 0, "currentvalue": {"prefix": "t = ", "suffix": " s"}, "len": 0.75,
+            "steps": [{"args": [[f["name"]], {"frame": {"duration": 0, "redraw": True}, "mode": "immediate"}],
+                       "label": f["name"], "method": "animate"} for f in frames],
+            "x": 0.2, "y": 0.02,
         }],
-    )  # fmt: skip
-    return fig
+    }  # fmt: skip
+    return {"data": static + arm_traces(int(idx[0])), "layout": layout, "frames": frames}
+
+
+def viewer_figure(res: SimulationResult, system: MultiArm, title: str = ""):
+    """:func:`viewer_spec` as a Plotly ``graph_objects.Figure`` (to change it with Plotly's API)."""
+    import plotly.graph_objects as go
+
+    return go.Figure(viewer_spec(res, system, title))
+
+
+def _to_html(spec: dict, **options) -> str:
+    """Plotly's HTML of the figure ``spec`` (``plotly.io.to_html``, the spec taken as it is)."""
+    import plotly.io
+
+    return plotly.io.to_html(spec, validate=False, auto_play=False, **options)
 
 
 def write_viewer(res: SimulationResult, system: MultiArm, path: str | os.PathLike, title: str = "") -> str:
     """Write the viewer of ``res`` to ``path`` (self-contained HTML, atomically); return the path."""
-    fig = viewer_figure(res, system, title)
+    page = _to_html(viewer_spec(res, system, title), include_plotlyjs=True, full_html=True)
 
     def write(tmp: str) -> None:
-        fig.write_html(tmp, include_plotlyjs=True, full_html=True, auto_play=False)
+        with open(tmp, "w", encoding="utf-8") as fh:
+            fh.write(page)
 
     atomic_write(path, write)
     return os.fspath(path)
@@ -127,9 +159,9 @@ def plotly_script() -> str:
 def viewer_div(res: SimulationResult, system: MultiArm, title: str, div_id: str) -> str:
     """The viewer of ``res`` as an HTML fragment without the library (the page loads it once,
     :func:`plotly_script`)."""
-    fig = viewer_figure(res, system, title)
-    fig.update_layout(height=620)
-    return fig.to_html(include_plotlyjs=False, full_html=False, auto_play=False, div_id=div_id)
+    spec = viewer_spec(res, system, title)
+    spec["layout"]["height"] = 620
+    return _to_html(spec, include_plotlyjs=False, full_html=False, div_id=div_id)
 
 
 def load_run(run_dir: str | os.PathLike) -> tuple[SimulationResult, MultiArm, dict]:

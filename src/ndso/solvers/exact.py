@@ -18,14 +18,20 @@ reported, never raised: status LEAST_VIOLATION, flagged infeasible, ``detail`` s
 from __future__ import annotations
 
 from dataclasses import replace
+from typing import TYPE_CHECKING
 
 import numpy as np
-import qpsolvers
-from scipy.optimize import lsq_linear
 
+from .._lazy import lazy_function, lazy_module
 from ..exceptions import ConfigError, SolverError
 from ..scheme import QP
 from .base import QPSolution, Solver, SolveStatus, Violation
+
+if TYPE_CHECKING:
+    import qpsolvers
+else:
+    qpsolvers = lazy_module("qpsolvers")  # with SciPy's sparse matrices: loaded by the first exact solve
+lsq_linear = lazy_function("scipy.optimize", "lsq_linear")  # scipy.optimize: on the first bounded least squares
 
 __all__ = ["ExactQPSolver", "least_violation", "inequality_excess", "is_infeasible", "violations", "distinct_rows",
            "INFEASIBLE_TOL"]  # fmt: skip

@@ -4,14 +4,15 @@ from __future__ import annotations
 
 import inspect
 
-import qpsolvers
-
+from .._lazy import lazy_module
 from ..exceptions import ConfigError
 from .base import ContinuousSolver, Solver
 from .dual_newton import DualNewtonSolver
 from .exact import ExactQPSolver
 from .lvi_pdnn import LVIPDNNSolver, PerturbedLVIPDNNSolver
 from .pinv import PseudoInverseSolver
+
+qpsolvers = lazy_module("qpsolvers")  # loaded when a backend is named or listed
 
 __all__ = ["get_solver", "available_solvers", "solver_option_names", "check_solver_options", "RANDOM_SOLVERS",
            "is_continuous", "refuse_disturbed_continuous"]  # fmt: skip
