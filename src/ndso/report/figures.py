@@ -145,8 +145,8 @@ def _drawn_rgb(fig) -> Any:
     if background[3] != 255:
         return None
     canvas.draw()
-    rgba = np.asarray(canvas.buffer_rgba())
-    ink = np.any(rgba != background, axis=2)
+    rgba = np.ascontiguousarray(canvas.buffer_rgba())
+    ink = rgba.view(np.uint32)[..., 0] != background.view(np.uint32)[0]  # a pixel is 4 bytes: one compare each
     rows, cols = np.flatnonzero(ink.any(axis=1)), np.flatnonzero(ink.any(axis=0))
     h, w = ink.shape
     if not len(rows) or rows[0] == 0 or cols[0] == 0 or rows[-1] == h - 1 or cols[-1] == w - 1:
@@ -331,8 +331,27 @@ def figure_joints(res: SimulationResult, title: str, exp_id: str = ""):
             excess_inset(axes[r_i, c], res.t, getattr(res, key)[:, s], getattr(lim, f"{level}_lower"),
                          getattr(lim, f"{level}_upper"), lab, unit, name)  # fmt: skip
     _suptitle(fig, title, PAPER_FIGURES.get(exp_id, {}).get("joints", ""))
-    fig.tight_layout()
+    tight_layout(fig)
     return fig
+
+
+def tight_layout(fig) -> None:
+    """``fig.tight_layout()``, with every legend placed at "best" held in a corner of its Axes meanwhile.
+
+    A legend inside its Axes does not change the tight box, wherever it sits inside; "best" counts
+    every line's vertices under each of nine candidate boxes (≈0.1 s for a panel of seven 4,001-point
+    curves), so it is worked out once, by the draw, on the final layout, as it would be anyway.
+    """
+    held = [(leg, leg._loc, leg._loc_used_default) for ax in fig.axes
+            if (leg := ax.get_legend()) is not None and leg._loc == 0]  # fmt: skip
+    for leg, _, _ in held:
+        leg._loc = 1  # upper right: inside the Axes, as "best" always is
+    try:
+        fig.tight_layout()
+    finally:
+        for leg, loc, default in held:
+            leg._loc = loc
+            leg._loc_used_default = default
 
 
 def _suptitle(fig, title: str, paper: str) -> None:
@@ -355,7 +374,7 @@ def figure_error(res: SimulationResult, title: str, exp_id: str = ""):
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
     _suptitle(fig, title, PAPER_FIGURES.get(exp_id, {}).get("error", ""))
-    fig.tight_layout()
+    tight_layout(fig)
     return fig
 
 
@@ -412,7 +431,7 @@ def figure_path(res: SimulationResult, title: str, exp_id: str = ""):
         ax3.tick_params(labelsize=7)
         ax3.legend(fontsize=7, loc="upper left")
     _suptitle(fig, title, PAPER_FIGURES.get(exp_id, {}).get("path", ""))
-    fig.tight_layout()
+    tight_layout(fig)
     return fig
 
 
@@ -462,5 +481,5 @@ def figure_compare(a: SimulationResult, b: SimulationResult, label_a: str, label
     names = {"ddq": "joint accelerations", "error": "position error", "drift": "joint drift"}
     head = f"{label_a} vs {label_b}: {names.get(what, what)}, arm {arm} (shared y-scale)"
     fig.suptitle(head + (f" — the paper's {paper}" if paper else ""), fontsize=10)
-    fig.tight_layout()
+    tight_layout(fig)
     return fig
