@@ -184,6 +184,32 @@ def test_saved_png_is_the_tight_figure_in_a_palette(tmp_path, outside):
     assert red.sum() > 200 and ((got[..., 0] > 200) & (got[..., 1] < 80)).sum() > 0.9 * red.sum()
 
 
+def test_tight_layout_with_best_legends_is_matplotlibs_and_leaves_them_best():
+    from ndso.report.figures import DPI, plt, tight_layout
+
+    def figure():
+        fig, axes = plt.subplots(1, 2, figsize=(6, 3), dpi=DPI)
+        t = np.linspace(0, 1, 4001)
+        for k, ax in enumerate(axes):
+            for j in range(4):
+                ax.plot(t, np.sin((3 + j) * t + k), label=f"curve {j}")
+            ax.set_xlabel("t [s]")
+            ax.set_ylabel("a label that is long enough [m]")
+            ax.legend(loc="best" if k == 0 else None, fontsize=6)  # explicit "best", and the default
+        return fig
+
+    ref, fig = figure(), figure()
+    ref.tight_layout()
+    tight_layout(fig)
+    keys = ("left", "right", "bottom", "top", "wspace", "hspace")
+    assert [getattr(fig.subplotpars, k) for k in keys] == [getattr(ref.subplotpars, k) for k in keys]
+    assert [ax.get_legend()._loc for ax in fig.axes] == [0, 0]  # placed by the draw, as before
+    assert [ax.get_legend()._loc_used_default for ax in fig.axes] == [False, True]
+    fig.canvas.draw(), ref.canvas.draw()
+    assert np.array_equal(np.asarray(fig.canvas.buffer_rgba()), np.asarray(ref.canvas.buffer_rgba()))
+    plt.close(fig), plt.close(ref)
+
+
 def test_lazy_module_loads_on_first_attribute_and_refuses_a_missing_one():
     code = (
         "import sys; from ndso._lazy import lazy_module; m = lazy_module('qpsolvers'); "

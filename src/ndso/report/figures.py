@@ -42,8 +42,8 @@ def MaxNLocator(n: int) -> Any:  # noqa: N802 (Matplotlib's name, imported on fi
     return locator(n)
 
 __all__ = ["figure_3d", "figure_joints", "figure_error", "figure_path", "figure_compare", "save", "draw_arms",
-           "excess_inset", "drawing_plane", "paper_panel", "PAPER_FIGURES", "JOINT_COLOURS", "ARM_COLOURS",
-           "DPI"]  # fmt: skip
+           "excess_inset", "drawing_plane", "paper_panel", "tight_layout", "PAPER_FIGURES", "JOINT_COLOURS",
+           "ARM_COLOURS", "DPI"]  # fmt: skip
 
 ARM_COLOURS = {"L": "tab:blue", "R": "tab:red"}
 #: one colour per joint (joint j of every arm), the same in every figure
