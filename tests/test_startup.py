@@ -225,6 +225,24 @@ def test_lazy_module_loads_on_first_attribute_and_refuses_a_missing_one():
         lazy_module("ndso_no_such_module")
 
 
+def test_lazy_module_reached_by_several_threads_at_once_imports_once():
+    code = "\n".join([
+        "import sys, threading",
+        "from ndso._lazy import lazy_module",
+        "m = lazy_module('qpsolvers')",
+        "go, got = threading.Barrier(8), []",
+        "def read():",
+        "    go.wait()",
+        "    got.append(m.Problem is sys.modules['qpsolvers'].Problem)",
+        "ts = [threading.Thread(target=read) for _ in range(8)]",
+        "[t.start() for t in ts]",
+        "[t.join() for t in ts]",
+        "print(len(got), all(got))",
+    ])  # fmt: skip
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.split() == ["8", "True"]
+
+
 def test_lazy_function_imports_its_module_on_the_first_call_only():
     code = (
         "import sys; from ndso._lazy import lazy_function; f = lazy_function('fractions', 'gcd_free_name'); "

@@ -1,11 +1,13 @@
 """Modules imported on first use: ``name = lazy_module("name")`` in place of ``import name``, and
 ``f = lazy_function("module", "f")`` in place of ``from module import f``.
 
-For a heavy dependency that only some code paths call (qpsolvers, SciPy's optimisers): the
-module object is bound at once and loaded when one of its attributes is first read, so
+For a heavy dependency that only some code paths call (qpsolvers, SciPy's optimisers): a stand-in
+module is bound at once and the module is imported when one of its attributes is first read, so
 importing ndso (and ``ndso run`` of a run that never calls it) does not pay for it. A module
 that is already loaded is returned as it is; a missing one raises ``ModuleNotFoundError`` at
-once, as ``import`` would.
+once, as ``import`` would. The import itself is Python's own (``importlib.import_module``, with
+its per-module locks), so several threads may reach a stand-in at once (Python 3.11's
+``importlib.util.LazyLoader`` may run a module twice then).
 """
 
 from __future__ import annotations
@@ -19,21 +21,31 @@ from typing import Any
 
 __all__ = ["lazy_module", "lazy_function"]
 
+#: the stand-ins made so far, by module name (one per module)
+_STAND_INS: dict[str, ModuleType] = {}
+
+
+class _StandIn(ModuleType):
+    """Stands for the module of its name: reading an attribute imports the module and reads it there."""
+
+    def __getattr__(self, attr: str) -> Any:
+        return getattr(importlib.import_module(self.__name__), attr)
+
+    def __repr__(self) -> str:
+        return f"<module {self.__name__!r}, imported on first use>"
+
 
 def lazy_module(name: str) -> ModuleType:
-    """The module ``name``, executed on first attribute access (:class:`importlib.util.LazyLoader`)."""
+    """The module ``name``, imported when one of its attributes is first read."""
+    if name in _STAND_INS:
+        return _STAND_INS[name]
     if name in sys.modules:
         return sys.modules[name]
     if "." in name:  # the parent package is imported now (cheap for the packages this serves)
         importlib.import_module(name.rpartition(".")[0])
-    spec = importlib.util.find_spec(name)
-    if spec is None or spec.loader is None:
+    if importlib.util.find_spec(name) is None:
         raise ModuleNotFoundError(f"No module named {name!r}", name=name)
-    loader = importlib.util.LazyLoader(spec.loader)
-    spec.loader = loader
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module
-    loader.exec_module(module)
+    module = _STAND_INS[name] = _StandIn(name, f"{name}, imported on first use")
     return module
 
 
