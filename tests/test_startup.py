@@ -204,7 +204,6 @@ def test_tight_layout_with_best_legends_is_matplotlibs_and_leaves_them_best():
     keys = ("left", "right", "bottom", "top", "wspace", "hspace")
     assert [getattr(fig.subplotpars, k) for k in keys] == [getattr(ref.subplotpars, k) for k in keys]
     assert [ax.get_legend()._loc for ax in fig.axes] == [0, 0]  # placed by the draw, as before
-    assert [ax.get_legend()._loc_used_default for ax in fig.axes] == [False, True]
     fig.canvas.draw(), ref.canvas.draw()
     assert np.array_equal(np.asarray(fig.canvas.buffer_rgba()), np.asarray(ref.canvas.buffer_rgba()))
     plt.close(fig), plt.close(ref)

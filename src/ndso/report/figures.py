@@ -41,6 +41,7 @@ def MaxNLocator(n: int) -> Any:  # noqa: N802 (Matplotlib's name, imported on fi
 
     return locator(n)
 
+
 __all__ = ["figure_3d", "figure_joints", "figure_error", "figure_path", "figure_compare", "save", "draw_arms",
            "excess_inset", "drawing_plane", "paper_panel", "tight_layout", "PAPER_FIGURES", "JOINT_COLOURS",
            "ARM_COLOURS", "DPI"]  # fmt: skip
@@ -342,16 +343,15 @@ def tight_layout(fig) -> None:
     every line's vertices under each of nine candidate boxes (≈0.1 s for a panel of seven 4,001-point
     curves), so it is worked out once, by the draw, on the final layout, as it would be anyway.
     """
-    held = [(leg, leg._loc, leg._loc_used_default) for ax in fig.axes
-            if (leg := ax.get_legend()) is not None and leg._loc == 0]  # fmt: skip
-    for leg, _, _ in held:
-        leg._loc = 1  # upper right: inside the Axes, as "best" always is
+    # Legend has no public getter of its location: _loc is read only (0 is "best"); it is set through set_loc
+    held = [leg for ax in fig.axes if (leg := ax.get_legend()) is not None and leg._loc == 0]
+    for leg in held:
+        leg.set_loc("upper right")  # inside the Axes, as "best" always is
     try:
         fig.tight_layout()
     finally:
-        for leg, loc, default in held:
-            leg._loc = loc
-            leg._loc_used_default = default
+        for leg in held:
+            leg.set_loc("best")
 
 
 def _suptitle(fig, title: str, paper: str) -> None:
