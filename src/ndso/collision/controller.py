@@ -15,6 +15,10 @@ method of :mod:`ndso.solvers.dual_newton_rows`. One step:
    otherwise the QP with the rows is solved, warm-started from the last step's multipliers
    (μ remembered per pair).
 
+The step is compiled without Numba's reference counting (``_nrt=False``, see
+:func:`_avoid_step`) and takes its collision arrays in two buffers: at 1 kHz the atomic
+increfs per array and the dispatch per argument cost more than the arithmetic.
+
 When the compiled solvers cannot answer — the QP with the rows is infeasible (the rows, the
 box and the task cannot all be met; the dual iteration does not settle) or degenerate — the
 exact qpsolvers solver answers in Python with the rows (limits first, then the rows, then the
@@ -48,6 +52,7 @@ from .rows import BarrierParams, CollisionScratch, put_row
 __all__ = ["AvoidingController"]
 
 _F64 = np.dtype(np.float64)
+_SOLVED = SolveStatus.SOLVED
 #: return codes of :func:`_avoid_step` beyond those of the plain step
 _ROWS_FALLBACK = -4
 #: the rows' dual iteration: tolerance (relative KKT residual) and cap
@@ -303,13 +308,30 @@ def _any_rows(starts, geom, params, dq, scratch, count, A_out, b_out, pair_out):
     return rows
 
 
-@njit(cache=True)
-def _avoid_step(t, q, dq, paths, rows, flat, zo, frames, ints, x, cints, cflat, c3, cmats, ptsJ, obs_data, c4, G):
+@njit(cache=True, inline="always")
+def _float_layout(n, m, K, L, O, Q):
+    """Sizes of the float arrays in :func:`_avoid_step`'s ``cbuf``, in their order: cflat, c3, cmats, ptsJ,
+    obs_data, c4, G (n joints, m task rows, K arms, L links, O obstacles, Q pairs)."""
+    k = m + Q
+    return (4 + L + O + 5 * Q + m + 5 * k + n, 3 * (2 * (n + K) + O + 10 + 4 * n), (3 * Q + 3 + m) * n,
+            (n + K) * 3 * n, 15 * O, 56, k * k)  # fmt: skip
+
+
+@njit(cache=True, _nrt=False)
+def _avoid_step(t, q, dq, paths, rows, flat, zo, frames, ints, x, cints, cbuf):
     """One avoiding step on the controller's packed arrays (:func:`ndso.controller._core`) and the collision ones.
+
+    Compiled without Numba's reference counting (``_nrt=False``; it allocates nothing): its
+    arrays then come in from Python without a meminfo, so neither this step nor the kernels it
+    calls pay an atomic incref/decref per array view and call (≈40% of the step's time with
+    them). For the same reason the collision arrays come in two (Numba's dispatch costs
+    ≈0.13 µs per array argument here): ``cints`` and ``cbuf``, the float arrays below one
+    after another (:func:`_float_layout`).
 
     cints: L, O, Q, then link_a, link_b (L), obs_kind (O), pair_kind, pair_i, pair_j, keep,
     pair_out (Q each), the row count P of this step, how the last step answered with rows (0:
     not, 1: the plain θ̈ met them, 2: solved with them), the free-set work (M + Q).
+    cbuf holds cflat, c3, cmats, ptsJ, obs_data, c4, G:
     cflat: d_safe, influence, k₁, k₂, link radii (L), the obstacles' bounding radii (O), per
     pair d, ḋ, J̇_dθ̇, b (Q each), μ per pair (Q), the last η with rows (M), then y, g, g_try,
     step, y_try (M + Q each), v (N).
@@ -324,9 +346,23 @@ def _avoid_step(t, q, dq, paths, rows, flat, zo, frames, ints, x, cints, cflat, 
     n = q.shape[0]
     m = (rows.shape[0] - 21) // 2
     L, O, Q = cints[0], cints[1], cints[2]
-    kp = ptsJ.shape[0]
     K = ints[ints.shape[0] - 4]  # the controller's layout constants K, G, plain, m_k end ints
     G_blocks = ints[ints.shape[0] - 3]
+    kp = n + K
+    nf, n3, nm, nj, no, _, ng = _float_layout(n, m, K, L, O, Q)
+    e = nf
+    cflat = cbuf[:e]
+    c3 = cbuf[e : e + n3].reshape((n3 // 3, 3))
+    e += n3
+    cmats = cbuf[e : e + nm].reshape((nm // n, n))
+    e += nm
+    ptsJ = cbuf[e : e + nj].reshape((kp, 3, n))
+    e += nj
+    obs_data = cbuf[e : e + no].reshape((O, 15))
+    e += no
+    c4 = cbuf[e : e + 56].reshape((14, 4))
+    e += 56
+    G = cbuf[e : e + ng].reshape((m + Q, m + Q))
     i = 3
     link_a, link_b = cints[i : i + L], cints[i + L : i + 2 * L]
     i += 2 * L
@@ -460,20 +496,26 @@ class AvoidingController(Controller):
             raise ConfigError("the collision model was built for another system; build it with "
                               "CollisionModel(task.system, ...)")  # fmt: skip
         self._pack()
-        #: the number of barrier rows in the last step's QP
-        self.last_rows = 0
-        #: True when the last step's rows were solved with (some row bound θ̈), not met by the plain θ̈
-        self.last_rows_bound = False
         #: the last compiled solve's Newton iterations (the rows' when they bound), < 0 when it did not answer
         self.last_iterations = 0
         #: the rows or task rows the last step could not meet (an infeasible QP), largest first
         self.last_violations: tuple[Violation, ...] = ()
 
+    @property
+    def last_rows(self) -> int:
+        """The number of barrier rows in the last step's QP."""
+        return int(self._cints[self._slot])
+
+    @property
+    def last_rows_bound(self) -> bool:
+        """True when the last step's rows were solved with (some row bound θ̈), not met by the plain θ̈."""
+        return self.last_iterations >= 0 and int(self._cints[self._slot + 1]) == 2
+
     def _pack(self) -> None:
         g: Geometry = self.model.geometry
-        n, m = self.n, self.m
+        n, m, K = self.n, self.m, self.n_arms
         L, O, Q = len(g.link_a), len(g.obs_kind), len(g.pair_kind)
-        kp = n + self.n_arms
+        kp = n + K
         k = m + Q
         spheres = [o.bounding_sphere() for o in self.model.obstacles]
         centers = np.array([c for c, _ in spheres], float).reshape(-1, 3)
@@ -481,22 +523,22 @@ class AvoidingController(Controller):
         a = self.avoidance
         self._cints = np.concatenate([[L, O, Q], g.link_a, g.link_b, g.obs_kind, g.pair_kind, g.pair_i, g.pair_j,
                                       np.zeros(2 * Q + 2 + k)]).astype(np.int64)  # fmt: skip
-        self._cflat = np.concatenate([[a.margin, a.influence, a.k1, a.k2], g.link_radius, radii,
-                                      np.zeros(5 * Q + m + 5 * k + n)])  # fmt: skip
-        self._c3 = np.zeros((2 * kp + O + 10 + 4 * n, 3))
-        self._c3[2 * kp : 2 * kp + O] = centers
-        self._cmats = np.zeros((3 * Q + 3 + m, n))
-        self._ptsJ = np.zeros((kp, 3, n))
-        self._obs = np.ascontiguousarray(g.obs_data, dtype=float)
-        self._c4 = np.zeros((14, 4))
-        self._G = np.zeros((k, k))
+        sizes = [int(v) for v in _float_layout(n, m, K, L, O, Q)]
+        self._cbuf = np.zeros(sum(sizes))
+        ends = np.cumsum([0, *sizes])
+        part = [self._cbuf[ends[i] : ends[i + 1]] for i in range(len(sizes))]
+        cflat = part[0]
+        cflat[: 4 + L + O] = np.concatenate([[a.margin, a.influence, a.k1, a.k2], g.link_radius, radii])
+        part[1].reshape(-1, 3)[2 * kp : 2 * kp + O] = centers
+        part[4][:] = np.asarray(g.obs_data, dtype=float).ravel()
+        cmats = part[2].reshape(-1, n)
         i = 3 + 2 * L + O + 3 * Q
         self._pair_out = self._cints[i + Q : i + 2 * Q]
         self._slot = i + 2 * Q
         f = 4 + L + O
-        self._A = self._cmats[Q : 2 * Q]
-        self._b = self._cflat[f + 3 * Q : f + 4 * Q]
-        self._warm = self._cflat[f + 4 * Q : f + 5 * Q + m]  # μ per pair, η with rows
+        self._A = cmats[Q : 2 * Q]
+        self._b = cflat[f + 3 * Q : f + 4 * Q]
+        self._warm = cflat[f + 4 * Q : f + 5 * Q + m]  # μ per pair, η with rows
         self._names = self.model.pair_names
         self._rows_fallback = ExactQPSolver()
 
@@ -505,7 +547,7 @@ class AvoidingController(Controller):
         super().reset()
         self._warm[:] = 0.0
         self._cints[self._slot : self._slot + 2] = 0
-        self.last_rows = 0
+        self.last_iterations = 0
         self.last_violations = ()
 
     def step(self, t: float, q: np.ndarray, dq: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
@@ -520,19 +562,15 @@ class AvoidingController(Controller):
             x = out
         t = float(t)
         it = _avoid_step(t, q, dq, self._paths, self._rows, self._flat, self._zo, self._frames, self._ints, x,
-                         self._cints, self._cflat, self._c3, self._cmats, self._ptsJ, self._obs, self._c4,
-                         self._G)  # fmt: skip
-        p = int(self._cints[self._slot])
-        self.last_rows = p
-        self.last_rows_bound = it >= 0 and self._cints[self._slot + 1] == 2
+                         self._cints, self._cbuf)  # fmt: skip
         self.last_iterations = it
         self.last_violations = ()
         if it >= 0:
-            self.last_status = SolveStatus.SOLVED
+            self.last_status = _SOLVED
         elif it == -3:
             self.last_status = SolveStatus.INFEASIBLE
         elif it == _ROWS_FALLBACK:
-            self._fall_back_rows(x, p)
+            self._fall_back_rows(x, self.last_rows)
         else:  # invalid input (the checks raise), or the plain step needs Python and there are no rows
             if not math.isfinite(t):
                 raise ShapeError(f"t must be a finite time [s], got {t!r}")
