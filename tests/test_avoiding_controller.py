@@ -18,11 +18,12 @@ from ndso.collision import (
 )
 from ndso.collision.controller import _barrier_rows
 from ndso.collision.rows import BarrierParams, barrier_rows, collision_scratch
-from ndso.config import load_experiment
+from ndso.config import build_experiment, load_experiment
 from ndso.controller import Controller
 from ndso.exceptions import ConfigError
-from ndso.scheme import build_qp
+from ndso.scheme import QP, build_qp
 from ndso.solvers import ExactQPSolver, SolveStatus
+from ndso.solvers.dual_newton_rows import DualNewtonRowsSolver
 from ndso.tasks import paper_pentagram
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -154,3 +155,38 @@ def test_bad_set_up_is_refused():
     ctl = AvoidingController(exp.task, exp.settings, avoidance=AvoidanceSettings())
     with pytest.raises(ConfigError, match="step"):
         ctl.step_reference(exp.task.q0, np.zeros(14), np.zeros(6), np.zeros(6), np.zeros(6))
+
+
+def test_rows_solves_warm_started_by_extrapolation_equal_cold_solves():
+    """Ten rows in every QP: where a row binds, θ̈ (warm start extrapolated from the last two rows' solves)
+    is the cold compiled solve's and the exact solver's of the step's own QP."""
+    spec = load_experiment(CROSSING_AVOID).spec
+    spec["paths"]["L"]["waypoints"] = [[0, 0, 0], [0.4, 0.12, 0], [0, 0, 0]]
+    spec["paths"]["R"]["waypoints"] = [[0, 0, 0], [-0.4, -0.12, 0], [0, 0, 0]]
+    exp = build_experiment(spec)
+    task = exp.task
+    full = CollisionModel(task.system, link_radius=0.05)
+    model = CollisionModel(task.system, pairs=list(full.pairs[:10]), link_radius=0.05)
+    ctl = AvoidingController(task, exp.settings, avoidance=AvoidanceSettings(margin=0.05, influence=2.0), model=model)
+    exact = ExactQPSolver()
+    n = task.system.n_joints
+    q, dq, x = task.q0.copy(), np.zeros(n), np.empty(n)
+    bound, extrapolated, worst, worst_exact = 0, 0, 0.0, 0.0
+    modes = []
+    for i in range(1200):
+        before = ctl.fallbacks
+        ctl.step(i * DT, q, dq, out=x)
+        modes.append(ctl.last_rows_bound)
+        if ctl.last_rows_bound and ctl.fallbacks == before:
+            p = ctl.last_rows
+            qp = QP(ctl._W, ctl._d.copy(), ctl._J.copy(), ctl._h.copy(), ctl._lo.copy(), ctl._hi.copy(),
+                    A=ctl._A[:p].copy(), b=ctl._b[:p].copy())  # fmt: skip
+            cold = DualNewtonRowsSolver().solve(qp)
+            assert not cold.fell_back
+            worst = max(worst, float(np.max(np.abs(cold.x - x))))
+            worst_exact = max(worst_exact, float(np.max(np.abs(exact.solve(qp).x - x))))
+            bound += 1
+            extrapolated += len(modes) >= 3 and modes[-2] and modes[-3]
+        q, dq = _advance(q, dq, x)
+    assert bound > 5 and extrapolated > 3
+    assert worst < 1e-10 and worst_exact < 1e-10

@@ -7,7 +7,7 @@ import pytest
 
 from ndso.scheme import QP
 from ndso.solvers import ExactQPSolver, SolveStatus
-from ndso.solvers.dual_newton_rows import DualNewtonRowsSolver, dual_newton_rows_solve, rows_work
+from ndso.solvers.dual_newton_rows import DualNewtonRowsSolver, _eval, dual_newton_rows_solve, rows_work
 
 
 def _random_qp(rng, p, n=14, arms=2):
@@ -76,3 +76,22 @@ def test_an_infeasible_task_with_rows_is_reported():
     far = replace(qp, h=qp.h + 30.0)  # no x in the box reaches this task
     sol = DualNewtonRowsSolver().solve(far)
     assert sol.fell_back and sol.status == SolveStatus.INFEASIBLE
+
+
+def test_one_pass_gives_the_duals_gradient_and_value():
+    """_eval: x(y) = clip(W⁻¹(Cᵀη − Aᵀμ − d)), ∇q = (h − Cx, Ax − b) and q(y) = the Lagrangian at x(y)."""
+    rng = np.random.default_rng(13)
+    for _ in range(50):
+        p = int(rng.integers(1, 11))
+        qp = _random_qp(rng, p)
+        w, m = np.diag(qp.W).copy(), qp.n_eq
+        y = np.concatenate([rng.normal(size=m) * 10.0, np.abs(rng.normal(size=p))])
+        x, v, g = np.empty(14), np.empty(14), np.empty(m + p)
+        value = _eval(w, qp.d, qp.C, qp.h, qp.A, qp.b, qp.lower, qp.upper, y, x, v, g)
+        u = (qp.C.T @ y[:m] - qp.A.T @ y[m:] - qp.d) / w
+        assert np.allclose(v, u, rtol=1e-13, atol=1e-13)
+        assert np.array_equal(x, np.clip(v, qp.lower, qp.upper))
+        grad = np.concatenate([qp.h - qp.C @ x, qp.A @ x - qp.b])
+        assert np.allclose(g, grad, rtol=1e-12, atol=1e-12)
+        lag = 0.5 * x @ (w * x) + qp.d @ x - y[:m] @ (qp.C @ x - qp.h) + y[m:] @ (qp.A @ x - qp.b)
+        assert abs(value - lag) <= 1e-11 * (1.0 + abs(lag))

@@ -313,7 +313,7 @@ def _float_layout(n, m, K, L, O, Q):
     """Sizes of the float arrays in :func:`_avoid_step`'s ``cbuf``, in their order: cflat, c3, cmats, ptsJ,
     obs_data, c4, G (n joints, m task rows, K arms, L links, O obstacles, Q pairs)."""
     k = m + Q
-    return (4 + L + O + 5 * Q + m + 5 * k + n, 3 * (2 * (n + K) + O + 10 + 4 * n), (3 * Q + 3 + m) * n,
+    return (4 + L + O + 6 * Q + 2 * m + 5 * k + n + 2, 3 * (2 * (n + K) + O + 10 + 4 * n), (3 * Q + 3 + m) * n,
             (n + K) * 3 * n, 15 * O, 56, k * k)  # fmt: skip
 
 
@@ -330,11 +330,13 @@ def _avoid_step(t, q, dq, paths, rows, flat, zo, frames, ints, x, cints, cbuf):
 
     cints: L, O, Q, then link_a, link_b (L), obs_kind (O), pair_kind, pair_i, pair_j, keep,
     pair_out (Q each), the row count P of this step, how the last step answered with rows (0:
-    not, 1: the plain θ̈ met them, 2: solved with them), the free-set work (M + Q).
+    not, 1: the plain θ̈ met them, 2: solved with them), the free-set work (M + Q), how the step
+    before the last answered.
     cbuf holds cflat, c3, cmats, ptsJ, obs_data, c4, G:
     cflat: d_safe, influence, k₁, k₂, link radii (L), the obstacles' bounding radii (O), per
     pair d, ḋ, J̇_dθ̇, b (Q each), μ per pair (Q), the last η with rows (M), then y, g, g_try,
-    step, y_try (M + Q each), v (N).
+    step, y_try (M + Q each), v (N), then μ per pair and η of the rows' solve before the last
+    (Q, M) and the times of the last two rows' solves (2).
     c3 (2K_p + O + 10 + 4N, 3): chain points P and J̇θ̇ (K_p each), obstacle centres (O), the
     pair work α, ė₁, ė₂, w, ṙ, acc, then its sliding axes (3 rows), then the work of :func:`_points`.
     cmats (3Q + 3 + M, N): J_d (Q), A (Q), J_p₁ − J_p₂ (3), the solver's [C; −A] (M + Q).
@@ -385,6 +387,8 @@ def _avoid_step(t, q, dq, paths, rows, flat, zo, frames, ints, x, cints, cbuf):
     k = m + Q
     y, g, g_try = cflat[f : f + k], cflat[f + k : f + 2 * k], cflat[f + 2 * k : f + 3 * k]
     step, y_try, v = cflat[f + 3 * k : f + 4 * k], cflat[f + 4 * k : f + 5 * k], cflat[f + 5 * k : f + 5 * k + n]
+    f += 5 * k + n
+    mu_prev, eta_prev, t_rows = cflat[f : f + Q], cflat[f + Q : f + Q + m], cflat[f + Q + m : f + Q + m + 2]
     s = 2 * kp + O
     geom = Geometry(link_a, link_b, link_radius, obs_kind, obs_data, pair_kind, pair_i, pair_j)
     pair = PairScratch(cmats[2 * Q : 2 * Q + 3], c3[s], c3[s + 1], c3[s + 2], c3[s + 3], c3[s + 4], c3[s + 5],
@@ -400,6 +404,9 @@ def _avoid_step(t, q, dq, paths, rows, flat, zo, frames, ints, x, cints, cbuf):
         if not (np.isfinite(q[j]) and np.isfinite(dq[j])):
             return -1  # the caller validates and raises
     A = cmats[Q : 2 * Q]
+    before = cints[slot + 1]  # how the last step answered with rows; cints[slot + 1] gets this step's
+    before2 = cints[slot + 2 + m + Q]
+    cints[slot + 2 + m + Q] = before
     it = _step_at(t, q, dq, paths, rows, flat, zo, frames, ints, x)
     params = BarrierParams(cflat[0], cflat[1], cflat[2], cflat[3])
     a = K + 1 + 2 * m + n  # TaskRows in ints: a position task on every arm has its hand at f[3k:3k + 3]
@@ -439,11 +446,17 @@ def _avoid_step(t, q, dq, paths, rows, flat, zo, frames, ints, x, cints, cbuf):
             mu_pair[r] = 0.0
         cints[slot + 1] = 1
         return it
-    warm = cints[slot + 1] != 0
+    warm = before != 0
+    # after two steps solved with rows, their multipliers extrapolated linearly in t (at most twice
+    # their spacing ahead, as the plain step's η): about one Newton iteration fewer
+    ratio = 0.0
+    if before == 2 and before2 == 2 and t > t_rows[0] > t_rows[1]:
+        ratio = min((t - t_rows[0]) / (t_rows[0] - t_rows[1]), 2.0)
     for a in range(m):
-        y[a] = eta_rows[a] if warm else eta[a]
+        y[a] = eta_rows[a] + ratio * (eta_rows[a] - eta_prev[a]) if warm else eta[a]
     for r in range(p):
-        y[m + r] = mu_pair[pair_out[r]] if warm else 0.0
+        u = pair_out[r]
+        y[m + r] = mu_pair[u] + ratio * (mu_pair[u] - mu_prev[u]) if warm else 0.0
     yk = y[: m + p]
     work = RowsWork(G, g[: m + p], g_try[: m + p], step[: m + p], y_try[: m + p], free[: m + p], v,
                     cmats[2 * Q + 3 : 2 * Q + 3 + m + p])  # fmt: skip
@@ -454,14 +467,18 @@ def _avoid_step(t, q, dq, paths, rows, flat, zo, frames, ints, x, cints, cbuf):
     hi = flat[o + 2 * m + 2 * n : o + 2 * m + 3 * n]
     it_rows = dual_newton_rows_solve(rows[8], dvec, J, h, A[:p], bvec[:p], lo, hi, x, yk, _TOL, _MAX_ITER, work)
     for r in range(Q):
+        mu_prev[r] = mu_pair[r]
         mu_pair[r] = 0.0
     if it_rows < 0:
         cints[slot + 1] = 0
         return _ROWS_FALLBACK
     for a in range(m):
+        eta_prev[a] = eta_rows[a]
         eta_rows[a] = yk[a]
     for r in range(p):
         mu_pair[pair_out[r]] = yk[m + r]
+    t_rows[1] = t_rows[0]
+    t_rows[0] = t
     cints[slot + 1] = 2
     jb = o + 4 * m + 3 * n + 2 + G_blocks + n
     if flat[jb] != 0.0:  # the jerk window's previous command is the answer with the rows
@@ -522,7 +539,7 @@ class AvoidingController(Controller):
         radii = np.array([r for _, r in spheres], float)
         a = self.avoidance
         self._cints = np.concatenate([[L, O, Q], g.link_a, g.link_b, g.obs_kind, g.pair_kind, g.pair_i, g.pair_j,
-                                      np.zeros(2 * Q + 2 + k)]).astype(np.int64)  # fmt: skip
+                                      np.zeros(2 * Q + 3 + k)]).astype(np.int64)  # fmt: skip
         sizes = [int(v) for v in _float_layout(n, m, K, L, O, Q)]
         self._cbuf = np.zeros(sum(sizes))
         ends = np.cumsum([0, *sizes])
@@ -546,7 +563,7 @@ class AvoidingController(Controller):
         """As :meth:`ndso.Controller.reset`, and the rows' warm start forgotten."""
         super().reset()
         self._warm[:] = 0.0
-        self._cints[self._slot : self._slot + 2] = 0
+        self._cints[self._slot :] = 0
         self.last_iterations = 0
         self.last_violations = ()
 

@@ -82,37 +82,29 @@ def _x_of_y(w, d, C, A, lo, hi, y, x, v):
 
 
 @njit(cache=True)
-def _grad(C, h, A, b, x, g):
-    """g = ∇q = (h − Cx, Ax − b)."""
-    m = C.shape[0]
-    for a in range(m):
-        s = h[a]
-        for j in range(x.shape[0]):
-            s -= C[a, j] * x[j]
-        g[a] = s
-    for r in range(A.shape[0]):
-        s = -b[r]
-        for j in range(x.shape[0]):
-            s += A[r, j] * x[j]
-        g[m + r] = s
+def _eval(w, d, C, h, A, b, lo, hi, y, x, v, g):
+    """x = x(y) with v its unclipped value, g = ∇q = (h − Cx, Ax − b); return q(y).
 
-
-@njit(cache=True)
-def _value(w, d, C, h, A, b, x, y):
-    """q(y) at x = x(y): ½xᵀWx + dᵀx − ηᵀ(Cx − h) + μᵀ(Ax − b)."""
+    q(y) = ½xᵀWx + dᵀx − ηᵀ(Cx − h) + μᵀ(Ax − b) = ½xᵀWx + dᵀx + yᵀg: one pass over C and A
+    gives the gradient and the value (the same sums, in the same order, as computing them apart).
+    """
     m = C.shape[0]
+    n = x.shape[0]
+    _x_of_y(w, d, C, A, lo, hi, y, x, v)
     q = 0.0
-    for j in range(x.shape[0]):
+    for j in range(n):
         q += 0.5 * w[j] * x[j] * x[j] + d[j] * x[j]
     for a in range(m):
-        s = -h[a]
-        for j in range(x.shape[0]):
-            s += C[a, j] * x[j]
-        q -= y[a] * s
+        s = h[a]
+        for j in range(n):
+            s -= C[a, j] * x[j]
+        g[a] = s
+        q += y[a] * s
     for r in range(A.shape[0]):
         s = -b[r]
-        for j in range(x.shape[0]):
+        for j in range(n):
             s += A[r, j] * x[j]
+        g[m + r] = s
         q += y[m + r] * s
     return q
 
@@ -164,10 +156,9 @@ def dual_newton_rows_solve(w, d, C, h, A, b, lo, hi, x, y, tol, max_iter, work):
     lip = max(lip, 1e-300)
     for i in range(m, k):
         y[i] = max(y[i], 0.0)
-    _x_of_y(w, d, C, A, lo, hi, y, x, v)
+    q_y = _eval(w, d, C, h, A, b, lo, hi, y, x, v, g)
     it = 0
     while True:
-        _grad(C, h, A, b, x, g)
         res = _residual(y, g, m, hn, bn)
         if res <= tol:
             return it
@@ -212,7 +203,6 @@ def dual_newton_rows_solve(w, d, C, h, A, b, lo, hi, x, y, tol, max_iter, work):
                 y_try[free[a]] = step[a]
             for a in range(k):
                 step[a] = y_try[a]
-            q0 = _value(w, d, C, h, A, b, x, y)
             t = 1.0
             for _ls in range(30):
                 gain = 0.0
@@ -222,25 +212,24 @@ def dual_newton_rows_solve(w, d, C, h, A, b, lo, hi, x, y, tol, max_iter, work):
                         ya = max(ya, 0.0)
                     y_try[a] = ya
                     gain += g[a] * (ya - y[a])
-                _x_of_y(w, d, C, A, lo, hi, y_try, x, v)
-                if _value(w, d, C, h, A, b, x, y_try) >= q0 + 1e-4 * gain and gain >= 0.0:
+                q_try = _eval(w, d, C, h, A, b, lo, hi, y_try, x, v, g_try)
+                if q_try >= q_y + 1e-4 * gain and gain >= 0.0:
                     accepted = True
                     break
                 # near the solution round-off hides the change of q: accept a halving of the residual
-                _grad(C, h, A, b, x, g_try)
                 if _residual(y_try, g_try, m, hn, bn) <= 0.5 * res:
                     accepted = True
                     break
                 t *= 0.5
-            if not accepted:
-                _x_of_y(w, d, C, A, lo, hi, y, x, v)
         if not accepted:
             for a in range(k):
                 ya = y[a] + g[a] / lip
                 y_try[a] = max(ya, 0.0) if a >= m else ya
-            _x_of_y(w, d, C, A, lo, hi, y_try, x, v)
+            q_try = _eval(w, d, C, h, A, b, lo, hi, y_try, x, v, g_try)
         for a in range(k):
             y[a] = y_try[a]
+            g[a] = g_try[a]
+        q_y = q_try
 
 
 class DualNewtonRowsSolver(Solver):
