@@ -16,11 +16,14 @@ from ndso.collision import (
     measure,
     with_rows,
 )
-from ndso.collision.controller import _barrier_rows
+from ndso.collision.controller import _barrier_rows, _points
+from ndso.collision.distance import LinkPoints
+from ndso.collision.points import link_points
 from ndso.collision.rows import BarrierParams, barrier_rows, collision_scratch
 from ndso.config import build_experiment, load_experiment
 from ndso.controller import Controller
 from ndso.exceptions import ConfigError
+from ndso.robot.kernels import Chains
 from ndso.scheme import QP, build_qp
 from ndso.solvers import ExactQPSolver, SolveStatus
 from ndso.solvers.dual_newton_rows import DualNewtonRowsSolver
@@ -190,3 +193,33 @@ def test_rows_solves_warm_started_by_extrapolation_equal_cold_solves():
         q, dq = _advance(q, dq, x)
     assert bound > 5 and extrapolated > 3
     assert worst < 1e-10 and worst_exact < 1e-10
+
+
+def _random_transform(rng):
+    Q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    T = np.eye(4)
+    T[:3, :3] = Q * np.sign(np.linalg.det(Q))
+    T[:3, 3] = 0.3 * rng.normal(size=3)
+    return T
+
+
+def test_the_steps_chain_points_by_recursion_equal_the_kinematics_ones_with_prismatic_joints():
+    """_points (J̇θ̇ link to link, O(N)) = link_points (each point's own chain kinematics) on random chains of
+    revolute and prismatic joints: positions, Jacobians and J̇θ̇."""
+    rng = np.random.default_rng(17)
+    for _ in range(30):
+        sizes = rng.integers(1, 6, size=int(rng.integers(1, 4)))
+        n, k = int(sizes.sum()), len(sizes)
+        starts = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+        kind = (rng.random(n) < 0.4).astype(np.int64)
+        chains = Chains(np.array([_random_transform(rng) for _ in range(n)]), kind,
+                        np.array([_random_transform(rng) for _ in range(k)]), 0.1 * rng.normal(size=n),
+                        np.array([_random_transform(rng) for _ in range(k)]), starts)  # fmt: skip
+        q, dq = rng.normal(size=n), rng.normal(size=n)
+        ref = LinkPoints(np.empty((n + k, 3)), np.zeros((n + k, 3, n)), np.empty((n + k, 3)))
+        got = LinkPoints(np.empty((n + k, 3)), np.zeros((n + k, 3, n)), np.empty((n + k, 3)))
+        link_points(chains, q, dq, ref)
+        _points(chains, q, dq, got, np.zeros((4 * n + 1, 3)), np.zeros((4, 4)), np.zeros((4, 4)))
+        assert np.max(np.abs(got.P - ref.P)) < 1e-13
+        assert np.max(np.abs(got.J - ref.J)) < 1e-13
+        assert np.max(np.abs(got.c - ref.c)) < 1e-12 * (1.0 + np.max(np.abs(ref.c)))

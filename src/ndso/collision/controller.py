@@ -81,29 +81,60 @@ def _arm_points(kind, dq, pts, z, o, f, row, s, e, arm, zd, od):
     """The chain points of the arm owning joints s:e (its joint origins, then its hand), from its frames.
 
     z, o (N, 3): the joints' axes and origins (:func:`ndso.robot.kernels._frames_block`), f[row:row + 3]
-    the hand's position; zd, od (N, 3): scratch for ż, ȯ.
+    the hand's position; zd, od (N, 3): scratch for ż, ȯ. The Jacobians are written column by
+    column (O(N²) entries); the velocities and J̇θ̇ (the points' accelerations at θ̈ = 0) by the
+    recursion from link to link (O(N)): with ω, α the angular velocity and acceleration of the
+    link carrying o_i and the hand, d = o_{i+1} − o_i (or f − o_i),
+
+        ȯ_{i+1} = ȯ_i + ω × d (+ θ̇_i z_i, prismatic i),
+        J̇θ̇_{i+1} = J̇θ̇_i + α × d + ω × (ω × d) (+ 2 θ̇_i ω × z_i, prismatic i),
+        revolute i: ω ← ω + θ̇_i z_i, α ← α + θ̇_i ω × z_i (ω before joint i),
+
+    which is Σ_i θ̇_i (ż_i × (p − o_i) + z_i × (ṗ − ȯ_i)) (revolute), Σ_i θ̇_i ż_i (prismatic) of
+    :mod:`ndso.collision.distance` summed link by link.
     """
-    w0 = w1 = w2 = 0.0  # ω before joint i
+    w0 = w1 = w2 = 0.0  # ω of the link before joint i
+    l0 = l1 = l2 = 0.0  # α of that link (θ̈ = 0)
     v0 = v1 = v2 = 0.0  # ȯ_i
-    for i in range(s, e):
+    c0 = c1 = c2 = 0.0  # J̇θ̇ of o_i
+    first = s + arm
+    for i in range(s, e + 1):
         if i > s:
-            dx, dy, dz = o[i, 0] - o[i - 1, 0], o[i, 1] - o[i - 1, 1], o[i, 2] - o[i - 1, 2]
-            v0 += w1 * dz - w2 * dy
-            v1 += w2 * dx - w0 * dz
-            v2 += w0 * dy - w1 * dx
+            if i < e:
+                dx, dy, dz = o[i, 0] - o[i - 1, 0], o[i, 1] - o[i - 1, 1], o[i, 2] - o[i - 1, 2]
+            else:
+                dx, dy, dz = f[row] - o[i - 1, 0], f[row + 1] - o[i - 1, 1], f[row + 2] - o[i - 1, 2]
+            u0, u1, u2 = w1 * dz - w2 * dy, w2 * dx - w0 * dz, w0 * dy - w1 * dx  # ω × d
+            v0 += u0
+            v1 += u1
+            v2 += u2
+            c0 += (l1 * dz - l2 * dy) + (w1 * u2 - w2 * u1)
+            c1 += (l2 * dx - l0 * dz) + (w2 * u0 - w0 * u2)
+            c2 += (l0 * dy - l1 * dx) + (w0 * u1 - w1 * u0)
             if kind[i - 1] != 0:
-                v0 += dq[i - 1] * z[i - 1, 0]
-                v1 += dq[i - 1] * z[i - 1, 1]
-                v2 += dq[i - 1] * z[i - 1, 2]
+                r = dq[i - 1]
+                v0 += r * z[i - 1, 0]
+                v1 += r * z[i - 1, 1]
+                v2 += r * z[i - 1, 2]
+                c0 += 2.0 * r * zd[i - 1, 0]
+                c1 += 2.0 * r * zd[i - 1, 1]
+                c2 += 2.0 * r * zd[i - 1, 2]
+        idx = first + i - s
+        pts.c[idx, 0], pts.c[idx, 1], pts.c[idx, 2] = c0, c1, c2
+        if i == e:
+            break
         od[i, 0], od[i, 1], od[i, 2] = v0, v1, v2
         zd[i, 0] = w1 * z[i, 2] - w2 * z[i, 1]
         zd[i, 1] = w2 * z[i, 0] - w0 * z[i, 2]
         zd[i, 2] = w0 * z[i, 1] - w1 * z[i, 0]
         if kind[i] == 0:
-            w0 += dq[i] * z[i, 0]
-            w1 += dq[i] * z[i, 1]
-            w2 += dq[i] * z[i, 2]
-    first = s + arm
+            r = dq[i]
+            l0 += r * zd[i, 0]
+            l1 += r * zd[i, 1]
+            l2 += r * zd[i, 2]
+            w0 += r * z[i, 0]
+            w1 += r * z[i, 1]
+            w2 += r * z[i, 2]
     for j in range(e - s + 1):
         idx = first + j
         if s + j < e:
@@ -111,34 +142,14 @@ def _arm_points(kind, dq, pts, z, o, f, row, s, e, arm, zd, od):
         else:
             p0, p1, p2 = f[row], f[row + 1], f[row + 2]
         pts.P[idx, 0], pts.P[idx, 1], pts.P[idx, 2] = p0, p1, p2
-        pd0 = pd1 = pd2 = 0.0
         for i in range(s, s + j):
             if kind[i] == 0:
                 rx, ry, rz = p0 - o[i, 0], p1 - o[i, 1], p2 - o[i, 2]
-                c0 = z[i, 1] * rz - z[i, 2] * ry
-                c1 = z[i, 2] * rx - z[i, 0] * rz
-                c2 = z[i, 0] * ry - z[i, 1] * rx
+                pts.J[idx, 0, i] = z[i, 1] * rz - z[i, 2] * ry
+                pts.J[idx, 1, i] = z[i, 2] * rx - z[i, 0] * rz
+                pts.J[idx, 2, i] = z[i, 0] * ry - z[i, 1] * rx
             else:
-                c0, c1, c2 = z[i, 0], z[i, 1], z[i, 2]
-            pts.J[idx, 0, i], pts.J[idx, 1, i], pts.J[idx, 2, i] = c0, c1, c2
-            pd0 += c0 * dq[i]
-            pd1 += c1 * dq[i]
-            pd2 += c2 * dq[i]
-        a0 = a1 = a2 = 0.0
-        for i in range(s, s + j):
-            zx, zy, zz = z[i, 0], z[i, 1], z[i, 2]
-            ex, ey, ez = zd[i, 0], zd[i, 1], zd[i, 2]
-            if kind[i] == 0:
-                rx, ry, rz = p0 - o[i, 0], p1 - o[i, 1], p2 - o[i, 2]
-                vx, vy, vz = pd0 - od[i, 0], pd1 - od[i, 1], pd2 - od[i, 2]
-                a0 += dq[i] * ((ey * rz - ez * ry) + (zy * vz - zz * vy))
-                a1 += dq[i] * ((ez * rx - ex * rz) + (zz * vx - zx * vz))
-                a2 += dq[i] * ((ex * ry - ey * rx) + (zx * vy - zy * vx))
-            else:
-                a0 += dq[i] * ex
-                a1 += dq[i] * ey
-                a2 += dq[i] * ez
-        pts.c[idx, 0], pts.c[idx, 1], pts.c[idx, 2] = a0, a1, a2
+                pts.J[idx, 0, i], pts.J[idx, 1, i], pts.J[idx, 2, i] = z[i, 0], z[i, 1], z[i, 2]
 
 
 @njit(cache=True)
