@@ -57,7 +57,7 @@ def test_the_steps_rows_are_barrier_rows():
         b = (np.empty((q_pairs, n)), np.empty(q_pairs), np.empty(q_pairs, np.int64))
         p = barrier_rows(system.chains, model.geometry, params, q, dq, collision_scratch(model), *a)
         p2 = _barrier_rows(system.chains, model.geometry, params, q, dq, collision_scratch(model), *b,
-                           np.zeros((4 * n + 1, 3)), np.zeros((4, 4)), np.zeros((4, 4)))  # fmt: skip
+                           np.zeros((5 * n + system.n_arms + 1, 3)), np.zeros((4, 4)), np.zeros((4, 4)))  # fmt: skip
         assert p2 == p
         assert np.array_equal(a[2][:p], b[2][:p])
         assert np.max(np.abs(a[0][:p] - b[0][:p]), initial=0.0) < 1e-12
@@ -83,7 +83,7 @@ def test_the_step_builds_its_rows_from_the_plain_steps_kinematics_bit_for_bit():
         ctl.step(i * DT, q, dq)
         a = (np.empty((q_pairs, n)), np.empty(q_pairs), np.empty(q_pairs, np.int64))
         p = _barrier_rows(system.chains, model.geometry, params, q, dq, collision_scratch(model), *a,
-                          np.zeros((4 * n + 1, 3)), np.zeros((4, 4)), np.zeros((4, 4)))  # fmt: skip
+                          np.zeros((5 * n + system.n_arms + 1, 3)), np.zeros((4, 4)), np.zeros((4, 4)))  # fmt: skip
         assert ctl.last_rows == p
         assert np.array_equal(ctl._pair_out[:p], a[2][:p])
         assert np.array_equal(ctl._A[:p], a[0][:p]) and np.array_equal(ctl._b[:p], a[1][:p])
@@ -204,8 +204,8 @@ def _random_transform(rng):
 
 
 def test_the_steps_chain_points_by_recursion_equal_the_kinematics_ones_with_prismatic_joints():
-    """_points (J̇θ̇ link to link, O(N)) = link_points (each point's own chain kinematics) on random chains of
-    revolute and prismatic joints: positions, Jacobians and J̇θ̇."""
+    """_points (velocities and J̇θ̇ link to link, O(N)) = link_points (each point's own chain kinematics) on
+    random chains of revolute and prismatic joints: positions, Jacobians, Jθ̇ and J̇θ̇."""
     rng = np.random.default_rng(17)
     for _ in range(30):
         sizes = rng.integers(1, 6, size=int(rng.integers(1, 4)))
@@ -219,7 +219,10 @@ def test_the_steps_chain_points_by_recursion_equal_the_kinematics_ones_with_pris
         ref = LinkPoints(np.empty((n + k, 3)), np.zeros((n + k, 3, n)), np.empty((n + k, 3)))
         got = LinkPoints(np.empty((n + k, 3)), np.zeros((n + k, 3, n)), np.empty((n + k, 3)))
         link_points(chains, q, dq, ref)
-        _points(chains, q, dq, got, np.zeros((4 * n + 1, 3)), np.zeros((4, 4)), np.zeros((4, 4)))
+        work = np.zeros((5 * n + k + 1, 3))
+        _points(chains, q, dq, got, work, np.zeros((4, 4)), np.zeros((4, 4)))
         assert np.max(np.abs(got.P - ref.P)) < 1e-13
         assert np.max(np.abs(got.J - ref.J)) < 1e-13
         assert np.max(np.abs(got.c - ref.c)) < 1e-12 * (1.0 + np.max(np.abs(ref.c)))
+        velocity = np.einsum("prj,j->pr", ref.J, dq)
+        assert np.max(np.abs(work[4 * n + 1 :] - velocity)) < 1e-12 * (1.0 + np.max(np.abs(velocity)))

@@ -13,7 +13,8 @@ method of :mod:`ndso.solvers.dual_newton_rows`. One step:
    plain answer is the step's, bit for bit the same as :meth:`ndso.Controller.step`;
 3. with P > 0: if the plain θ̈ meets every row it is also the solution with the rows (μ = 0);
    otherwise the QP with the rows is solved, warm-started from the last step's multipliers
-   (μ remembered per pair).
+   (μ remembered per pair), extrapolated linearly in t when the two steps before were also
+   solved with rows (as the plain step extrapolates η).
 
 The step is compiled without Numba's reference counting (``_nrt=False``, see
 :func:`_avoid_step`) and takes its collision arrays in two buffers: at 1 kHz the atomic
@@ -63,25 +64,27 @@ _TOL, _MAX_ITER = 1e-12, 100
 def _points(chains, q, dq, pts, work, T, tmp):
     """:func:`ndso.collision.points.link_points` from one pass of frames per arm (O(N²), not O(N³)).
 
-    ``work`` (4N + 1, 3): z, o (the joints' axes and origins), ż, ȯ, then f; T, tmp (4, 4).
+    ``work`` (5N + K + 1, 3): z, o (the joints' axes and origins), ż, (unused: N), f, then the
+    points' velocities (N + K); T, tmp (4, 4).
     pts.J must hold zeros outside each point's own columns (it is only written inside them).
     """
     n = q.shape[0]
-    z, o, zd, od = work[:n], work[n : 2 * n], work[2 * n : 3 * n], work[3 * n : 4 * n]
+    z, o, zd, vel = work[:n], work[n : 2 * n], work[2 * n : 3 * n], work[4 * n + 1 :]
     f = work[4 * n]
     for arm in range(chains.bases.shape[0]):
         s, e = chains.starts[arm], chains.starts[arm + 1]
         _frames_block(chains.pre, chains.kind, chains.tip[arm], chains.offset, chains.bases[arm], q, s, e, z, o, T,
                       tmp, f, 0)  # fmt: skip
-        _arm_points(chains.kind, dq, pts, z, o, f, 0, s, e, arm, zd, od)
+        _arm_points(chains.kind, dq, pts, z, o, f, 0, s, e, arm, zd, vel)
 
 
 @njit(cache=True)
-def _arm_points(kind, dq, pts, z, o, f, row, s, e, arm, zd, od):
+def _arm_points(kind, dq, pts, z, o, f, row, s, e, arm, zd, vel):
     """The chain points of the arm owning joints s:e (its joint origins, then its hand), from its frames.
 
     z, o (N, 3): the joints' axes and origins (:func:`ndso.robot.kernels._frames_block`), f[row:row + 3]
-    the hand's position; zd, od (N, 3): scratch for ż, ȯ. The Jacobians are written column by
+    the hand's position; zd (N, 3): scratch for ż; vel (K_p, 3): the points' velocities Jθ̇
+    [m/s] are written there (stacked as the points). The Jacobians are written column by
     column (O(N²) entries); the velocities and J̇θ̇ (the points' accelerations at θ̈ = 0) by the
     recursion from link to link (O(N)): with ω, α the angular velocity and acceleration of the
     link carrying o_i and the hand, d = o_{i+1} − o_i (or f − o_i),
@@ -121,9 +124,9 @@ def _arm_points(kind, dq, pts, z, o, f, row, s, e, arm, zd, od):
                 c2 += 2.0 * r * zd[i - 1, 2]
         idx = first + i - s
         pts.c[idx, 0], pts.c[idx, 1], pts.c[idx, 2] = c0, c1, c2
+        vel[idx, 0], vel[idx, 1], vel[idx, 2] = v0, v1, v2
         if i == e:
             break
-        od[i, 0], od[i, 1], od[i, 2] = v0, v1, v2
         zd[i, 0] = w1 * z[i, 2] - w2 * z[i, 1]
         zd[i, 1] = w2 * z[i, 0] - w0 * z[i, 2]
         zd[i, 2] = w0 * z[i, 1] - w1 * z[i, 0]
@@ -162,13 +165,15 @@ def _arm_columns(starts, point):
 
 
 @njit(cache=True)
-def _link_link(geom, pts, dq, k, out, starts):
+def _link_link(geom, pts, vel, dq, k, out, starts):
     """Row k of ``out`` for a link–link pair: :func:`ndso.collision.distance.pair_terms` without allocations.
 
     The same witness (Ericson's clamping, :func:`ndso.collision.closest.segment_segment`) and the
     same J̇_dθ̇ with the witness' sliding along the free segments (min-norm solve, k ≤ 2). A
     link's points move with its own arm's joints only (``starts``: the arms' first joints), so
-    only those columns are read, and J_d is accumulated there directly (no J_p₁ − J_p₂ array).
+    only those columns are read, and J_d is accumulated there directly (no J_p₁ − J_p₂ array);
+    the witnesses' and segments' rates are blended from the points' velocities ``vel`` (K_p, 3)
+    (J θ̇ of :func:`_arm_points`), not summed over the columns.
     """
     n = dq.shape[0]
     i, j = geom.pair_i[k], geom.pair_j[k]
@@ -201,35 +206,23 @@ def _link_link(geom, pts, dq, k, out, starts):
     Jd = out.Jd
     for c in range(n):
         Jd[k, c] = 0.0
-    w0 = w1 = w2 = 0.0
-    e10 = e11 = e12 = 0.0
-    e20 = e21 = e22 = 0.0
     cs, ce = _arm_columns(starts, ia)
     for c in range(cs, ce):
-        v = dq[c]
         j0 = (1.0 - s) * J[ia, 0, c] + s * J[ib, 0, c]
         j1 = (1.0 - s) * J[ia, 1, c] + s * J[ib, 1, c]
         j2 = (1.0 - s) * J[ia, 2, c] + s * J[ib, 2, c]
         Jd[k, c] += n0 * j0 + n1 * j1 + n2 * j2
-        w0 += j0 * v
-        w1 += j1 * v
-        w2 += j2 * v
-        e10 += (J[ib, 0, c] - J[ia, 0, c]) * v
-        e11 += (J[ib, 1, c] - J[ia, 1, c]) * v
-        e12 += (J[ib, 2, c] - J[ia, 2, c]) * v
     cs, ce = _arm_columns(starts, jc)
     for c in range(cs, ce):
-        v = dq[c]
         j0 = (1.0 - t) * J[jc, 0, c] + t * J[jd, 0, c]
         j1 = (1.0 - t) * J[jc, 1, c] + t * J[jd, 1, c]
         j2 = (1.0 - t) * J[jc, 2, c] + t * J[jd, 2, c]
         Jd[k, c] -= n0 * j0 + n1 * j1 + n2 * j2
-        w0 -= j0 * v
-        w1 -= j1 * v
-        w2 -= j2 * v
-        e20 += (J[jd, 0, c] - J[jc, 0, c]) * v
-        e21 += (J[jd, 1, c] - J[jc, 1, c]) * v
-        e22 += (J[jd, 2, c] - J[jc, 2, c]) * v
+    w0 = (1.0 - s) * vel[ia, 0] + s * vel[ib, 0] - (1.0 - t) * vel[jc, 0] - t * vel[jd, 0]
+    w1 = (1.0 - s) * vel[ia, 1] + s * vel[ib, 1] - (1.0 - t) * vel[jc, 1] - t * vel[jd, 1]
+    w2 = (1.0 - s) * vel[ia, 2] + s * vel[ib, 2] - (1.0 - t) * vel[jc, 2] - t * vel[jd, 2]
+    e10, e11, e12 = vel[ib, 0] - vel[ia, 0], vel[ib, 1] - vel[ia, 1], vel[ib, 2] - vel[ia, 2]
+    e20, e21, e22 = vel[jd, 0] - vel[jc, 0], vel[jd, 1] - vel[jc, 1], vel[jd, 2] - vel[jc, 2]
     a0 = (1.0 - s) * cc[ia, 0] + s * cc[ib, 0] - (1.0 - t) * cc[jc, 0] - t * cc[jd, 0]
     a1 = (1.0 - s) * cc[ia, 1] + s * cc[ib, 1] - (1.0 - t) * cc[jc, 1] - t * cc[jd, 1]
     a2 = (1.0 - s) * cc[ia, 2] + s * cc[ib, 2] - (1.0 - t) * cc[jc, 2] - t * cc[jd, 2]
@@ -274,45 +267,47 @@ def _barrier_rows(chains, geom, params, q, dq, scratch, A_out, b_out, pair_out, 
     """:func:`ndso.collision.rows.barrier_rows` by :func:`_points`, the broad phase and :func:`_link_link`.
 
     The same rows, in the same order, to round-off (the tests compare them); none of them
-    allocates, which is most of the time they save at 1 kHz.
+    allocates, which is most of the time they save at 1 kHz. work, T, tmp: as :func:`_points`.
     """
     _points(chains, q, dq, scratch.pts, work, T, tmp)
-    return _rows_of_points(chains.starts, geom, params, dq, scratch, A_out, b_out, pair_out)
+    n = q.shape[0]
+    return _rows_of_points(chains.starts, geom, params, dq, scratch, A_out, b_out, pair_out, work[4 * n + 1 :])
 
 
 @njit(cache=True)
-def _rows_of_points(starts, geom, params, dq, scratch, A_out, b_out, pair_out):
-    """The rows of :func:`_barrier_rows` once ``scratch.pts`` holds this step's chain points."""
+def _rows_of_points(starts, geom, params, dq, scratch, A_out, b_out, pair_out, vel):
+    """The rows of :func:`_barrier_rows` once ``scratch.pts`` and ``vel`` (their velocities) hold this step's
+    chain points."""
     count = candidate_pairs(geom, scratch.pts.P, scratch.obs_center, scratch.obs_radius, params.influence, scratch.keep)
     links_only = True
     for c in range(count):
         links_only = links_only and geom.pair_kind[scratch.keep[c]] == LINK_LINK
     if links_only:  # a smaller compiled loop (≈1.5 µs sooner with 10 rows) than the one with every pair type
-        return _link_rows(starts, geom, params, dq, scratch, count, A_out, b_out, pair_out)
-    return _any_rows(starts, geom, params, dq, scratch, count, A_out, b_out, pair_out)
+        return _link_rows(starts, geom, params, dq, scratch, count, A_out, b_out, pair_out, vel)
+    return _any_rows(starts, geom, params, dq, scratch, count, A_out, b_out, pair_out, vel)
 
 
 @njit(cache=True)
-def _link_rows(starts, geom, params, dq, scratch, count, A_out, b_out, pair_out):
+def _link_rows(starts, geom, params, dq, scratch, count, A_out, b_out, pair_out, vel):
     """The rows of the ``count`` kept pairs of :func:`_barrier_rows` when they are all link–link pairs."""
     pts, terms = scratch.pts, scratch.terms
     rows = 0
     for c in range(count):
         k = scratch.keep[c]
-        _link_link(geom, pts, dq, k, terms, starts)
+        _link_link(geom, pts, vel, dq, k, terms, starts)
         rows = put_row(terms, k, params, rows, A_out, b_out, pair_out)
     return rows
 
 
 @njit(cache=True)
-def _any_rows(starts, geom, params, dq, scratch, count, A_out, b_out, pair_out):
+def _any_rows(starts, geom, params, dq, scratch, count, A_out, b_out, pair_out, vel):
     """The rows of the ``count`` kept pairs of :func:`_barrier_rows`, of any pair type."""
     pts, terms = scratch.pts, scratch.terms
     rows = 0
     for c in range(count):
         k = scratch.keep[c]
         if geom.pair_kind[k] == LINK_LINK:
-            _link_link(geom, pts, dq, k, terms, starts)
+            _link_link(geom, pts, vel, dq, k, terms, starts)
         else:
             pair_terms(geom, pts, dq, k, terms, scratch.pair)
         rows = put_row(terms, k, params, rows, A_out, b_out, pair_out)
@@ -324,7 +319,7 @@ def _float_layout(n, m, K, L, O, Q):
     """Sizes of the float arrays in :func:`_avoid_step`'s ``cbuf``, in their order: cflat, c3, cmats, ptsJ,
     obs_data, c4, G (n joints, m task rows, K arms, L links, O obstacles, Q pairs)."""
     k = m + Q
-    return (4 + L + O + 6 * Q + 2 * m + 5 * k + n + 2, 3 * (2 * (n + K) + O + 10 + 4 * n), (3 * Q + 3 + m) * n,
+    return (4 + L + O + 6 * Q + 2 * m + 5 * k + n + 2, 3 * (3 * (n + K) + O + 10 + 4 * n), (3 * Q + 3 + m) * n,
             (n + K) * 3 * n, 15 * O, 56, k * k)  # fmt: skip
 
 
@@ -348,8 +343,9 @@ def _avoid_step(t, q, dq, paths, rows, flat, zo, frames, ints, x, cints, cbuf):
     pair d, ḋ, J̇_dθ̇, b (Q each), μ per pair (Q), the last η with rows (M), then y, g, g_try,
     step, y_try (M + Q each), v (N), then μ per pair and η of the rows' solve before the last
     (Q, M) and the times of the last two rows' solves (2).
-    c3 (2K_p + O + 10 + 4N, 3): chain points P and J̇θ̇ (K_p each), obstacle centres (O), the
-    pair work α, ė₁, ė₂, w, ṙ, acc, then its sliding axes (3 rows), then the work of :func:`_points`.
+    c3 (3K_p + O + 10 + 4N, 3): chain points P and J̇θ̇ (K_p each), obstacle centres (O), the
+    pair work α, ė₁, ė₂, w, ṙ, acc, then its sliding axes (3 rows), then the work of :func:`_points`
+    (with the points' velocities, K_p).
     cmats (3Q + 3 + M, N): J_d (Q), A (Q), J_p₁ − J_p₂ (3), the solver's [C; −A] (M + Q).
     ptsJ (K_p, 3, N); obs_data (O, 15);
     c4 (14, 4): the free columns E_F, Ė_F, two transforms; G (M + Q, M + Q): the Newton matrix.
@@ -425,13 +421,14 @@ def _avoid_step(t, q, dq, paths, rows, flat, zo, frames, ints, x, cints, cbuf):
     for r in range(m):
         plain = plain and ints[a + K + 1 + r] == r % 3
     if it != -1 and plain:  # the plain step's frames (zo: z, o) and hands (f) give the chain points
-        pw = c3[s + 9 : s + 10 + 4 * n]
+        pw = c3[s + 9 : s + 10 + 4 * n + kp]
+        vel = pw[4 * n + 1 :]
         for arm in range(K):
             _arm_points(chains.kind, dq, scratch.pts, zo[:n], zo[n : 2 * n], flat[12 : 12 + m], 3 * arm,
-                        starts[arm], starts[arm + 1], arm, pw[2 * n : 3 * n], pw[3 * n : 4 * n])  # fmt: skip
-        p = _rows_of_points(starts, geom, params, dq, scratch, A, bvec, pair_out)
+                        starts[arm], starts[arm + 1], arm, pw[2 * n : 3 * n], vel)  # fmt: skip
+        p = _rows_of_points(starts, geom, params, dq, scratch, A, bvec, pair_out, vel)
     else:  # the kinematics of the plain step may not have run (−1), or its hands are not at f
-        p = _barrier_rows(chains, geom, params, q, dq, scratch, A, bvec, pair_out, c3[s + 9 : s + 10 + 4 * n],
+        p = _barrier_rows(chains, geom, params, q, dq, scratch, A, bvec, pair_out, c3[s + 9 : s + 10 + 4 * n + kp],
                           c4[6:10], c4[10:14])  # fmt: skip
     cints[slot] = p
     if p == 0:

@@ -22,9 +22,10 @@ stationary for its box multipliers by the clip). An infeasible QP has an unbound
 iteration stops at its cap and reports it (−1); nothing it returns then is called a solution.
 
 Measured choice (benchmarks/bench_collision.py, docs/collision.md): at the crossing-arms
-steps where some of 10 rows bind it takes 3 Newton steps (2–4; rarely ~12) from the last
-step's multipliers, the whole controller step then costing a fraction of one DAQP solve of
-the same QP through qpsolvers (no Python, nothing allocated).
+steps where some of 10 rows bind it takes 2 Newton steps (3 from the last step's multipliers
+alone; rarely 11–20) from the multipliers of the last two steps extrapolated in t
+(:class:`ndso.collision.AvoidingController`), the whole controller step then costing a
+fraction of one DAQP solve of the same QP through qpsolvers (no Python, nothing allocated).
 """
 
 from __future__ import annotations
