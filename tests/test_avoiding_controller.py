@@ -16,13 +16,17 @@ from ndso.collision import (
     measure,
     with_rows,
 )
-from ndso.collision.controller import _barrier_rows
+from ndso.collision.controller import _barrier_rows, _points
+from ndso.collision.distance import LinkPoints
+from ndso.collision.points import link_points
 from ndso.collision.rows import BarrierParams, barrier_rows, collision_scratch
-from ndso.config import load_experiment
+from ndso.config import build_experiment, load_experiment
 from ndso.controller import Controller
 from ndso.exceptions import ConfigError
-from ndso.scheme import build_qp
+from ndso.robot.kernels import Chains
+from ndso.scheme import QP, build_qp
 from ndso.solvers import ExactQPSolver, SolveStatus
+from ndso.solvers.dual_newton_rows import DualNewtonRowsSolver
 from ndso.tasks import paper_pentagram
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -53,7 +57,7 @@ def test_the_steps_rows_are_barrier_rows():
         b = (np.empty((q_pairs, n)), np.empty(q_pairs), np.empty(q_pairs, np.int64))
         p = barrier_rows(system.chains, model.geometry, params, q, dq, collision_scratch(model), *a)
         p2 = _barrier_rows(system.chains, model.geometry, params, q, dq, collision_scratch(model), *b,
-                           np.zeros((4 * n + 1, 3)), np.zeros((4, 4)), np.zeros((4, 4)))  # fmt: skip
+                           np.zeros((5 * n + system.n_arms + 1, 3)), np.zeros((4, 4)), np.zeros((4, 4)))  # fmt: skip
         assert p2 == p
         assert np.array_equal(a[2][:p], b[2][:p])
         assert np.max(np.abs(a[0][:p] - b[0][:p]), initial=0.0) < 1e-12
@@ -79,7 +83,7 @@ def test_the_step_builds_its_rows_from_the_plain_steps_kinematics_bit_for_bit():
         ctl.step(i * DT, q, dq)
         a = (np.empty((q_pairs, n)), np.empty(q_pairs), np.empty(q_pairs, np.int64))
         p = _barrier_rows(system.chains, model.geometry, params, q, dq, collision_scratch(model), *a,
-                          np.zeros((4 * n + 1, 3)), np.zeros((4, 4)), np.zeros((4, 4)))  # fmt: skip
+                          np.zeros((5 * n + system.n_arms + 1, 3)), np.zeros((4, 4)), np.zeros((4, 4)))  # fmt: skip
         assert ctl.last_rows == p
         assert np.array_equal(ctl._pair_out[:p], a[2][:p])
         assert np.array_equal(ctl._A[:p], a[0][:p]) and np.array_equal(ctl._b[:p], a[1][:p])
@@ -154,3 +158,71 @@ def test_bad_set_up_is_refused():
     ctl = AvoidingController(exp.task, exp.settings, avoidance=AvoidanceSettings())
     with pytest.raises(ConfigError, match="step"):
         ctl.step_reference(exp.task.q0, np.zeros(14), np.zeros(6), np.zeros(6), np.zeros(6))
+
+
+def test_rows_solves_warm_started_by_extrapolation_equal_cold_solves():
+    """Ten rows in every QP: where a row binds, θ̈ (warm start extrapolated from the last two rows' solves)
+    is the cold compiled solve's and the exact solver's of the step's own QP."""
+    spec = load_experiment(CROSSING_AVOID).spec
+    spec["paths"]["L"]["waypoints"] = [[0, 0, 0], [0.4, 0.12, 0], [0, 0, 0]]
+    spec["paths"]["R"]["waypoints"] = [[0, 0, 0], [-0.4, -0.12, 0], [0, 0, 0]]
+    exp = build_experiment(spec)
+    task = exp.task
+    full = CollisionModel(task.system, link_radius=0.05)
+    model = CollisionModel(task.system, pairs=list(full.pairs[:10]), link_radius=0.05)
+    ctl = AvoidingController(task, exp.settings, avoidance=AvoidanceSettings(margin=0.05, influence=2.0), model=model)
+    exact = ExactQPSolver()
+    n = task.system.n_joints
+    q, dq, x = task.q0.copy(), np.zeros(n), np.empty(n)
+    bound, extrapolated, worst, worst_exact = 0, 0, 0.0, 0.0
+    modes = []
+    for i in range(1200):
+        before = ctl.fallbacks
+        ctl.step(i * DT, q, dq, out=x)
+        modes.append(ctl.last_rows_bound)
+        if ctl.last_rows_bound and ctl.fallbacks == before:
+            p = ctl.last_rows
+            qp = QP(ctl._W, ctl._d.copy(), ctl._J.copy(), ctl._h.copy(), ctl._lo.copy(), ctl._hi.copy(),
+                    A=ctl._A[:p].copy(), b=ctl._b[:p].copy())  # fmt: skip
+            cold = DualNewtonRowsSolver().solve(qp)
+            assert not cold.fell_back
+            worst = max(worst, float(np.max(np.abs(cold.x - x))))
+            worst_exact = max(worst_exact, float(np.max(np.abs(exact.solve(qp).x - x))))
+            bound += 1
+            extrapolated += len(modes) >= 3 and modes[-2] and modes[-3]
+        q, dq = _advance(q, dq, x)
+    assert bound > 5 and extrapolated > 3
+    assert worst < 1e-10 and worst_exact < 1e-10
+
+
+def _random_transform(rng):
+    Q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    T = np.eye(4)
+    T[:3, :3] = Q * np.sign(np.linalg.det(Q))
+    T[:3, 3] = 0.3 * rng.normal(size=3)
+    return T
+
+
+def test_the_steps_chain_points_by_recursion_equal_the_kinematics_ones_with_prismatic_joints():
+    """_points (velocities and J̇θ̇ link to link, O(N)) = link_points (each point's own chain kinematics) on
+    random chains of revolute and prismatic joints: positions, Jacobians, Jθ̇ and J̇θ̇."""
+    rng = np.random.default_rng(17)
+    for _ in range(30):
+        sizes = rng.integers(1, 6, size=int(rng.integers(1, 4)))
+        n, k = int(sizes.sum()), len(sizes)
+        starts = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+        kind = (rng.random(n) < 0.4).astype(np.int64)
+        chains = Chains(np.array([_random_transform(rng) for _ in range(n)]), kind,
+                        np.array([_random_transform(rng) for _ in range(k)]), 0.1 * rng.normal(size=n),
+                        np.array([_random_transform(rng) for _ in range(k)]), starts)  # fmt: skip
+        q, dq = rng.normal(size=n), rng.normal(size=n)
+        ref = LinkPoints(np.empty((n + k, 3)), np.zeros((n + k, 3, n)), np.empty((n + k, 3)))
+        got = LinkPoints(np.empty((n + k, 3)), np.zeros((n + k, 3, n)), np.empty((n + k, 3)))
+        link_points(chains, q, dq, ref)
+        work = np.zeros((5 * n + k + 1, 3))
+        _points(chains, q, dq, got, work, np.zeros((4, 4)), np.zeros((4, 4)))
+        assert np.max(np.abs(got.P - ref.P)) < 1e-13
+        assert np.max(np.abs(got.J - ref.J)) < 1e-13
+        assert np.max(np.abs(got.c - ref.c)) < 1e-12 * (1.0 + np.max(np.abs(ref.c)))
+        velocity = np.einsum("prj,j->pr", ref.J, dq)
+        assert np.max(np.abs(work[4 * n + 1 :] - velocity)) < 1e-12 * (1.0 + np.max(np.abs(velocity)))
