@@ -10,7 +10,7 @@ simulation; :meth:`Controller.step_reference` takes r_d, ṙ_d, r̈_d from the c
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 from numba import njit
@@ -32,6 +32,23 @@ _F64 = np.dtype(np.float64)
 _SOLVED, _INFEASIBLE = SolveStatus.SOLVED, SolveStatus.INFEASIBLE
 
 
+def _inlined(kernel: Any) -> Any:
+    """``kernel`` compiled again from its own source, to be inlined where :func:`_core` calls it.
+
+    The step builds the shared kernels' bundles from views of the packed arrays on every call;
+    passed to a separately compiled function, each bundle's arrays are reference-counted in and
+    out. Inlined (Numba IR level) into :func:`_core`, the compiler sees the bundles' fields as
+    the packed arrays' views and drops that bookkeeping. The same Python function, so the same
+    numbers; the shared kernel keeps its own compiled form for every other caller.
+    """
+    return njit(inline="always")(kernel.py_func)
+
+
+_qp_terms = _inlined(qp_terms)
+_multi_kinematics_into = _inlined(multi_kinematics_into)
+_dual_newton_solve_into = _inlined(dual_newton_solve_into)
+
+
 class _Rows(NamedTuple):
     """The task rows' column ranges, the part of :class:`ndso.scheme.terms.Sparsity` qp_terms reads."""
 
@@ -44,8 +61,10 @@ def _core(q, dq, rd, drd, ddrd, rows, flat, zo, frames, ints, x):
     """One step on packed arrays.
 
     The controller is the one kernel called from Python at 1 kHz, so it keeps its arguments
-    flat: Numba's dispatch costs ~0.1 µs per array argument, and a NamedTuple argument from
-    Python ~2 µs more; inside, the arrays are unpacked into the bundles the shared kernels take.
+    flat (the packed arrays below, on purpose): Numba's dispatch costs ~0.1 µs per array
+    argument, and a NamedTuple argument from Python ~2 µs more; inside, the arrays are unpacked
+    into the bundles the shared kernels take, and the hot ones (kinematics, QP terms, dual
+    Newton, :func:`_solve`) are inlined here (:func:`_inlined`), so the bundles cost nothing.
 
     rows (21 + 2M, N): joint offsets, 6 limit rows, q_ref, w, then J, J̇ (M rows each) and the
     pose scratch J6, J̇6 (6 rows each).
@@ -101,13 +120,13 @@ def _core(q, dq, rd, drd, ddrd, rows, flat, zo, frames, ints, x):
     chains = Chains(frames[:n], ints[K + 1 + 2 * m : a], frames[n : n + K], rows[0], frames[n + K : n + 2 * K], starts)
     if ints[L - 2] != 0:  # position rows x, y, z on every arm, no relative rows: the same numbers as
         # task_kinematics_into, ≈0.5–1 µs sooner (a smaller compiled function)
-        multi_kinematics_into(chains, q, dq, f, J, Jd, KinematicsScratch(zo[:n], zo[n : 2 * n], frames[s - 2],
-                                                                         frames[s - 1]))  # fmt: skip
+        _multi_kinematics_into(chains, q, dq, f, J, Jd, KinematicsScratch(zo[:n], zo[n : 2 * n], frames[s - 2],
+                                                                          frames[s - 1]))  # fmt: skip
     else:
         _task_kinematics(chains, q, dq, f, J, Jd, frames, zo, ints, rows, a, b, G, K, m)
     scheme = SchemeParams(flat[1], flat[2], flat[3], flat[4], flat[5] != 0.0, flat[6] != 0.0, flat[7], flat[8],
                           flat[9], flat[10], flat[11], rows[7], rows[1], rows[2], rows[3], rows[4], rows[5], rows[6])
-    qp_terms(q, dq, f, J, Jd, Reference(rd, drd, ddrd), scheme, _Rows(rlo, rhi), QPTerms(dvec, h, lo, hi))
+    _qp_terms(q, dq, f, J, Jd, Reference(rd, drd, ddrd), scheme, _Rows(rlo, rhi), QPTerms(dvec, h, lo, hi))
     held = o + 4 * m + 3 * n + 2  # per block 1.0 while its QP was infeasible, then each block's last such θ̈
     jb = held + G + n
     jerk = flat[jb] != 0.0
@@ -159,7 +178,7 @@ def _fold_jerk(lo, hi, last, jerk, period):
             hi[i] = min(hi[i], hi_j)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _solve(w, dvec, J, h, lo, hi, gstarts, gtstarts, x, eta, flat, held, G, mk, work):
     """Dual Newton per block of C, and the compiled rescue where it gives up (3-row blocks).
 
@@ -179,7 +198,7 @@ def _solve(w, dvec, J, h, lo, hi, gstarts, gtstarts, x, eta, flat, held, G, mk, 
     three = mk == 3  # every block has 3 rows (position tasks): the kernels' 3-row specialisation, and the rescue
     if not rescued:
         if three:  # a fixed block size lets the compiler unroll the m_k × m_k loops
-            it = dual_newton_solve_into(w, dvec, J, h, lo, hi, gstarts, x, eta, 1e-12, 60, work)
+            it = _dual_newton_solve_into(w, dvec, J, h, lo, hi, gstarts, x, eta, 1e-12, 60, work)
         elif mk == 6:  # pose tasks
             it = dual_newton_solve6(w, dvec, J, h, lo, hi, gstarts, x, eta, 1e-12, 60)
         else:
