@@ -81,13 +81,16 @@ def _core(q, dq, rd, drd, ddrd, rows, flat, zo, frames, ints, x):
     this step's period [s], j (N) [rad/s³], the previous command (N).
     ints: starts (K+1), rlo (M), rhi (M), joint kinds (N), then :class:`ndso.robot.kernels.TaskRows`'
     tstarts (K+1), axis (M), partner (K), gstarts (G+1), gtstarts (G+1): the G blocks of C
-    (an arm, or an arm with its relative partner); then 4 constants of the task's layout, fixed
+    (an arm, or an arm with its relative partner); then the 6 entries of the one-buffer packing
+    (:func:`_step_packed`); then 4 constants of the task's layout, fixed
     when the controller is built: K, G, ``plain`` (1: rows x, y, z on every arm, no other rows;
     else 0) and the blocks' common row count m_k (3 or 6; 0 when they differ or are neither).
     zo (2N + K + 11, 3): joint axes z and origins o, the arms' positions P (K), f3, e, then the
     3-row dual Newton's work (9 rows; a zo without them: allocated per step) (scratch).
     x (N): θ̈ is written here, the caller's array (no copy on the way out).
-    Packing by shape, not by reshaping one buffer: Numba's reshape costs more than it saves.
+    Packed by shape, each array a view of the controller's one buffer: :func:`_step_packed`,
+    called from Python, takes that buffer and reshapes it (fewer array arguments to dispatch);
+    kernels called from compiled code (:func:`_step_at`) take the views.
     """
     n = q.shape[0]
     m = rd.shape[0]
@@ -326,6 +329,25 @@ def _step_at(t, q, dq, paths, rows, flat, zo, frames, ints, x):
     return _core(q, dq, paths[0, last, :m], paths[1, last, :m], paths[2, last, :m], rows, flat, zo, frames, ints, x)
 
 
+@njit(cache=True)
+def _step_packed(t, q, dq, buf, ints, x):
+    """:func:`_step_at` on the controller's arrays packed end to end in ``buf`` (one array argument, not five).
+
+    buf: paths, rows, flat, zo, frames (C order, the layouts of :func:`_step_at` and
+    :func:`_core`); the 6 entries of ``ints`` before its last 4 are where rows, flat, zo and
+    frames start and paths' last two dimensions (nodes + 1, columns). Numba's dispatch costs
+    ≈0.1 µs per array argument from Python, more than the four reshapes here.
+    """
+    L = ints.shape[0]
+    n = q.shape[0]
+    a, b, c, d = ints[L - 10], ints[L - 9], ints[L - 8], ints[L - 7]
+    paths = buf[:a].reshape(3, ints[L - 6], ints[L - 5])
+    rows = buf[a:b].reshape((b - a) // n, n)
+    zo = buf[c:d].reshape((d - c) // 3, 3)
+    frames = buf[d:].reshape((buf.shape[0] - d) // 16, 4, 4)
+    return _step_at(t, q, dq, paths, rows, buf[b:c], zo, frames, ints, x)
+
+
 class Controller:
     """θ̈ = NDSO(t, θ, θ̇) for the arms of ``task``, solved exactly; one call per control period.
 
@@ -383,13 +405,12 @@ class Controller:
         plain = m == 3 * K and np.array_equal(rows.axis, np.arange(m) % 3)  # position rows x, y, z on every arm
         sizes = set(np.diff(rows.gtstarts).tolist())
         mk = sizes.pop() if len(sizes) == 1 and sizes <= {3, 6} else 0
-        self._ints = np.concatenate([starts, sp.rlo, sp.rhi, kind, rows.tstarts, rows.axis, rows.partner,
-                                     rows.gstarts, rows.gtstarts, [K, G, int(plain), mk]]).astype(np.int64)  # fmt: skip
+        layout = np.concatenate([starts, sp.rlo, sp.rhi, kind, rows.tstarts, rows.axis, rows.partner, rows.gstarts,
+                                 rows.gtstarts])  # fmt: skip
         slots = np.zeros((3 * K + 3, 4, 4))  # scratch T, tmp; R_k; two quaternions; R_d; relative poses
         slots[K + 3 : 2 * K + 3, 0, 0] = 1.0  # R_d = identity until a path sets it
         slots[2 * K + 3 :].reshape(K, 16)[:, :7] = rows.rel
         self._frames = np.ascontiguousarray(np.concatenate([pre, tip, bases, slots]))
-        self._quat_d = self._frames[n + 3 * K + 3 : n + 4 * K + 3, 0]
         nodes = np.arange(int(np.ceil(task.duration / self.path_node_dt)) + 2) * self.path_node_dt
         sampled = np.stack(task.sample_paths(nodes))  # (3, nodes, M), then one node for the reference at t
         self._oriented = bool(np.any((rows.axis >= 3) & (rows.axis < 6)))
@@ -401,8 +422,17 @@ class Controller:
             extra[0] = Q.reshape(len(nodes), 4 * K)
             sampled = np.concatenate([sampled, extra], axis=2)
         self._paths = np.ascontiguousarray(np.concatenate([sampled, np.zeros((3, 1, sampled.shape[2]))], axis=1))
+        self._zo = np.zeros((2 * n + K + 11, 3))
+        # one buffer holds paths, rows, flat, zo, frames end to end (see _step_packed); the attributes are views
+        parts = [self._paths, self._rows, self._flat, self._zo, self._frames]
+        ends = np.cumsum([a.size for a in parts])
+        self._buf = np.concatenate([a.ravel() for a in parts])
+        self._paths, self._rows, self._flat, self._zo, self._frames = (
+            self._buf[e - a.size : e].reshape(a.shape) for a, e in zip(parts, ends, strict=True)
+        )
+        self._ints = np.concatenate([layout, ends[:4], self._paths.shape[1:], [K, G, int(plain), mk]]).astype(np.int64)
+        self._quat_d = self._frames[n + 3 * K + 3 : n + 4 * K + 3, 0]
         self._ref = self._paths[:, -1, :m]
-        self._zo = np.empty((2 * n + K + 11, 3))
         v = self._flat[12:]  # views of the kernel's outputs, for the fallback and the caller
         self._J = self._rows[9 : 9 + m]
         self._d, self._h = v[m : m + n], v[m + n : 2 * m + n]
@@ -447,7 +477,7 @@ class Controller:
         elif out.shape != shape or (out.dtype is not _F64 and out.dtype != _F64):
             raise self._bad_out(out)
         t = float(t)
-        it = _step_at(t, q, dq, self._paths, self._rows, self._flat, self._zo, self._frames, self._ints, out)
+        it = _step_packed(t, q, dq, self._buf, self._ints, out)
         if it < 0:
             self._after(it, t, q, dq, out)
         else:
