@@ -47,6 +47,8 @@ def _inlined(kernel: Any) -> Any:
 _qp_terms = _inlined(qp_terms)
 _multi_kinematics_into = _inlined(multi_kinematics_into)
 _dual_newton_solve_into = _inlined(dual_newton_solve_into)
+_dual_newton_solve6 = _inlined(dual_newton_solve6)
+_task_kinematics_into = _inlined(task_kinematics_into)
 
 
 class _Rows(NamedTuple):
@@ -143,14 +145,14 @@ def _core(q, dq, rd, drd, ddrd, rows, flat, zo, frames, ints, x):
     return it
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _task_kinematics(chains, q, dq, f, J, Jd, frames, zo, ints, rows, a, b, G, K, m):
     """:func:`ndso.robot.kernels.task_kinematics_into` on the packed arrays of :func:`_core` (pose, relative rows)."""
     n = q.shape[0]
     s = n + 2 * K + 2
     gstarts = ints[b : b + G + 1]
     gtstarts = ints[b + G + 1 : b + 2 * G + 2]
-    task_kinematics_into(
+    _task_kinematics_into(
         chains,
         TaskRows(ints[a : a + K + 1], ints[a + K + 1 : a + K + 1 + m], ints[a + K + 1 + m : b],
                  frames[s + 2 * K + 1 : s + 3 * K + 1].reshape(K, 16), gstarts, gtstarts),
@@ -203,7 +205,7 @@ def _solve(w, dvec, J, h, lo, hi, gstarts, gtstarts, x, eta, flat, held, G, mk, 
         if three:  # a fixed block size lets the compiler unroll the m_k × m_k loops
             it = _dual_newton_solve_into(w, dvec, J, h, lo, hi, gstarts, x, eta, 1e-12, 60, work)
         elif mk == 6:  # pose tasks
-            it = dual_newton_solve6(w, dvec, J, h, lo, hi, gstarts, x, eta, 1e-12, 60)
+            it = _dual_newton_solve6(w, dvec, J, h, lo, hi, gstarts, x, eta, 1e-12, 60)
         else:
             it = dual_newton_solve_rows(w, dvec, J, h, lo, hi, gstarts, gtstarts, x, eta, 1e-12, 60)
         if it >= 0:
