@@ -78,8 +78,8 @@ def test_controller_folds_the_jerk_bound_as_the_sampled_simulation():
     assert _follow(ctl, ref, every=1) <= 1e-9
 
 
-def test_an_infeasible_pose_step_gets_the_exact_solvers_answer():
-    """6-row blocks have no compiled rescue: the exact solver answers in Python, and says so."""
+def test_an_infeasible_pose_step_gets_the_exact_solvers_answer_in_compiled_code():
+    """6-row blocks: the compiled least-violation solve gives the exact solver's answer, without the fallback."""
     exp, ref = _sampled("urdf/panda_pose.yaml", 0.05)
     task = exp.task
     ctl = Controller(task, exp.settings)
@@ -88,7 +88,7 @@ def test_an_infeasible_pose_step_gets_the_exact_solvers_answer():
     quat = task.sample_orientations(np.array([t]))[0]
     ddrd = ddrd + 1e3  # far beyond what θ̈ inside the box reaches
     x = ctl.step_reference(ref.q[20].copy(), ref.dq[20].copy(), rd, drd, ddrd, quat_d=quat)
-    assert ctl.last_status == SolveStatus.INFEASIBLE and ctl.fallbacks == 1
+    assert ctl.last_status == SolveStatus.INFEASIBLE and ctl.fallbacks == 0
     qp = build_qp(task, exp.settings, t, ref.q[20], ref.dq[20])
     qp = replace(qp, h=qp.h + 1e3)  # h = r̈_d − J̇θ̇ + …: r̈_d enters with coefficient 1
     want = get_solver("exact").solve(qp)
@@ -96,4 +96,4 @@ def test_an_infeasible_pose_step_gets_the_exact_solvers_answer():
     np.testing.assert_allclose(x, want.x, atol=1e-9)
     # the next step is back in compiled code
     ctl.step(ref.t[21], ref.q[21].copy(), ref.dq[21].copy())
-    assert ctl.last_status == SolveStatus.SOLVED and ctl.fallbacks == 1
+    assert ctl.last_status == SolveStatus.SOLVED and ctl.fallbacks == 0

@@ -23,7 +23,7 @@ from .scheme.terms import QPTerms, Reference, SchemeParams, qp_terms, structure
 from .solvers.base import SolveStatus
 from .solvers.dual_newton import dual_newton_solve, dual_newton_solve6, dual_newton_solve_into, dual_newton_solve_rows
 from .solvers.exact import INFEASIBLE_TOL, ExactQPSolver
-from .solvers.lexicographic import least_violation_solve
+from .solvers.lexicographic import least_violation_blocks
 from .task import Task
 
 __all__ = ["Controller"]
@@ -130,7 +130,8 @@ def _core(q, dq, rd, drd, ddrd, rows, flat, zo, frames, ints, x):
     else:
         _task_kinematics(chains, q, dq, f, J, Jd, frames, zo, ints, rows, a, b, G, K, m)
     scheme = SchemeParams(flat[1], flat[2], flat[3], flat[4], flat[5] != 0.0, flat[6] != 0.0, flat[7], flat[8],
-                          flat[9], flat[10], flat[11], rows[7], rows[1], rows[2], rows[3], rows[4], rows[5], rows[6])
+                          flat[9], flat[10], flat[11], rows[7], rows[1], rows[2], rows[3], rows[4], rows[5],
+                          rows[6])  # fmt: skip
     _qp_terms(q, dq, f, J, Jd, Reference(rd, drd, ddrd), scheme, _Rows(rlo, rhi), QPTerms(dvec, h, lo, hi))
     held = o + 4 * m + 3 * n + 2  # per block 1.0 while its QP was infeasible, then each block's last such θ̈
     jb = held + G + n
@@ -185,12 +186,10 @@ def _fold_jerk(lo, hi, last, jerk, period):
 
 @njit(cache=True, inline="always")
 def _solve(w, dvec, J, h, lo, hi, gstarts, gtstarts, x, eta, flat, held, G, mk, work):
-    """Dual Newton per block of C, and the compiled rescue where it gives up (3-row blocks).
+    """Dual Newton per block of C, and the compiled rescue where it gives up.
 
     mk: the blocks' common row count (3 or 6, the kernels' unrolled specialisations), or 0;
-    work (9, 3): the 3-row kernel's scratch.
-    Returns as :func:`_rescue`, or −2 when a block with other than 3 rows (a pose or relative
-    task) needs a rescue: the caller's Python fallback answers then.
+    work (9, 3): the 3-row kernel's scratch. Returns as :func:`_rescue`.
     """
     o = 12
     m = h.shape[0]
@@ -200,9 +199,9 @@ def _solve(w, dvec, J, h, lo, hi, gstarts, gtstarts, x, eta, flat, held, G, mk, 
     rescued = False
     for k in range(G):
         rescued = rescued or flags[k] != 0.0
-    three = mk == 3  # every block has 3 rows (position tasks): the kernels' 3-row specialisation, and the rescue
     if not rescued:
-        if three:  # a fixed block size lets the compiler unroll the m_k × m_k loops
+        # every block has 3 rows (position tasks) or 6 (pose): a fixed size lets the compiler unroll the loops
+        if mk == 3:
             it = _dual_newton_solve_into(w, dvec, J, h, lo, hi, gstarts, x, eta, 1e-12, 60, work)
         elif mk == 6:  # pose tasks
             it = _dual_newton_solve6(w, dvec, J, h, lo, hi, gstarts, x, eta, 1e-12, 60)
@@ -210,23 +209,24 @@ def _solve(w, dvec, J, h, lo, hi, gstarts, gtstarts, x, eta, flat, held, G, mk, 
             it = dual_newton_solve_rows(w, dvec, J, h, lo, hi, gstarts, gtstarts, x, eta, 1e-12, 60)
         if it >= 0:
             return it
-        if not three:
-            return -2  # the least-violation kernel takes 3-row blocks only
         first = 0
-        while first < G - 1 and _met(J[3 * first : 3 * first + 3], h[3 * first : 3 * first + 3], gstarts[first],
-                                     gstarts[first + 1], x):  # fmt: skip
+        while first < G - 1 and _met(J[gtstarts[first] : gtstarts[first + 1]], h[gtstarts[first] : gtstarts[first + 1]],
+                                     gstarts[first], gstarts[first + 1], x):  # fmt: skip
             first += 1  # the blocks before the first unmet one converged
     flat[o + 4 * m + 3 * n] = -np.inf  # the next step starts the dual iteration afresh, without extrapolation
     flat[o + 4 * m + 3 * n + 1] = -np.inf
-    return _rescue(w, dvec, J, h, lo, hi, gstarts, x, eta, flags, flat[held + G : held + G + n], first)
+    return _rescue(w, dvec, J, h, lo, hi, gstarts, gtstarts, x, eta, flags, flat[held + G : held + G + n], first)
 
 
 @njit(cache=True)
 def _met(C, h, s, e, x):
-    """True when one arm's C x = h holds to dual Newton's own tolerance (C, h: the arm's 3 rows)."""
-    hn = 1.0 + max(abs(h[0]), max(abs(h[1]), abs(h[2])))
+    """True when one block's C x = h holds to dual Newton's own tolerance (C, h: the block's rows)."""
+    hmax = 0.0
+    for a in range(h.shape[0]):
+        hmax = max(hmax, abs(h[a]))
+    hn = 1.0 + hmax
     gmax = 0.0
-    for a in range(3):
+    for a in range(h.shape[0]):
         cx = 0.0
         for j in range(s, e):
             cx += C[a, j] * x[j]
@@ -235,34 +235,46 @@ def _met(C, h, s, e, x):
 
 
 @njit(cache=True)
-def _rescue(w, d, C, h, lo, hi, starts, x, eta, flags, xlast, first):
-    """Each arm's answer when dual Newton gave up on one (an infeasible or degenerate QP).
+def _block_newton(w, d, C, h, lo, hi, sk, tk, x, eta):
+    """Dual Newton on one block (C, h, eta: its rows; sk, tk: its joint and row ranges): the 3-row kernel for 3 rows."""
+    if tk[1] == 3:
+        return dual_newton_solve(w, d, C, h, lo, hi, sk, x, eta, 1e-12, 60)
+    return dual_newton_solve_rows(w, d, C, h, lo, hi, sk, tk, x, eta, 1e-12, 60)
 
-    ``first`` ≥ 0: dual Newton ran on all arms and stopped at arm ``first`` (the arms before it
-    converged); −1: it has not run. An arm it gave up on gets :func:`least_violation_solve`
-    (its η reset to 0) and is flagged in ``flags``; while flagged, later steps try the
-    least-violation solve first, warm-started from ``xlast``, and return to dual Newton (from
-    η = 0, as after any rescue) once the arm's QP is feasible again. Returns 0 (solved), −3
-    (answered, and the QP is infeasible as the exact solver counts it: ‖Cx − h‖₂ >
-    INFEASIBLE_TOL·(1 + ‖h‖₂)) or −2 (the least-violation kernel hit its cap).
+
+@njit(cache=True)
+def _rescue(w, d, C, h, lo, hi, starts, tstarts, x, eta, flags, xlast, first):
+    """Each block's answer when dual Newton gave up on one (an infeasible or degenerate QP).
+
+    Block k: joints starts[k]:starts[k+1], task rows tstarts[k]:tstarts[k+1] (3 for a position
+    task, 6 for a pose task, more for arms a relative task couples). ``first`` ≥ 0: dual Newton
+    ran on all blocks and stopped at block ``first`` (the blocks before it converged); −1: it
+    has not run. A block it gave up on gets :func:`least_violation_blocks` (its η reset to 0)
+    and is flagged in ``flags``; while flagged, later steps try the least-violation solve first,
+    warm-started from ``xlast``, and return to dual Newton (from η = 0, as after any rescue)
+    once the block's QP is feasible again. Returns 0 (solved), −3 (answered, and the QP is
+    infeasible as the exact solver counts it: ‖Cx − h‖₂ > INFEASIBLE_TOL·(1 + ‖h‖₂)) or −2
+    (the least-violation kernel hit its cap).
     """
     K = starts.shape[0] - 1
+    tk = np.zeros(2, np.int64)  # one block's row range, relative to its first row
     for k in range(max(first, 0), K):
-        r = 3 * k
+        r0, r1 = tstarts[k], tstarts[k + 1]
         s, e = starts[k], starts[k + 1]
-        Ck, hk, ek, sk = C[r : r + 3], h[r : r + 3], eta[r : r + 3], starts[k : k + 2]
+        Ck, hk, ek, sk = C[r0:r1], h[r0:r1], eta[r0:r1], starts[k : k + 2]
+        tk[1] = r1 - r0
         if k == first or flags[k] == 0.0:
-            if k != first and dual_newton_solve(w, d, Ck, hk, lo, hi, sk, x, ek, 1e-12, 60) >= 0:
+            if k != first and _block_newton(w, d, Ck, hk, lo, hi, sk, tk, x, ek) >= 0:
                 continue
         else:
             x[s:e] = xlast[s:e]
-        if least_violation_solve(w, d, Ck, hk, lo, hi, sk, x, ek, 100) < 0:
+        if least_violation_blocks(w, d, Ck, hk, lo, hi, sk, tk, x, ek, 100) < 0:
             return -2
         ek[:] = 0.0
         xlast[s:e] = x[s:e]
         flags[k] = 0.0 if _met(Ck, hk, s, e, x) else 1.0
         if flags[k] == 0.0 and k != first:  # feasible again: dual Newton answers, as it did before the rescue
-            if dual_newton_solve(w, d, Ck, hk, lo, hi, sk, x, ek, 1e-12, 60) < 0:
+            if _block_newton(w, d, Ck, hk, lo, hi, sk, tk, x, ek) < 0:
                 x[s:e] = xlast[s:e]  # a degenerate QP: the least-violation answer stands
                 ek[:] = 0.0
     viol = 0.0
@@ -361,10 +373,10 @@ class Controller:
     relative partner) is solved by the compiled per-block dual Newton. The scheme's weight must
     be diagonal. An infeasible QP (no θ̈ in the box meets the task) gets the exact solver's
     answer, θ̈ of least task violation (:mod:`ndso.solvers.lexicographic`), in compiled code
-    when every block has 3 rows; ``last_status`` (a :class:`ndso.solvers.SolveStatus`) says
-    SOLVED or INFEASIBLE. Should the compiled solvers give up (a degenerate QP, or an infeasible
-    one with pose or relative blocks), the exact qpsolvers solver answers in Python and
-    ``fallbacks`` counts it.
+    for blocks of any row count; ``last_status`` (a :class:`ndso.solvers.SolveStatus`) says
+    SOLVED or INFEASIBLE. Should the compiled solvers give up (a degenerate QP on which the
+    least-violation solve reaches its iteration cap), the exact qpsolvers solver answers in
+    Python and ``fallbacks`` counts it.
 
     Jerk bounds (``JointLimits.jerk``, with the scheme's limits on) are folded into the box of
     θ̈ through the previous command, the rule of :func:`ndso.simulation.sampled.fold_jerk`: the
