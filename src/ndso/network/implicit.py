@@ -35,6 +35,7 @@ from ..robot.kernels import pose_scratch
 from ..scheme.terms import Reference, qp_terms, qp_terms_buffers
 from .coupled import held_kinematics, path_at, record_sample, record_scratch
 from .perturbation import N_WAVES, perturbation_matrices_into
+from .reduced import reduced_network_step, reduced_scratch
 from .rows import fill_rows, rows_into_lvi
 
 __all__ = [
@@ -332,6 +333,21 @@ def network_run_implicit(
         Lmax = max(Lmax, bstart[b + 1] - bstart[b])
     scratch = step_scratch(Lmax)
     act_b = np.empty(Lmax, np.int64)
+    # blocks with W = I, no ΔD and no rows are solved on their task rows (ndso.network.reduced);
+    # nxb[b]: block b's joints, which come first in it
+    reduced = not pert.perturbed and rows is None
+    for r in range(n):
+        for j in range(n):
+            if W[r, j] != (1.0 if r == j else 0.0):
+                reduced = False
+    nxb = np.zeros(bstart.shape[0] - 1, np.int64)
+    for b in range(bstart.shape[0] - 1):
+        for a in range(bstart[b], bstart[b + 1]):
+            if bidx[a] < n:
+                if a - bstart[b] != nxb[b]:
+                    reduced = False  # a joint after a multiplier: not the layout the reduced step reads
+                nxb[b] += 1
+    rscr = reduced_scratch(Lmax, Lmax)
     kin = pose_scratch(n, path.Q.shape[1])
     quat = np.empty((path.Q.shape[1], 4))
     rscratch = record_scratch(n, m, path.Q.shape[1])
@@ -403,8 +419,13 @@ def network_run_implicit(
                 L = idx.shape[0]
                 for kk in range(L):
                     act_b[kk] = act[idx[kk]]
-                e_b, solves = implicit_network_step(u, u_hist, lvi, dD, dS, heff, gamma, idx, L, act_b, scratch,
-                                                    max_sets)  # fmt: skip
+                e_b, solves = np.inf, 0
+                if reduced:
+                    e_b, solves = reduced_network_step(u, u_hist, lvi, dS, heff, gamma, idx, nxb[b], L, act_b, rscr,
+                                                       max_sets)  # fmt: skip
+                if solves == 0:  # the dense step: perturbed, weighted, with rows, or declined
+                    e_b, solves = implicit_network_step(u, u_hist, lvi, dD, dS, heff, gamma, idx, L, act_b, scratch,
+                                                        max_sets)  # fmt: skip
                 for kk in range(L):
                     act[idx[kk]] = act_b[kk]
                 err = max(err, e_b)
