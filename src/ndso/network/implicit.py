@@ -143,12 +143,15 @@ def lu_solve_inplace(K, b, L, piv):
             b[c] = b[p]
             b[p] = tmp
         inv = 1.0 / K[c, c]
+        tail = K[c, c + 1 : L]  # the row update on slices, from 0: a loop LLVM vectorizes
+        w = L - c - 1
         for r in range(c + 1, L):
             f = K[r, c] * inv
             if f != 0.0:
                 K[r, c] = f
-                for j in range(c + 1, L):
-                    K[r, j] -= f * K[c, j]
+                row = K[r, c + 1 : L]
+                for j in range(w):
+                    row[j] -= f * tail[j]
                 b[r] -= f * b[c]
     for r in range(L - 1, -1, -1):
         s = b[r]
@@ -177,6 +180,30 @@ def _active_set(u, M, qv, ulo, uhi, idx, L, act):
         else:
             act[a] = 0
             e = z - u[i]
+        err = max(err, abs(e))
+    return err
+
+
+@njit(cache=True)
+def _block_active_set(x, Ml, qv, ulo, uhi, idx, L, act):
+    """As :func:`_active_set` at the block's u = x[:L], its rows of M gathered in Ml[:L, :L] (the same sums)."""
+    err = 0.0
+    for a in range(L):
+        i = idx[a]
+        s = 0.0
+        mrow = Ml[a, :L]
+        for b in range(L):
+            s += mrow[b] * x[b]
+        z = x[a] - s - qv[i]
+        if z < ulo[i]:
+            act[a] = -1
+            e = ulo[i] - x[a]
+        elif z > uhi[i]:
+            act[a] = 1
+            e = uhi[i] - x[a]
+        else:
+            act[a] = 0
+            e = z - x[a]
         err = max(err, abs(e))
     return err
 
@@ -234,7 +261,7 @@ def implicit_network_step(u, u_hist, lvi, dD, dS, h_step, gamma, idx, L, act, sc
             return np.inf, solves
         for a in range(L):
             u[idx[a]] = rhs[a]
-        err = _active_set(u, M, qv, ulo, uhi, idx, L, act_new)
+        err = _block_active_set(rhs, Ml, qv, ulo, uhi, idx, L, act_new)
         same = True
         for a in range(L):
             if act_new[a] != act[a]:
