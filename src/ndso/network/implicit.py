@@ -21,7 +21,10 @@ elsewhere. Where the active set changes inside a step, the switch is taken at th
 200 µs). The robot moves with θ̈ = P_[ζ⁻, ζ⁺](x) interpolated linearly over the step
 (trapezoidal θ̇, exact θ for linear θ̈); the QP data at t + h are taken at the robot state
 predicted with θ̈ extrapolated linearly from the last two steps. Blocks of u that do not
-interact (one per arm, without ΔD and with block-diagonal W) are solved separately.
+interact (one per arm, without ΔD and with block-diagonal W) are solved separately; with W = I
+and no avoidance rows each block's step is solved on its task rows
+(:func:`ndso.network.reduced.reduced_network_step`, the same step to round-off), else by the
+dense LU of :func:`implicit_network_step`.
 """
 
 from __future__ import annotations
