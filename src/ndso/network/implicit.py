@@ -21,7 +21,10 @@ elsewhere. Where the active set changes inside a step, the switch is taken at th
 200 µs). The robot moves with θ̈ = P_[ζ⁻, ζ⁺](x) interpolated linearly over the step
 (trapezoidal θ̇, exact θ for linear θ̈); the QP data at t + h are taken at the robot state
 predicted with θ̈ extrapolated linearly from the last two steps. Blocks of u that do not
-interact (one per arm, without ΔD and with block-diagonal W) are solved separately.
+interact (one per arm, without ΔD and with block-diagonal W) are solved separately; with W = I
+and no avoidance rows each block's step is solved on its task rows
+(:func:`ndso.network.reduced.reduced_network_step`, the same step to round-off), else by the
+dense LU of :func:`implicit_network_step`.
 """
 
 from __future__ import annotations
@@ -35,6 +38,7 @@ from ..robot.kernels import pose_scratch
 from ..scheme.terms import Reference, qp_terms, qp_terms_buffers
 from .coupled import held_kinematics, path_at, record_sample, record_scratch
 from .perturbation import N_WAVES, perturbation_matrices_into
+from .reduced import reduced_network_step, reduced_scratch
 from .rows import fill_rows, rows_into_lvi
 
 __all__ = [
@@ -142,12 +146,15 @@ def lu_solve_inplace(K, b, L, piv):
             b[c] = b[p]
             b[p] = tmp
         inv = 1.0 / K[c, c]
+        tail = K[c, c + 1 : L]  # the row update on slices, from 0: a loop LLVM vectorizes
+        w = L - c - 1
         for r in range(c + 1, L):
             f = K[r, c] * inv
             if f != 0.0:
                 K[r, c] = f
-                for j in range(c + 1, L):
-                    K[r, j] -= f * K[c, j]
+                row = K[r, c + 1 : L]
+                for j in range(w):
+                    row[j] -= f * tail[j]
                 b[r] -= f * b[c]
     for r in range(L - 1, -1, -1):
         s = b[r]
@@ -176,6 +183,30 @@ def _active_set(u, M, qv, ulo, uhi, idx, L, act):
         else:
             act[a] = 0
             e = z - u[i]
+        err = max(err, abs(e))
+    return err
+
+
+@njit(cache=True)
+def _block_active_set(x, Ml, qv, ulo, uhi, idx, L, act):
+    """As :func:`_active_set` at the block's u = x[:L], its rows of M gathered in Ml[:L, :L] (the same sums)."""
+    err = 0.0
+    for a in range(L):
+        i = idx[a]
+        s = 0.0
+        mrow = Ml[a, :L]
+        for b in range(L):
+            s += mrow[b] * x[b]
+        z = x[a] - s - qv[i]
+        if z < ulo[i]:
+            act[a] = -1
+            e = ulo[i] - x[a]
+        elif z > uhi[i]:
+            act[a] = 1
+            e = uhi[i] - x[a]
+        else:
+            act[a] = 0
+            e = z - x[a]
         err = max(err, abs(e))
     return err
 
@@ -233,7 +264,7 @@ def implicit_network_step(u, u_hist, lvi, dD, dS, h_step, gamma, idx, L, act, sc
             return np.inf, solves
         for a in range(L):
             u[idx[a]] = rhs[a]
-        err = _active_set(u, M, qv, ulo, uhi, idx, L, act_new)
+        err = _block_active_set(rhs, Ml, qv, ulo, uhi, idx, L, act_new)
         same = True
         for a in range(L):
             if act_new[a] != act[a]:
@@ -332,6 +363,21 @@ def network_run_implicit(
         Lmax = max(Lmax, bstart[b + 1] - bstart[b])
     scratch = step_scratch(Lmax)
     act_b = np.empty(Lmax, np.int64)
+    # blocks with W = I, no ΔD and no rows are solved on their task rows (ndso.network.reduced);
+    # nxb[b]: block b's joints, which come first in it
+    reduced = not pert.perturbed and rows is None
+    for r in range(n):
+        for j in range(n):
+            if W[r, j] != (1.0 if r == j else 0.0):
+                reduced = False
+    nxb = np.zeros(bstart.shape[0] - 1, np.int64)
+    for b in range(bstart.shape[0] - 1):
+        for a in range(bstart[b], bstart[b + 1]):
+            if bidx[a] < n:
+                if a - bstart[b] != nxb[b]:
+                    reduced = False  # a joint after a multiplier: not the layout the reduced step reads
+                nxb[b] += 1
+    rscr = reduced_scratch(Lmax, Lmax)
     kin = pose_scratch(n, path.Q.shape[1])
     quat = np.empty((path.Q.shape[1], 4))
     rscratch = record_scratch(n, m, path.Q.shape[1])
@@ -403,8 +449,13 @@ def network_run_implicit(
                 L = idx.shape[0]
                 for kk in range(L):
                     act_b[kk] = act[idx[kk]]
-                e_b, solves = implicit_network_step(u, u_hist, lvi, dD, dS, heff, gamma, idx, L, act_b, scratch,
-                                                    max_sets)  # fmt: skip
+                e_b, solves = np.inf, 0
+                if reduced:
+                    e_b, solves = reduced_network_step(u, u_hist, lvi, dS, heff, gamma, idx, nxb[b], L, act_b, rscr,
+                                                       max_sets)  # fmt: skip
+                if solves == 0:  # the dense step: perturbed, weighted, with rows, or declined
+                    e_b, solves = implicit_network_step(u, u_hist, lvi, dD, dS, heff, gamma, idx, L, act_b, scratch,
+                                                        max_sets)  # fmt: skip
                 for kk in range(L):
                     act[idx[kk]] = act_b[kk]
                 err = max(err, e_b)
