@@ -226,3 +226,14 @@ def test_the_steps_chain_points_by_recursion_equal_the_kinematics_ones_with_pris
         assert np.max(np.abs(got.c - ref.c)) < 1e-12 * (1.0 + np.max(np.abs(ref.c)))
         velocity = np.einsum("prj,j->pr", ref.J, dq)
         assert np.max(np.abs(work[4 * n + 1 :] - velocity)) < 1e-12 * (1.0 + np.max(np.abs(velocity)))
+
+
+def test_the_plain_step_states_reference_counting_so_the_avoiding_step_does_not_strip_it():
+    """Numba passes a caller's ``_nrt=False`` on to the callees it compiles, unless they state the flag: the plain
+    step's rare paths allocate (its rescue), so compiled first from the avoiding step (a fresh cache) it would not
+    compile without it (a merge once lost this and the avoiding controller failed to compile)."""
+    from ndso.collision.controller import _avoid_step
+    from ndso.controller import _step_at
+
+    assert _avoid_step.targetoptions["_nrt"] is False
+    assert _step_at.targetoptions["_nrt"] is True

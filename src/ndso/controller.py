@@ -288,7 +288,10 @@ def _rescue(w, d, C, h, lo, hi, starts, tstarts, x, eta, flags, xlast, first):
     return -3 if np.sqrt(viol) > INFEASIBLE_TOL * (1.0 + np.sqrt(hh)) else 0
 
 
-@njit(cache=True)
+# _nrt=True stated: a caller compiled without Numba's reference counting (the avoiding step,
+# ndso.collision.controller._avoid_step) would otherwise pass that flag on to this step, whose
+# rare paths (the rescue, a zo without scratch rows) allocate
+@njit(cache=True, _nrt=True)
 def _step_at(t, q, dq, paths, rows, flat, zo, frames, ints, x):
     """Interpolate the sampled path (3, nodes + 1, M [+ 4K]) at t into its last node, then :func:`_core`.
 
