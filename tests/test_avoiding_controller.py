@@ -1,6 +1,8 @@
 """AvoidingController: the barrier rows in the compiled step, against Controller, the exact solver and the margin."""
 
 import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -228,12 +230,22 @@ def test_the_steps_chain_points_by_recursion_equal_the_kinematics_ones_with_pris
         assert np.max(np.abs(work[4 * n + 1 :] - velocity)) < 1e-12 * (1.0 + np.max(np.abs(velocity)))
 
 
-def test_the_plain_step_states_reference_counting_so_the_avoiding_step_does_not_strip_it():
-    """Numba passes a caller's ``_nrt=False`` on to the callees it compiles, unless they state the flag: the plain
-    step's rare paths allocate (its rescue), so compiled first from the avoiding step (a fresh cache) it would not
-    compile without it (a merge once lost this and the avoiding controller failed to compile)."""
-    from ndso.collision.controller import _avoid_step
-    from ndso.controller import _step_at
-
-    assert _avoid_step.targetoptions["_nrt"] is False
-    assert _step_at.targetoptions["_nrt"] is True
+def test_the_avoiding_step_compiles_first_on_a_cold_cache(tmp_path):
+    """Numba passes the avoiding step's ``_nrt=False`` on to the callees it compiles unless they state the flag, and
+    those that allocate (the plain step's rescue, the obstacle and self pairs' terms) do not compile without it: with
+    the kernels cached by an earlier plain step this hides, so a fresh process with an empty cache steps first."""
+    script = (
+        "import numpy as np, ndso\n"
+        "from ndso.collision import AvoidanceSettings, AvoidingController, CollisionModel, Sphere\n"
+        "task = ndso.tasks.paper_pentagram()\n"
+        "model = CollisionModel(task.system, obstacles=[Sphere(np.array([0.0, 0.3, 1.0]), 0.1, 'ball')])\n"
+        "ctl = AvoidingController(task, avoidance=AvoidanceSettings(margin=0.05, influence=3.0), model=model)\n"
+        "x = ctl.step(0.0, task.q0.copy(), np.zeros(task.system.n_joints))\n"
+        "kinds = set(model.geometry.pair_kind[ctl._pair_out[: ctl.last_rows]].tolist())\n"
+        "print(ctl.last_rows, len(kinds), bool(np.isfinite(x).all()))\n"
+    )
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
+    out = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, timeout=1500)
+    assert out.returncode == 0, out.stderr[-1500:]
+    rows, kinds, finite = out.stdout.split()
+    assert int(rows) > 10 and int(kinds) >= 2 and finite == "True"  # arm–arm and arm–obstacle rows, both kinds

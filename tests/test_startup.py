@@ -74,14 +74,14 @@ def test_a_run_into_a_used_folder_leaves_no_stale_report(tmp_path):
 
 def test_run_without_figures_loads_no_plotting_nor_cluster_library():
     """Neither the plotting and cluster libraries nor qpsolvers (with SciPy's sparse matrices) and
-    scipy.optimize, which only the exact solver's calls need: the lazy ``qpsolvers`` placeholder
-    may sit in sys.modules, but none of its submodules is loaded."""
+    scipy.optimize, which only the exact solver's calls need (their stand-ins live in ndso._lazy, not in
+    sys.modules)."""
     code = (
         "import sys, tempfile; from ndso.cli import main; "
         "rc = main(['run', '4.1-set4', '--set', 'rho_v=200', '--out', tempfile.mkdtemp(), '--quiet', "
         "'--no-figures']); "
         "heavy = ('matplotlib', 'PIL', 'plotly', 'dask', 'distributed', 'ndso.sweep.runner', 'ndso.report.viewer', "
-        "'scipy.optimize', 'scipy.sparse', 'qpsolvers.problem', 'qpsolvers.solve_problem'); "
+        "'scipy.optimize', 'scipy.sparse', 'qpsolvers', 'qpsolvers.problem', 'qpsolvers.solve_problem'); "
         "loaded = [m for m in heavy if m in sys.modules] + [m for m in sys.modules if m.startswith('qpsolvers.')]; "
         "print(rc, sorted(set(loaded)))"
     )

@@ -327,12 +327,15 @@ def _float_layout(n, m, K, L, O, Q):
 def _avoid_step(t, q, dq, paths, rows, flat, zo, frames, ints, x, cints, cbuf):
     """One avoiding step on the controller's packed arrays (:func:`ndso.controller._core`) and the collision ones.
 
-    Compiled without Numba's reference counting (``_nrt=False``; it allocates nothing): its
-    arrays then come in from Python without a meminfo, so neither this step nor the kernels it
-    calls pay an atomic incref/decref per array view and call (≈40% of the step's time with
-    them). For the same reason the collision arrays come in two (Numba's dispatch costs
-    ≈0.13 µs per array argument here): ``cints`` and ``cbuf``, the float arrays below one
-    after another (:func:`_float_layout`).
+    Compiled without Numba's reference counting (``_nrt=False``): its arrays then come in from
+    Python without a meminfo, so neither this step nor the kernels it calls pay an atomic
+    incref/decref per array view and call (≈40% of the step's time with them). Numba passes the
+    flag on to every callee that does not state its own: the link–link path allocates nothing;
+    the two callees that allocate state ``_nrt=True`` (the plain step
+    :func:`ndso.controller._step_at`, whose rescue allocates, and
+    :func:`ndso.collision.distance.pair_terms` for obstacle and self pairs). For the same
+    reason the collision arrays come in two (Numba's dispatch costs ≈0.13 µs per array argument
+    here): ``cints`` and ``cbuf``, the float arrays below one after another (:func:`_float_layout`).
 
     cints: L, O, Q, then link_a, link_b (L), obs_kind (O), pair_kind, pair_i, pair_j, keep,
     pair_out (Q each), the row count P of this step, how the last step answered with rows (0:

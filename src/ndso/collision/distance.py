@@ -223,7 +223,9 @@ def _finish(r, sc, nfree, dq, row, out, signed):
     return dc
 
 
-@njit(cache=True)
+# _nrt=True stated: the avoiding controller's step (compiled without reference counting) calls this for its
+# obstacle and self pairs, and Numba would pass that flag on to a callee that does not state it; this allocates
+@njit(cache=True, _nrt=True)
 def pair_terms(geom, pts, dq, k, out, scratch=None):
     """Fill row k of ``out`` (:class:`PairTerms`) for pair k of ``geom`` at the points ``pts``.
 

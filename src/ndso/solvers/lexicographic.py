@@ -6,7 +6,7 @@ With W = diag(w) > 0 and C block-diagonal (one block of rows per arm: 3 for a po
     min ½ Σ w_j x_j² + d_j x_j   s.t.  C_k x_k = h_k,  lo ≤ x ≤ hi
 
 may be infeasible: no x in the box reaches h_k. :class:`ndso.solvers.exact.ExactQPSolver` then
-answers lexicographically (the physical limits win), and so does :func:`least_violation_solve`:
+answers lexicographically (the physical limits win), and so does :func:`least_violation_blocks`:
 
 1. r* = C_k x over the box closest to h_k, min ‖C_k x − h_k‖₂ (bounded least squares,
    :func:`ndso.solvers.exact.least_violation`); r* is unique, the x reaching it need not be;
@@ -314,7 +314,7 @@ def least_violation_blocks(w, d, C, h, lo, hi, starts, tstarts, x, eta, max_iter
         rk = r1 - r0
         if rk == 0:  # no task rows on these joints: the box-constrained minimiser of ½ w x² + d x
             for j in range(s, e):
-                x[j] = min(max(-d[j] / w[j], lo[j]), hi[j])
+                x[j] = min(lo[j], hi[j]) if hi[j] - lo[j] <= 1e-12 else min(max(-d[j] / w[j], lo[j]), hi[j])
             continue
         work = buf[: (3 * rk + 2) * rk].reshape((3 * rk + 2, rk))
         lam = lam_buf[:rk]
