@@ -20,7 +20,19 @@ from numba import njit
 #: Default upper bound of the inequality multipliers μ: the scheme's default ϖ = 1e10 (stands in for +∞).
 MU_MAX = 1e10
 
-__all__ = ["MU_MAX", "NetworkParams", "FieldWork", "InequalityTerms", "field_work", "inequality_terms", "network_field"]
+__all__ = ["MU_MAX", "projection_side", "NetworkParams", "FieldWork", "InequalityTerms",
+           "field_work", "inequality_terms", "network_field"]  # fmt: skip
+
+
+@njit(cache=True, inline="always")
+def projection_side(z, u, lo, hi):
+    """(side, e) of one entry of P_Ω: side −1 / +1 where z = u − (Mu + q) is clamped to lo / hi, else 0;
+    e = P_[lo, hi](z) − u, the entry's projection error (the implicit steps' active set and ‖e‖∞)."""
+    if z < lo:
+        return -1, lo - u
+    if z > hi:
+        return 1, hi - u
+    return 0, z - u
 
 
 class NetworkParams(NamedTuple):

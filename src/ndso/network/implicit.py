@@ -37,6 +37,7 @@ from numba import njit
 from ..robot.kernels import pose_scratch
 from ..scheme.terms import Reference, qp_terms, qp_terms_buffers
 from .coupled import held_kinematics, path_at, record_sample, record_scratch
+from .field import projection_side
 from .perturbation import N_WAVES, perturbation_matrices_into
 from .reduced import reduced_network_step, reduced_scratch
 from .rows import fill_rows, rows_into_lvi
@@ -173,16 +174,7 @@ def _active_set(u, M, qv, ulo, uhi, idx, L, act):
         s = 0.0
         for b in range(L):
             s += M[i, idx[b]] * u[idx[b]]
-        z = u[i] - s - qv[i]
-        if z < ulo[i]:
-            act[a] = -1
-            e = ulo[i] - u[i]
-        elif z > uhi[i]:
-            act[a] = 1
-            e = uhi[i] - u[i]
-        else:
-            act[a] = 0
-            e = z - u[i]
+        act[a], e = projection_side(u[i] - s - qv[i], u[i], ulo[i], uhi[i])
         err = max(err, abs(e))
     return err
 
@@ -197,16 +189,7 @@ def _block_active_set(x, Ml, qv, ulo, uhi, idx, L, act):
         mrow = Ml[a, :L]
         for b in range(L):
             s += mrow[b] * x[b]
-        z = x[a] - s - qv[i]
-        if z < ulo[i]:
-            act[a] = -1
-            e = ulo[i] - x[a]
-        elif z > uhi[i]:
-            act[a] = 1
-            e = uhi[i] - x[a]
-        else:
-            act[a] = 0
-            e = z - x[a]
+        act[a], e = projection_side(x[a] - s - qv[i], x[a], ulo[i], uhi[i])
         err = max(err, abs(e))
     return err
 

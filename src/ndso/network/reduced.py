@@ -25,6 +25,7 @@ import numpy as np
 from numba import njit
 
 from .._linalg import spd_solve_inplace
+from .field import projection_side
 
 __all__ = ["ReducedScratch", "reduced_scratch", "reduced_network_step"]
 
@@ -155,16 +156,7 @@ def reduced_network_step(u, u_hist, lvi, dS, h_step, gamma, idx, nx, L, act, scr
             else:
                 for j in range(nx):
                     acc += E[a - nx, j] * u[idx[j]]
-            z = u[i] - acc - qv[i]
-            if z < ulo[i]:
-                act_new[a] = -1
-                e = ulo[i] - u[i]
-            elif z > uhi[i]:
-                act_new[a] = 1
-                e = uhi[i] - u[i]
-            else:
-                act_new[a] = 0
-                e = z - u[i]
+            act_new[a], e = projection_side(u[i] - acc - qv[i], u[i], ulo[i], uhi[i])
             err = max(err, abs(e))
         same = True
         for a in range(L):
