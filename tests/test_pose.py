@@ -117,6 +117,36 @@ def test_prismatic_joint_has_no_angular_column(rng):
     np.testing.assert_allclose(Jd, (Jp - Jm) / (2 * h), atol=1e-8)
 
 
+@pytest.mark.parametrize("axes", [(0, 1, 2, 3, 4, 5), (5, 0, 3), (4,), (2, 1, 0, 5, 4, 3)])
+def test_own_pose_rows_are_the_same_numbers_on_both_kernel_paths(rng, axes):
+    """An arm's own pose rows are written straight into the task rows, unless the next arm's
+    relative rows read its 6-row J: then they are copied from it. Both give the same bits."""
+    from ndso.robot import JointModel
+    from ndso.robot.kernels import task_kinematics, task_rows
+
+    origins = np.tile(np.eye(4), (4, 1, 1))
+    origins[1, :3, 3] = [0.2, 0.0, 0.1]
+    origins[3, :3, 3] = [0.0, 0.3, 0.1]
+    prismatic = JointModel.from_joints(origins, [[0, 0, 1], [1, 0, 0], [0, 1, 0], [0, 0, 1]], [0, 1, 0, 0],
+                                       transform_from_xyz_rpy([0.1, 0, 0.05], [0.2, 0.1, 0.3]))  # fmt: skip
+    chains = MultiArm([SerialChain(prismatic, name="A"), random_chain(rng, 6, "B")]).chains
+    starts = np.array([0, 4, 10])
+    alone = task_rows(starts, [axes, (0, 1, 2)])
+    held = task_rows(starts, [axes, (6, 7, 8, 9, 10, 11)], partner=[-1, 0])
+    m = len(axes)
+    for _ in range(5):
+        q, dq = rng.uniform(-2, 2, 10), rng.uniform(-1.5, 1.5, 10)
+        quat = np.array([quat_from_matrix(_random_rotation(rng)) for _ in range(2)])
+        out = []
+        for rows in (alone, held):
+            f, J, Jd = np.empty(rows.tstarts[-1]), np.zeros((rows.tstarts[-1], 10)), np.zeros((rows.tstarts[-1], 10))
+            task_kinematics(chains, rows, q, dq, quat, f, J, Jd)
+            out.append((f[:m], J[:m], Jd[:m]))
+        for a, b in zip(*out, strict=True):
+            np.testing.assert_array_equal(a, b)
+        assert np.abs(out[0][1][:, :4]).max() > 0.1  # the rows are not trivially zero
+
+
 # --- the orientation error on SO(3) --------------------------------------------------------
 
 

@@ -25,7 +25,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from .orientation import orientation_error_into, quat_from_matrix_into, quat_mul
+from .orientation import orientation_error_into, orientation_error_of, quat_from_matrix_into, quat_mul
 
 __all__ = [
     "Chains",
@@ -404,6 +404,157 @@ def _full_block(c, k, q, dq, scratch):
                 Jd6[a, i] = 0.0
 
 
+@njit(cache=True, inline="always")
+def _pose_block(pre, kind, tip, offset, base, q, dq, s, e, rows, qd, out, scratch, p):
+    """The task rows rows[0]:rows[1] of the chain owning joints s:e, axes 0…5 only, straight into ``out`` = (f, J, J̇).
+
+    ``rows`` = (r0, r1, axis): the chain's rows and the axis of every row (any subset of
+    x, y, z, orientation about x, y, z, in any order); ``qd`` (4,): its desired orientation;
+    ``scratch``: :class:`KinematicsScratch`; ``p`` (3,): scratch for the end-effector position.
+    The numbers of :func:`_full_block` and the row copies of :func:`task_kinematics_into`, bit
+    for bit, without the 6-row J and J̇ in between. Inlined into its callers.
+    """
+    f_out, J_out, Jd_out = out
+    r0, r1, axis = rows
+    z, o, T, tmp = scratch
+    _frames_block(pre, kind, tip, offset, base, q, s, e, z, o, T, tmp, p, 0)
+    # the row of each axis, −1 where the chain has none
+    m0 = m1 = m2 = m3 = m4 = m5 = -1
+    for r in range(r0, r1):
+        a = axis[r]
+        if a == 0:
+            m0 = r
+        elif a == 1:
+            m1 = r
+        elif a == 2:
+            m2 = r
+        elif a == 3:
+            m3 = r
+        elif a == 4:
+            m4 = r
+        else:
+            m5 = r
+    p0 = p[0]
+    p1 = p[1]
+    p2 = p[2]
+    # Jacobian columns (linear c, angular z for a revolute joint) and ḟ = J_v q̇
+    fd0 = fd1 = fd2 = 0.0
+    for i in range(s, e):
+        zx = z[i, 0]
+        zy = z[i, 1]
+        zz = z[i, 2]
+        if kind[i] == 0:
+            rx = p0 - o[i, 0]
+            ry = p1 - o[i, 1]
+            rz = p2 - o[i, 2]
+            c0 = zy * rz - zz * ry
+            c1 = zz * rx - zx * rz
+            c2 = zx * ry - zy * rx
+            a0 = zx
+            a1 = zy
+            a2 = zz
+        else:
+            c0 = zx
+            c1 = zy
+            c2 = zz
+            a0 = a1 = a2 = 0.0
+        if m0 >= 0:
+            J_out[m0, i] = c0
+        if m1 >= 0:
+            J_out[m1, i] = c1
+        if m2 >= 0:
+            J_out[m2, i] = c2
+        if m3 >= 0:
+            J_out[m3, i] = a0
+        if m4 >= 0:
+            J_out[m4, i] = a1
+        if m5 >= 0:
+            J_out[m5, i] = a2
+        fd0 += c0 * dq[i]
+        fd1 += c1 * dq[i]
+        fd2 += c2 * dq[i]
+    # J̇ columns: as :func:`_chain_block`, with ż_i = ω_i × z_i the angular rows' (0 for a prismatic joint)
+    w0 = w1 = w2 = 0.0
+    od0 = od1 = od2 = 0.0
+    for i in range(s, e):
+        if i > s:
+            dx = o[i, 0] - o[i - 1, 0]
+            dy = o[i, 1] - o[i - 1, 1]
+            dz = o[i, 2] - o[i - 1, 2]
+            od0 = od0 + w1 * dz - w2 * dy
+            od1 = od1 + w2 * dx - w0 * dz
+            od2 = od2 + w0 * dy - w1 * dx
+            if kind[i - 1] != 0:
+                od0 += dq[i - 1] * z[i - 1, 0]
+                od1 += dq[i - 1] * z[i - 1, 1]
+                od2 += dq[i - 1] * z[i - 1, 2]
+        zx = z[i, 0]
+        zy = z[i, 1]
+        zz = z[i, 2]
+        zdx = w1 * zz - w2 * zy
+        zdy = w2 * zx - w0 * zz
+        zdz = w0 * zy - w1 * zx
+        if kind[i] == 0:
+            rx = p0 - o[i, 0]
+            ry = p1 - o[i, 1]
+            rz = p2 - o[i, 2]
+            vx = fd0 - od0
+            vy = fd1 - od1
+            vz = fd2 - od2
+            d0 = (zdy * rz - zdz * ry) + (zy * vz - zz * vy)
+            d1 = (zdz * rx - zdx * rz) + (zz * vx - zx * vz)
+            d2 = (zdx * ry - zdy * rx) + (zx * vy - zy * vx)
+            b0 = zdx
+            b1 = zdy
+            b2 = zdz
+            w0 += dq[i] * zx
+            w1 += dq[i] * zy
+            w2 += dq[i] * zz
+        else:
+            d0 = zdx
+            d1 = zdy
+            d2 = zdz
+            b0 = b1 = b2 = 0.0
+        if m0 >= 0:
+            Jd_out[m0, i] = d0
+        if m1 >= 0:
+            Jd_out[m1, i] = d1
+        if m2 >= 0:
+            Jd_out[m2, i] = d2
+        if m3 >= 0:
+            Jd_out[m3, i] = b0
+        if m4 >= 0:
+            Jd_out[m4, i] = b1
+        if m5 >= 0:
+            Jd_out[m5, i] = b2
+    if m0 >= 0:
+        f_out[m0] = p0
+    if m1 >= 0:
+        f_out[m1] = p1
+    if m2 >= 0:
+        f_out[m2] = p2
+    if m3 >= 0 or m4 >= 0 or m5 >= 0:
+        # R = T_n[:3, :3] · tip[:3, :3], T_n the last joint's moved frame (left in T)
+        e0, e1, e2 = orientation_error_of(
+            qd,
+            T[0, 0] * tip[0, 0] + T[0, 1] * tip[1, 0] + T[0, 2] * tip[2, 0],
+            T[0, 0] * tip[0, 1] + T[0, 1] * tip[1, 1] + T[0, 2] * tip[2, 1],
+            T[0, 0] * tip[0, 2] + T[0, 1] * tip[1, 2] + T[0, 2] * tip[2, 2],
+            T[1, 0] * tip[0, 0] + T[1, 1] * tip[1, 0] + T[1, 2] * tip[2, 0],
+            T[1, 0] * tip[0, 1] + T[1, 1] * tip[1, 1] + T[1, 2] * tip[2, 1],
+            T[1, 0] * tip[0, 2] + T[1, 1] * tip[1, 2] + T[1, 2] * tip[2, 2],
+            T[2, 0] * tip[0, 0] + T[2, 1] * tip[1, 0] + T[2, 2] * tip[2, 0],
+            T[2, 0] * tip[0, 1] + T[2, 1] * tip[1, 1] + T[2, 2] * tip[2, 1],
+            T[2, 0] * tip[0, 2] + T[2, 1] * tip[1, 2] + T[2, 2] * tip[2, 2],
+        )
+        if m3 >= 0:
+            f_out[m3] = -e0
+        if m4 >= 0:
+            f_out[m4] = -e1
+        if m5 >= 0:
+            f_out[m5] = -e2
+
+
 @njit(cache=True)
 def _relative_orientation_error(rows, k, scratch):
     """e_rel = log(R_A R_c R_Bᵀ) [rad] of arm k (B) against its partner A into ``scratch.e``: once per arm."""
@@ -412,7 +563,7 @@ def _relative_orientation_error(rows, k, scratch):
     rel = rows.rel[k]
     qt, qd = scratch.qt, scratch.qd
     qd[0], qd[1], qd[2], qd[3] = quat_mul(qt[0], qt[1], qt[2], qt[3], rel[3], rel[4], rel[5], rel[6])
-    orientation_error_into(qd, scratch.R[k], scratch.qt, scratch.e, 0)
+    orientation_error_into(qd, scratch.R[k], scratch.e, 0)
 
 
 @njit(cache=True)
@@ -510,6 +661,14 @@ def task_kinematics_into(chains, rows, q, dq, quat_d, f_out, J_out, Jd_out, scra
             _chain_block(c.pre, c.kind, c.tip[k], c.offset, c.bases[k], q, dq, s, e, r0, (f_out, J_out, Jd_out),
                          scratch.kin)  # fmt: skip
             continue
+        own = not partnered  # rows of this arm's own pose only (no relative rows, no partner reading its J6)
+        for r in range(r0, r1):
+            if axis[r] >= 6:
+                own = False
+        if own:
+            _pose_block(c.pre, c.kind, c.tip[k], c.offset, c.bases[k], q, dq, s, e, (r0, r1, axis), quat_d[k],
+                        (f_out, J_out, Jd_out), scratch.kin, scratch.f3)  # fmt: skip
+            continue
         _full_block(c, k, q, dq, scratch)
         rot_done = False  # scratch.e holds e_R of arm k
         rel_done = False  # scratch.e holds e_rel of arm k
@@ -523,7 +682,7 @@ def task_kinematics_into(chains, rows, q, dq, quat_d, f_out, J_out, Jd_out, scra
                     f_out[r] = scratch.P[k, a]
                 else:
                     if not rot_done:
-                        orientation_error_into(quat_d[k], scratch.R[k], scratch.qt, scratch.e, 0)
+                        orientation_error_into(quat_d[k], scratch.R[k], scratch.e, 0)
                         rot_done, rel_done = True, False
                     f_out[r] = -scratch.e[a - 3]
             else:

@@ -39,45 +39,52 @@ __all__ = [
 ]
 
 
-@njit(cache=True)
-def quat_from_matrix_into(R, out):
-    """The unit quaternion (w, x, y, z) of a rotation matrix R (3, 3) into out (4,), with w ≥ 0.
+@njit(cache=True, inline="always")
+def quat_of_rotation(r00, r01, r02, r10, r11, r12, r20, r21, r22):
+    """The unit quaternion (w, x, y, z), w ≥ 0, of the rotation matrix with entries r00 … r22.
 
     Shepperd's method: divides by the largest of 4w², 4x², 4y², 4z², so it is accurate at every
-    rotation (including half turns, where the trace is −1).
+    rotation (including half turns, where the trace is −1). Inlined into its compiled callers.
     """
-    tr = R[0, 0] + R[1, 1] + R[2, 2]
-    if tr >= R[0, 0] and tr >= R[1, 1] and tr >= R[2, 2]:
+    tr = r00 + r11 + r22
+    if tr >= r00 and tr >= r11 and tr >= r22:
         s = np.sqrt(1.0 + tr) * 2.0
         w = 0.25 * s
-        x = (R[2, 1] - R[1, 2]) / s
-        y = (R[0, 2] - R[2, 0]) / s
-        z = (R[1, 0] - R[0, 1]) / s
-    elif R[0, 0] >= R[1, 1] and R[0, 0] >= R[2, 2]:
-        s = np.sqrt(1.0 + R[0, 0] - R[1, 1] - R[2, 2]) * 2.0
-        w = (R[2, 1] - R[1, 2]) / s
+        x = (r21 - r12) / s
+        y = (r02 - r20) / s
+        z = (r10 - r01) / s
+    elif r00 >= r11 and r00 >= r22:
+        s = np.sqrt(1.0 + r00 - r11 - r22) * 2.0
+        w = (r21 - r12) / s
         x = 0.25 * s
-        y = (R[0, 1] + R[1, 0]) / s
-        z = (R[0, 2] + R[2, 0]) / s
-    elif R[1, 1] >= R[2, 2]:
-        s = np.sqrt(1.0 + R[1, 1] - R[0, 0] - R[2, 2]) * 2.0
-        w = (R[0, 2] - R[2, 0]) / s
-        x = (R[0, 1] + R[1, 0]) / s
+        y = (r01 + r10) / s
+        z = (r02 + r20) / s
+    elif r11 >= r22:
+        s = np.sqrt(1.0 + r11 - r00 - r22) * 2.0
+        w = (r02 - r20) / s
+        x = (r01 + r10) / s
         y = 0.25 * s
-        z = (R[1, 2] + R[2, 1]) / s
+        z = (r12 + r21) / s
     else:
-        s = np.sqrt(1.0 + R[2, 2] - R[0, 0] - R[1, 1]) * 2.0
-        w = (R[1, 0] - R[0, 1]) / s
-        x = (R[0, 2] + R[2, 0]) / s
-        y = (R[1, 2] + R[2, 1]) / s
+        s = np.sqrt(1.0 + r22 - r00 - r11) * 2.0
+        w = (r10 - r01) / s
+        x = (r02 + r20) / s
+        y = (r12 + r21) / s
         z = 0.25 * s
     if w < 0.0:
         w, x, y, z = -w, -x, -y, -z
     nrm = np.sqrt(w * w + x * x + y * y + z * z)
-    out[0] = w / nrm
-    out[1] = x / nrm
-    out[2] = y / nrm
-    out[3] = z / nrm
+    return w / nrm, x / nrm, y / nrm, z / nrm
+
+
+@njit(cache=True)
+def quat_from_matrix_into(R, out):
+    """The unit quaternion (w, x, y, z), w ≥ 0, of a rotation matrix R (3, 3) into out (4,).
+
+    See :func:`quat_of_rotation`.
+    """
+    out[0], out[1], out[2], out[3] = quat_of_rotation(R[0, 0], R[0, 1], R[0, 2], R[1, 0], R[1, 1], R[1, 2],
+                                                      R[2, 0], R[2, 1], R[2, 2])  # fmt: skip
 
 
 @njit(cache=True)
@@ -96,9 +103,9 @@ def matrix_from_quat_into(qt, R):
     R[2, 2] = 1.0 - 2.0 * (x * x + y * y)
 
 
-@njit(cache=True)
-def quat_log_into(w, x, y, z, out, row):
-    """The rotation vector (3,) of the unit quaternion (w, x, y, z), the shorter way round, into out[row:row+3]."""
+@njit(cache=True, inline="always")
+def quat_log(w, x, y, z):
+    """The rotation vector (3-tuple) [rad] of the unit quaternion (w, x, y, z), the shorter way round."""
     if w < 0.0:
         w, x, y, z = -w, -x, -y, -z
     s = np.sqrt(x * x + y * y + z * z)
@@ -106,21 +113,32 @@ def quat_log_into(w, x, y, z, out, row):
         k = 2.0 * np.arctan2(s, w) / s
     else:  # 2 atan(s/w)/s = (2/w)(1 − s²/(3w²) + …)
         k = 2.0 / w * (1.0 - s * s / (3.0 * w * w))
-    out[row] = k * x
-    out[row + 1] = k * y
-    out[row + 2] = k * z
+    return k * x, k * y, k * z
 
 
 @njit(cache=True)
-def orientation_error_into(qd, R, qscratch, out, row):
-    """e_R = log(R_d Rᵀ) [rad] into out[row:row+3]: qd (4,) the quaternion of R_d, R (3, 3), qscratch (4,)."""
-    quat_from_matrix_into(R, qscratch)
+def quat_log_into(w, x, y, z, out, row):
+    """:func:`quat_log` of (w, x, y, z) into out[row:row+3]."""
+    out[row], out[row + 1], out[row + 2] = quat_log(w, x, y, z)
+
+
+@njit(cache=True, inline="always")
+def orientation_error_of(qd, r00, r01, r02, r10, r11, r12, r20, r21, r22):
+    """e_R = log(R_d Rᵀ) [rad] (3-tuple): qd (4,) the quaternion of R_d, R given by its entries r00 … r22."""
+    bw, bx, by, bz = quat_of_rotation(r00, r01, r02, r10, r11, r12, r20, r21, r22)
     # q_e = q_d ⊗ conj(q)
     aw, ax, ay, az = qd[0], qd[1], qd[2], qd[3]
     nrm = np.sqrt(aw * aw + ax * ax + ay * ay + az * az)
     aw, ax, ay, az = aw / nrm, ax / nrm, ay / nrm, az / nrm
-    w, x, y, z = quat_mul(aw, ax, ay, az, qscratch[0], -qscratch[1], -qscratch[2], -qscratch[3])
-    quat_log_into(w, x, y, z, out, row)
+    w, x, y, z = quat_mul(aw, ax, ay, az, bw, -bx, -by, -bz)
+    return quat_log(w, x, y, z)
+
+
+@njit(cache=True)
+def orientation_error_into(qd, R, out, row):
+    """e_R = log(R_d Rᵀ) [rad] into out[row:row+3]: qd (4,) the quaternion of R_d, R (3, 3)."""
+    out[row], out[row + 1], out[row + 2] = orientation_error_of(qd, R[0, 0], R[0, 1], R[0, 2], R[1, 0], R[1, 1],
+                                                                R[1, 2], R[2, 0], R[2, 1], R[2, 2])  # fmt: skip
 
 
 @njit(cache=True, inline="always")
@@ -211,7 +229,7 @@ def rotation_log(R: object) -> np.ndarray:
 def orientation_error(R_d: object, R: object) -> np.ndarray:
     """e_R = log(R_d Rᵀ) (3,) [rad], world frame."""
     out = np.empty(3)
-    orientation_error_into(quat_from_matrix(R_d), np.ascontiguousarray(R, dtype=float), np.empty(4), out, 0)
+    orientation_error_into(quat_from_matrix(R_d), np.ascontiguousarray(R, dtype=float), out, 0)
     return out
 
 
