@@ -13,7 +13,7 @@ import math
 from typing import Any, NamedTuple
 
 import numpy as np
-from numba import njit
+from numba import njit, types
 
 from ._validate import finite_array, positive
 from .exceptions import ConfigError, ShapeError
@@ -346,17 +346,29 @@ def _step_at(t, q, dq, paths, rows, flat, zo, frames, ints, x):
     return _core(q, dq, paths[0, last, :m], paths[1, last, :m], paths[2, last, :m], rows, flat, zo, frames, ints, x)
 
 
-@njit(cache=True)
+#: the one signature of :func:`_step_packed`: t [s], then float64 C-contiguous vectors (and the int64 layout)
+_VEC = types.float64[::1]
+_STEP_SIGNATURE = types.int64(types.float64, _VEC, _VEC, _VEC, types.int64[::1], _VEC)
+#: what :func:`_step_packed` returns when q, dq or x do not have the controller's N entries
+_BAD_LENGTH = -4
+
+
+@njit([_STEP_SIGNATURE], cache=True)
 def _step_packed(t, q, dq, buf, ints, x):
     """:func:`_step_at` on the controller's arrays packed end to end in ``buf`` (one array argument, not five).
 
     buf: paths, rows, flat, zo, frames (C order, the layouts of :func:`_step_at` and
     :func:`_core`); the 6 entries of ``ints`` before its last 4 are where rows, flat, zo and
     frames start and paths' last two dimensions (nodes + 1, columns). Numba's dispatch costs
-    ≈0.1 µs per array argument from Python, more than the four reshapes here.
+    ≈0.1 µs per array argument from Python, more than the four reshapes here. Compiled for one
+    signature only (:data:`_STEP_SIGNATURE`): other argument types raise TypeError at dispatch
+    instead of compiling another specialisation, and :meth:`Controller.step` converts them.
+    Returns :data:`_BAD_LENGTH` when q, dq or x do not have N = starts[K] entries.
     """
     L = ints.shape[0]
-    n = q.shape[0]
+    n = ints[ints[L - 4]]  # starts[K]
+    if q.shape[0] != n or dq.shape[0] != n or x.shape[0] != n:
+        return _BAD_LENGTH
     a, b, c, d = ints[L - 10], ints[L - 9], ints[L - 8], ints[L - 7]
     paths = buf[:a].reshape(3, ints[L - 6], ints[L - 5])
     rows = buf[a:b].reshape((b - a) // n, n)
@@ -485,21 +497,48 @@ class Controller:
 
         Returns a new array, or ``out`` (float64, shape (N,), not q or dq) filled with θ̈ when
         given. The compiled step writes θ̈ straight into that array (no copy on the way out).
+        float64 C-contiguous arrays take the fastest path; other array-likes (lists, other
+        dtypes, strided views) are converted first. A wrong shape or a value that is not a
+        finite number raises :class:`ndso.ShapeError`.
         """
-        shape = self._shape
-        if q.shape != shape or dq.shape != shape:
-            raise ShapeError(f"q and dq must have shape {shape}, got {q.shape} and {dq.shape}")
         if out is None:
-            out = np.empty(shape)
-        elif out.shape != shape or (out.dtype is not _F64 and out.dtype != _F64):
-            raise self._bad_out(out)
-        t = float(t)
-        it = _step_packed(t, q, dq, self._buf, self._ints, out)
-        if it < 0:
-            self._after(it, t, q, dq, out)
-        else:
+            out = np.empty(self.n)
+        try:  # float64 C-contiguous vectors go straight in; the compiled step checks their lengths
+            it = _step_packed(t, q, dq, self._buf, self._ints, out)
+        except TypeError:  # no match for Numba's one signature: anything else is checked and converted here
+            return self._step_converted(t, q, dq, out)
+        if it >= 0:
             self.last_status = _SOLVED
+            return out
+        if it == _BAD_LENGTH:
+            raise self._bad_shapes(q, dq, out)
+        self._after(it, float(t), q, dq, out)
         return out
+
+    def _step_converted(self, t: Any, q: Any, dq: Any, out: Any) -> np.ndarray:
+        """:meth:`step` for inputs that are not float64 C-contiguous vectors (lists, other dtypes, strided views)."""
+        try:
+            t = float(t)
+        except (TypeError, ValueError):
+            raise ShapeError(f"t must be a finite time [s], got {t!r}") from None
+        qa = finite_array("q", q, self._shape)
+        dqa = finite_array("dq", dq, self._shape)
+        if not isinstance(out, np.ndarray) or out.shape != self._shape or out.dtype != _F64:
+            raise self._bad_out(out)
+        x = out if out.flags.c_contiguous else np.empty(self.n)
+        it = _step_packed(t, qa, dqa, self._buf, self._ints, x)
+        if it >= 0:
+            self.last_status = _SOLVED
+        else:
+            self._after(it, t, qa, dqa, x)
+        if x is not out:
+            out[:] = x
+        return out
+
+    def _bad_shapes(self, q: np.ndarray, dq: np.ndarray, out: np.ndarray) -> ShapeError:
+        if q.shape != self._shape or dq.shape != self._shape:
+            return ShapeError(f"q and dq must have shape {self._shape}, got {q.shape} and {dq.shape}")
+        return self._bad_out(out)
 
     def _after(self, it: int, t: float, q: np.ndarray, dq: np.ndarray, x: np.ndarray) -> None:
         """The rare outcomes of a step: an infeasible QP answered in compiled code, bad input, or the fallback."""
@@ -542,8 +581,9 @@ class Controller:
             self._fall_back(q, dq, np.stack([rd, drd, ddrd]), x)
         return x
 
-    def _bad_out(self, out: np.ndarray) -> ShapeError:
-        return ShapeError(f"out must have shape {self._shape} and dtype float64, got {out.shape} {out.dtype}")
+    def _bad_out(self, out: Any) -> ShapeError:
+        got = f"{out.shape} {out.dtype}" if isinstance(out, np.ndarray) else type(out).__name__
+        return ShapeError(f"out must have shape {self._shape} and dtype float64, got {got}")
 
     def _fall_back(self, q: np.ndarray, dq: np.ndarray, ref: np.ndarray, x: np.ndarray) -> None:
         finite_array("q", q, (self.n,))
