@@ -129,22 +129,39 @@ def test_own_pose_rows_are_the_same_numbers_on_both_kernel_paths(rng, axes):
     origins[3, :3, 3] = [0.0, 0.3, 0.1]
     prismatic = JointModel.from_joints(origins, [[0, 0, 1], [1, 0, 0], [0, 1, 0], [0, 0, 1]], [0, 1, 0, 0],
                                        transform_from_xyz_rpy([0.1, 0, 0.05], [0.2, 0.1, 0.3]))  # fmt: skip
-    chains = MultiArm([SerialChain(prismatic, name="A"), random_chain(rng, 6, "B")]).chains
-    starts = np.array([0, 4, 10])
-    alone = task_rows(starts, [axes, (0, 1, 2)])
-    held = task_rows(starts, [axes, (6, 7, 8, 9, 10, 11)], partner=[-1, 0])
+    # an arm in front (the pose arm's joints start at 5, not 0), the pose arm, the arm that may hold it
+    chains = MultiArm([random_chain(rng, 5, "F"), SerialChain(prismatic, name="A"), random_chain(rng, 6, "B")]).chains
+    starts = np.array([0, 5, 9, 15])
+    alone = task_rows(starts, [(0, 1, 2), axes, (0, 1, 2)])
+    held = task_rows(starts, [(0, 1, 2), axes, (6, 7, 8, 9, 10, 11)], partner=[-1, -1, 1])
     m = len(axes)
     for _ in range(5):
-        q, dq = rng.uniform(-2, 2, 10), rng.uniform(-1.5, 1.5, 10)
-        quat = np.array([quat_from_matrix(_random_rotation(rng)) for _ in range(2)])
+        q, dq = rng.uniform(-2, 2, 15), rng.uniform(-1.5, 1.5, 15)
+        quat = np.array([quat_from_matrix(_random_rotation(rng)) for _ in range(3)])
         out = []
         for rows in (alone, held):
-            f, J, Jd = np.empty(rows.tstarts[-1]), np.zeros((rows.tstarts[-1], 10)), np.zeros((rows.tstarts[-1], 10))
+            M = rows.tstarts[-1]
+            f, J, Jd = np.empty(M), np.zeros((M, 15)), np.zeros((M, 15))
             task_kinematics(chains, rows, q, dq, quat, f, J, Jd)
-            out.append((f[:m], J[:m], Jd[:m]))
+            out.append((f[3 : 3 + m], J[3 : 3 + m], Jd[3 : 3 + m]))
         for a, b in zip(*out, strict=True):
             np.testing.assert_array_equal(a, b)
-        assert np.abs(out[0][1][:, :4]).max() > 0.1  # the rows are not trivially zero
+        assert np.abs(out[0][1][:, 5:9]).max() > 0.1 and np.abs(out[0][2][:, 5:9]).max() > 0.01  # not trivially 0
+
+
+def test_a_repeated_axis_gets_every_row(rng):
+    """task_rows takes any layout: an axis listed twice gets both rows (through the 6-row path)."""
+    from ndso.robot.kernels import task_kinematics, task_rows
+
+    chains = MultiArm([random_chain(rng, 6, "A")]).chains
+    q, dq = rng.uniform(-2, 2, 6), rng.uniform(-1.5, 1.5, 6)
+    quat = quat_from_matrix(_random_rotation(rng))[None]
+    f, J, Jd = np.full(3, np.nan), np.full((3, 6), np.nan), np.full((3, 6), np.nan)
+    task_kinematics(chains, task_rows(np.array([0, 6]), [(5, 0, 5)]), q, dq, quat, f, J, Jd)
+    f6, J6, Jd6 = np.empty(6), np.zeros((6, 6)), np.zeros((6, 6))
+    task_kinematics(chains, task_rows(np.array([0, 6]), [(0, 1, 2, 3, 4, 5)]), q, dq, quat, f6, J6, Jd6)
+    for got, full in ((f, f6), (J, J6), (Jd, Jd6)):
+        np.testing.assert_array_equal(got, full[[5, 0, 5]])
 
 
 # --- the orientation error on SO(3) --------------------------------------------------------

@@ -346,11 +346,15 @@ def _step_at(t, q, dq, paths, rows, flat, zo, frames, ints, x):
     return _core(q, dq, paths[0, last, :m], paths[1, last, :m], paths[2, last, :m], rows, flat, zo, frames, ints, x)
 
 
-#: the one signature of :func:`_step_packed`: t [s], then float64 C-contiguous vectors (and the int64 layout)
+#: the one signature of :func:`_step_packed`: t [s], then float64 C-contiguous vectors (and the int64 layout);
+#: q and dq read-only, so that read-only arrays match too (a writable array converts to it for free)
 _VEC = types.float64[::1]
-_STEP_SIGNATURE = types.int64(types.float64, _VEC, _VEC, _VEC, types.int64[::1], _VEC)
+_STATE = types.Array(types.float64, 1, "C", readonly=True)
+_STEP_SIGNATURE = types.int64(types.float64, _STATE, _STATE, _VEC, types.int64[::1], _VEC)
 #: what :func:`_step_packed` returns when q, dq or x do not have the controller's N entries
 _BAD_LENGTH = -4
+#: :meth:`Controller.step`'s own code for inputs that match no signature of :func:`_step_packed`
+_NO_MATCH = -100
 
 
 @njit([_STEP_SIGNATURE], cache=True)
@@ -375,6 +379,13 @@ def _step_packed(t, q, dq, buf, ints, x):
     zo = buf[c:d].reshape((d - c) // 3, 3)
     frames = buf[d:].reshape((buf.shape[0] - d) // 16, 4, 4)
     return _step_at(t, q, dq, paths, rows, buf[b:c], zo, frames, ints, x)
+
+
+def _as_vector(name: str, value: Any) -> np.ndarray:
+    """``value`` as a float64 C-contiguous array (itself when it is one already); ShapeError if it is not numeric."""
+    if isinstance(value, np.ndarray) and value.dtype.kind in "fiub":
+        return np.ascontiguousarray(value, dtype=_F64)
+    return finite_array(name, value)
 
 
 class Controller:
@@ -477,6 +488,8 @@ class Controller:
         self.fallbacks = 0
         self.n, self.m, self.n_arms = n, m, K
         self._shape = (n,)
+        #: set once a step's inputs matched no compiled signature: steps are converted first from then on
+        self._converting = False
 
     def reset(self) -> None:
         """Forget the past steps: warm start, rescue state and (jerk bounds) the previous command and time.
@@ -503,9 +516,14 @@ class Controller:
         """
         if out is None:
             out = np.empty(self.n)
+        if self._converting:
+            return self._step_converted(t, q, dq, out)
         try:  # float64 C-contiguous vectors go straight in; the compiled step checks their lengths
             it = _step_packed(t, q, dq, self._buf, self._ints, out)
-        except TypeError:  # no match for Numba's one signature: anything else is checked and converted here
+        except TypeError:  # no match for Numba's one signature (Numba takes ≈0.2 ms to say so)
+            it = _NO_MATCH
+        if it == _NO_MATCH:  # from now on every step is checked and converted first (≈1 µs)
+            self._converting = True
             return self._step_converted(t, q, dq, out)
         if it >= 0:
             self.last_status = _SOLVED
@@ -521,10 +539,13 @@ class Controller:
             t = float(t)
         except (TypeError, ValueError):
             raise ShapeError(f"t must be a finite time [s], got {t!r}") from None
-        qa = finite_array("q", q, self._shape)
-        dqa = finite_array("dq", dq, self._shape)
+        qa, dqa = _as_vector("q", q), _as_vector("dq", dq)
         if not isinstance(out, np.ndarray) or out.shape != self._shape or out.dtype != _F64:
             raise self._bad_out(out)
+        if not out.flags.writeable:
+            raise ShapeError("out must be a writable array: θ̈ is written into it")
+        if qa.shape != self._shape or dqa.shape != self._shape:
+            raise self._bad_shapes(qa, dqa, out)
         x = out if out.flags.c_contiguous else np.empty(self.n)
         it = _step_packed(t, qa, dqa, self._buf, self._ints, x)
         if it >= 0:

@@ -661,10 +661,13 @@ def task_kinematics_into(chains, rows, q, dq, quat_d, f_out, J_out, Jd_out, scra
             _chain_block(c.pre, c.kind, c.tip[k], c.offset, c.bases[k], q, dq, s, e, r0, (f_out, J_out, Jd_out),
                          scratch.kin)  # fmt: skip
             continue
-        own = not partnered  # rows of this arm's own pose only (no relative rows, no partner reading its J6)
+        own = not partnered  # rows of this arm's own pose only, each axis once (no partner reading its J6)
+        seen = 0
         for r in range(r0, r1):
-            if axis[r] >= 6:
+            if axis[r] < 0 or axis[r] >= 6 or seen & (1 << axis[r]):
                 own = False
+            else:
+                seen |= 1 << axis[r]
         if own:
             _pose_block(c.pre, c.kind, c.tip[k], c.offset, c.bases[k], q, dq, s, e, (r0, r1, axis), quat_d[k],
                         (f_out, J_out, Jd_out), scratch.kin, scratch.f3)  # fmt: skip
