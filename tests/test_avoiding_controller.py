@@ -24,7 +24,7 @@ from ndso.collision.points import link_points
 from ndso.collision.rows import BarrierParams, barrier_rows, collision_scratch
 from ndso.config import build_experiment, load_experiment
 from ndso.controller import Controller
-from ndso.exceptions import ConfigError
+from ndso.exceptions import ConfigError, ShapeError
 from ndso.robot.kernels import Chains
 from ndso.scheme import QP, build_qp
 from ndso.solvers import ExactQPSolver, SolveStatus
@@ -160,6 +160,14 @@ def test_bad_set_up_is_refused():
     ctl = AvoidingController(exp.task, exp.settings, avoidance=AvoidanceSettings())
     with pytest.raises(ConfigError, match="step"):
         ctl.step_reference(exp.task.q0, np.zeros(14), np.zeros(6), np.zeros(6), np.zeros(6))
+    # a state given as lists is the same state; a list that is not one is named
+    np.testing.assert_array_equal(ctl.step(0.1, list(exp.task.q0), [0.0] * 14),
+                                  AvoidingController(exp.task, exp.settings, avoidance=AvoidanceSettings()).step(
+                                      0.1, exp.task.q0.copy(), np.zeros(14)))  # fmt: skip
+    with pytest.raises(ShapeError, match="q and dq must have shape"):
+        ctl.step(0.1, list(exp.task.q0[:7]), [0.0] * 14)
+    with pytest.raises(ShapeError, match="dq must be numeric"):
+        ctl.step(0.1, exp.task.q0, ["a"] * 14)
 
 
 def test_rows_solves_warm_started_by_extrapolation_equal_cold_solves():

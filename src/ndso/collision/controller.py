@@ -35,7 +35,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ..controller import Controller, _step_at
+from ..controller import Controller, _as_vector, _step_at
 from ..exceptions import ConfigError, ShapeError
 from ..robot.kernels import Chains, _frames_block
 from ..scheme import QP, SchemeSettings
@@ -580,6 +580,8 @@ class AvoidingController(Controller):
 
     def step(self, t: float, q: np.ndarray, dq: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """θ̈ [rad/s²] (N,) at t [s], q [rad], dq [rad/s], with the barrier rows; ``out`` as in Controller.step."""
+        if not isinstance(q, np.ndarray) or not isinstance(dq, np.ndarray):  # lists, tuples: as arrays
+            q, dq = _as_vector("q", q), _as_vector("dq", dq)
         if q.shape != self._shape or dq.shape != self._shape:
             raise ShapeError(f"q and dq must have shape {self._shape}, got {q.shape} and {dq.shape}")
         if out is None:
