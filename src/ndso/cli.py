@@ -62,9 +62,18 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
+def _numba_fast_start() -> None:
+    """Before a command's first Numba kernel: SciPy's BLAS for Numba without all of scipy.linalg
+    (:func:`ndso._lazy.numba_blas_alone`, about 0.2 s less per process)."""
+    from ._lazy import numba_blas_alone
+
+    numba_blas_alone()
+
+
 def _cmd_reproduce(args) -> int:
     from .report.reproduce import ProgressLine, reproduce
 
+    _numba_fast_start()
     summary = reproduce(args.out, args.only, args.format, ProgressLine(quiet=args.quiet))
     n = sum(c["holds"] is not None for s in summary.values() for c in s["claims"])
     held = sum(c["holds"] is True for s in summary.values() for c in s["claims"])
@@ -112,6 +121,7 @@ def _cmd_run(args) -> int:
     from .outcome import EXIT_CODES, from_exception
     from .report.reproduce import ProgressLine, _write_json, reproduce
 
+    _numba_fast_start()
     spec = _experiment_spec(args.file)  # its id is a checked file name (one path component) from here on
     suffix = ""
     if args.seed is not None or args.set:
@@ -190,6 +200,7 @@ def _cmd_animate(args) -> int:
     from .report.animate import animate, writable_file
     from .report.viewer import load_run
 
+    _numba_fast_start()
     out = args.out or os.path.join(args.run_dir, "animation.gif")
     if os.path.splitext(out)[1].lower() not in (".gif", ".mp4"):
         raise ConfigError(f"animation file must end in .gif or .mp4, got {out!r}")
@@ -222,6 +233,7 @@ def _not_a_run(path: str) -> None:
 def _cmd_view(args) -> int:
     from .report.viewer import view_run
 
+    _numba_fast_start()
     print(f"wrote {view_run(args.run_dir, args.out)}")
     return 0
 
