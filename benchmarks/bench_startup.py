@@ -16,7 +16,9 @@ that sets ``PYTHONDONTWRITEBYTECODE=1`` recompiles ndso's modules from source in
 ``--phases``: where the time of one ``ndso run --no-figures`` and of its figures goes, phase by
 phase in one process of this tree (medians of ``--repeat`` processes): the floor that no change
 to ndso's own code removes (NumPy, Numba, Numba's one-time registry set-up, the cached kernels'
-loads, the simulation) and the rest.
+loads, the simulation) and the rest. The figures are timed one after another here; ``ndso run``
+draws the joint and error figures in a forked child process while it writes the series and draws
+the others (``ndso.report.parallel``), so with two free cores its wall time is less than the sum.
 """
 
 from __future__ import annotations
@@ -45,6 +47,8 @@ ENV: dict[str, str] = {}
 #: one process, phase by phase: (label, statement), timed in order; ``--phases`` prints their medians
 PHASES = (
     ("numpy import", "import numpy"),
+    ("SciPy's BLAS alone, for Numba (as the command line does first)",
+     "from ndso._lazy import numba_blas_alone; numba_blas_alone()"),
     ("numba import", "import numba"),
     ("ndso modules (config, simulation, report)", "import ndso.config, ndso.simulation, ndso.report.reproduce"),
     ("numba registry set-up (once per process)",

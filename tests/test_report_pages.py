@@ -11,6 +11,7 @@ import pytest
 import ndso.report.reproduce as rp
 from ndso.cli import main
 from ndso.report import figures as F
+from ndso.report import parallel
 
 
 def _all_axes(fig):
@@ -90,6 +91,7 @@ def drawn(tmp_path_factory):
 
     mp = pytest.MonkeyPatch()
     mp.setattr(rp, "save", checking_save)
+    mp.setattr(parallel, "can_fork", lambda: False)  # every figure saved in this process, where it is checked
     try:
         summary = rp.reproduce(out, only=["4.1-set2", "4.4"], jobs=1)
     finally:

@@ -18,7 +18,8 @@ from ..outcome import EXCESS_TOL, classify
 from ..result import SimulationResult, atomic_write
 from .claims import judge, monte_carlo_claims
 from .cycles import cycle_drift, cycle_table, cycles_of, figure_cycles
-from .figures import PAPER_FIGURES, figure_3d, figure_compare, figure_error, figure_joints, figure_path, save
+from .figures import PAPER_FIGURES, figure_3d, figure_compare, figure_error, figure_joints, figure_path, plt, save
+from .parallel import beside
 from .robustness import (
     CHECK_SEEDS,
     check_seeds,
@@ -106,8 +107,10 @@ def _cost(exp: Experiment) -> float:
 
 def _run_spec(spec: dict, write: tuple[str, str | None] | None = None) -> tuple[SimulationResult, dict | None]:
     """Build and run one experiment; with ``write`` = (staging folder, format) also write its folder."""
+    from .._lazy import numba_blas_alone
     from ..config import build_experiment
 
+    numba_blas_alone()  # a worker process: as the command line does before its first kernel
     exp = build_experiment(spec)
     res = exp.run()
     return res, (None if write is None else write_experiment(Path(write[0]), exp, res, write[1]))
@@ -133,7 +136,8 @@ def run_experiments(
 
     With ``jobs`` > 1 the runs are spread over that many processes, longest first (each run is
     deterministic, so where it runs does not change it); otherwise they run in order here, with a
-    progress line per run.
+    progress line per run, and each folder's figures are drawn partly in a forked child process
+    while this one writes the series (:func:`write_experiment`).
     """
     out: dict = {}
     n = len(experiments) + len(seeds)
@@ -149,7 +153,7 @@ def run_experiments(
             out[exp.id] = exp.run(cb)
             w = wants(exp.id)
             if w is not None:
-                out[("figures", exp.id)] = write_experiment(Path(w[0]), exp, out[exp.id], w[1])
+                out[("figures", exp.id)] = write_experiment(Path(w[0]), exp, out[exp.id], w[1], fork=True)
             if progress is not None:
                 progress(f"{label} — {time.perf_counter() - t0:.1f} s", 1.0, done=True)
         for k, (spec, seed) in enumerate(seeds):
@@ -215,23 +219,53 @@ def _write_json(path: Path, data: object) -> None:
     atomic_write(path, write)
 
 
-def write_experiment(stage: Path, exp: Experiment, res: SimulationResult, fmt: str | None) -> dict[str, str]:
-    """Write one experiment's folder; returns the figure paths relative to the output folder."""
+def write_experiment(stage: Path, exp: Experiment, res: SimulationResult, fmt: str | None,
+                     fork: bool = False) -> dict[str, str]:  # fmt: skip
+    """Write one experiment's folder; returns the figure paths relative to the output folder.
+
+    ``fork``: part of the work is done in a forked child process meanwhile (:func:`ndso.report.parallel.beside`:
+    the same files, errors raised here as without it): the joint and error figures while this one
+    writes the series and draws the others; without figures, ``trajectory.csv`` while this one
+    writes ``result.npz`` and ``setup.json``.
+    """
     d = stage / exp.id
     d.mkdir(parents=True, exist_ok=True)
-    res.to_csv(d / "trajectory.csv")
-    res.save(d / "result.npz")
-    _write_json(d / "setup.json", _setup(res))
+    csv = d / "trajectory.csv"
+
+    def npz_setup() -> None:
+        res.save(d / "result.npz")
+        _write_json(d / "setup.json", _setup(res))
+
+    def series() -> None:
+        res.to_csv(csv)
+        npz_setup()
+
     if fmt is None:  # `ndso run --no-figures`: the series, setup and summary only
+        if fork:
+            beside(lambda: res.to_csv(csv), npz_setup, (csv,))
+        else:
+            series()
         return {}
     title = f"{exp.id}: {exp.spec.get('title', '')}"
     paper = PAPER_FIGURES.get(exp.id, {})
-    figs = {
-        "3d": save(figure_3d(res, exp.task.system, title, paper=paper.get("3d", "")), os.fspath(d / f"3d.{fmt}")),
-        "path": save(figure_path(res, title, exp.id), os.fspath(d / f"path.{fmt}")),
-        "joints": save(figure_joints(res, title, exp.id), os.fspath(d / f"joints.{fmt}")),
-        "error": save(figure_error(res, title, exp.id), os.fspath(d / f"error.{fmt}")),
-    }
+    files = {k: os.fspath(d / f"{k}.{fmt}") for k in ("3d", "path", "joints", "error")}
+
+    def series_3d_path() -> None:
+        series()
+        save(figure_3d(res, exp.task.system, title, paper=paper.get("3d", "")), files["3d"])
+        save(figure_path(res, title, exp.id), files["path"])
+
+    def joints_error() -> None:
+        save(figure_joints(res, title, exp.id), files["joints"])
+        save(figure_error(res, title, exp.id), files["error"])
+
+    if fork:
+        plt.figure  # noqa: B018 (Matplotlib imported once, before the fork, for both processes)
+        beside(joints_error, series_3d_path, (files["joints"], files["error"]))
+    else:
+        series_3d_path()
+        joints_error()
+    figs = dict(files)
     record = getattr(res, "collision", None)  # the per-instant distances of a run with collision checking
     if record is not None:
         from ..collision.figure import figure_distance

@@ -1,0 +1,89 @@
+"""Two pieces of file-writing work at once: one in a forked child process, one here (2 cores, one run).
+
+:func:`beside` runs ``job`` in a child made by ``os.fork`` (it shares everything already imported
+and computed: the run's result, Matplotlib) while ``here`` runs in this process. The child's only
+effect is the files ``job`` writes, each atomically (a temporary file renamed into place), so a
+reader never sees a half-written one. What the caller sees is what running ``here()`` then ``job()``
+in this process would give:
+
+- the child succeeds (exit status 0): its files are complete, ``here``'s value is returned;
+- the child fails in any way (an exception: exit status 1; a signal; a crash): its stray temporary
+  files are removed and ``job`` runs again here, so its error, if it has one, is raised here with
+  its own type and message (the command line turns it into its one line and exit code);
+- ``here`` raises (or Ctrl-C arrives): the child is stopped and waited for, and the error goes on
+  (the caller's staging folder, with whatever the child wrote, is then removed).
+
+Where a fork is not safe or cannot help (not POSIX, one usable core, other Python threads running),
+``here()`` then ``job()`` run in this process.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import threading
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import TypeVar
+
+__all__ = ["beside", "can_fork"]
+
+T = TypeVar("T")
+
+
+def can_fork() -> bool:
+    """Whether :func:`beside` forks: POSIX ``fork``, at least two usable cores, no other Python thread."""
+    if not hasattr(os, "fork") or threading.active_count() != 1:
+        return False
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    return cores >= 2
+
+
+def beside(job: Callable[[], object], here: Callable[[], T], outputs: Sequence[os.PathLike | str] = ()) -> T:
+    """``here()``, with ``job()`` run meanwhile in a forked child; returns ``here()``'s value once both are done.
+
+    ``job`` must only write files, atomically (:func:`ndso.result.atomic_write`); ``outputs`` are
+    those files (their stray temporaries are removed where the child fails). See the module's docstring.
+    """
+    if not can_fork():
+        value = here()
+        job()
+        return value
+    pid = os.fork()
+    if pid == 0:  # the child: job, then out at once (no atexit handlers, no flushing the parent's buffers)
+        code = 1
+        try:
+            job()
+            code = 0
+        except BaseException:  # noqa: BLE001 (reported by the parent, which runs job again)
+            code = 1
+        finally:
+            os._exit(code)
+    try:
+        value = here()
+    except BaseException:
+        _stop(pid)
+        raise
+    try:
+        _, status = os.waitpid(pid, 0)
+    except BaseException:
+        _stop(pid)
+        raise
+    if os.waitstatus_to_exitcode(status) != 0:
+        for out in map(Path, outputs):  # a child stopped mid-write leaves its temporary file
+            for stray in out.parent.glob(f".{out.name}.*"):
+                stray.unlink(missing_ok=True)
+        job()  # here: its error, if any, is raised as it would be without the child
+    return value
+
+
+def _stop(pid: int) -> None:
+    """Stop the child ``pid`` and reap it."""
+    try:
+        os.kill(pid, signal.SIGKILL)
+    except ProcessLookupError:
+        pass
+    try:
+        os.waitpid(pid, 0)
+    except ChildProcessError:
+        pass
