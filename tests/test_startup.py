@@ -262,3 +262,37 @@ def test_animate_of_an_experiment_says_how_to_make_a_run_folder(tmp_path, capsys
     assert "4.1-set4 is an experiment, not a stored run" in err and "ndso animate DIR/4.1-set4" in err
     assert main(["animate", str(tmp_path)]) == 2
     assert "is not a run folder" in capsys.readouterr().err
+
+
+def test_numba_gets_scipy_s_blas_without_all_of_scipy_linalg():
+    """numba_blas_alone loads the two extension modules Numba asks for; Numba's BLAS and LAPACK calls
+    work through them; a later ``import scipy.linalg`` is the whole package, with them bound on it."""
+    code = (
+        "import sys, numpy as np; from ndso._lazy import numba_blas_alone, load_alone; numba_blas_alone(); "
+        "import numba; "
+        "f = numba.njit(lambda a, b: (np.dot(a, b), np.linalg.solve(a, b))); "
+        "d, s = f(2 * np.eye(3), np.ones(3)); "
+        "alone = ('scipy.linalg' in sys.modules, 'numpy.f2py' in sys.modules, "
+        "'scipy.linalg.cython_blas' in sys.modules, 'scipy.linalg.cython_lapack' in sys.modules); "
+        "import scipy.linalg, scipy.linalg.cython_blas; "
+        "bound = (scipy.linalg.cython_blas is sys.modules['scipy.linalg.cython_blas'], "
+        "scipy.linalg.cython_lapack is sys.modules['scipy.linalg.cython_lapack'], "
+        "'dgemm' in scipy.linalg.cython_blas.__pyx_capi__); "
+        "print(alone, bound, d.tolist(), s.tolist(), scipy.linalg.solve(2 * np.eye(2), np.ones(2)).tolist(), "
+        "load_alone('scipy.no_such_module'))"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == (
+        "(False, False, True, True) (True, True, True) [2.0, 2.0, 2.0] [0.5, 0.5, 0.5] [0.5, 0.5] None"
+    )
+
+
+def test_run_without_figures_does_not_import_scipy_linalg():
+    code = (
+        "import sys, tempfile; from ndso.cli import main; "
+        "rc = main(['run', '4.1-set4', '--set', 'rho_v=200', '--out', tempfile.mkdtemp(), '--quiet', "
+        "'--no-figures']); print(rc, 'scipy.linalg' in sys.modules, 'scipy.linalg.cython_blas' in sys.modules)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip().splitlines()[-1] == "0 False True"
