@@ -19,6 +19,7 @@ Where a fork is not safe or cannot help (not POSIX, one usable core, other Pytho
 
 from __future__ import annotations
 
+import gc
 import os
 import signal
 import threading
@@ -49,6 +50,9 @@ def beside(job: Callable[[], object], here: Callable[[], T], outputs: Sequence[o
         value = here()
         job()
         return value
+    # the objects made so far are left out of garbage collections in both processes meanwhile: a
+    # collection writes to every object it visits, which would copy the pages the two processes share
+    gc.freeze()
     pid = os.fork()
     if pid == 0:  # the child: job, then out at once (no atexit handlers, no flushing the parent's buffers)
         code = 1
@@ -60,15 +64,18 @@ def beside(job: Callable[[], object], here: Callable[[], T], outputs: Sequence[o
         finally:
             os._exit(code)
     try:
-        value = here()
-    except BaseException:
-        _stop(pid)
-        raise
-    try:
-        _, status = os.waitpid(pid, 0)
-    except BaseException:
-        _stop(pid)
-        raise
+        try:
+            value = here()
+        except BaseException:
+            _stop(pid)
+            raise
+        try:
+            _, status = os.waitpid(pid, 0)
+        except BaseException:
+            _stop(pid)
+            raise
+    finally:
+        gc.unfreeze()
     if os.waitstatus_to_exitcode(status) != 0:
         for out in map(Path, outputs):  # a child stopped mid-write leaves its temporary file
             for stray in out.parent.glob(f".{out.name}.*"):
