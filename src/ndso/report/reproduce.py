@@ -223,28 +223,22 @@ def write_experiment(stage: Path, exp: Experiment, res: SimulationResult, fmt: s
                      fork: bool = False) -> dict[str, str]:  # fmt: skip
     """Write one experiment's folder; returns the figure paths relative to the output folder.
 
-    ``fork``: part of the work is done in a forked child process meanwhile (:func:`ndso.report.parallel.beside`:
-    the same files, errors raised here as without it): the joint and error figures while this one
-    writes the series and draws the others; without figures, ``trajectory.csv`` while this one
-    writes ``result.npz`` and ``setup.json``.
+    ``fork``: the joint and error figures are drawn in a forked child process while this one writes
+    the series and draws the others (:func:`ndso.report.parallel.beside`: the same files, errors
+    raised here as without it). Without figures nothing is forked: ``trajectory.csv`` (≈0.16 s)
+    beside ``result.npz`` and ``setup.json`` (≈0.06 s) would save at most those 0.06 s of wall time
+    and cost ≈0.05 s more CPU (measured: the fork, the pages copied after it).
     """
     d = stage / exp.id
     d.mkdir(parents=True, exist_ok=True)
-    csv = d / "trajectory.csv"
 
-    def npz_setup() -> None:
+    def series() -> None:
+        res.to_csv(d / "trajectory.csv")
         res.save(d / "result.npz")
         _write_json(d / "setup.json", _setup(res))
 
-    def series() -> None:
-        res.to_csv(csv)
-        npz_setup()
-
     if fmt is None:  # `ndso run --no-figures`: the series, setup and summary only
-        if fork:
-            beside(lambda: res.to_csv(csv), npz_setup, (csv,))
-        else:
-            series()
+        series()
         return {}
     title = f"{exp.id}: {exp.spec.get('title', '')}"
     paper = PAPER_FIGURES.get(exp.id, {})
