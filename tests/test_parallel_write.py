@@ -12,7 +12,7 @@ from ndso.cli import main
 from ndso.report import parallel
 from ndso.result import atomic_write
 
-needs_fork = pytest.mark.skipif(not parallel.can_fork(), reason="no fork here (not POSIX, one core or threads)")
+needs_fork = pytest.mark.skipif(not parallel.can_fork(), reason="no fork here (not Linux, one core, or threads)")
 
 
 def _write(path, text):

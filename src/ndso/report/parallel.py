@@ -13,7 +13,7 @@ in this process would give:
 - ``here`` raises (or Ctrl-C arrives): the child is stopped and waited for, and the error goes on
   (the caller's staging folder, with whatever the child wrote, is then removed).
 
-Where a fork is not safe or cannot help (not POSIX, one usable core, other Python threads running),
+Where a fork is not safe or cannot help (not Linux, one usable core, other Python threads running),
 ``here()`` then ``job()`` run in this process.
 """
 
@@ -22,6 +22,7 @@ from __future__ import annotations
 import gc
 import os
 import signal
+import sys
 import threading
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -33,8 +34,9 @@ T = TypeVar("T")
 
 
 def can_fork() -> bool:
-    """Whether :func:`beside` forks: POSIX ``fork``, at least two usable cores, no other Python thread."""
-    if not hasattr(os, "fork") or threading.active_count() != 1:
+    """Whether :func:`beside` forks: on Linux (macOS's system libraries are not safe to use in a
+    forked child; Windows has no fork), at least two usable cores, no other Python thread running."""
+    if not sys.platform.startswith("linux") or threading.active_count() != 1:
         return False
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
     return cores >= 2
