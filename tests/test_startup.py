@@ -75,13 +75,14 @@ def test_a_run_into_a_used_folder_leaves_no_stale_report(tmp_path):
 def test_run_without_figures_loads_no_plotting_nor_cluster_library():
     """Neither the plotting and cluster libraries nor qpsolvers (with SciPy's sparse matrices) and
     scipy.optimize, which only the exact solver's calls need (their stand-ins live in ndso._lazy, not in
-    sys.modules)."""
+    sys.modules), nor scipy.linalg (Numba gets its BLAS from the extension modules loaded alone)."""
     code = (
         "import sys, tempfile; from ndso.cli import main; "
         "rc = main(['run', '4.1-set4', '--set', 'rho_v=200', '--out', tempfile.mkdtemp(), '--quiet', "
         "'--no-figures']); "
         "heavy = ('matplotlib', 'PIL', 'plotly', 'dask', 'distributed', 'ndso.sweep.runner', 'ndso.report.viewer', "
-        "'scipy.optimize', 'scipy.sparse', 'qpsolvers', 'qpsolvers.problem', 'qpsolvers.solve_problem'); "
+        "'scipy.optimize', 'scipy.sparse', 'scipy.linalg', 'qpsolvers', 'qpsolvers.problem', "
+        "'qpsolvers.solve_problem'); "
         "loaded = [m for m in heavy if m in sys.modules] + [m for m in sys.modules if m.startswith('qpsolvers.')]; "
         "print(rc, sorted(set(loaded)))"
     )
@@ -286,13 +287,3 @@ def test_numba_gets_scipy_s_blas_without_all_of_scipy_linalg():
     assert proc.stdout.strip() == (
         "(False, False, True, True) (True, True, True) [2.0, 2.0, 2.0] [0.5, 0.5, 0.5] [0.5, 0.5] None"
     )
-
-
-def test_run_without_figures_does_not_import_scipy_linalg():
-    code = (
-        "import sys, tempfile; from ndso.cli import main; "
-        "rc = main(['run', '4.1-set4', '--set', 'rho_v=200', '--out', tempfile.mkdtemp(), '--quiet', "
-        "'--no-figures']); print(rc, 'scipy.linalg' in sys.modules, 'scipy.linalg.cython_blas' in sys.modules)"
-    )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
-    assert out.strip().splitlines()[-1] == "0 False True"
