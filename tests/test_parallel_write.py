@@ -15,6 +15,12 @@ from ndso.result import atomic_write
 needs_fork = pytest.mark.skipif(not parallel.can_fork(), reason="no fork here (not Linux, one core, or threads)")
 
 
+@pytest.fixture(autouse=True)
+def _a_core_is_free(monkeypatch):
+    """Fork whatever the machine's load (spare_core reads it at the moment): the tests say where work ran."""
+    monkeypatch.setattr(parallel, "spare_core", lambda: True)
+
+
 def _write(path, text):
     def write(tmp):
         with open(tmp, "w") as fh:
@@ -107,3 +113,18 @@ def test_a_figure_that_fails_in_the_child_is_reported_as_the_run_s_error(tmp_pat
     err = capsys.readouterr().err
     assert "RuntimeError: joints figure broke" in err and len(err.strip().splitlines()) == 1
     assert not out.exists() or not any(out.iterdir())  # nothing reported as complete, no staging left
+
+
+def test_with_every_core_busy_both_run_here(tmp_path, monkeypatch):
+    me = os.getpid()
+    monkeypatch.setattr(parallel, "spare_core", lambda: False)
+    a = tmp_path / "a.txt"
+    assert parallel.beside(lambda: _write(a, str(os.getpid())), lambda: 2, (a,)) == 2
+    assert int(a.read_text()) == me
+
+
+def test_a_core_is_spare_while_fewer_tasks_run_than_there_are_cores():
+    assert parallel._spare("0.31 0.40 0.52 1/153 4242", 2)  # this process alone
+    assert not parallel._spare("2.95 3.10 3.40 2/160 4242", 2)  # this process and another
+    assert parallel._spare("2.95 3.10 3.40 3/160 4242", 4)
+    assert parallel._spare("unreadable", 2)  # unknown: as before, fork

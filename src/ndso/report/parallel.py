@@ -13,8 +13,8 @@ in this process would give:
 - ``here`` raises (or Ctrl-C arrives): the child is stopped and waited for, and the error goes on
   (the caller's staging folder, with whatever the child wrote, is then removed).
 
-Where a fork is not safe or cannot help (not Linux, one usable core, other Python threads running),
-``here()`` then ``job()`` run in this process.
+Where a fork is not safe or cannot help (not Linux, one usable core, other Python threads running,
+no core free at the moment: :func:`spare_core`), ``here()`` then ``job()`` run in this process.
 """
 
 from __future__ import annotations
@@ -28,18 +28,43 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TypeVar
 
-__all__ = ["beside", "can_fork"]
+__all__ = ["beside", "can_fork", "spare_core"]
 
 T = TypeVar("T")
 
 
+def _cores() -> int:
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+
+
 def can_fork() -> bool:
-    """Whether :func:`beside` forks: on Linux (macOS's system libraries are not safe to use in a
+    """Whether :func:`beside` may fork: on Linux (macOS's system libraries are not safe to use in a
     forked child; Windows has no fork), at least two usable cores, no other Python thread running."""
     if not sys.platform.startswith("linux") or threading.active_count() != 1:
         return False
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
-    return cores >= 2
+    return _cores() >= 2
+
+
+def spare_core() -> bool:
+    """Whether a core is free now: fewer runnable tasks than usable cores, this process counted
+    (``/proc/loadavg``'s running count; True where it cannot be read). Where every core is busy a
+    child only takes turns with this process: no less wall time, and ≈0.2 s more CPU (measured:
+    pages copied after the fork, Matplotlib's font caches filled twice)."""
+    try:
+        with open("/proc/loadavg", encoding="ascii") as fh:
+            text = fh.read()
+    except OSError:
+        return True
+    return _spare(text, _cores())
+
+
+def _spare(loadavg: str, cores: int) -> bool:
+    """From ``/proc/loadavg``'s text ("0.52 0.58 0.59 2/480 12345": running/total tasks fourth)."""
+    try:
+        running = int(loadavg.split()[3].split("/")[0])
+    except (ValueError, IndexError):
+        return True
+    return running < cores
 
 
 def beside(job: Callable[[], object], here: Callable[[], T], outputs: Sequence[os.PathLike | str] = ()) -> T:
@@ -48,7 +73,7 @@ def beside(job: Callable[[], object], here: Callable[[], T], outputs: Sequence[o
     ``job`` must only write files, atomically (:func:`ndso.result.atomic_write`); ``outputs`` are
     those files (their stray temporaries are removed where the child fails). See the module's docstring.
     """
-    if not can_fork():
+    if not (can_fork() and spare_core()):
         value = here()
         job()
         return value
