@@ -128,3 +128,16 @@ def test_a_core_is_spare_while_fewer_tasks_run_than_there_are_cores():
     assert not parallel._spare("2.95 3.10 3.40 2/160 4242", 2)  # this process and another
     assert parallel._spare("2.95 3.10 3.40 3/160 4242", 4)
     assert parallel._spare("unreadable", 2)  # unknown: as before, fork
+
+
+def test_a_fork_that_fails_runs_both_here(tmp_path, monkeypatch):
+    def no_fork():
+        raise BlockingIOError(11, "Resource temporarily unavailable")
+
+    monkeypatch.setattr(parallel.os, "fork", no_fork)
+    a, b = tmp_path / "a.txt", tmp_path / "b.txt"
+    assert parallel.beside(lambda: _write(a, "job"), lambda: _write(b, "here") or 3, (a,)) == 3
+    assert a.read_text() == "job" and b.read_text() == "here"
+    import gc
+
+    assert gc.get_freeze_count() == 0  # nothing left frozen out of collections

@@ -80,7 +80,13 @@ def beside(job: Callable[[], object], here: Callable[[], T], outputs: Sequence[o
     # the objects made so far are left out of garbage collections in both processes meanwhile: a
     # collection writes to every object it visits, which would copy the pages the two processes share
     gc.freeze()
-    pid = os.fork()
+    try:
+        pid = os.fork()
+    except OSError:  # no process to be had (memory, process limits): both here, as without a core free
+        gc.unfreeze()
+        value = here()
+        job()
+        return value
     if pid == 0:  # the child: job, then out at once (no atexit handlers, no flushing the parent's buffers)
         code = 1
         try:
