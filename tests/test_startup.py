@@ -75,13 +75,14 @@ def test_a_run_into_a_used_folder_leaves_no_stale_report(tmp_path):
 def test_run_without_figures_loads_no_plotting_nor_cluster_library():
     """Neither the plotting and cluster libraries nor qpsolvers (with SciPy's sparse matrices) and
     scipy.optimize, which only the exact solver's calls need (their stand-ins live in ndso._lazy, not in
-    sys.modules)."""
+    sys.modules), nor scipy.linalg (Numba gets its BLAS from the extension modules loaded alone)."""
     code = (
         "import sys, tempfile; from ndso.cli import main; "
         "rc = main(['run', '4.1-set4', '--set', 'rho_v=200', '--out', tempfile.mkdtemp(), '--quiet', "
         "'--no-figures']); "
         "heavy = ('matplotlib', 'PIL', 'plotly', 'dask', 'distributed', 'ndso.sweep.runner', 'ndso.report.viewer', "
-        "'scipy.optimize', 'scipy.sparse', 'qpsolvers', 'qpsolvers.problem', 'qpsolvers.solve_problem'); "
+        "'scipy.optimize', 'scipy.sparse', 'scipy.linalg', 'qpsolvers', 'qpsolvers.problem', "
+        "'qpsolvers.solve_problem'); "
         "loaded = [m for m in heavy if m in sys.modules] + [m for m in sys.modules if m.startswith('qpsolvers.')]; "
         "print(rc, sorted(set(loaded)))"
     )
@@ -262,3 +263,27 @@ def test_animate_of_an_experiment_says_how_to_make_a_run_folder(tmp_path, capsys
     assert "4.1-set4 is an experiment, not a stored run" in err and "ndso animate DIR/4.1-set4" in err
     assert main(["animate", str(tmp_path)]) == 2
     assert "is not a run folder" in capsys.readouterr().err
+
+
+def test_numba_gets_scipy_s_blas_without_all_of_scipy_linalg():
+    """numba_blas_alone loads the two extension modules Numba asks for; Numba's BLAS and LAPACK calls
+    work through them; a later ``import scipy.linalg`` is the whole package, with them bound on it."""
+    code = (
+        "import sys, numpy as np; from ndso._lazy import numba_blas_alone, load_alone; numba_blas_alone(); "
+        "import numba; "
+        "f = numba.njit(lambda a, b: (np.dot(a, b), np.linalg.solve(a, b))); "
+        "d, s = f(2 * np.eye(3), np.ones(3)); "
+        "alone = ('scipy.linalg' in sys.modules, 'numpy.f2py' in sys.modules, "
+        "'scipy.linalg.cython_blas' in sys.modules, 'scipy.linalg.cython_lapack' in sys.modules); "
+        "import scipy.linalg, scipy.linalg.cython_blas; "
+        "bound = (scipy.linalg.cython_blas is sys.modules['scipy.linalg.cython_blas'], "
+        "scipy.linalg.cython_lapack is sys.modules['scipy.linalg.cython_lapack'], "
+        "'dgemm' in scipy.linalg.cython_blas.__pyx_capi__); "
+        "print(alone, bound, d.tolist(), s.tolist(), scipy.linalg.solve(2 * np.eye(2), np.ones(2)).tolist(), "
+        "load_alone('scipy.no_such_module'))"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == (
+        "(False, False, True, True) (True, True, True) [2.0, 2.0, 2.0] [0.5, 0.5, 0.5] [0.5, 0.5] None"
+    )
