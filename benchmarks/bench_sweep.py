@@ -102,15 +102,25 @@ def _study(n: int, phases: int, batch: int | None = None) -> None:
     spec = load_sweep(STUDY)
     if phases:
         _phases(spec, phases)
-    from ndso.sweep.runner import _client, _quiet_close
-
-    t0 = time.perf_counter()
-    _quiet_close(*_client(None, 2, 5.0))
-    print(f"starting and closing a 2-worker local cluster alone: {time.perf_counter() - t0:.1f} s")
+    try:
+        from ndso.sweep.runner import _client, _quiet_close
+    except ImportError:  # an older tree (--against): no cluster timing of its own
+        pass
+    else:
+        t0 = time.perf_counter()
+        _quiet_close(*_client(None, 2, 5.0))
+        print(f"starting and closing a 2-worker local cluster alone: {time.perf_counter() - t0:.1f} s")
     with tempfile.TemporaryDirectory() as d:
+        # the study's file with its first n seeds (a tree older than ``run_sweep(count=)`` runs it too)
+        with open(STUDY) as fh:
+            text = fh.read()
+        first = os.path.join(d, "study.yaml")
+        with open(first, "w") as fh:
+            fh.write(text.replace("seeds: {start: 0, count: 1000}", f"seeds: {{start: 0, count: {n}}}"))
+        spec = load_sweep(first)
         out = os.path.join(d, "out")
         t0 = time.perf_counter()
-        stats = run_sweep(spec, out, workers=2, count=n, **({"batch": batch} if batch else {}))
+        stats = run_sweep(spec, out, workers=2, **({"batch": batch} if batch else {}))
         wall = time.perf_counter() - t0
         from ndso.sweep.store import RowStore
 

@@ -102,3 +102,38 @@ def test_batch_option_is_checked_and_not_part_of_the_sweep(tmp_path):
         run_sweep(plain, tmp_path / "out", batch=0)
     assert batch_size(1000, 2) == 16 and batch_size(16, 2) == 2 and batch_size(3, 2) == 1 and batch_size(9, 2, 4) == 4
     assert batches(list(range(7)), 3) == [[0, 1, 2], [3, 4, 5], [6]]
+
+
+def test_a_batch_of_seeds_builds_its_experiment_once(monkeypatch):
+    """The seeds of a study share one built experiment in a batch; each run still has its own seed and rows."""
+    import ndso.config as config
+
+    spec = load_sweep(STUDY)
+    real, seeds = config.build_experiment, []
+    monkeypatch.setattr(config, "build_experiment", lambda doc: seeds.append(doc["seed"]) or real(doc))
+    rows = run_batch(spec.base, spec.tasks()[7:10])
+    assert seeds == [7]  # built for the first run only
+    assert [r["seed"] for r in rows] == [7, 8, 9]
+    assert len({r["drift_norm_rad"] for r in rows}) == 3  # three perturbations, not one
+    seeds.clear()
+    for row, (rid, params, seed) in zip(rows, spec.tasks()[7:10], strict=True):
+        assert not _same(row, run_one(spec.base, rid, params, seed))  # built alone: the same row
+    assert seeds == [7, 8, 9]
+
+
+def test_path_table_is_sampled_once_per_task_and_left_as_sampled():
+    from ndso.network.integrate import NetworkIntegration, path_table
+
+    spec = load_sweep(STUDY)
+    exp = build_experiment(apply_params(spec.base, {}, 1))
+    node_dt = NetworkIntegration().path_node_dt  # the study's (its file sets no path_node_dt)
+    n_nodes = int(np.ceil(exp.task.duration / node_dt)) + 2  # integrate_network's nodes over [0, T]
+    table = path_table(exp.task, node_dt, n_nodes)
+    assert path_table(exp.task, node_dt, n_nodes) is table
+    assert path_table(exp.task, node_dt, 11).R.shape == (11, exp.task.system.n_task)
+    table = path_table(exp.task, node_dt, n_nodes)
+    exp.run()  # the run reads the table kept for its task
+    assert path_table(exp.task, node_dt, n_nodes) is table
+    nodes = np.arange(n_nodes) * node_dt
+    for kept, fresh in zip(table[1:4], exp.task.sample_paths(nodes), strict=True):
+        np.testing.assert_array_equal(kept, fresh)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import weakref
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
 
@@ -110,8 +111,7 @@ def integrate_network(
             f"kin_every = {integration.kin_every} holds the kinematics between evaluations, which pose tasks "
             "(orientation rows) do not support; use kin_every 1"
         )
-    nodes = np.arange(n_nodes) * node_dt
-    path = PathTable(node_dt, *task.sample_paths(nodes), np.ascontiguousarray(task.sample_orientations(nodes)))
+    path = path_table(task, node_dt, n_nodes)
     scheme = scheme_params(settings, task.stacked_limits, task.q0)
     pert = perturbation_table(perturbation)
     q, dq = task.q0.copy(), task.dq0.copy()
@@ -187,6 +187,26 @@ def integrate_network(
         certified[:] = False  # the certificate checks the task and the box only, not the rows
     series["_certified"] = certified
     return series
+
+
+#: the path tables sampled so far, per task object (a sweep's batch runs one task with many seeds)
+_PATH_TABLES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def path_table(task: Task, node_dt: float, n_nodes: int) -> PathTable:
+    """``task``'s paths sampled at the nodes k·node_dt [s], k < n_nodes, as the kernels read them.
+
+    Kept per task object, its path objects and the nodes, and handed out again to later runs
+    of the same task (the kernels only read it; paths do not change once built), so the runs of
+    a sweep's batch that share one experiment sample its paths once.
+    """
+    key = (node_dt, n_nodes, tuple(map(id, task.paths)), tuple(map(id, task.orientations)))
+    kept = _PATH_TABLES.setdefault(task, {})
+    if key not in kept:
+        nodes = np.arange(n_nodes) * node_dt
+        kept.clear()  # one table per task: a new duration or node spacing replaces it
+        kept[key] = PathTable(node_dt, *task.sample_paths(nodes), np.ascontiguousarray(task.sample_orientations(nodes)))
+    return kept[key]
 
 
 def network_blocks(

@@ -30,14 +30,20 @@ class SweepInterrupted(KeyboardInterrupt):
         self.stored, self.total = stored, total
 
 
-def run_one(base: dict, run: str, params: dict, seed: int | None) -> dict:
-    """Run one point of a sweep and return its row; any error is caught and recorded."""
-    from ..config import build_experiment
+def run_one(base: dict, run: str, params: dict, seed: int | None, built: dict | None = None) -> dict:
+    """Run one point of a sweep and return its row; any error is caught and recorded.
+
+    ``built`` (optional, :func:`ndso.sweep.batch.run_batch`'s): the experiments built so far,
+    by document less its seed; a run whose document differs from one of them only in the seed
+    takes that experiment with its own seed and document (:func:`ndso.sweep.batch.experiment_for`)
+    instead of building it again. The row is the same either way.
+    """
+    from .batch import experiment_for
 
     row: dict = {"run_id": run, "params": params, "seed": seed, "status": "ok", "error": None}
     t0 = time.perf_counter()
     try:
-        res = build_experiment(apply_params(base, params, seed)).run()
+        res = experiment_for(apply_params(base, params, seed), built).run()
         m = res.metrics
         drift = np.concatenate([m.drift_rad[a] for a in res.arm_names])
         oc = classify(res)
