@@ -140,6 +140,7 @@ def _against(n: int, other: str, rounds: int) -> None:
     here = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
     walls: dict[str, list[float]] = {"other": [], "this": []}
     rows: dict[str, str] = {}
+    stored: dict[str, str] = {}
     for _ in range(rounds):
         for name, tree in (("other", os.path.abspath(other)), ("this", here)):
             src = os.path.join(tree, "src")
@@ -151,12 +152,28 @@ def _against(n: int, other: str, rounds: int) -> None:
             data = json.loads(line[5:])
             walls[name].append(data["wall_s"])
             rows.setdefault(name, json.dumps(data["rows"], sort_keys=True))
+            stored.setdefault(name, _against_stored(data["rows"]))
             print(f"{name}: {data['wall_s']:.1f} s", flush=True)
     m_other, m_this = statistics.median(walls["other"]), statistics.median(walls["this"])
     print(f"§4.5 study, first {n} seeds, 2 workers, cluster start included, medians of {rounds} interleaved rounds:")
     print(f"| tree | wall [s] | runs/s |\n|---|---|---|\n| {other} | {m_other:.1f} | {n / m_other:.2f} |\n"
           f"| this | {m_this:.1f} | {n / m_this:.2f} |")  # fmt: skip
     print(f"ratio (other / this): {m_other / m_this:.2f}×; rows identical: {rows['other'] == rows['this']}")
+    print(
+        f"against the stored study (ndso.report.robustness.compare_rerun): other {stored['other']}; "
+        f"this {stored['this']}"
+    )
+
+
+def _against_stored(rows: list[dict]) -> str:
+    """How the rows compare with the stored study's (outcome class and metrics, its relative tolerance)."""
+    from ndso.report.robustness import compare_rerun, load_study
+
+    study = {int(r["seed"]): r for r in load_study()}
+    differ = [
+        r["seed"] for r in rows if compare_rerun(study[int(r["seed"])], {"outcome": None, **r})
+    ]  # old trees: no outcome
+    return f"{len(rows) - len(differ)} of {len(rows)} seeds match" + (f" (differ: {differ[:8]})" if differ else "")
 
 
 def main() -> None:

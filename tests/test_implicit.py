@@ -3,14 +3,7 @@
 import numpy as np
 import pytest
 
-from ndso.network.implicit import (
-    LVIData,
-    implicit_network_step,
-    lu_solve_columns,
-    lu_solve_inplace,
-    lvi_data,
-    step_scratch,
-)
+from ndso.network.implicit import LVIData, StepScratch, implicit_network_step, lu_solve_inplace, lvi_data
 from ndso.scheme import SchemeSettings, build_qp
 from ndso.scheme.terms import QPTerms, structure
 from ndso.solvers import get_solver
@@ -48,7 +41,8 @@ def _tight_qp(seed):
 def _step(u, u_hist, M, dD, qv, ulo, uhi, dS, h, idx, act=None):
     L = idx.shape[0]
     act = np.zeros(L, np.int64) if act is None else act
-    scratch = step_scratch(L)
+    scratch = StepScratch(np.empty((L, L)), np.empty((L, L)), np.empty((L, L)), np.empty(L), np.empty(L), np.empty(L),
+                          np.empty(L, np.int64), np.empty(L, np.int64))  # fmt: skip
     lvi = LVIData(M, qv, ulo, uhi)
     return implicit_network_step(u, u_hist, lvi, dD, dS, h, GAMMA, idx, L, act, scratch, 8), act
 
@@ -62,26 +56,6 @@ def test_lu_solve_matches_numpy():
         assert lu_solve_inplace(Kc, bc, L, np.empty(L, np.int64))
         np.testing.assert_allclose(bc, np.linalg.solve(K, b), rtol=1e-10, atol=1e-12)
     assert not lu_solve_inplace(np.zeros((2, 2)), np.ones(2), 2, np.empty(2, np.int64))
-
-
-def test_lu_by_columns_is_lu_by_rows_bit_for_bit():
-    """K held by columns: the same pivots, the same y to the last bit (zeros and exact pivot ties included)."""
-    rng = np.random.default_rng(1)
-    for L in (1, 2, 7, 20):
-        for trial in range(30):
-            K = rng.normal(size=(L, L)) * rng.uniform(0.1, 10.0)
-            if trial % 3 == 0:
-                K[rng.random((L, L)) < 0.4] = 0.0  # zero multipliers and zero entries of U
-                K += np.eye(L)
-            if trial % 5 == 0 and L > 1:
-                K[1] = -K[0]  # a tie between two pivot candidates
-            b = rng.normal(size=L)
-            Kr, br, pr = K.copy(), b.copy(), np.zeros(L, np.int64)
-            Kc, bc, pc = K.T.copy(), b.copy(), np.zeros(L, np.int64)
-            assert lu_solve_inplace(Kr, br, L, pr) == lu_solve_columns(Kc, bc, L, pc)
-            np.testing.assert_array_equal(bc, br)
-            np.testing.assert_array_equal(pc, pr)
-    assert not lu_solve_columns(np.zeros((2, 2)), np.ones(2), 2, np.empty(2, np.int64))
 
 
 @pytest.mark.parametrize("seed", [1, 2, 3])

@@ -8,10 +8,8 @@ system built here from its definition.
 
 import numpy as np
 import pytest
-from numba import njit
 
-from ndso.network.field import projection_side
-from ndso.network.implicit import LVIData, implicit_network_step, lu_solve_inplace, step_scratch
+from ndso.network.implicit import LVIData, implicit_network_step, step_scratch
 from ndso.network.reduced import reduced_network_step, reduced_scratch
 
 GAMMA = 1e5
@@ -134,92 +132,3 @@ def test_dense_step_is_the_dense_solve_perturbed(clamp_duals):
         u = rng.normal(size=N)
         implicit_network_step(u, u_hist, lvi, dD, dS, H, GAMMA, idx, n + m, act.copy(), step_scratch(n + m), 1)
         np.testing.assert_allclose(u[idx], want, rtol=0, atol=1e-12 * np.abs(want).max())
-
-
-@njit
-def _product_step(u, u_hist, lvi, dD, dS, h, gamma, idx, L, act, max_sets):
-    """The dense step as it was: K = I + hγ G A_S by the full O(L³) product, rows solved by rows."""
-    M, qv, ulo, uhi = lvi
-    K, Ml, Gl = np.empty((L, L)), np.empty((L, L)), np.empty((L, L))
-    c, rhs, u_old, act_new, piv = np.empty(L), np.empty(L), np.empty(L), np.empty(L, np.int64), np.empty(L, np.int64)
-    hg = h * gamma
-    for a in range(L):
-        i = idx[a]
-        u_old[a] = u_hist[i]
-        for b in range(L):
-            Ml[a, b] = M[i, idx[b]]
-            Gl[a, b] = hg * (M[idx[b], i] + dD[i, idx[b]])
-        Gl[a, a] += hg
-    solves = 0
-    err = 0.0
-    for _ in range(max_sets):
-        K[:, :] = 0.0
-        for a in range(L):
-            K[a, a] = 1.0
-        for k in range(L):
-            i = idx[k]
-            if act[k] == 0:
-                c[k] = -qv[i]
-                for a in range(L):
-                    g = Gl[a, k]
-                    if g != 0.0:
-                        for b in range(L):
-                            K[a, b] += g * Ml[k, b]
-            else:
-                c[k] = ulo[i] if act[k] < 0 else uhi[i]
-                for a in range(L):
-                    K[a, k] += Gl[a, k]
-        for a in range(L):
-            s = 0.0
-            for k in range(L):
-                s += Gl[a, k] * c[k]
-            rhs[a] = u_old[a] + s + h * dS[idx[a]]
-        solves += 1
-        if not lu_solve_inplace(K, rhs, L, piv):
-            return np.inf, solves
-        for a in range(L):
-            u[idx[a]] = rhs[a]
-        err = 0.0
-        for a in range(L):
-            s = 0.0
-            for b in range(L):
-                s += Ml[a, b] * rhs[b]
-            act_new[a], e = projection_side(rhs[a] - s - qv[idx[a]], rhs[a], ulo[idx[a]], uhi[idx[a]])
-            err = max(err, abs(e))
-        same = True
-        for a in range(L):
-            if act_new[a] != act[a]:
-                same = False
-            act[a] = act_new[a]
-        if same:
-            return err, solves
-    return err, solves + 1
-
-
-@pytest.mark.parametrize("weighted,perturbed", [(False, True), (True, True), (False, False)])
-def test_dense_step_is_the_full_product_bit_for_bit(weighted, perturbed):
-    """K built column by column from M's non-zero entries: u⁺, the set, ‖e‖∞ and the solve count of the
-    full product K = I + hγ G A_S solved by rows, to the last bit, with and without the active-set search."""
-    rng = np.random.default_rng(21 + 2 * weighted + perturbed)
-    searched = 0
-    for trial in range(40):
-        n, m = 14, 6
-        lvi, idx = _block(rng, n, m)
-        N = lvi.M.shape[0]
-        if weighted:
-            lvi.M[np.ix_(idx[:n], idx[:n])] = np.diag(rng.uniform(0.5, 2.0, n))
-        dD = np.zeros((N, N))
-        if perturbed:
-            dD = 0.1 * rng.integers(-5, 6, (N, N)) * np.sin(rng.integers(1, 6, (N, N)) * rng.uniform(0.0, 4.0))
-        u_hist, dS = rng.normal(size=N), 0.1 * rng.normal(size=N)
-        act = _random_act(rng, n, m, clamp_duals=trial % 4 == 0)
-        for max_sets in (1, 8):
-            u1, a1 = rng.normal(size=N), act.copy()
-            u2, a2 = u1.copy(), act.copy()
-            want = _product_step(u1, u_hist, lvi, dD, dS, H, GAMMA, idx, n + m, a1, max_sets)
-            got = implicit_network_step(u2, u_hist, lvi, dD, dS, H, GAMMA, idx, n + m, a2, step_scratch(N), max_sets)
-            assert got == want
-            np.testing.assert_array_equal(u2, u1)
-            np.testing.assert_array_equal(a2, a1)
-            searched += max_sets == 8 and want[1] > 1
-    assert searched >= 5  # the active-set search ran more than one solve in many draws

@@ -49,7 +49,6 @@ __all__ = [
     "StepScratch",
     "step_scratch",
     "lu_solve_inplace",
-    "lu_solve_columns",
     "implicit_network_step",
     "lvi_data",
     "lvi_data_sparse",
@@ -102,11 +101,7 @@ class LVIData(NamedTuple):
 class StepScratch(NamedTuple):
     """Scratch of one block's implicit step, for blocks of up to Lmax entries.
 
-    K, Ml, Gl (Lmax, Lmax); c, rhs, u_old (Lmax,); act_new, piv (Lmax,) int. K and Gl are held
-    by columns (K[b] is column b of the step matrix, Gl[k] column k of hγG). rows, nrow
-    (Lmax, Lmax), (Lmax,) int: the columns of row a's non-zero entries of Ml, rows[a, :nrow[a]];
-    cols, ncol: the rows of column b's non-zero entries and b itself, cols[b, :ncol[b]]; all
-    ascending.
+    K, Ml, Gl (Lmax, Lmax); c, rhs, u_old (Lmax,); act_new, piv (Lmax,) int.
     """
 
     K: np.ndarray
@@ -117,19 +112,13 @@ class StepScratch(NamedTuple):
     u_old: np.ndarray
     act_new: np.ndarray
     piv: np.ndarray
-    rows: np.ndarray
-    nrow: np.ndarray
-    cols: np.ndarray
-    ncol: np.ndarray
 
 
 @njit(cache=True)
 def step_scratch(Lmax):
     """A :class:`StepScratch` for blocks of up to Lmax entries."""
     return StepScratch(np.empty((Lmax, Lmax)), np.empty((Lmax, Lmax)), np.empty((Lmax, Lmax)), np.empty(Lmax),
-                       np.empty(Lmax), np.empty(Lmax), np.empty(Lmax, np.int64), np.empty(Lmax, np.int64),
-                       np.empty((Lmax, Lmax), np.int64), np.empty(Lmax, np.int64), np.empty((Lmax, Lmax), np.int64),
-                       np.empty(Lmax, np.int64))  # fmt: skip
+                       np.empty(Lmax), np.empty(Lmax), np.empty(Lmax, np.int64), np.empty(Lmax, np.int64))  # fmt: skip
 
 
 @njit(cache=True)
@@ -177,54 +166,6 @@ def lu_solve_inplace(K, b, L, piv):
 
 
 @njit(cache=True)
-def lu_solve_columns(Kt, b, L, piv):
-    """:func:`lu_solve_inplace` on K held by columns (Kt[j, r] = K[r, j]): the same operations, the same y.
-
-    Each entry of K gets the same updates in the same order as there (row swaps, then
-    K[r, j] − f_r K[c, j] for c ascending; the multipliers f_r = K[r, c] / K[c, c] in column c),
-    and the back substitution sums row by row in the same order, so y is bit for bit that of
-    :func:`lu_solve_inplace` on K; the updates run down columns, contiguous here. Returns False
-    if a pivot is zero (singular K).
-    """
-    for c in range(L):
-        p = c
-        big = abs(Kt[c, c])
-        for r in range(c + 1, L):
-            v = abs(Kt[c, r])
-            if v > big:
-                big = v
-                p = r
-        if big == 0.0:
-            return False
-        piv[c] = p
-        if p != c:
-            for j in range(L):
-                tmp = Kt[j, c]
-                Kt[j, c] = Kt[j, p]
-                Kt[j, p] = tmp
-            tmp = b[c]
-            b[c] = b[p]
-            b[p] = tmp
-        inv = 1.0 / Kt[c, c]
-        bc = b[c]
-        for r in range(c + 1, L):
-            f = Kt[c, r] * inv
-            Kt[c, r] = f  # zero where the row version skips the row: its updates subtract zeros
-            b[r] -= f * bc
-        for j in range(c + 1, L):
-            u = Kt[j, c]
-            if u != 0.0:
-                for r in range(c + 1, L):
-                    Kt[j, r] -= Kt[c, r] * u
-    for r in range(L - 1, -1, -1):
-        s = b[r]
-        for j in range(r + 1, L):
-            s -= Kt[j, r] * b[j]
-        b[r] = s / Kt[r, r]
-    return True
-
-
-@njit(cache=True)
 def _active_set(u, M, qv, ulo, uhi, idx, L, act):
     """Fill act[:L] with −1/0/+1 (clamped low / free / clamped high) at u; return ‖e‖∞ on the block."""
     err = 0.0
@@ -239,28 +180,15 @@ def _active_set(u, M, qv, ulo, uhi, idx, L, act):
 
 
 @njit(cache=True)
-def _block_active_set(x, Ml, rows, nrow, qv, ulo, uhi, idx, L, act):
-    """As :func:`_active_set` at the block's u = x[:L], its rows of M gathered in Ml[:L, :L] (the same sums).
-
-    Row a's sum runs over its non-zero entries ``rows[a, :nrow[a]]`` (ascending): the terms it
-    skips are exact zeros, so while x is finite the sum is the dense one bit for bit (with a
-    non-finite x the dense sum is taken, NaNs and all).
-    """
-    finite = True
-    for b in range(L):
-        if not np.isfinite(x[b]):
-            finite = False
+def _block_active_set(x, Ml, qv, ulo, uhi, idx, L, act):
+    """As :func:`_active_set` at the block's u = x[:L], its rows of M gathered in Ml[:L, :L] (the same sums)."""
     err = 0.0
     for a in range(L):
         i = idx[a]
         s = 0.0
-        if finite:
-            for t in range(nrow[a]):
-                b = rows[a, t]
-                s += Ml[a, b] * x[b]
-        else:
-            for b in range(L):
-                s += Ml[a, b] * x[b]
+        mrow = Ml[a, :L]
+        for b in range(L):
+            s += mrow[b] * x[b]
         act[a], e = projection_side(x[a] - s - qv[i], x[a], ulo[i], uhi[i])
         err = max(err, abs(e))
     return err
@@ -276,77 +204,50 @@ def implicit_network_step(u, u_hist, lvi, dD, dS, h_step, gamma, idx, L, act, sc
     ``act`` holds the active-set guess on entry and the set at u⁺ on return; ``scratch``:
     :class:`StepScratch`. Returns (‖e(u⁺)‖∞ on the block, number of linear solves);
     solves = max_sets + 1 means the active set did not settle (the last solve is kept).
-
-    K = I + hγ G A_S is built column by column: column b of K is e_b plus, for k ascending, the
-    column k of hγG times A_S[k, b] (M[k, b] for a free k, 1 for a clamped k = b), over the k
-    where that entry is not zero (a joint's column of M has W's and J's entries, a task
-    column −Jᵀ's): O(L · nnz(M)) vector operations instead of an O(L³) product. The skipped
-    terms are exact zeros, and each entry's terms come in the order of the product
-    Σ_k (hγG)[a, k] A_S[k, b], so K, the right-hand side and u⁺ are those of the dense product
-    bit for bit.
     """
     M, qv, ulo, uhi = lvi
-    Kt, Ml, Gt, c, rhs, u_old, act_new, piv, rows, nrow, cols, ncol = scratch
+    K, Ml, Gl, c, rhs, u_old, act_new, piv = scratch
     h = h_step
     hg = h * gamma
     for a in range(L):
         i = idx[a]
         u_old[a] = u_hist[i]
-        nz = 0
         for b in range(L):
-            v = M[i, idx[b]]
-            Ml[a, b] = v
-            if v != 0.0:
-                rows[a, nz] = b
-                nz += 1
-            Gt[a, b] = hg * (M[i, idx[b]] + dD[idx[b], i])  # column a of hγG: hγ(Mᵀ + ΔD)[b, a]
-        nrow[a] = nz
-        Gt[a, a] += hg
-    for b in range(L):
-        nz = 0
-        for k in range(L):
-            if k == b or Ml[k, b] != 0.0:
-                cols[b, nz] = k
-                nz += 1
-        ncol[b] = nz
+            Ml[a, b] = M[i, idx[b]]
+            Gl[a, b] = hg * (M[idx[b], i] + dD[i, idx[b]])
+        Gl[a, a] += hg
     solves = 0
     err = 0.0
     for _ in range(max_sets):
+        # K = I + hγ G A_S: column k of hγG times row k of A_S (row k of M if free, else e_k)
+        for a in range(L):
+            for b in range(L):
+                K[a, b] = 0.0
+            K[a, a] = 1.0
         for k in range(L):
             i = idx[k]
             if act[k] == 0:
                 c[k] = -qv[i]
+                for a in range(L):
+                    g = Gl[a, k]
+                    if g != 0.0:
+                        for b in range(L):
+                            K[a, b] += g * Ml[k, b]
             else:
                 c[k] = ulo[i] if act[k] < 0 else uhi[i]
-        for b in range(L):
-            for a in range(L):
-                Kt[b, a] = 0.0
-            Kt[b, b] = 1.0
-            for t in range(ncol[b]):
-                k = cols[b, t]
-                if act[k] == 0:
-                    v = Ml[k, b]
-                    if v != 0.0:
-                        for a in range(L):
-                            Kt[b, a] += Gt[k, a] * v
-                elif k == b:
-                    for a in range(L):
-                        Kt[b, a] += Gt[b, a]
-        # rhs = u_hist + hγ G c_S + h ΔS, the sum over k ascending for every row at once
+                for a in range(L):
+                    K[a, k] += Gl[a, k]
         for a in range(L):
-            rhs[a] = 0.0
-        for k in range(L):
-            ck = c[k]
-            for a in range(L):
-                rhs[a] += Gt[k, a] * ck
-        for a in range(L):
-            rhs[a] = u_old[a] + rhs[a] + h * dS[idx[a]]
+            s = 0.0
+            for k in range(L):
+                s += Gl[a, k] * c[k]
+            rhs[a] = u_old[a] + s + h * dS[idx[a]]
         solves += 1
-        if not lu_solve_columns(Kt, rhs, L, piv):
+        if not lu_solve_inplace(K, rhs, L, piv):
             return np.inf, solves
         for a in range(L):
             u[idx[a]] = rhs[a]
-        err = _block_active_set(rhs, Ml, rows, nrow, qv, ulo, uhi, idx, L, act_new)
+        err = _block_active_set(rhs, Ml, qv, ulo, uhi, idx, L, act_new)
         same = True
         for a in range(L):
             if act_new[a] != act[a]:
