@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from ndso.network.implicit import LVIData, StepScratch, implicit_network_step, lu_solve_inplace, lvi_data
+from ndso.network.implicit import LVIData, StepScratch, implicit_network_step, lu_solve_transposed, lvi_data
 from ndso.scheme import SchemeSettings, build_qp
 from ndso.scheme.terms import QPTerms, structure
 from ndso.solvers import get_solver
@@ -44,7 +44,7 @@ def _step(u, u_hist, M, dD, qv, ulo, uhi, dS, h, idx, act=None):
     scratch = StepScratch(np.empty((L, L)), np.empty((L, L)), np.empty((L, L)), np.empty(L), np.empty(L), np.empty(L),
                           np.empty(L, np.int64), np.empty(L, np.int64))  # fmt: skip
     lvi = LVIData(M, qv, ulo, uhi)
-    return implicit_network_step(u, u_hist, lvi, dD, dS, h, GAMMA, idx, L, act, scratch, 8), act
+    return implicit_network_step(u, u_hist, lvi, np.ascontiguousarray(dD.T), dS, h, GAMMA, idx, L, act, scratch, 8), act
 
 
 def test_lu_solve_matches_numpy():
@@ -52,10 +52,10 @@ def test_lu_solve_matches_numpy():
     for L in (1, 3, 10, 20):
         K = rng.normal(size=(L, L)) + 0.1 * np.eye(L)
         b = rng.normal(size=L)
-        Kc, bc = K.copy(), b.copy()
-        assert lu_solve_inplace(Kc, bc, L, np.empty(L, np.int64))
+        Kt, bc = np.ascontiguousarray(K.T), b.copy()  # the solver takes K transposed
+        assert lu_solve_transposed(Kt, bc, L, np.empty(L, np.int64))
         np.testing.assert_allclose(bc, np.linalg.solve(K, b), rtol=1e-10, atol=1e-12)
-    assert not lu_solve_inplace(np.zeros((2, 2)), np.ones(2), 2, np.empty(2, np.int64))
+    assert not lu_solve_transposed(np.zeros((2, 2)), np.ones(2), 2, np.empty(2, np.int64))
 
 
 @pytest.mark.parametrize("seed", [1, 2, 3])

@@ -115,13 +115,19 @@ def test_reduced_step_declines_a_clamped_multiplier():
     assert solves == 0 and err == np.inf
 
 
+@pytest.mark.parametrize("pad", [0, 3], ids=["whole-state", "embedded-block"])
 @pytest.mark.parametrize("clamp_duals", [False, True])
-def test_dense_step_is_the_dense_solve_perturbed(clamp_duals):
-    """The dense step with a perturbation ΔD (dense gain), general W, random sets: numpy's solve to 1e-12."""
+def test_dense_step_is_the_dense_solve_perturbed(clamp_duals, pad):
+    """The dense step with a perturbation ΔD (dense gain), general W, random sets: numpy's solve to 1e-12.
+
+    pad 0: the block is the whole state (contiguous, read as slices, as in a perturbed run);
+    pad 3: the block is scattered in a larger state.
+    """
     rng = np.random.default_rng(11 + clamp_duals)
     for _ in range(20):
         n, m = 14, 6
-        lvi, idx = _block(rng, n, m)
+        lvi, idx = _block(rng, n, m, pad)
+        assert (np.all(np.diff(idx) == 1)) == (pad == 0)
         N = lvi.M.shape[0]
         xs = idx[:n]
         lvi.M[np.ix_(xs, xs)] = np.diag(rng.uniform(0.5, 2.0, n))  # a weighted W
@@ -130,5 +136,6 @@ def test_dense_step_is_the_dense_solve_perturbed(clamp_duals):
         act = _random_act(rng, n, m, clamp_duals)
         want = _dense_solution(lvi, dD, dS, u_hist, idx, act, H)
         u = rng.normal(size=N)
-        implicit_network_step(u, u_hist, lvi, dD, dS, H, GAMMA, idx, n + m, act.copy(), step_scratch(n + m), 1)
+        dDt = np.ascontiguousarray(dD.T)  # the step reads ΔD transposed
+        implicit_network_step(u, u_hist, lvi, dDt, dS, H, GAMMA, idx, n + m, act.copy(), step_scratch(n + m), 1)
         np.testing.assert_allclose(u[idx], want, rtol=0, atol=1e-12 * np.abs(want).max())

@@ -103,19 +103,23 @@ class Recorder(NamedTuple):
 class RecordScratch(NamedTuple):
     """Scratch of :func:`record_sample`.
 
-    Exact f (M,), J, J̇ (M, N, zero off the blocks) and the kinematics' own scratch.
+    Exact f (M,), J, J̇ (M, N, zero off the blocks), the kinematics' own scratch and the
+    certificate's G (12, 12), y (12,) (:func:`certify_feasible`).
     """
 
     f: np.ndarray
     J: np.ndarray
     Jd: np.ndarray
     kin: PoseScratch
+    G: np.ndarray
+    y: np.ndarray
 
 
 @njit(cache=True)
 def record_scratch(n, m, k):
     """A :class:`RecordScratch` for N = n joints, M = m task rows and k arms."""
-    return RecordScratch(np.empty(m), np.zeros((m, n)), np.zeros((m, n)), pose_scratch(n, k))
+    return RecordScratch(np.empty(m), np.zeros((m, n)), np.zeros((m, n)), pose_scratch(n, k), np.empty((12, 12)),
+                         np.empty(12))  # fmt: skip
 
 
 @njit(cache=True)
@@ -185,17 +189,15 @@ def path_at(t, path, ref, quat_d):
 
 
 @njit(cache=True)
-def certify_feasible(x, J, h, lo, hi, starts, tstarts):
+def certify_feasible(x, J, h, lo, hi, starts, tstarts, G, y):
     """True if projecting x onto {J x = h} (per arm, x + J_kᵀ(J_k J_kᵀ)⁻¹(h_k − J_k x)) lands in the box.
 
     A cheap sufficient test that the QP is feasible; False means "not certified", not infeasible.
     Block k (an arm, or an arm with its partner) owns joints starts[k]:starts[k+1] and task rows
-    tstarts[k]:tstarts[k+1] (at most 12).
-    Allocation-free for 3-row arms (solved by cofactors, as before); others use a small Cholesky.
+    tstarts[k]:tstarts[k+1] (at most 12). 3-row arms are solved by cofactors, others by a small
+    Cholesky in the scratch G (12, 12), y (12,).
     """
     K = starts.shape[0] - 1
-    G = np.empty((12, 12))
-    y = np.empty(12)
     for k in range(K):
         s = starts[k]
         e = starts[k + 1]
@@ -291,7 +293,8 @@ def record_sample(rec, ri, t, q, dq, acc, ref, J, terms, err, crossed, chains, r
         rec.rd[ri, r] = ref.rd[r]
         rec.r[ri, r] = scratch.f[r]
     rec.residual[ri] = np.sqrt(res)
-    rec.certified[ri] = certify_feasible(acc, J, h, terms.lower, terms.upper, rows.gstarts, rows.gtstarts)
+    rec.certified[ri] = certify_feasible(acc, J, h, terms.lower, terms.upper, rows.gstarts, rows.gtstarts, scratch.G,
+                                          scratch.y)  # fmt: skip
     rec.solver_error[ri] = err
     rec.crossed[ri] = crossed
     for j in range(n):

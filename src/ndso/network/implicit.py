@@ -48,7 +48,7 @@ __all__ = [
     "LVIData",
     "StepScratch",
     "step_scratch",
-    "lu_solve_inplace",
+    "lu_solve_transposed",
     "implicit_network_step",
     "lvi_data",
     "lvi_data_sparse",
@@ -101,12 +101,13 @@ class LVIData(NamedTuple):
 class StepScratch(NamedTuple):
     """Scratch of one block's implicit step, for blocks of up to Lmax entries.
 
-    K, Ml, Gl (Lmax, Lmax); c, rhs, u_old (Lmax,); act_new, piv (Lmax,) int.
+    K, Ml, Gt (Lmax, Lmax): the step matrix's transpose, the block's rows of M and the gain's (hγG)ᵀ;
+    c, rhs, u_old (Lmax,); act_new, piv (Lmax,) int.
     """
 
     K: np.ndarray
     Ml: np.ndarray
-    Gl: np.ndarray
+    Gt: np.ndarray
     c: np.ndarray
     rhs: np.ndarray
     u_old: np.ndarray
@@ -122,46 +123,45 @@ def step_scratch(Lmax):
 
 
 @njit(cache=True)
-def lu_solve_inplace(K, b, L, piv):
-    """Solve K[:L, :L] y = b[:L] by LU with partial pivoting, overwriting K and b (y in b).
+def lu_solve_transposed(Kt, b, L, piv):
+    """Solve K y = b for K = Kt[:L, :L]ᵀ, given as its transpose, by LU with partial pivoting (y in b).
 
-    Returns False if a pivot is zero (singular K).
+    Overwrites Kt and b. The arithmetic is that of row-oriented Gaussian elimination on K (the
+    same products and sums in the same order), laid out on Kᵀ so that the elimination's inner
+    loops run along rows of Kt. Returns False if a pivot is zero (singular K).
     """
     for c in range(L):
         p = c
-        big = abs(K[c, c])
+        big = abs(Kt[c, c])
         for r in range(c + 1, L):
-            v = abs(K[r, c])
+            v = abs(Kt[c, r])
             if v > big:
                 big = v
                 p = r
         if big == 0.0:
             return False
         piv[c] = p
-        if p != c:
+        if p != c:  # rows c and p of K are columns c and p of Kt
             for j in range(L):
-                tmp = K[c, j]
-                K[c, j] = K[p, j]
-                K[p, j] = tmp
+                tmp = Kt[j, c]
+                Kt[j, c] = Kt[j, p]
+                Kt[j, p] = tmp
             tmp = b[c]
             b[c] = b[p]
             b[p] = tmp
-        inv = 1.0 / K[c, c]
-        tail = K[c, c + 1 : L]  # the row update on slices, from 0: a loop LLVM vectorizes
-        w = L - c - 1
+        inv = 1.0 / Kt[c, c]
         for r in range(c + 1, L):
-            f = K[r, c] * inv
-            if f != 0.0:
-                K[r, c] = f
-                row = K[r, c + 1 : L]
-                for j in range(w):
-                    row[j] -= f * tail[j]
-                b[r] -= f * b[c]
+            Kt[c, r] = Kt[c, r] * inv  # the multipliers of column c of K
+            b[r] -= Kt[c, r] * b[c]
+        for j in range(c + 1, L):
+            g = Kt[j, c]
+            for r in range(c + 1, L):
+                Kt[j, r] -= Kt[c, r] * g
     for r in range(L - 1, -1, -1):
         s = b[r]
         for j in range(r + 1, L):
-            s -= K[r, j] * b[j]
-        b[r] = s / K[r, r]
+            s -= Kt[j, r] * b[j]
+        b[r] = s / Kt[r, r]
     return True
 
 
@@ -195,31 +195,47 @@ def _block_active_set(x, Ml, qv, ulo, uhi, idx, L, act):
 
 
 @njit(cache=True)
-def implicit_network_step(u, u_hist, lvi, dD, dS, h_step, gamma, idx, L, act, scratch, max_sets):
+def implicit_network_step(u, u_hist, lvi, dDt, dS, h_step, gamma, idx, L, act, scratch, max_sets):
     """Solve u⁺ = u_hist + h (γ G e(u⁺) + ΔS) on the block ``idx[:L]`` of u (u⁺ into u).
 
     Backward Euler is u_hist = u, h the step; BDF2 is u_hist = (4u − u⁻)/3 and ⅔ of the step
-    (``h_step`` [s] is that h). ``lvi``: :class:`LVIData` at t + h; ``dD`` (N, N) the
-    perturbation ΔD of the gain G = I + Mᵀ + ΔD and ``dS`` (N,) the additive one, also at t + h;
-    ``act`` holds the active-set guess on entry and the set at u⁺ on return; ``scratch``:
-    :class:`StepScratch`. Returns (‖e(u⁺)‖∞ on the block, number of linear solves);
-    solves = max_sets + 1 means the active set did not settle (the last solve is kept).
+    (``h_step`` [s] is that h). ``lvi``: :class:`LVIData` at t + h; ``dDt`` (N, N) the
+    transpose ΔDᵀ of the perturbation of the gain G = I + Mᵀ + ΔD and ``dS`` (N,) the additive
+    one, also at t + h; ``idx`` increasing; ``act`` holds the active-set guess on entry and the
+    set at u⁺ on return; ``scratch``: :class:`StepScratch`. Returns (‖e(u⁺)‖∞ on the block,
+    number of linear solves); solves = max_sets + 1 means the active set did not settle (the
+    last solve is kept).
     """
     M, qv, ulo, uhi = lvi
-    K, Ml, Gl, c, rhs, u_old, act_new, piv = scratch
+    K, Ml, Gt, c, rhs, u_old, act_new, piv = scratch
     h = h_step
     hg = h * gamma
-    for a in range(L):
-        i = idx[a]
-        u_old[a] = u_hist[i]
-        for b in range(L):
-            Ml[a, b] = M[i, idx[b]]
-            Gl[a, b] = hg * (M[idx[b], i] + dD[i, idx[b]])
-        Gl[a, a] += hg
+    i0 = idx[0]
+    if idx[L - 1] - i0 == L - 1:  # a contiguous block (the whole state, when perturbed): rows as slices
+        for a in range(L):
+            i = i0 + a
+            u_old[a] = u_hist[i]
+            mrow = M[i, i0 : i0 + L]
+            drow = dDt[i, i0 : i0 + L]
+            for b in range(L):
+                Ml[a, b] = mrow[b]
+                Gt[a, b] = hg * (mrow[b] + drow[b])  # (hγG)ᵀ: row k is column k of hγG
+            Gt[a, a] += hg
+    else:
+        for a in range(L):
+            i = idx[a]
+            u_old[a] = u_hist[i]
+            for b in range(L):
+                Ml[a, b] = M[i, idx[b]]
+                Gt[a, b] = hg * (M[i, idx[b]] + dDt[i, idx[b]])
+            Gt[a, a] += hg
     solves = 0
     err = 0.0
     for _ in range(max_sets):
-        # K = I + hγ G A_S: column k of hγG times row k of A_S (row k of M if free, else e_k)
+        # K = I + hγ G A_S, built as its transpose in K: row b of Kᵀ gains (A_S)[k, b] times row k
+        # of (hγG)ᵀ, k ascending, skipping the zeros of M's rows (J has 3 or 6 rows per arm, W is
+        # diagonal or per arm), so each entry is the same sum in the same order as the row-by-row
+        # product would give; the LU then works on the transpose
         for a in range(L):
             for b in range(L):
                 K[a, b] = 0.0
@@ -228,22 +244,25 @@ def implicit_network_step(u, u_hist, lvi, dD, dS, h_step, gamma, idx, L, act, sc
             i = idx[k]
             if act[k] == 0:
                 c[k] = -qv[i]
-                for a in range(L):
-                    g = Gl[a, k]
-                    if g != 0.0:
-                        for b in range(L):
-                            K[a, b] += g * Ml[k, b]
+                for b in range(L):
+                    v = Ml[k, b]
+                    if v != 0.0:
+                        for a in range(L):
+                            K[b, a] += Gt[k, a] * v
             else:
                 c[k] = ulo[i] if act[k] < 0 else uhi[i]
                 for a in range(L):
-                    K[a, k] += Gl[a, k]
+                    K[k, a] += Gt[k, a]
         for a in range(L):
-            s = 0.0
-            for k in range(L):
-                s += Gl[a, k] * c[k]
-            rhs[a] = u_old[a] + s + h * dS[idx[a]]
+            rhs[a] = 0.0
+        for k in range(L):
+            ck = c[k]
+            for a in range(L):
+                rhs[a] += Gt[k, a] * ck
+        for a in range(L):
+            rhs[a] = u_old[a] + rhs[a] + h * dS[idx[a]]
         solves += 1
-        if not lu_solve_inplace(K, rhs, L, piv):
+        if not lu_solve_transposed(K, rhs, L, piv):
             return np.inf, solves
         for a in range(L):
             u[idx[a]] = rhs[a]
@@ -322,14 +341,11 @@ def network_run_implicit(
     state each QP is built at; u = [x; η; μ] (``state`` sized N + M + P, ``blocks`` from
     :func:`ndso.network.rows.row_blocks`). Omitted, the branches are compiled out.
     """
-    q, dq, u, u_prev, acc_prev, act, h_last = state
-    bidx, bstart, wlo, whi = blocks
-    gamma, max_sets = opts.gamma, opts.max_sets
+    q, u = state.q, state.u
+    bidx, bstart = blocks[0], blocks[1]
     n = q.shape[0]
     m = path.R.shape[1]
     N = u.shape[0]  # n + m, or n + m + P with rows
-    dt = steps.dt
-    varpi = scheme.varpi
     ref = Reference(np.empty(m), np.empty(m), np.empty(m))
     terms = qp_terms_buffers(n, m)
     acc = np.empty(n)
@@ -337,7 +353,7 @@ def network_run_implicit(
     q_pred = np.empty(n)
     dq_pred = np.empty(n)
     lvi = LVIData(np.zeros((N, N)), np.empty(N), np.empty(N), np.empty(N))  # M zero off its pattern
-    dD = np.zeros((N, N))  # ΔD(t) of (62); stays zero for (61)
+    dDt = np.zeros((N, N))  # ΔD(t)ᵀ of (62); stays zero for (61)
     dS = np.zeros(N)
     u_hist = np.empty(N)
     waves = np.empty(N_WAVES)
@@ -364,6 +380,55 @@ def network_run_implicit(
     kin = pose_scratch(n, path.Q.shape[1])
     quat = np.empty((path.Q.shape[1], 4))
     rscratch = record_scratch(n, m, path.Q.shape[1])
+    work = _ImplicitWork(ref, terms, acc, acc_new, q_pred, dq_pred, lvi, dDt, dS, u_hist, waves, scratch, act_b, rscr,
+                         kin, quat, rscratch, nxb)  # fmt: skip
+    return _implicit_steps(chains, sp, state, held, steps, path, scheme, W, blocks, opts, pert, rec, counts, rec_idx,
+                           rows, work, reduced)  # fmt: skip
+
+
+class _ImplicitWork(NamedTuple):
+    """The buffers of :func:`_implicit_steps`, allocated by :func:`network_run_implicit`."""
+
+    ref: Reference
+    terms: object
+    acc: np.ndarray
+    acc_new: np.ndarray
+    q_pred: np.ndarray
+    dq_pred: np.ndarray
+    lvi: LVIData
+    dDt: np.ndarray
+    dS: np.ndarray
+    u_hist: np.ndarray
+    waves: np.ndarray
+    scratch: StepScratch
+    act_b: np.ndarray
+    rscr: object
+    kin: object
+    quat: np.ndarray
+    rscratch: object
+    nxb: np.ndarray
+
+
+@njit(cache=True, _nrt=False)
+def _implicit_steps(
+    chains, sp, state, held, steps, path, scheme, W, blocks, opts, pert, rec, counts, rec_idx, rows, work, reduced
+):
+    """The steps of :func:`network_run_implicit` on its buffers ``work`` (``reduced``: blocks take the reduced step).
+
+    Compiled without Numba's reference counting (``_nrt=False``, passed on to the kernels it
+    calls): it allocates nothing, and an atomic incref/decref per array view and call took
+    ≈13 % of a perturbed run's time. The caller holds every array for the call's duration.
+    """
+    q, dq, u, u_prev, acc_prev, act, h_last = state
+    bidx, bstart, wlo, whi = blocks
+    gamma, max_sets = opts.gamma, opts.max_sets
+    n = q.shape[0]
+    m = path.R.shape[1]
+    N = u.shape[0]
+    dt = steps.dt
+    varpi = scheme.varpi
+    ref, terms, acc, acc_new, q_pred, dq_pred, lvi, dDt, dS, u_hist = work[:10]
+    waves, scratch, act_b, rscr, kin, quat, rscratch, nxb = work[10:]
     # the QP data at t_i0 and the state, for the first record and the first active-set guess
     t = steps.i0 * dt
     path_at(t, path, ref, quat)
@@ -412,7 +477,7 @@ def network_run_implicit(
                 fill_rows(chains, rows, q_pred, dq_pred)
                 rows_into_lvi(rows, n, m, varpi, lvi)
             if pert.perturbed:
-                perturbation_matrices_into(tn, pert, waves, dD, dS)
+                perturbation_matrices_into(tn, pert, waves, dDt, dS)
             # variable-step BDF2 once a step back is known and the step grows at most 2× (its
             # zero-stability bound is 1 + √2), backward Euler otherwise
             heff = hs
@@ -437,7 +502,7 @@ def network_run_implicit(
                     e_b, solves = reduced_network_step(u, u_hist, lvi, dS, heff, gamma, idx, nxb[b], L, act_b, rscr,
                                                        max_sets)  # fmt: skip
                 if solves == 0:  # the dense step: perturbed, weighted, with rows, or declined
-                    e_b, solves = implicit_network_step(u, u_hist, lvi, dD, dS, heff, gamma, idx, L, act_b, scratch,
+                    e_b, solves = implicit_network_step(u, u_hist, lvi, dDt, dS, heff, gamma, idx, L, act_b, scratch,
                                                         max_sets)  # fmt: skip
                 for kk in range(L):
                     act[idx[kk]] = act_b[kk]

@@ -116,11 +116,11 @@ def perturbation_field(t, gamma, work, table, waves, ineq=None):
 
 
 @njit(cache=True)
-def perturbation_matrices_into(t, table, waves, dD, dS):
-    """ΔD(t) into dD (L, L) and ΔS(t) into dS (L,), dense."""
+def perturbation_matrices_into(t, table, waves, dDt, dS):
+    """ΔD(t) into dDt (L, L) transposed (dDt[s, r] = ΔD[r, s], as the implicit step reads it), ΔS(t) into dS (L,)."""
     fill_waves(t, waves)
     L = dS.shape[0]
     for r in range(L):
         for s in range(L):
-            dD[r, s] = table.D_amp[r, s] * waves[table.D_idx[r, s]]
+            dDt[s, r] = table.D_amp[r, s] * waves[table.D_idx[r, s]]
         dS[r] = table.S_amp[r] * waves[table.S_idx[r]]
