@@ -380,15 +380,20 @@ def network_run_implicit(
     kin = pose_scratch(n, path.Q.shape[1])
     quat = np.empty((path.Q.shape[1], 4))
     rscratch = record_scratch(n, m, path.Q.shape[1])
-    work = _ImplicitWork(ref, terms, acc, acc_new, q_pred, dq_pred, lvi, dDt, dS, u_hist, waves, scratch, act_b, rscr,
-                         kin, quat, rscratch, nxb)  # fmt: skip
-    return _implicit_steps(chains, sp, state, held, steps, path, scheme, W, blocks, opts, pert, rec, counts, rec_idx,
-                           rows, work, reduced)  # fmt: skip
+    work = _ImplicitWork(W, reduced, ref, terms, acc, acc_new, q_pred, dq_pred, lvi, dDt, dS, u_hist, waves, scratch,
+                         act_b, rscr, kin, quat, rscratch, nxb)  # fmt: skip
+    return _implicit_steps(chains, sp, state, held, steps, path, scheme, blocks, opts, pert, rec, counts, rec_idx, rows,
+                           work)  # fmt: skip
 
 
 class _ImplicitWork(NamedTuple):
-    """The buffers of :func:`_implicit_steps`, allocated by :func:`network_run_implicit`."""
+    """W, whether the blocks take the reduced step, and the buffers of :func:`_implicit_steps`.
 
+    Made by :func:`network_run_implicit`, which allocates the buffers.
+    """
+
+    W: np.ndarray
+    reduced: bool
     ref: Reference
     terms: object
     acc: np.ndarray
@@ -410,10 +415,8 @@ class _ImplicitWork(NamedTuple):
 
 
 @njit(cache=True, _nrt=False)
-def _implicit_steps(
-    chains, sp, state, held, steps, path, scheme, W, blocks, opts, pert, rec, counts, rec_idx, rows, work, reduced
-):
-    """The steps of :func:`network_run_implicit` on its buffers ``work`` (``reduced``: blocks take the reduced step).
+def _implicit_steps(chains, sp, state, held, steps, path, scheme, blocks, opts, pert, rec, counts, rec_idx, rows, work):
+    """The steps of :func:`network_run_implicit`, with W, the reduced-step choice and the buffers in ``work``.
 
     Compiled without Numba's reference counting (``_nrt=False``, passed on to the kernels it
     calls): it allocates nothing, and an atomic incref/decref per array view and call took
@@ -427,8 +430,8 @@ def _implicit_steps(
     N = u.shape[0]
     dt = steps.dt
     varpi = scheme.varpi
-    ref, terms, acc, acc_new, q_pred, dq_pred, lvi, dDt, dS, u_hist = work[:10]
-    waves, scratch, act_b, rscr, kin, quat, rscratch, nxb = work[10:]
+    W, reduced, ref, terms, acc, acc_new, q_pred, dq_pred, lvi, dDt, dS, u_hist = work[:12]
+    waves, scratch, act_b, rscr, kin, quat, rscratch, nxb = work[12:]
     # the QP data at t_i0 and the state, for the first record and the first active-set guess
     t = steps.i0 * dt
     path_at(t, path, ref, quat)
