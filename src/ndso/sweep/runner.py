@@ -68,7 +68,21 @@ def run_one(base: dict, run: str, params: dict, seed: int | None, built: dict | 
     return row
 
 
+#: Dask settings of the workers of a local cluster (not of a cluster given by its scheduler address).
+#: Dask's nanny starts workers with MALLOC_TRIM_THRESHOLD_=65536, which also fixes glibc's mmap
+#: threshold at 128 KiB: every array of 128 KiB or more (a run's recorded series, NumPy's
+#: temporaries in the metrics) is then mapped fresh and faulted in page by page; with the mmap
+#: threshold at 32 MiB they come from the heap (still trimmed above 64 KiB). With Dask's
+#: statistical profiler off too (it samples each worker's stack every 10 ms), one §4.5 run took
+#: 0.164 s in a worker instead of 0.219 s, as in a plain process (0.18 s).
+LOCAL_WORKER_CONFIG = {
+    "distributed.nanny.pre-spawn-environ.MALLOC_MMAP_THRESHOLD_": 32 * 1024 * 1024,
+    "distributed.worker.profile.enabled": False,
+}
+
+
 def _client(scheduler: str | None, workers: int | None, timeout_s: float):
+    import dask
     from dask.distributed import Client, LocalCluster
 
     if scheduler:
@@ -82,7 +96,8 @@ def _client(scheduler: str | None, workers: int | None, timeout_s: float):
     # stops the sweep cleanly instead of every worker printing a KeyboardInterrupt traceback.
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
-        with warnings.catch_warnings():  # another local cluster holds the default dashboard port: no matter
+        with warnings.catch_warnings(), dask.config.set(LOCAL_WORKER_CONFIG):
+            # another local cluster holds the default dashboard port: no matter
             warnings.filterwarnings("ignore", message=r"Port \d+ is already in use", category=UserWarning)
             cluster = LocalCluster(n_workers=workers or 2, threads_per_worker=1, processes=True, host="127.0.0.1",
                                    dashboard_address=None, silence_logs=logging.CRITICAL)  # fmt: skip
