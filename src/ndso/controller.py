@@ -21,7 +21,12 @@ from .robot.kernels import Chains, KinematicsScratch, PoseScratch, TaskRows, mul
 from .scheme import QP, SchemeSettings, scheme_params
 from .scheme.terms import QPTerms, Reference, SchemeParams, qp_terms, structure
 from .solvers.base import SolveStatus
-from .solvers.dual_newton import dual_newton_solve, dual_newton_solve6, dual_newton_solve_into, dual_newton_solve_rows
+from .solvers.dual_newton import (
+    dual_newton_solve,
+    dual_newton_solve6_into,
+    dual_newton_solve_into,
+    dual_newton_solve_rows,
+)
 from .solvers.exact import INFEASIBLE_TOL, ExactQPSolver
 from .solvers.lexicographic import least_violation_blocks
 from .task import Task
@@ -47,7 +52,7 @@ def _inlined(kernel: Any) -> Any:
 _qp_terms = _inlined(qp_terms)
 _multi_kinematics_into = _inlined(multi_kinematics_into)
 _dual_newton_solve_into = _inlined(dual_newton_solve_into)
-_dual_newton_solve6 = _inlined(dual_newton_solve6)
+_dual_newton_solve6_into = _inlined(dual_newton_solve6_into)
 _task_kinematics_into = _inlined(task_kinematics_into)
 
 
@@ -87,8 +92,8 @@ def _core(q, dq, rd, drd, ddrd, rows, flat, zo, frames, ints, x):
     (:func:`_step_packed`); then 4 constants of the task's layout, fixed
     when the controller is built: K, G, ``plain`` (1: rows x, y, z on every arm, no other rows;
     else 0) and the blocks' common row count m_k (3 or 6; 0 when they differ or are neither).
-    zo (2N + K + 11, 3): joint axes z and origins o, the arms' positions P (K), f3, e, then the
-    3-row dual Newton's work (9 rows; a zo without them: allocated per step) (scratch).
+    zo (2N + K + 35, 3): joint axes z and origins o, the arms' positions P (K), f3, e, then the
+    3-row dual Newton's work (9 rows) and the 6-row one's (24 rows, read as 12 × 6) (scratch).
     x (N): θ̈ is written here, the caller's array (no copy on the way out).
     Packed by shape, each array a view of the controller's one buffer: :func:`_step_packed`,
     called from Python, takes that buffer and reshapes it (fewer array arguments to dispatch);
@@ -138,8 +143,9 @@ def _core(q, dq, rd, drd, ddrd, rows, flat, zo, frames, ints, x):
     jerk = flat[jb] != 0.0
     if jerk:
         _fold_jerk(lo, hi, flat[jb + 4 + n : jb + 4 + 2 * n], flat[jb + 4 : jb + 4 + n], flat[jb + 3])
-    work = zo[2 * n + K + 2 : 2 * n + K + 11] if zo.shape[0] >= 2 * n + K + 11 else np.empty((9, 3))
-    it = _solve(rows[8], dvec, J, h, lo, hi, gstarts, gtstarts, x, eta, flat, held, G, ints[L - 1], work)
+    work = zo[2 * n + K + 2 : 2 * n + K + 11]
+    work6 = zo[2 * n + K + 11 : 2 * n + K + 35].reshape(12, 6)
+    it = _solve(rows[8], dvec, J, h, lo, hi, gstarts, gtstarts, x, eta, flat, held, G, ints[L - 1], work, work6)
     if jerk and it != -1 and it != -2:
         for i in range(n):
             flat[jb + 4 + n + i] = x[i]
@@ -185,11 +191,11 @@ def _fold_jerk(lo, hi, last, jerk, period):
 
 
 @njit(cache=True, inline="always")
-def _solve(w, dvec, J, h, lo, hi, gstarts, gtstarts, x, eta, flat, held, G, mk, work):
+def _solve(w, dvec, J, h, lo, hi, gstarts, gtstarts, x, eta, flat, held, G, mk, work, work6):
     """Dual Newton per block of C, and the compiled rescue where it gives up.
 
     mk: the blocks' common row count (3 or 6, the kernels' unrolled specialisations), or 0;
-    work (9, 3): the 3-row kernel's scratch. Returns as :func:`_rescue`.
+    work (9, 3), work6 (12, 6): the 3-row and 6-row kernels' scratch. Returns as :func:`_rescue`.
     """
     o = 12
     m = h.shape[0]
@@ -204,7 +210,7 @@ def _solve(w, dvec, J, h, lo, hi, gstarts, gtstarts, x, eta, flat, held, G, mk, 
         if mk == 3:
             it = _dual_newton_solve_into(w, dvec, J, h, lo, hi, gstarts, x, eta, 1e-12, 60, work)
         elif mk == 6:  # pose tasks
-            it = _dual_newton_solve6(w, dvec, J, h, lo, hi, gstarts, x, eta, 1e-12, 60)
+            it = _dual_newton_solve6_into(w, dvec, J, h, lo, hi, gstarts, x, eta, 1e-12, 60, work6)
         else:
             it = dual_newton_solve_rows(w, dvec, J, h, lo, hi, gstarts, gtstarts, x, eta, 1e-12, 60)
         if it >= 0:
@@ -242,7 +248,8 @@ def _block_newton(w, d, C, h, lo, hi, sk, tk, x, eta):
     return dual_newton_solve_rows(w, d, C, h, lo, hi, sk, tk, x, eta, 1e-12, 60)
 
 
-@njit(cache=True)
+# _nrt=True stated: the step (compiled without Numba's reference counting) calls this rare path, which allocates
+@njit(cache=True, _nrt=True)
 def _rescue(w, d, C, h, lo, hi, starts, tstarts, x, eta, flags, xlast, first):
     """Each block's answer when dual Newton gave up on one (an infeasible or degenerate QP).
 
@@ -288,10 +295,11 @@ def _rescue(w, d, C, h, lo, hi, starts, tstarts, x, eta, flags, xlast, first):
     return -3 if np.sqrt(viol) > INFEASIBLE_TOL * (1.0 + np.sqrt(hh)) else 0
 
 
-# _nrt=True stated: a caller compiled without Numba's reference counting (the avoiding step,
-# ndso.collision.controller._avoid_step) would otherwise pass that flag on to this step, whose
-# rare paths (the rescue, a zo without scratch rows) allocate
-@njit(cache=True, _nrt=True)
+# Compiled without Numba's reference counting (_nrt=False, passed on to the kernels it calls that
+# do not state their own): the step allocates nothing (its scratch is in zo and frames), and an
+# atomic incref/decref per array view and call was about a fifth of its compiled time. The rare
+# path that allocates (the rescue, _rescue) states _nrt=True.
+@njit(cache=True, _nrt=False)
 def _step_at(t, q, dq, paths, rows, flat, zo, frames, ints, x):
     """Interpolate the sampled path (3, nodes + 1, M [+ 4K]) at t into its last node, then :func:`_core`.
 
@@ -357,7 +365,7 @@ _BAD_LENGTH = -4
 _NO_MATCH = -100
 
 
-@njit([_STEP_SIGNATURE], cache=True)
+@njit([_STEP_SIGNATURE], cache=True, _nrt=False)
 def _step_packed(t, q, dq, buf, ints, x):
     """:func:`_step_at` on the controller's arrays packed end to end in ``buf`` (one array argument, not five).
 
@@ -462,7 +470,7 @@ class Controller:
             extra[0] = Q.reshape(len(nodes), 4 * K)
             sampled = np.concatenate([sampled, extra], axis=2)
         self._paths = np.ascontiguousarray(np.concatenate([sampled, np.zeros((3, 1, sampled.shape[2]))], axis=1))
-        self._zo = np.zeros((2 * n + K + 11, 3))
+        self._zo = np.zeros((2 * n + K + 35, 3))
         # one buffer holds paths, rows, flat, zo, frames end to end (see _step_packed); the attributes are views
         parts = [self._paths, self._rows, self._flat, self._zo, self._frames]
         ends = np.cumsum([a.size for a in parts])

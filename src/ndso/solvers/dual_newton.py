@@ -28,6 +28,7 @@ __all__ = [
     "DualNewtonSolver",
     "dual_newton_solve",
     "dual_newton_solve6",
+    "dual_newton_solve6_into",
     "dual_newton_solve_into",
     "dual_newton_solve_rows",
 ]
@@ -154,7 +155,9 @@ def _block(w, d, C, h, lo, hi, s, e, rows, mk, x, eta, tol, max_iter, work):
     return it if ok else -1
 
 
-@njit(cache=True)
+# _nrt=True stated on the kernels that allocate their scratch: a caller compiled without Numba's
+# reference counting (the controller step) would otherwise pass that flag on, and they could not allocate
+@njit(cache=True, _nrt=True)
 def dual_newton_solve(w, d, C, h, lo, hi, starts, x, eta, tol, max_iter):
     """:func:`dual_newton_solve_rows` with 3 task rows per arm (position tasks), its loops unrolled."""
     return dual_newton_solve_into(w, d, C, h, lo, hi, starts, x, eta, tol, max_iter, np.empty((9, 3)))
@@ -172,10 +175,15 @@ def dual_newton_solve_into(w, d, C, h, lo, hi, starts, x, eta, tol, max_iter, wo
     return worst
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=True)
 def dual_newton_solve6(w, d, C, h, lo, hi, starts, x, eta, tol, max_iter):
     """:func:`dual_newton_solve_rows` with 6 task rows per arm (pose tasks), its loops unrolled."""
-    work = np.empty((12, 6))
+    return dual_newton_solve6_into(w, d, C, h, lo, hi, starts, x, eta, tol, max_iter, np.empty((12, 6)))
+
+
+@njit(cache=True)
+def dual_newton_solve6_into(w, d, C, h, lo, hi, starts, x, eta, tol, max_iter, work):
+    """:func:`dual_newton_solve6` with the caller's scratch ``work`` (12, 6) (no allocation, for the controller)."""
     worst = 0
     for k in range(starts.shape[0] - 1):
         it = _block(w, d, C, h, lo, hi, starts[k], starts[k + 1], 6 * k, 6, x, eta, tol, max_iter, work)
@@ -185,7 +193,7 @@ def dual_newton_solve6(w, d, C, h, lo, hi, starts, x, eta, tol, max_iter):
     return worst
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=True)
 def dual_newton_solve_rows(w, d, C, h, lo, hi, starts, tstarts, x, eta, tol, max_iter):
     """Solve the separable QP in place (``eta`` is the warm start, then the multipliers).
 
