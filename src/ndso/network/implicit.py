@@ -201,26 +201,26 @@ def implicit_network_step(u, u_hist, lvi, dDt, dS, h_step, gamma, idx, L, act, s
     Backward Euler is u_hist = u, h the step; BDF2 is u_hist = (4u − u⁻)/3 and ⅔ of the step
     (``h_step`` [s] is that h). ``lvi``: :class:`LVIData` at t + h; ``dDt`` (N, N) the
     transpose ΔDᵀ of the perturbation of the gain G = I + Mᵀ + ΔD and ``dS`` (N,) the additive
-    one, also at t + h; ``idx`` increasing; ``act`` holds the active-set guess on entry and the
-    set at u⁺ on return; ``scratch``: :class:`StepScratch`. Returns (‖e(u⁺)‖∞ on the block,
-    number of linear solves); solves = max_sets + 1 means the active set did not settle (the
-    last solve is kept).
+    one, also at t + h; ``act`` holds the active-set guess on entry and the set at u⁺ on
+    return; ``scratch``: :class:`StepScratch` (its Ml unused when the block is the whole state,
+    in order). Returns (‖e(u⁺)‖∞ on the block, number of linear solves); solves = max_sets + 1
+    means the active set did not settle (the last solve is kept).
     """
     M, qv, ulo, uhi = lvi
     K, Ml, Gt, c, rhs, u_old, act_new, piv = scratch
     h = h_step
     hg = h * gamma
-    i0 = idx[0]
-    if idx[L - 1] - i0 == L - 1:  # a contiguous block (the whole state, when perturbed): rows as slices
+    whole = L == M.shape[0]  # the block is the whole state in order (a perturbed run): M is its own block
+    for a in range(L):
+        if idx[a] != a:
+            whole = False
+    if whole:
         for a in range(L):
-            i = i0 + a
-            u_old[a] = u_hist[i]
-            mrow = M[i, i0 : i0 + L]
-            drow = dDt[i, i0 : i0 + L]
+            u_old[a] = u_hist[a]
             for b in range(L):
-                Ml[a, b] = mrow[b]
-                Gt[a, b] = hg * (mrow[b] + drow[b])  # (hγG)ᵀ: row k is column k of hγG
+                Gt[a, b] = hg * (M[a, b] + dDt[a, b])  # (hγG)ᵀ: row k is column k of hγG
             Gt[a, a] += hg
+        Ml = M
     else:
         for a in range(L):
             i = idx[a]
