@@ -1,8 +1,11 @@
 """report.parallel.beside: a forked child writes its files while this process works; what the caller
 sees is what doing both here would give (files complete, errors raised here, nothing stray)."""
 
+import json
 import os
 import signal
+import subprocess
+import sys
 import threading
 import time
 
@@ -102,12 +105,12 @@ def test_with_another_thread_running_both_run_here(tmp_path):
 
 @needs_fork
 def test_a_figure_that_fails_in_the_child_is_reported_as_the_run_s_error(tmp_path, monkeypatch, capsys):
-    import ndso.report.reproduce as rp
+    import ndso.report.figures as figures
 
     def broken(*args, **kwargs):
         raise RuntimeError("joints figure broke")
 
-    monkeypatch.setattr(rp, "figure_joints", broken)
+    monkeypatch.setattr(figures, "figure_joints", broken)
     out = tmp_path / "o"
     assert main(["run", "4.1-set4", "--set", "duration=0.2", "--out", str(out), "--quiet"]) == 1
     err = capsys.readouterr().err
@@ -141,3 +144,126 @@ def test_a_fork_that_fails_runs_both_here(tmp_path, monkeypatch):
     import gc
 
     assert gc.get_freeze_count() == 0  # nothing left frozen out of collections
+
+
+# --- the painter: forked before Numba's imports, given one job later ---
+
+
+def _pid_into(path):
+    _write(path, str(os.getpid()))
+
+
+def _fail_in_painter(parent, path):
+    if os.getpid() != parent:
+        raise RuntimeError("not in the painter")
+    _write(path, "parent")
+
+
+def _crash_mid_write(parent, path):
+    if os.getpid() != parent:
+        (path.parent / f".{path.name}.half").write_text("half")
+        os.kill(os.getpid(), signal.SIGKILL)
+    _write(path, "complete")
+
+
+def _fail_everywhere(parent, path):
+    raise ValueError(f"bad figure in {'painter' if os.getpid() != parent else 'parent'}")
+
+
+def _no_child_left():
+    with pytest.raises(ChildProcessError):
+        os.waitpid(-1, os.WNOHANG)
+
+
+@needs_fork
+def test_the_painter_runs_its_job_and_wait_returns_once_the_file_is_there(tmp_path):
+    a = tmp_path / "a.txt"
+    assert parallel.start_painter(lambda: None)
+    assert not parallel.start_painter(lambda: None)  # one painter at a time
+    painting = parallel.paint(_pid_into, (a,), (a,))
+    assert painting is not None
+    painting.wait()
+    assert int(a.read_text()) != os.getpid()  # written by the painter
+    assert [p.name for p in tmp_path.iterdir()] == ["a.txt"]
+    assert parallel.paint(_pid_into, (a,)) is None  # its one job given: none waits now
+    assert not os.path.exists(painting.sent)  # the job's pickle is gone
+    _no_child_left()
+
+
+@needs_fork
+def test_a_failing_painter_has_its_job_run_here_and_its_error_raised_here(tmp_path):
+    a = tmp_path / "a.txt"
+    assert parallel.start_painter(lambda: None)
+    parallel.paint(_fail_in_painter, (os.getpid(), a), (a,)).wait()
+    assert a.read_text() == "parent"
+    assert parallel.start_painter(lambda: None)
+    painting = parallel.paint(_fail_everywhere, (os.getpid(), a), (a,))
+    with pytest.raises(ValueError, match="bad figure in parent"):
+        painting.wait()
+    _no_child_left()
+
+
+@needs_fork
+def test_a_painter_killed_mid_write_leaves_no_stray_file(tmp_path):
+    a = tmp_path / "a.txt"
+    assert parallel.start_painter(lambda: None)
+    parallel.paint(_crash_mid_write, (os.getpid(), a), (a,)).wait()
+    assert a.read_text() == "complete"
+    assert [p.name for p in tmp_path.iterdir()] == ["a.txt"]
+
+
+@needs_fork
+def test_a_painter_whose_imports_fail_has_its_job_run_here(tmp_path):
+    def broken_imports():
+        raise ImportError("no plotting library")
+
+    a = tmp_path / "a.txt"
+    assert parallel.start_painter(broken_imports)
+    time.sleep(0.2)  # most likely gone before its job is sent: the send must not fail then
+    parallel.paint(_pid_into, (a,), (a,)).wait()
+    assert int(a.read_text()) == os.getpid()
+    _no_child_left()
+
+
+@needs_fork
+def test_a_painter_given_no_job_is_stopped_at_once():
+    t0 = time.perf_counter()
+    assert parallel.start_painter(lambda: time.sleep(60))
+    parallel.stop_painter()
+    assert time.perf_counter() - t0 < 30  # stopped, not waited for
+    _no_child_left()
+    parallel.stop_painter()  # nothing to stop: nothing happens
+
+
+def test_with_every_core_busy_no_painter_starts(monkeypatch):
+    monkeypatch.setattr(parallel, "spare_core", lambda: False)
+    assert not parallel.start_painter(lambda: None)
+    assert parallel.paint(_pid_into, ("unused",)) is None
+
+
+@needs_fork
+def test_the_painter_of_ndso_run_loads_no_numba_and_draws_the_same_figures(tmp_path):
+    """`ndso run` with figures: the painter (forked before Numba's import) draws without Numba, and
+    the figures, series and summary are the files that drawing them here gives."""
+    code = (
+        "import sys, json; from ndso.report import parallel, figures; parallel.spare_core = lambda: True; "
+        "real = figures.run_figures\n"
+        "def spy(*args):\n"
+        "    open(sys.argv[2], 'w').write(json.dumps(['numba' in sys.modules, 'ndso.robot' in sys.modules]))\n"
+        "    real(*args)\n"
+        "figures.run_figures = spy\n"
+        "if sys.argv[3] == 'here': parallel.can_fork = lambda: False\n"
+        "from ndso.cli import main; sys.exit(main(['run', '4.1-set4', '--out', sys.argv[1], "
+        "'--quiet']))"
+    )
+    runs = {}
+    for where in ("painter", "here"):
+        out, spied = tmp_path / where, tmp_path / f"{where}.json"
+        proc = subprocess.run([sys.executable, "-c", code, str(out), str(spied), where], capture_output=True,
+                              text=True)  # fmt: skip
+        assert proc.returncode == 0, proc.stderr
+        runs[where] = out / "4.1-set4"
+    assert json.loads((tmp_path / "painter.json").read_text()) == [False, False]
+    assert not (tmp_path / "here.json").exists()  # without a fork nothing is handed to a painter
+    for name in ("3d.png", "path.png", "joints.png", "error.png", "trajectory.csv", "setup.json"):
+        assert (runs["painter"] / name).read_bytes() == (runs["here"] / name).read_bytes(), name

@@ -90,7 +90,8 @@ def drawn(tmp_path_factory):
         return original(fig, path)
 
     mp = pytest.MonkeyPatch()
-    mp.setattr(rp, "save", checking_save)
+    mp.setattr(rp, "save", checking_save)  # the comparisons
+    mp.setattr(F, "save", checking_save)  # each run's four figures (report.figures.run_figures_*)
     mp.setattr(parallel, "can_fork", lambda: False)  # every figure saved in this process, where it is checked
     try:
         summary = rp.reproduce(out, only=["4.1-set2", "4.4"], jobs=1)

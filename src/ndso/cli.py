@@ -115,7 +115,25 @@ def _experiment_spec(id_or_file: str) -> dict:
     return validate_experiment(load_yaml(path))
 
 
+def _warm_painter() -> None:
+    """The painter's imports (:func:`ndso.report.parallel.start_painter`): Matplotlib and the figures."""
+    from .report import figures
+
+    figures.plt.figure  # noqa: B018 (Matplotlib's import)
+
+
 def _cmd_run(args) -> int:
+    from .report import parallel
+
+    if not args.no_figures:  # Matplotlib imported in a forked painter while this process imports Numba and runs
+        parallel.start_painter(_warm_painter)
+    try:
+        return _run(args)
+    finally:
+        parallel.stop_painter()  # one given no job (an error before the figures): stopped at once
+
+
+def _run(args) -> int:
     from .config import build_experiment
     from .exceptions import IntegrationError
     from .outcome import EXIT_CODES, from_exception

@@ -10,14 +10,17 @@ from __future__ import annotations
 
 import io
 import os
-from typing import Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
 from ..outcome import EXCESS_TOL
 from ..result import SimulationResult, atomic_write
-from ..robot import MultiArm
+from .parallel import beside
 from .scene import pedestal, scene_points
+
+if TYPE_CHECKING:  # the arms' kinematics (Numba kernels): a process that only draws never loads them
+    from ..robot import MultiArm
 
 
 class _Pyplot:
@@ -43,8 +46,9 @@ def MaxNLocator(n: int) -> Any:  # noqa: N802 (Matplotlib's name, imported on fi
 
 
 __all__ = ["figure_3d", "figure_joints", "figure_error", "figure_path", "figure_compare", "save", "draw_arms",
-           "excess_inset", "drawing_plane", "paper_panel", "tight_layout", "PAPER_FIGURES", "JOINT_COLOURS",
-           "ARM_COLOURS", "DPI"]  # fmt: skip
+           "excess_inset", "drawing_plane", "paper_panel", "tight_layout", "ArmsScene", "arms_scene", "run_figures",
+           "run_figures_3d_path", "run_figures_joints_error", "PAPER_FIGURES", "JOINT_COLOURS", "ARM_COLOURS",
+           "DPI"]  # fmt: skip
 
 ARM_COLOURS = {"L": "tab:blue", "R": "tab:red"}
 #: one colour per joint (joint j of every arm), the same in every figure
@@ -163,11 +167,13 @@ def draw_arms(ax, system: MultiArm, q: np.ndarray, alpha: float = 1.0) -> None:
     """Draw every arm at the stacked configuration q [rad]: links, joints, and the pedestal from the
     floor (z = 0) up to its base (the base's height in the run's setup)."""
     for k, arm in enumerate(system.arms):
-        pts = arm.frame_origins(q[system.arm_slice(k)])
-        col = ARM_COLOURS.get(arm.name, "k")
-        ped = pedestal(arm)
-        ax.plot(ped[:, 0], ped[:, 1], ped[:, 2], color="0.4", lw=4, alpha=alpha)
-        ax.plot(pts[:, 0], pts[:, 1], pts[:, 2], "-o", color=col, ms=2.5, lw=2, alpha=alpha)
+        _draw_arm(ax, arm.name, pedestal(arm), arm.frame_origins(q[system.arm_slice(k)]), alpha)
+
+
+def _draw_arm(ax, name: str, ped: np.ndarray, pts: np.ndarray, alpha: float) -> None:
+    """One arm: its pedestal ``ped`` (2, 3) and its frame origins ``pts`` joined by its links [m]."""
+    ax.plot(ped[:, 0], ped[:, 1], ped[:, 2], color="0.4", lw=4, alpha=alpha)
+    ax.plot(pts[:, 0], pts[:, 1], pts[:, 2], "-o", color=ARM_COLOURS.get(name, "k"), ms=2.5, lw=2, alpha=alpha)
 
 
 def _few_ticks(ax, n: int = 5) -> None:
@@ -177,13 +183,35 @@ def _few_ticks(ax, n: int = 5) -> None:
             axis.set_major_locator(MaxNLocator(n))
 
 
-def figure_3d(res: SimulationResult, system: MultiArm, title: str, n_poses: int = 5, paper: str = ""):
-    """Both arms at a few instants and both paths, desired (dashed) and tracked (solid)."""
+class ArmsScene(NamedTuple):
+    """What :func:`figure_3d` draws of the arms, worked out beforehand from the run and its system (whose
+    kinematics are Numba kernels), so that a process that only draws needs neither.
+
+    ``poses``: per drawn instant, per arm (name, pedestal (2, 3), frame origins (m, 3)) [m];
+    ``points``: the (k, 3) points the view must hold (:func:`ndso.report.scene.scene_points`) [m].
+    """
+
+    poses: list[list[tuple[str, np.ndarray, np.ndarray]]]
+    points: np.ndarray
+
+
+def arms_scene(res: SimulationResult, system: MultiArm, n_poses: int = 5) -> ArmsScene:
+    """The arms of :func:`figure_3d` at ``n_poses`` instants spread over the run (the first and last among them)."""
+    idx = np.linspace(0, len(res.t) - 1, n_poses).astype(int)
+    poses = [[(arm.name, pedestal(arm), arm.frame_origins(res.q[i][system.arm_slice(k)]))
+              for k, arm in enumerate(system.arms)] for i in idx]  # fmt: skip
+    return ArmsScene(poses, scene_points(res, system, n_poses))
+
+
+def figure_3d(res: SimulationResult, system: MultiArm | ArmsScene, title: str, n_poses: int = 5, paper: str = ""):
+    """Both arms at a few instants and both paths, desired (dashed) and tracked (solid). ``system``:
+    the run's arms, or their :func:`arms_scene` worked out beforehand."""
+    scene = system if isinstance(system, ArmsScene) else arms_scene(res, system, n_poses)
     fig = plt.figure(figsize=(7, 6), dpi=DPI)
     ax = fig.add_subplot(projection="3d")
-    idx = np.linspace(0, len(res.t) - 1, n_poses).astype(int)
-    for j, i in enumerate(idx):
-        draw_arms(ax, system, res.q[i], alpha=0.25 + 0.75 * (j == 0 or j == len(idx) - 1))
+    for j, arms in enumerate(scene.poses):
+        for name, ped, pts in arms:
+            _draw_arm(ax, name, ped, pts, alpha=0.25 + 0.75 * (j == 0 or j == len(scene.poses) - 1))
     for k, name in enumerate(res.arm_names):
         col = ARM_COLOURS.get(name, "k")
         rd, r = res.rd[:, 3 * k : 3 * k + 3], res.r[:, 3 * k : 3 * k + 3]
@@ -194,9 +222,31 @@ def figure_3d(res: SimulationResult, system: MultiArm, title: str, n_poses: int 
     ax.set_zlabel("z [m]")
     ax.set_title(_with_paper(title, paper), fontsize=10)
     ax.legend(loc="upper left", fontsize=8)
-    _equal_box(ax, scene_points(res, system, n_poses))
+    _equal_box(ax, scene.points)
     _few_ticks(ax)
     return fig
+
+
+def run_figures_3d_path(res: SimulationResult, scene: ArmsScene, title: str, exp_id: str,
+                        files: dict[str, str]) -> None:  # fmt: skip
+    """The 3-D and path figures of a run saved into ``files["3d"]``, ``files["path"]``."""
+    save(figure_3d(res, scene, title, paper=PAPER_FIGURES.get(exp_id, {}).get("3d", "")), files["3d"])
+    save(figure_path(res, title, exp_id), files["path"])
+
+
+def run_figures_joints_error(res: SimulationResult, title: str, exp_id: str, files: dict[str, str]) -> None:
+    """The joint and error figures of a run saved into ``files["joints"]``, ``files["error"]``."""
+    save(figure_joints(res, title, exp_id), files["joints"])
+    save(figure_error(res, title, exp_id), files["error"])
+
+
+def run_figures(res: SimulationResult, scene: ArmsScene, title: str, exp_id: str, files: dict[str, str]) -> None:
+    """The four figures of a run (3-D, path, joints, error) saved into ``files`` (kind → path); the
+    joint and error figures in a forked child meanwhile (:func:`ndso.report.parallel.beside`, whatever
+    the load: this is the painter's job, whose parent only writes the series meanwhile)."""
+    beside(lambda: run_figures_joints_error(res, title, exp_id, files),
+           lambda: run_figures_3d_path(res, scene, title, exp_id, files), (files["joints"], files["error"]),
+           busy=True)  # fmt: skip
 
 
 def _equal_box(ax, pts: np.ndarray, floor: bool = True) -> None:

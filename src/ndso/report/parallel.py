@@ -15,20 +15,29 @@ in this process would give:
 
 Where a fork is not safe or cannot help (not Linux, one usable core, other Python threads running,
 no core free at the moment: :func:`spare_core`), ``here()`` then ``job()`` run in this process.
+
+:func:`start_painter` forks earlier, before a command's heavy imports: the child (the painter)
+imports the plotting library while this process imports Numba and runs the simulation, then waits
+for one job (:func:`paint`: a function of this module's caller and its arguments, sent pickled) and
+runs it. The contract is :func:`beside`'s: the painter only writes files, atomically; where it fails
+in any way, its stray temporary files are removed and the job runs here (:meth:`Painting.wait`).
+A painter given no job is stopped (:func:`stop_painter`) when the command ends.
 """
 
 from __future__ import annotations
 
 import gc
 import os
+import pickle
 import signal
 import sys
+import tempfile
 import threading
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TypeVar
 
-__all__ = ["beside", "can_fork", "spare_core"]
+__all__ = ["beside", "can_fork", "spare_core", "start_painter", "paint", "stop_painter", "Painting"]
 
 T = TypeVar("T")
 
@@ -67,13 +76,15 @@ def _spare(loadavg: str, cores: int) -> bool:
     return running < cores
 
 
-def beside(job: Callable[[], object], here: Callable[[], T], outputs: Sequence[os.PathLike | str] = ()) -> T:
+def beside(job: Callable[[], object], here: Callable[[], T], outputs: Sequence[os.PathLike | str] = (),
+           busy: bool = False) -> T:  # fmt: skip
     """``here()``, with ``job()`` run meanwhile in a forked child; returns ``here()``'s value once both are done.
 
     ``job`` must only write files, atomically (:func:`ndso.result.atomic_write`); ``outputs`` are
     those files (their stray temporaries are removed where the child fails). See the module's docstring.
+    ``busy``: fork even where no core is free now (the painter, whose parent's own work is short).
     """
-    if not (can_fork() and spare_core()):
+    if not (can_fork() and (busy or spare_core())):
         value = here()
         job()
         return value
@@ -110,11 +121,135 @@ def beside(job: Callable[[], object], here: Callable[[], T], outputs: Sequence[o
     finally:
         gc.unfreeze()
     if os.waitstatus_to_exitcode(status) != 0:
-        for out in map(Path, outputs):  # a child stopped mid-write leaves its temporary file
-            for stray in out.parent.glob(f".{out.name}.*"):
-                stray.unlink(missing_ok=True)
+        _remove_strays(outputs)
         job()  # here: its error, if any, is raised as it would be without the child
     return value
+
+
+def _remove_strays(outputs: Sequence[os.PathLike | str]) -> None:
+    """Remove the temporary files (``.NAME.*``, as :func:`ndso.result.atomic_write` names them) that a
+    child stopped mid-write leaves beside ``outputs``."""
+    for out in map(Path, outputs):
+        for stray in out.parent.glob(f".{out.name}.*"):
+            stray.unlink(missing_ok=True)
+
+
+class _Painter:
+    """The painter process: its pid and the write end of the pipe its one job comes through."""
+
+    def __init__(self, pid: int, pipe: int):
+        self.pid, self.pipe = pid, pipe
+
+
+#: the painter started by :func:`start_painter` and not yet given its job or stopped
+_painter: _Painter | None = None
+
+
+def start_painter(warm: Callable[[], object]) -> bool:
+    """Fork the painter now where a fork may be made and a core is free: it runs ``warm()`` (its
+    imports) and then waits for the job of :func:`paint`. Returns whether a painter runs.
+
+    To be called before the imports ``warm`` does not need (Numba's: the painter never loads them),
+    at most once per command; the command ends with :func:`stop_painter`.
+    """
+    global _painter
+    if _painter is not None or not (can_fork() and spare_core()):
+        return False
+    read, write = os.pipe()
+    try:
+        pid = os.fork()
+    except OSError:  # no process to be had: no painter, the figures are drawn as without one
+        os.close(read)
+        os.close(write)
+        return False
+    if pid == 0:  # the painter: imports, then its one job (none where the pipe closes first), then out at once
+        code = 1
+        try:
+            os.close(write)
+            warm()
+            with os.fdopen(read, "rb") as fh:
+                where = fh.read().decode()  # the file the job is in; nothing: the command ended without one
+            if where:
+                with open(where, "rb") as fh:
+                    job, args = pickle.load(fh)
+                os.unlink(where)
+                job(*args)
+            code = 0
+        except BaseException:  # noqa: BLE001 (reported by the parent, which runs the job again)
+            code = 1
+        finally:
+            os._exit(code)
+    os.close(read)
+    _painter = _Painter(pid, write)
+    return True
+
+
+class Painting:
+    """A job handed to the painter: :meth:`wait` for it (and run it here where the painter failed),
+    or :meth:`stop` it."""
+
+    def __init__(self, pid: int, job: Callable[..., object], args: tuple, outputs: Sequence[os.PathLike | str],
+                 sent: str):  # fmt: skip
+        self.pid, self.job, self.args, self.outputs, self.sent = pid, job, args, tuple(outputs), sent
+
+    def wait(self) -> None:
+        """Wait for the painter; where it failed (exit status not 0, a signal), remove its stray
+        temporary files and run the job here (its error, if any, is raised here)."""
+        try:
+            _, status = os.waitpid(self.pid, 0)
+        except BaseException:
+            self.stop()
+            raise
+        Path(self.sent).unlink(missing_ok=True)  # a painter that failed before reading it leaves it
+        if os.waitstatus_to_exitcode(status) != 0:
+            _remove_strays(self.outputs)
+            self.job(*self.args)
+
+    def stop(self) -> None:
+        """Stop the painter and reap it (its files, if any, are the caller's staging folder's)."""
+        _stop(self.pid)
+        Path(self.sent).unlink(missing_ok=True)
+
+
+def paint(job: Callable[..., object], args: tuple, outputs: Sequence[os.PathLike | str] = ()) -> Painting | None:
+    """Hand ``job(*args)`` to the painter (``job`` a module-level function, ``args`` picklable; ``job``
+    only writes ``outputs``, atomically); None where no painter waits (then run the job here).
+
+    The job goes pickled into a temporary file whose name goes through the pipe: sending never waits
+    for a painter still busy with its imports.
+    """
+    global _painter
+    painter, _painter = _painter, None
+    if painter is None:
+        return None
+    try:
+        fd, sent = tempfile.mkstemp(prefix="ndso-painter-", suffix=".pickle")
+        try:
+            with os.fdopen(fd, "wb") as fh:
+                pickle.dump((job, args), fh, protocol=pickle.HIGHEST_PROTOCOL)
+        except BaseException:
+            os.unlink(sent)
+            raise
+    except Exception:  # noqa: BLE001 (something that cannot be sent or stored: the job runs here)
+        os.close(painter.pipe)
+        _stop(painter.pid)
+        return None
+    try:
+        os.write(painter.pipe, sent.encode())  # a short path: the pipe's buffer holds it at once
+    except OSError:  # the painter is gone (it failed on its imports): its exit status says so to wait()
+        pass
+    finally:
+        os.close(painter.pipe)
+    return Painting(painter.pid, job, args, outputs, sent)
+
+
+def stop_painter() -> None:
+    """Stop a painter that was given no job (the command ended before its figures: an error, or none)."""
+    global _painter
+    painter, _painter = _painter, None
+    if painter is not None:
+        os.close(painter.pipe)
+        _stop(painter.pid)
 
 
 def _stop(pid: int) -> None:

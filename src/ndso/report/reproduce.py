@@ -18,8 +18,16 @@ from ..outcome import EXCESS_TOL, classify
 from ..result import SimulationResult, atomic_write
 from .claims import judge, monte_carlo_claims
 from .cycles import cycle_drift, cycle_table, cycles_of, figure_cycles
-from .figures import PAPER_FIGURES, figure_3d, figure_compare, figure_error, figure_joints, figure_path, plt, save
-from .parallel import beside
+from .figures import (
+    arms_scene,
+    figure_compare,
+    plt,
+    run_figures,
+    run_figures_3d_path,
+    run_figures_joints_error,
+    save,
+)
+from .parallel import beside, paint
 from .robustness import (
     CHECK_SEEDS,
     check_seeds,
@@ -223,11 +231,14 @@ def write_experiment(stage: Path, exp: Experiment, res: SimulationResult, fmt: s
                      fork: bool = False) -> dict[str, str]:  # fmt: skip
     """Write one experiment's folder; returns the figure paths relative to the output folder.
 
-    ``fork``: the joint and error figures are drawn in a forked child process while this one writes
-    the series and draws the others (:func:`ndso.report.parallel.beside`: the same files, errors
-    raised here as without it). Without figures nothing is forked: ``trajectory.csv`` (≈0.16 s)
-    beside ``result.npz`` and ``setup.json`` (≈0.06 s) would save at most those 0.06 s of wall time
-    and cost ≈0.05 s more CPU (measured: the fork, the pages copied after it).
+    ``fork``: the figures are drawn in other processes while this one writes the series: by the
+    painter where the command started one (:func:`ndso.report.parallel.start_painter`: it has
+    imported Matplotlib meanwhile and draws the four figures, two of them in a child of its own),
+    else the joint and error figures in a forked child while this process draws the others
+    (:func:`ndso.report.parallel.beside`). The same files either way, errors raised here as without
+    them. Without figures nothing is forked: ``trajectory.csv`` (≈0.16 s) beside ``result.npz``
+    and ``setup.json`` (≈0.06 s) would save at most those 0.06 s of wall time and cost ≈0.05 s
+    more CPU (measured: the fork, the pages copied after it).
     """
     d = stage / exp.id
     d.mkdir(parents=True, exist_ok=True)
@@ -241,24 +252,29 @@ def write_experiment(stage: Path, exp: Experiment, res: SimulationResult, fmt: s
         series()
         return {}
     title = f"{exp.id}: {exp.spec.get('title', '')}"
-    paper = PAPER_FIGURES.get(exp.id, {})
     files = {k: os.fspath(d / f"{k}.{fmt}") for k in ("3d", "path", "joints", "error")}
+    scene = arms_scene(res, exp.task.system)  # the arms' kinematics here: whoever draws needs none
+    painting = paint(run_figures, (res, scene, title, exp.id, files), tuple(files.values())) if fork else None
+    if painting is not None:
+        try:
+            series()
+        except BaseException:
+            painting.stop()
+            raise
+        painting.wait()
+    elif fork:
 
-    def series_3d_path() -> None:
-        series()
-        save(figure_3d(res, exp.task.system, title, paper=paper.get("3d", "")), files["3d"])
-        save(figure_path(res, title, exp.id), files["path"])
+        def series_3d_path() -> None:
+            series()
+            run_figures_3d_path(res, scene, title, exp.id, files)
 
-    def joints_error() -> None:
-        save(figure_joints(res, title, exp.id), files["joints"])
-        save(figure_error(res, title, exp.id), files["error"])
-
-    if fork:
         plt.figure  # noqa: B018 (Matplotlib imported once, before the fork, for both processes)
-        beside(joints_error, series_3d_path, (files["joints"], files["error"]))
+        beside(lambda: run_figures_joints_error(res, title, exp.id, files), series_3d_path,
+               (files["joints"], files["error"]))  # fmt: skip
     else:
-        series_3d_path()
-        joints_error()
+        series()
+        run_figures_3d_path(res, scene, title, exp.id, files)
+        run_figures_joints_error(res, title, exp.id, files)
     figs = dict(files)
     record = getattr(res, "collision", None)  # the per-instant distances of a run with collision checking
     if record is not None:

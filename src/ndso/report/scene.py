@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
-from ..result import SimulationResult
-from ..robot import MultiArm
+if TYPE_CHECKING:  # annotations only: drawing a scene worked out beforehand needs no kinematics
+    from ..result import SimulationResult
+    from ..robot import MultiArm
 
 __all__ = ["scene_points", "pedestal"]
 
