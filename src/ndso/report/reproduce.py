@@ -8,7 +8,7 @@ import shutil
 import sys
 import tempfile
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -140,7 +140,8 @@ def run_experiments(
     """Run each experiment; returns id → result, and ("seed", n) → the sweep row of each
     ``(base spec, seed)`` in ``seeds`` (re-runs of stored Monte Carlo seeds). With ``write`` =
     (staging folder, figure format, ids), each of those ids' folder is written where it ran and
-    ("figures", id) holds its figure paths.
+    ("figures", id) holds its figure paths; run here with figures, ("viewer", id) holds its 3-D
+    viewer (made while the figures are drawn elsewhere).
 
     With ``jobs`` > 1 the runs are spread over that many processes, longest first (each run is
     deterministic, so where it runs does not change it); otherwise they run in order here, with a
@@ -161,7 +162,12 @@ def run_experiments(
             out[exp.id] = exp.run(cb)
             w = wants(exp.id)
             if w is not None:
-                out[("figures", exp.id)] = write_experiment(Path(w[0]), exp, out[exp.id], w[1], fork=True)
+
+                def view(exp: Experiment = exp) -> None:
+                    out[("viewer", exp.id)] = _viewer(exp, out)
+
+                out[("figures", exp.id)] = write_experiment(Path(w[0]), exp, out[exp.id], w[1], fork=True,
+                                                            meanwhile=view)  # fmt: skip
             if progress is not None:
                 progress(f"{label} — {time.perf_counter() - t0:.1f} s", 1.0, done=True)
         for k, (spec, seed) in enumerate(seeds):
@@ -227,8 +233,15 @@ def _write_json(path: Path, data: object) -> None:
     atomic_write(path, write)
 
 
+def _viewer(exp: Experiment, results: dict) -> str:
+    """The report's 3-D viewer of one run (Plotly: imported here only)."""
+    from .viewer import viewer_div
+
+    return viewer_div(results[exp.id], exp.task.system, f"{exp.id}: {exp.spec.get('title', '')}", f"view-{exp.id}")
+
+
 def write_experiment(stage: Path, exp: Experiment, res: SimulationResult, fmt: str | None,
-                     fork: bool = False) -> dict[str, str]:  # fmt: skip
+                     fork: bool = False, meanwhile: Callable[[], object] | None = None) -> dict[str, str]:  # fmt: skip
     """Write one experiment's folder; returns the figure paths relative to the output folder.
 
     ``fork``: the figures are drawn in other processes while this one writes the series: by the
@@ -238,7 +251,8 @@ def write_experiment(stage: Path, exp: Experiment, res: SimulationResult, fmt: s
     (:func:`ndso.report.parallel.beside`). The same files either way, errors raised here as without
     them. Without figures nothing is forked: ``trajectory.csv`` (≈0.16 s) beside ``result.npz``
     and ``setup.json`` (≈0.06 s) would save at most those 0.06 s of wall time and cost ≈0.05 s
-    more CPU (measured: the fork, the pages copied after it).
+    more CPU (measured: the fork, the pages copied after it). ``meanwhile`` (with figures) is called
+    here once the series are written, while the figures are drawn elsewhere.
     """
     d = stage / exp.id
     d.mkdir(parents=True, exist_ok=True)
@@ -258,6 +272,8 @@ def write_experiment(stage: Path, exp: Experiment, res: SimulationResult, fmt: s
     if painting is not None:
         try:
             series()
+            if meanwhile is not None:
+                meanwhile()
         except BaseException:
             painting.stop()
             raise
@@ -267,6 +283,8 @@ def write_experiment(stage: Path, exp: Experiment, res: SimulationResult, fmt: s
         def series_3d_path() -> None:
             series()
             run_figures_3d_path(res, scene, title, exp.id, files)
+            if meanwhile is not None:
+                meanwhile()
 
         plt.figure  # noqa: B018 (Matplotlib imported once, before the fork, for both processes)
         beside(lambda: run_figures_joints_error(res, title, exp.id, files), series_3d_path,
@@ -275,6 +293,8 @@ def write_experiment(stage: Path, exp: Experiment, res: SimulationResult, fmt: s
         series()
         run_figures_3d_path(res, scene, title, exp.id, files)
         run_figures_joints_error(res, title, exp.id, files)
+        if meanwhile is not None:
+            meanwhile()
     figs = dict(files)
     record = getattr(res, "collision", None)  # the per-instant distances of a run with collision checking
     if record is not None:
@@ -370,10 +390,8 @@ def reproduce(
                 save(fig, os.fspath(comp_dir / f"{name}.{fmt}"))
                 comparisons[name] = f"comparisons/{name}.{fmt}"
         if fmt is not None:  # the report, with a 3-D view of each run (Plotly: only here)
-            from .viewer import viewer_div
-
-            viewers = {i: viewer_div(results[i], by_id[i].task.system, f"{i}: {by_id[i].spec.get('title', '')}",
-                                     f"view-{i}") for i in ids}  # fmt: skip
+            viewers = {i: results[("viewer", i)] if ("viewer", i) in results else _viewer(by_id[i], results)
+                       for i in ids}  # fmt: skip
             write_report(stage, summary, figures, tables, comparisons, viewers)
         if not any(comp_dir.iterdir()):
             comp_dir.rmdir()  # no comparison (one run, or no figures): no empty folder
