@@ -19,6 +19,10 @@ to ndso's own code removes (NumPy, Numba, Numba's one-time registry set-up, the 
 loads, the simulation) and the rest. The figures are timed one after another here; ``ndso run``
 draws the joint and error figures in a forked child process while it writes the series and draws
 the others (``ndso.report.parallel``), so with two free cores its wall time is less than the sum.
+With a core free when it starts, ``ndso run`` (with figures) forks a painter first, which imports
+Matplotlib while the command imports Numba and runs, then draws the four figures (two of them in a
+child of its own) while the command writes the series: "matplotlib import" is then off the
+command's path, and the figures' CPU time is shared by two cores with the series'.
 """
 
 from __future__ import annotations
@@ -61,6 +65,9 @@ PHASES = (
     ("result.npz", "res.save(os.path.join(OUT, 'r.npz'))"),
     ("summary entry (metrics, claims)", "from ndso.report.reproduce import summary_entry; "
                                         "summary_entry(EXP, res, {EXP: res})"),
+    ("the painter's job: arms' scene worked out, result and scene pickled",
+     "import pickle; from ndso.report.figures import arms_scene; "
+     "job = pickle.dumps((res, arms_scene(res, exp.task.system)), protocol=pickle.HIGHEST_PROTOCOL)"),
     ("matplotlib import", "from ndso.report import figures as F; F.plt.figure"),
     ("figures: 3d, path, joints, error (drawn, saved)",
      "[F.save(f, os.path.join(OUT, f'{k}.png')) for k, f in (('3d', F.figure_3d(res, exp.task.system, EXP)), "
