@@ -235,6 +235,41 @@ def test_a_painter_given_no_job_is_stopped_at_once():
     parallel.stop_painter()  # nothing to stop: nothing happens
 
 
+def _sleep_in_both(pid_file):
+    def child():
+        pid_file.write_text(str(os.getpid()))
+        time.sleep(60)
+
+    parallel.beside(child, lambda: time.sleep(60), busy=True)
+
+
+def _gone(pid):
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            return fh.read().split(") ")[-1].startswith("Z")  # a zombie left to its new parent: stopped
+    except FileNotFoundError:
+        return True
+
+
+@needs_fork
+def test_stopping_a_painter_stops_the_child_it_forked_for_its_job_too(tmp_path):
+    pid_file = tmp_path / "child.pid"
+    assert parallel.start_painter(lambda: None)
+    painting = parallel.paint(_sleep_in_both, (pid_file,))
+    for _ in range(300):
+        if pid_file.exists() and pid_file.read_text():
+            break
+        time.sleep(0.05)
+    child = int(pid_file.read_text())
+    painting.stop()
+    for _ in range(100):
+        if _gone(child):
+            break
+        time.sleep(0.05)
+    assert _gone(child)
+    _no_child_left()
+
+
 def test_with_every_core_busy_no_painter_starts(monkeypatch):
     monkeypatch.setattr(parallel, "spare_core", lambda: False)
     assert not parallel.start_painter(lambda: None)

@@ -165,6 +165,7 @@ def start_painter(warm: Callable[[], object]) -> bool:
     if pid == 0:  # the painter: imports, then its one job (none where the pipe closes first), then out at once
         code = 1
         try:
+            os.setpgid(0, 0)  # its own process group: stopping it stops the child it forks for its job too
             os.close(write)
             warm()
             with os.fdopen(read, "rb") as fh:
@@ -206,8 +207,9 @@ class Painting:
             self.job(*self.args)
 
     def stop(self) -> None:
-        """Stop the painter and reap it (its files, if any, are the caller's staging folder's)."""
-        _stop(self.pid)
+        """Stop the painter and the child it forked, and reap it (their files, if any, are the
+        caller's staging folder's)."""
+        _stop(self.pid, group=True)
         Path(self.sent).unlink(missing_ok=True)
 
 
@@ -232,7 +234,7 @@ def paint(job: Callable[..., object], args: tuple, outputs: Sequence[os.PathLike
             raise
     except Exception:  # noqa: BLE001 (something that cannot be sent or stored: the job runs here)
         os.close(painter.pipe)
-        _stop(painter.pid)
+        _stop(painter.pid, group=True)
         return None
     try:
         os.write(painter.pipe, sent.encode())  # a short path: the pipe's buffer holds it at once
@@ -249,13 +251,19 @@ def stop_painter() -> None:
     painter, _painter = _painter, None
     if painter is not None:
         os.close(painter.pipe)
-        _stop(painter.pid)
+        _stop(painter.pid, group=True)
 
 
-def _stop(pid: int) -> None:
-    """Stop the child ``pid`` and reap it."""
+def _stop(pid: int, group: bool = False) -> None:
+    """Stop the child ``pid`` (with ``group``: its process group, of which it is the leader) and reap it."""
     try:
-        os.kill(pid, signal.SIGKILL)
+        if group:
+            try:
+                os.killpg(pid, signal.SIGKILL)
+            except ProcessLookupError:  # the child had not made its group yet (or is gone): the child alone
+                os.kill(pid, signal.SIGKILL)
+        else:
+            os.kill(pid, signal.SIGKILL)
     except ProcessLookupError:
         pass
     try:
