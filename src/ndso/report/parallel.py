@@ -181,6 +181,10 @@ def start_painter(warm: Callable[[], object]) -> bool:
         finally:
             os._exit(code)
     os.close(read)
+    try:
+        os.setpgid(pid, pid)  # here too, as the painter does: its group exists whichever runs first
+    except OSError:  # the painter made it already, or is gone: nothing to do
+        pass
     _painter = _Painter(pid, write)
     return True
 
