@@ -120,7 +120,7 @@ def test_reduced_step_declines_a_clamped_multiplier():
 def test_dense_step_is_the_dense_solve_perturbed(clamp_duals, pad):
     """The dense step with a perturbation ΔD (dense gain), general W, random sets: numpy's solve to 1e-12.
 
-    pad 0: the block is the whole state (contiguous, read as slices, as in a perturbed run);
+    pad 0: the block is the whole state in order (M read in place, as in a perturbed run);
     pad 3: the block is scattered in a larger state.
     """
     rng = np.random.default_rng(11 + clamp_duals)

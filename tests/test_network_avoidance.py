@@ -2,6 +2,8 @@
 
 import json
 import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -198,3 +200,29 @@ def test_measuring_only_leaves_the_network_run_as_it_was(crossing):
     measured = simulate(crossing.task, crossing.settings, "lvi-pdnn", opts, collision=only)
     assert np.array_equal(plain.q, measured.q) and np.array_equal(plain.ddq, measured.ddq)
     assert "network_rows" not in measured.config
+
+
+
+def test_fill_rows_compiles_under_a_kernel_without_reference_counting(tmp_path):
+    """The implicit steps are compiled without reference counting (``_nrt=False``), which a callee that does not
+    state the flag inherits; the rows' link points allocate, so ``fill_rows`` states ``_nrt=True``. A kernel cached
+    or compiled earlier with reference counting hides a callee that cannot compile so: a fresh process with an empty
+    cache calls ``fill_rows`` from such a kernel before anything else compiles it."""
+    script = (
+        "import numpy as np\n"
+        "from numba import njit\n"
+        "from ndso.collision import AvoidanceSettings, Collision, CollisionModel\n"
+        "from ndso.network.rows import fill_rows, network_rows\n"
+        "from ndso.tasks import paper_pentagram\n"
+        "task = paper_pentagram()\n"
+        "model = CollisionModel(task.system)\n"
+        "rows = network_rows(Collision(model, AvoidanceSettings(margin=0.05, influence=3.0)))\n"
+        "@njit(_nrt=False)\n"
+        "def steps(chains, rows, q, dq):\n"
+        "    return fill_rows(chains, rows, q, dq)\n"
+        "print(steps(task.system.chains, rows, task.q0.copy(), np.zeros(task.system.n_joints)))\n"
+    )
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
+    out = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, timeout=1500)
+    assert out.returncode == 0, out.stderr[-1500:]
+    assert int(out.stdout.split()[-1]) >= 0

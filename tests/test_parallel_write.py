@@ -22,6 +22,8 @@ needs_fork = pytest.mark.skipif(not parallel.can_fork(), reason="no fork here (n
 def _a_core_is_free(monkeypatch):
     """Fork whatever the machine's load (spare_core reads it at the moment): the tests say where work ran."""
     monkeypatch.setattr(parallel, "spare_core", lambda: True)
+    yield
+    parallel.stop_painter()  # a test that failed between start_painter and paint leaves no painter to the next
 
 
 def _write(path, text):

@@ -145,7 +145,7 @@ def _core(q, dq, rd, drd, ddrd, rows, flat, zo, frames, ints, x):
         _fold_jerk(lo, hi, flat[jb + 4 + n : jb + 4 + 2 * n], flat[jb + 4 : jb + 4 + n], flat[jb + 3])
     work = zo[2 * n + K + 2 : 2 * n + K + 11]
     work6 = zo[2 * n + K + 11 : 2 * n + K + 35].reshape(12, 6)
-    it = _solve(rows[8], dvec, J, h, lo, hi, gstarts, gtstarts, x, eta, flat, held, G, ints[L - 1], work, work6)
+    it = _solve(rows[8], dvec, J, h, lo, hi, gstarts, gtstarts, x, eta, flat, held, G, ints[L - 1], (work, work6))
     if jerk and it != -1 and it != -2:
         for i in range(n):
             flat[jb + 4 + n + i] = x[i]
@@ -191,12 +191,13 @@ def _fold_jerk(lo, hi, last, jerk, period):
 
 
 @njit(cache=True, inline="always")
-def _solve(w, dvec, J, h, lo, hi, gstarts, gtstarts, x, eta, flat, held, G, mk, work, work6):
+def _solve(w, dvec, J, h, lo, hi, gstarts, gtstarts, x, eta, flat, held, G, mk, works):
     """Dual Newton per block of C, and the compiled rescue where it gives up.
 
     mk: the blocks' common row count (3 or 6, the kernels' unrolled specialisations), or 0;
-    work (9, 3), work6 (12, 6): the 3-row and 6-row kernels' scratch. Returns as :func:`_rescue`.
+    works = (work (9, 3), work6 (12, 6)): the 3-row and 6-row kernels' scratch. Returns as :func:`_rescue`.
     """
+    work, work6 = works
     o = 12
     m = h.shape[0]
     n = x.shape[0]
@@ -297,8 +298,9 @@ def _rescue(w, d, C, h, lo, hi, starts, tstarts, x, eta, flags, xlast, first):
 
 # Compiled without Numba's reference counting (_nrt=False, passed on to the kernels it calls that
 # do not state their own): the step allocates nothing (its scratch is in zo and frames), and an
-# atomic incref/decref per array view and call was about a fifth of its compiled time. The rare
-# path that allocates (the rescue, _rescue) states _nrt=True.
+# atomic incref/decref per array view and call was about a fifth of its compiled time. What
+# allocates states _nrt=True: the rescue (_rescue), and dual_newton_solve_rows, which blocks of
+# different row counts (relative tasks) take every step.
 @njit(cache=True, _nrt=False)
 def _step_at(t, q, dq, paths, rows, flat, zo, frames, ints, x):
     """Interpolate the sampled path (3, nodes + 1, M [+ 4K]) at t into its last node, then :func:`_core`.

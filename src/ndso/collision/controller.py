@@ -331,9 +331,9 @@ def _avoid_step(t, q, dq, paths, rows, flat, zo, frames, ints, x, cints, cbuf):
     Python without a meminfo, so neither this step nor the kernels it calls pay an atomic
     incref/decref per array view and call (≈40% of the step's time with them). Numba passes the
     flag on to every callee that does not state its own: the link–link path allocates nothing;
-    the two callees that allocate state ``_nrt=True`` (the plain step
-    :func:`ndso.controller._step_at`, whose rescue allocates, and
-    :func:`ndso.collision.distance.pair_terms` for obstacle and self pairs). For the same
+    the plain step :func:`ndso.controller._step_at` is compiled without it too, and the callees
+    that allocate state ``_nrt=True`` (the plain step's rescue :func:`ndso.controller._rescue`,
+    and :func:`ndso.collision.distance.pair_terms` for obstacle and self pairs). For the same
     reason the collision arrays come in two (Numba's dispatch costs ≈0.13 µs per array argument
     here): ``cints`` and ``cbuf``, the float arrays below one after another (:func:`_float_layout`).
 

@@ -122,7 +122,9 @@ def record_scratch(n, m, k):
                          np.empty(12))  # fmt: skip
 
 
-@njit(cache=True)
+# _nrt=False stated: allocates nothing and returns no array; the network's steps (compiled without
+# reference counting) call it, so its build is the same whichever caller compiles it first
+@njit(cache=True, _nrt=False)
 def held_kinematics(chains, q, dq, t, exact, held, rows, quat_d, scratch):
     """f and J at (q, dq) and time t [s] into ``held.f``, ``held.J``: exact, or expanded.
 
@@ -156,7 +158,7 @@ def held_kinematics(chains, q, dq, t, exact, held, rows, quat_d, scratch):
             f[r] = s
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)  # as held_kinematics
 def path_at(t, path, ref, quat_d):
     """Write r_d, ṙ_d, r̈_d at t [s] into ``ref`` (:class:`ndso.scheme.terms.Reference`), R_d into quat_d (K, 4).
 
@@ -267,7 +269,7 @@ def raise_stiffness(J, starts, rows, gamma, stiffness):
         stiffness[0] = max(stiffness[0], gamma * (2.0 + fro))
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)  # as held_kinematics
 def record_sample(rec, ri, t, q, dq, acc, ref, J, terms, err, crossed, chains, rows, quat_d, scratch):
     """Write sample ``ri`` of ``rec`` (:class:`Recorder`) at time t [s].
 

@@ -155,8 +155,9 @@ def lu_solve_transposed(Kt, b, L, piv):
             b[r] -= Kt[c, r] * b[c]
         for j in range(c + 1, L):
             g = Kt[j, c]
-            for r in range(c + 1, L):
-                Kt[j, r] -= Kt[c, r] * g
+            if g != 0.0:  # row c of U is zero here (sparse K: weighted W, avoidance rows): nothing to subtract
+                for r in range(c + 1, L):
+                    Kt[j, r] -= Kt[c, r] * g
     for r in range(L - 1, -1, -1):
         s = b[r]
         for j in range(r + 1, L):
@@ -194,7 +195,7 @@ def _block_active_set(x, Ml, qv, ulo, uhi, idx, L, act):
     return err
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)  # as ndso.network.coupled.held_kinematics
 def implicit_network_step(u, u_hist, lvi, dDt, dS, h_step, gamma, idx, L, act, scratch, max_sets):
     """Solve u⁺ = u_hist + h (γ G e(u⁺) + ΔS) on the block ``idx[:L]`` of u (u⁺ into u).
 
@@ -293,7 +294,7 @@ def lvi_data(W, J, terms, varpi, rows, out):
     lvi_data_sparse(W, J, terms, varpi, rows, np.zeros(n, np.int64), np.full(n, n, np.int64), out)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)  # as ndso.network.coupled.held_kinematics
 def lvi_data_sparse(W, J, terms, varpi, rows, wlo, whi, out):
     """As :func:`lvi_data`, writing only the entries that can be non-zero: cost O(nnz), not O((N + M)²).
 
@@ -418,9 +419,11 @@ class _ImplicitWork(NamedTuple):
 def _implicit_steps(chains, sp, state, held, steps, path, scheme, blocks, opts, pert, rec, counts, rec_idx, rows, work):
     """The steps of :func:`network_run_implicit`, with W, the reduced-step choice and the buffers in ``work``.
 
-    Compiled without Numba's reference counting (``_nrt=False``, passed on to the kernels it
-    calls): it allocates nothing, and an atomic incref/decref per array view and call took
-    ≈13 % of a perturbed run's time. The caller holds every array for the call's duration.
+    Compiled without Numba's reference counting (``_nrt=False``): it allocates nothing, and an
+    atomic incref/decref per array view and call took ≈13 % of a perturbed run's time. Its hot
+    kernels state ``_nrt=False`` too (Numba keeps one build per signature whichever flag its
+    first caller had); ``fill_rows`` (avoidance rows), whose link points allocate, states
+    ``_nrt=True``. The caller holds every array for the call's duration.
     """
     q, dq, u, u_prev, acc_prev, act, h_last = state
     bidx, bstart, wlo, whi = blocks

@@ -115,7 +115,7 @@ def perturbation_field(t, gamma, work, table, waves, ineq=None):
             ineq.dmu[a - n - m] += add
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)  # as ndso.network.coupled.held_kinematics
 def perturbation_matrices_into(t, table, waves, dDt, dS):
     """ΔD(t) into dDt (L, L) transposed (dDt[s, r] = ΔD[r, s], as the implicit step reads it), ΔS(t) into dS (L,)."""
     fill_waves(t, waves)

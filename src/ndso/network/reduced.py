@@ -56,7 +56,7 @@ def reduced_scratch(nmax, mmax):
                           np.empty(mmax), np.empty(nmax + mmax, np.int64))  # fmt: skip
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)  # as ndso.network.coupled.held_kinematics
 def reduced_network_step(u, u_hist, lvi, dS, h_step, gamma, idx, nx, L, act, scratch, max_sets):
     """The step of :func:`ndso.network.implicit.implicit_network_step` on block ``idx[:L]``, by its task rows.
 

@@ -85,7 +85,9 @@ def network_rows(collision: Collision, scale: float = ROW_SCALE, eta_max: float 
                        np.zeros(1, np.int64), np.zeros(1, np.int64))  # fmt: skip
 
 
-@njit(cache=True)
+# _nrt=True stated: the link points it reads allocate, and the implicit steps that call it are compiled
+# without reference counting (ndso.network.implicit._implicit_steps), which a callee would otherwise inherit
+@njit(cache=True, _nrt=True)
 def fill_rows(chains, rows, q, dq):
     """The slots' rows at (q [rad], dq [rad/s]) into ``rows.ineq`` (A, b); return how many are active.
 

@@ -236,10 +236,12 @@ def paint(job: Callable[..., object], args: tuple, outputs: Sequence[os.PathLike
         except BaseException:
             os.unlink(sent)
             raise
-    except Exception:  # noqa: BLE001 (something that cannot be sent or stored: the job runs here)
+    except BaseException as exc:  # something that cannot be sent or stored, or Ctrl-C: the painter is stopped
         os.close(painter.pipe)
         _stop(painter.pid, group=True)
-        return None
+        if not isinstance(exc, Exception):
+            raise  # Ctrl-C and the like reach the command
+        return None  # the job runs here
     try:
         os.write(painter.pipe, sent.encode())  # a short path: the pipe's buffer holds it at once
     except OSError:  # the painter is gone (it failed on its imports): its exit status says so to wait()

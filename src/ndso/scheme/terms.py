@@ -93,7 +93,7 @@ def qp_terms_buffers(n, m):
     return QPTerms(np.empty(n), np.empty(m), np.empty(n), np.empty(n))
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)  # as ndso.network.coupled.held_kinematics
 def qp_terms(q, dq, f, J, Jd, ref, scheme, rows, out):
     """Fill ``out`` (:class:`QPTerms`) at state (q [rad], dq [rad/s]) and path sample ``ref``.
 

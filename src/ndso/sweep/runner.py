@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+import os
 import signal
 import time
 import warnings
@@ -74,7 +75,8 @@ def run_one(base: dict, run: str, params: dict, seed: int | None, built: dict | 
 #: temporaries in the metrics) is then mapped fresh and faulted in page by page; with the mmap
 #: threshold at 32 MiB they come from the heap (still trimmed above 64 KiB). With Dask's
 #: statistical profiler off too (it samples each worker's stack every 10 ms), one §4.5 run took
-#: 0.164 s in a worker instead of 0.219 s, as in a plain process (0.18 s).
+#: 0.164 s in a worker instead of 0.219 s (0.18 s in a plain process). 32 MiB is the largest
+#: value glibc takes for that threshold.
 LOCAL_WORKER_CONFIG = {
     "distributed.nanny.pre-spawn-environ.MALLOC_MMAP_THRESHOLD_": 32 * 1024 * 1024,
     "distributed.worker.profile.enabled": False,
@@ -99,8 +101,17 @@ def _client(scheduler: str | None, workers: int | None, timeout_s: float):
         with warnings.catch_warnings(), dask.config.set(LOCAL_WORKER_CONFIG):
             # another local cluster holds the default dashboard port: no matter
             warnings.filterwarnings("ignore", message=r"Port \d+ is already in use", category=UserWarning)
-            cluster = LocalCluster(n_workers=workers or 2, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                   dashboard_address=None, silence_logs=logging.CRITICAL)  # fmt: skip
+            before = {k: os.environ.get(k) for k in dask.config.get("distributed.nanny.pre-spawn-environ")}
+            try:
+                cluster = LocalCluster(n_workers=workers or 2, threads_per_worker=1, processes=True,
+                                       host="127.0.0.1", dashboard_address=None,
+                                       silence_logs=logging.CRITICAL)  # fmt: skip
+            finally:  # Dask's nanny sets the workers' environment in this process too: put it back
+                for k, v in before.items():
+                    if v is None:
+                        os.environ.pop(k, None)
+                    else:
+                        os.environ[k] = v
     finally:
         signal.signal(signal.SIGINT, previous)
     return Client(cluster), cluster
