@@ -1,8 +1,6 @@
 """AvoidingController: the barrier rows in the compiled step, against Controller, the exact solver and the margin."""
 
 import os
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -238,7 +236,7 @@ def test_the_steps_chain_points_by_recursion_equal_the_kinematics_ones_with_pris
         assert np.max(np.abs(work[4 * n + 1 :] - velocity)) < 1e-12 * (1.0 + np.max(np.abs(velocity)))
 
 
-def test_the_avoiding_step_compiles_first_on_a_cold_cache(tmp_path):
+def test_the_avoiding_step_compiles_first_on_a_cold_cache(cold_cache_run):
     """Numba passes the avoiding step's ``_nrt=False`` on to the callees it compiles unless they state the flag, and
     those that allocate (the plain step's rescue, the obstacle and self pairs' terms) do not compile without it: with
     the kernels cached by an earlier plain step this hides, so a fresh process with an empty cache steps first."""
@@ -252,8 +250,5 @@ def test_the_avoiding_step_compiles_first_on_a_cold_cache(tmp_path):
         "kinds = set(model.geometry.pair_kind[ctl._pair_out[: ctl.last_rows]].tolist())\n"
         "print(ctl.last_rows, len(kinds), bool(np.isfinite(x).all()))\n"
     )
-    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
-    out = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, timeout=1500)
-    assert out.returncode == 0, out.stderr[-1500:]
-    rows, kinds, finite = out.stdout.split()
+    rows, kinds, finite = cold_cache_run(script).split()
     assert int(rows) > 10 and int(kinds) >= 2 and finite == "True"  # arm–arm and arm–obstacle rows, both kinds

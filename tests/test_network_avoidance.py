@@ -2,8 +2,6 @@
 
 import json
 import os
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -203,7 +201,7 @@ def test_measuring_only_leaves_the_network_run_as_it_was(crossing):
 
 
 
-def test_fill_rows_compiles_under_a_kernel_without_reference_counting(tmp_path):
+def test_fill_rows_compiles_under_a_kernel_without_reference_counting(cold_cache_run):
     """The implicit steps are compiled without reference counting (``_nrt=False``), which a callee that does not
     state the flag inherits; the rows' link points allocate, so ``fill_rows`` states ``_nrt=True``. A kernel cached
     or compiled earlier with reference counting hides a callee that cannot compile so: a fresh process with an empty
@@ -222,7 +220,4 @@ def test_fill_rows_compiles_under_a_kernel_without_reference_counting(tmp_path):
         "    return fill_rows(chains, rows, q, dq)\n"
         "print(steps(task.system.chains, rows, task.q0.copy(), np.zeros(task.system.n_joints)))\n"
     )
-    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
-    out = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, timeout=1500)
-    assert out.returncode == 0, out.stderr[-1500:]
-    assert int(out.stdout.split()[-1]) >= 0
+    assert int(cold_cache_run(script).split()[-1]) >= 0
