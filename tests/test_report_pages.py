@@ -245,10 +245,27 @@ def test_first_run_notice_while_kernels_compile(tmp_path, monkeypatch):
     assert not any("compiling" in t for t in lines)
 
 
-def test_kernels_cached_sees_numba_index_files(tmp_path, monkeypatch):
-    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
-    (tmp_path / "k.f-1.py311.nbi").write_bytes(b"")
+def test_kernels_cached_looks_where_numba_keeps_the_qp_terms_index(tmp_path, monkeypatch):
+    from ndso.scheme.terms import qp_terms
+
+    index = tmp_path / "terms.qp_terms-96.py311.nbi"
+    monkeypatch.setattr(qp_terms._cache._cache_file, "_index_path", str(index))
+    assert not rp.kernels_cached()
+    index.write_bytes(b"")
     assert rp.kernels_cached()
+
+
+def test_run_says_it_compiles_before_the_experiment_is_built(tmp_path, monkeypatch, capsys):
+    import ndso.config
+    from ndso import cli
+
+    def stop(*a, **k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(rp, "kernels_cached", lambda: False)
+    monkeypatch.setattr(ndso.config, "build_experiment", stop)
+    assert cli.main(["run", "4.2", "--out", str(tmp_path / "out"), "--no-figures"]) == 130
+    assert rp.COMPILE_NOTICE in capsys.readouterr().err
 
 
 def test_viewer_axes_are_labelled(drawn):

@@ -137,9 +137,10 @@ def _run(args) -> int:
     from .config import build_experiment
     from .exceptions import IntegrationError
     from .outcome import EXIT_CODES, from_exception
-    from .report.reproduce import ProgressLine, _write_json, reproduce
+    from .report.reproduce import ProgressLine, _write_json, compile_notice, reproduce
 
     _numba_fast_start()
+    line = ProgressLine(quiet=args.quiet)
     spec = _experiment_spec(args.file)  # its id is a checked file name (one path component) from here on
     suffix = ""
     if args.seed is not None or args.set:
@@ -154,12 +155,13 @@ def _run(args) -> int:
         suffix += "" if args.seed is None else f"-seed{args.seed}"
         if args.out is None:
             file_name("the output folder's name (id and --set values)", spec["id"] + suffix)
+    compile_notice(line)  # before the experiment's build, which compiles its first kernels
     exp = build_experiment(spec)
     out = args.out or os.path.join("results", exp.id + suffix)
     existed = os.path.exists(out)
     try:
         fmt = None if args.no_figures else args.format
-        summary = reproduce(out, fmt=fmt, progress=ProgressLine(quiet=args.quiet), experiments=[exp])
+        summary = reproduce(out, fmt=fmt, progress=line, experiments=[exp])
     except BaseException as exc:
         if not existed and os.path.isdir(out) and not os.listdir(out):
             os.rmdir(out)  # nothing partial: a folder made for results that never came goes again
@@ -186,7 +188,7 @@ def _cmd_experiments(args) -> int:
 
 
 def _cmd_sweep(args) -> int:
-    from .report.reproduce import ProgressLine
+    from .report.reproduce import ProgressLine, compile_notice
     from .sweep import load_sweep, run_sweep, write_sweep_report
 
     if args.report:
@@ -201,6 +203,7 @@ def _cmd_sweep(args) -> int:
     spec = load_sweep(args.spec)
     out = args.out or os.path.join("results", "sweeps", spec.name)
     line = ProgressLine(quiet=args.quiet)
+    compile_notice(line)
 
     def progress(done: int, total: int, row: dict) -> None:
         line(f"sweep {spec.name}: {done}/{total} runs", done / total, done=done == total)

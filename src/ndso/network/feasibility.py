@@ -48,12 +48,12 @@ class Instants(NamedTuple):
 
 
 @njit(cache=True)
-def feasibility_flags(chains, rows, sp, scheme, w, blocks, inst, tol, max_iter, out):
+def feasibility_flags(chains, sp, scheme, w, blocks, inst, tol, max_iter, out):
     """out[i] = 1 if instant i's QP has no point of the box on Cx = h, 0 if it has, −1 if undecided.
 
-    ``chains``, ``rows``: the system's kinematic chains and task rows; ``sp``:
-    :class:`ndso.scheme.terms.Sparsity`; ``scheme``: :class:`ndso.scheme.terms.SchemeParams`;
-    ``w`` (N,): the positive diagonal of W; ``blocks`` = (starts, tstarts): the first joint and
+    ``chains``: the system's kinematic chains; ``sp``: :class:`ndso.scheme.terms.Sparsity`, whose
+    task-row fields the kinematics read (so they take the build the integrator's steps compiled);
+    ``scheme``: :class:`ndso.scheme.terms.SchemeParams`; ``w`` (N,): the positive diagonal of W; ``blocks`` = (starts, tstarts): the first joint and
     the first task row of each block of C, and the totals; ``inst``: :class:`Instants`;
     infeasible means ‖C x* − h‖₂ > ``tol`` (1 + ‖h‖₂).
     """
@@ -70,7 +70,7 @@ def feasibility_flags(chains, rows, sp, scheme, w, blocks, inst, tol, max_iter, 
     for i in range(k_all):
         q = inst.q[i]
         dq = inst.dq[i]
-        task_kinematics(chains, rows, q, dq, inst.Q[i], f, J, Jd)
+        task_kinematics(chains, sp, q, dq, inst.Q[i], f, J, Jd)
         qp_terms(q, dq, f, J, Jd, Reference(inst.R[i], inst.dR[i], inst.ddR[i]), scheme, sp, terms)
         for j in range(n):
             x[j] = 0.0
@@ -131,7 +131,7 @@ def decide_instants(task: Task, settings: SchemeSettings, series: dict[str, np.n
         return 0
     inst, sp, scheme = recorded_instants(task, settings, series, idx)
     out = np.empty(len(idx), np.int64)
-    feasibility_flags(sys.chains, sys.rows, sp, scheme, w, (starts, tstarts), inst, INFEASIBLE_TOL, MAX_ITER, out)
+    feasibility_flags(sys.chains, sp, scheme, w, (starts, tstarts), inst, INFEASIBLE_TOL, MAX_ITER, out)
     infeasible[idx[out == 1]] = True
     certified[idx[out == 0]] = True
     return int(np.count_nonzero(out >= 0))

@@ -40,7 +40,7 @@ from .robustness import (
 from .tables import PAPER_TABLE_OF, drift_table
 
 __all__ = ["reproduce", "run_experiments", "summary_entry", "ProgressLine", "COMPARISONS", "MONTE_CARLO_OF",
-           "default_jobs", "kernels_cached"]  # fmt: skip
+           "default_jobs", "kernels_cached", "compile_notice", "COMPILE_NOTICE"]  # fmt: skip
 
 #: experiment id → the sweep file of its stored Monte Carlo study (rows in ndso/data)
 MONTE_CARLO_OF = {"4.5": "examples/sweeps/robustness_4.5.yaml"}
@@ -57,6 +57,9 @@ COMPARISONS = (
 
 class ProgressLine:
     """A one-line progress display on stderr (rewritten in place on a terminal)."""
+
+    #: whether :func:`compile_notice` has looked (and said it where the kernels were not cached)
+    compile_noticed = False
 
     def __init__(self, stream=None, quiet: bool = False):
         self.stream = stream or sys.stderr
@@ -90,12 +93,42 @@ def _writable(out: Path) -> None:
 
 
 def kernels_cached() -> bool:
-    """Whether Numba has cached compiled kernels of this installation (``*.nbi`` index files in the
-    package's ``__pycache__`` folders, or in NUMBA_CACHE_DIR): False on a first run, which compiles."""
-    roots = [Path(__file__).resolve().parents[1]]
-    if os.environ.get("NUMBA_CACHE_DIR"):
-        roots.append(Path(os.environ["NUMBA_CACHE_DIR"]))
-    return any(next(root.rglob("*.nbi"), None) is not None for root in roots if root.is_dir())
+    """Whether Numba has cached this installation's compiled kernels: False on a first run, which compiles.
+
+    Looks for the index file (``*.nbi``) of the QP terms' kernel, which every run compiles, where
+    Numba keeps it (the package's ``__pycache__``, NUMBA_CACHE_DIR or a user-wide folder, as
+    Numba's own cache locator says). Building an experiment compiles a few small kernels first,
+    so that any index file alone would not tell.
+    """
+    from ..scheme.terms import qp_terms
+
+    try:
+        index = qp_terms._cache._cache_file._index_path  # Numba's locator (a private attribute)
+    except AttributeError:  # another Numba's layout: look for the index file by name
+        roots = [Path(__file__).resolve().parents[1]]
+        if os.environ.get("NUMBA_CACHE_DIR"):
+            roots.append(Path(os.environ["NUMBA_CACHE_DIR"]))
+        return any(next(r.rglob("terms.qp_terms-*.nbi"), None) is not None for r in roots if r.is_dir())
+    return os.path.exists(index)
+
+
+#: what a first run says before it compiles (`ndso run 4.1-set4` compiled for 65 s on a quiet two-core host)
+COMPILE_NOTICE = "first run: compiling the numerical kernels (once, about 1-2 min on two cores; cached afterwards)"
+
+
+def compile_notice(progress) -> None:
+    """Say :data:`COMPILE_NOTICE` through ``progress`` if the kernels are not cached yet, once per ``progress``.
+
+    Called before anything compiles (the command line calls it before it builds the experiment).
+    """
+    if progress is None or getattr(progress, "compile_noticed", False):
+        return
+    if not kernels_cached():
+        progress(COMPILE_NOTICE, None, done=True)
+    try:
+        progress.compile_noticed = True
+    except AttributeError:  # a bound method or a builtin: it may say it again
+        pass
 
 
 def default_jobs() -> int:
@@ -357,9 +390,7 @@ def reproduce(
         study = _load_study() if shipped and "4.5" in ids else None
         n_each = CHECK_SEEDS if check_seeds_each is None else check_seeds_each
         rerun = [(by_id["4.5"].spec, int(r["seed"])) for r in seeds_to_check(study, n_each)] if study else []
-        if progress is not None and not kernels_cached():
-            progress("first run: compiling the numerical kernels (once, about 10-30 s; cached afterwards)", None,
-                     done=True)  # fmt: skip
+        compile_notice(progress)
         results = run_experiments(
             experiments, progress, default_jobs() if jobs is None else jobs, rerun, (stage, fmt, ids)
         )
