@@ -122,7 +122,7 @@ def step_scratch(Lmax):
                        np.empty(Lmax), np.empty(Lmax), np.empty(Lmax, np.int64), np.empty(Lmax, np.int64))  # fmt: skip
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)  # allocates nothing; the network's steps (no reference counting) call it
 def lu_solve_transposed(Kt, b, L, piv):
     """Solve K y = b for K = Kt[:L, :L]ᵀ, given as its transpose, by LU with partial pivoting (y in b).
 
@@ -150,14 +150,22 @@ def lu_solve_transposed(Kt, b, L, piv):
             b[c] = b[p]
             b[p] = tmp
         inv = 1.0 / Kt[c, c]
-        for r in range(c + 1, L):
-            Kt[c, r] = Kt[c, r] * inv  # the multipliers of column c of K
-            b[r] -= Kt[c, r] * b[c]
+        w = L - c - 1
+        lc = Kt[c, c + 1 : L]  # the multipliers of column c of K, below the pivot
+        bc = b[c]
+        tail = b[c + 1 : L]
+        for r in range(w):
+            lc[r] = lc[r] * inv
+            tail[r] -= lc[r] * bc
         for j in range(c + 1, L):
             g = Kt[j, c]
             if g != 0.0:  # row c of U is zero here (sparse K: weighted W, avoidance rows): nothing to subtract
-                for r in range(c + 1, L):
-                    Kt[j, r] -= Kt[c, r] * g
+                # loops over slices from 0, not over c + 1:L, so that LLVM vectorises them (an index
+                # that might be negative keeps Numba's wraparound and the loop scalar); each entry
+                # is the same product and difference as before
+                kj = Kt[j, c + 1 : L]
+                for r in range(w):
+                    kj[r] -= lc[r] * g
     for r in range(L - 1, -1, -1):
         s = b[r]
         for j in range(r + 1, L):

@@ -47,8 +47,9 @@ class Perturbation:
 
     def table(self) -> PerturbationTable:
         """The :class:`PerturbationTable` the compiled kernels read."""
-        return PerturbationTable(True, 0.1 * self.D_amp, self.D_freq + 6 * (1 - self.D_sin), 0.1 * self.S_amp,
-                                 self.S_freq + 6 * (1 - self.S_sin))  # fmt: skip
+        amp, idx = 0.1 * self.D_amp, self.D_freq + 6 * (1 - self.D_sin)
+        return PerturbationTable(True, amp, idx, 0.1 * self.S_amp, self.S_freq + 6 * (1 - self.S_sin),
+                                 np.ascontiguousarray(amp.T), np.ascontiguousarray(idx.T))  # fmt: skip
 
 
 class PerturbationTable(NamedTuple):
@@ -56,7 +57,8 @@ class PerturbationTable(NamedTuple):
 
     ``perturbed`` (False: the plain network (61), arrays unread); D_amp (L, L) and S_amp (L,)
     the amplitudes 0.1·v_a; D_idx and S_idx the index of each entry's wave in the table of
-    :func:`fill_waves` (v_b for sin(v_b t), 6 + v_b for cos(v_b t)).
+    :func:`fill_waves` (v_b for sin(v_b t), 6 + v_b for cos(v_b t)); D_ampT, D_idxT: D_amp and
+    D_idx transposed (C-contiguous), which :func:`perturbation_matrices_into` reads row by row.
     """
 
     perturbed: bool
@@ -64,12 +66,15 @@ class PerturbationTable(NamedTuple):
     D_idx: np.ndarray
     S_amp: np.ndarray
     S_idx: np.ndarray
+    D_ampT: np.ndarray
+    D_idxT: np.ndarray
 
 
 def perturbation_table(pert: Perturbation | None) -> PerturbationTable:
     """``pert``'s table, or the placeholder for the unperturbed network (61) that kernels never read."""
     if pert is None:
-        return PerturbationTable(False, np.zeros((1, 1)), np.ones((1, 1), np.int64), np.zeros(1), np.ones(1, np.int64))
+        return PerturbationTable(False, np.zeros((1, 1)), np.ones((1, 1), np.int64), np.zeros(1), np.ones(1, np.int64),
+                                 np.zeros((1, 1)), np.ones((1, 1), np.int64))  # fmt: skip
     return pert.table()
 
 
@@ -120,7 +125,9 @@ def perturbation_matrices_into(t, table, waves, dDt, dS):
     """ΔD(t) into dDt (L, L) transposed (dDt[s, r] = ΔD[r, s], as the implicit step reads it), ΔS(t) into dS (L,)."""
     fill_waves(t, waves)
     L = dS.shape[0]
+    ampT, idxT = table.D_ampT, table.D_idxT
+    for s in range(L):  # row by row of the transposed tables: contiguous loads and stores
+        for r in range(L):
+            dDt[s, r] = ampT[s, r] * waves[idxT[s, r]]
     for r in range(L):
-        for s in range(L):
-            dDt[s, r] = table.D_amp[r, s] * waves[table.D_idx[r, s]]
         dS[r] = table.S_amp[r] * waves[table.S_idx[r]]
