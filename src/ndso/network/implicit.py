@@ -188,11 +188,33 @@ def _active_set(u, M, qv, ulo, uhi, idx, L, act):
     return err
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)  # allocates nothing; called from the network's steps
 def _block_active_set(x, Ml, qv, ulo, uhi, idx, L, act):
-    """As :func:`_active_set` at the block's u = x[:L], its rows of M gathered in Ml[:L, :L] (the same sums)."""
+    """As :func:`_active_set` at the block's u = x[:L], its rows of M gathered in Ml[:L, :L] (the same sums).
+
+    Four rows' sums run side by side: each is the same chain of products and sums in the same
+    order (the same bits), but four independent chains do not wait on one another's additions.
+    """
     err = 0.0
-    for a in range(L):
+    a = 0
+    while a + 4 <= L:
+        m0 = Ml[a, :L]
+        m1 = Ml[a + 1, :L]
+        m2 = Ml[a + 2, :L]
+        m3 = Ml[a + 3, :L]
+        s0 = s1 = s2 = s3 = 0.0
+        for b in range(L):
+            xb = x[b]
+            s0 += m0[b] * xb
+            s1 += m1[b] * xb
+            s2 += m2[b] * xb
+            s3 += m3[b] * xb
+        for k, s in ((0, s0), (1, s1), (2, s2), (3, s3)):
+            i = idx[a + k]
+            act[a + k], e = projection_side(x[a + k] - s - qv[i], x[a + k], ulo[i], uhi[i])
+            err = max(err, abs(e))
+        a += 4
+    for a in range(a, L):
         i = idx[a]
         s = 0.0
         mrow = Ml[a, :L]
