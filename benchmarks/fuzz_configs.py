@@ -122,6 +122,9 @@ def fuzz(cases: int, seed: int = 0, timeout: float = 10.0, verbose: bool = False
     for f in files:
         with open(f, encoding="utf-8") as fh:
             docs.append((f, yaml.safe_load(fh)))
+    for f in files:  # untimed: a fresh installation compiles the builds' kernels here, not inside a timed case
+        with open(f, encoding="utf-8") as fh:
+            run_case(fh.read(), os.path.dirname(f))
     stats = {"cases": 0, "failures": 0, "slow": 0, "refused": 0, "accepted": 0, "examples": []}
     for i in range(cases):
         f, doc = docs[i % len(docs)]

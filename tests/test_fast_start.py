@@ -16,6 +16,7 @@ def test_no_figures_writes_the_same_summary_and_series_without_figures(tmp_path,
     assert main(["run", "4.4", "--out", str(full), "--quiet"]) == 3
     line_full = capsys.readouterr().out
     assert line_fast.replace(str(fast), "OUT") == line_full.replace(str(full), "OUT")
+    assert line_fast.rstrip().endswith(f"wrote {fast / '4.4'}")  # the run folder, which `ndso view` takes
     files = {p.relative_to(fast).as_posix() for p in fast.rglob("*") if p.is_file()}
     assert {"4.4/result.npz", "4.4/setup.json", "4.4/trajectory.csv", "summary.json"} <= files
     assert not [f for f in files if f.endswith((".png", ".svg", ".pdf", ".html"))] and "report.md" not in files
@@ -25,6 +26,8 @@ def test_no_figures_writes_the_same_summary_and_series_without_figures(tmp_path,
     assert s_fast == s_full
     a, b = np.load(fast / "4.4" / "result.npz"), np.load(full / "4.4" / "result.npz")
     assert np.array_equal(a["q"], b["q"])
+    assert main(["view", str(fast)]) == 0  # the output folder of one run: its run is viewed
+    assert capsys.readouterr().out.strip() == f"wrote {fast / '4.4' / 'view.html'}"
 
 
 def test_help_does_not_import_numpy():

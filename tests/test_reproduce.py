@@ -198,9 +198,12 @@ def test_animation_is_written(tmp_path):
 
     exp = load_experiment("4.4")
     res = exp.run()
-    out = animate(res, exp.task.system, str(tmp_path / "a.gif"), "4.4", frames=6)
+    seen = []
+    out = animate(res, exp.task.system, str(tmp_path / "a.gif"), "4.4", frames=6,
+                  progress=lambda i, n: seen.append((i, n)))  # fmt: skip
     with Image.open(out) as im:
         assert im.n_frames == 6
+    assert seen == [(i, 6) for i in range(6)]  # one progress call per frame written
     assert oct(os.stat(out).st_mode & 0o777) != "0o600"
     assert main(["animate", str(tmp_path), "--out", str(tmp_path / "a.webm")]) == 2
 

@@ -263,6 +263,40 @@ def test_animate_of_an_experiment_says_how_to_make_a_run_folder(tmp_path, capsys
     assert "4.1-set4 is an experiment, not a stored run" in err and "ndso animate DIR/4.1-set4" in err
     assert main(["animate", str(tmp_path)]) == 2
     assert "is not a run folder" in capsys.readouterr().err
+    assert main(["view", "4.1-set4"]) == 2
+    assert "ndso view DIR/4.1-set4" in capsys.readouterr().err
+    assert main(["view", str(tmp_path / "missing")]) == 2
+    assert f"{tmp_path / 'missing'} does not exist" in capsys.readouterr().err
+
+
+def test_an_output_folder_of_several_runs_is_refused_with_their_names(tmp_path, capsys):
+    for i in ("4.1-set1", "4.2"):
+        (tmp_path / i).mkdir()
+        (tmp_path / i / "result.npz").write_bytes(b"")
+    (tmp_path / "summary.json").write_text('{"4.1-set1": {}, "4.2": {}}')
+    assert main(["view", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "holds 2 runs" in err and str(tmp_path / "4.2") in err and len(err.splitlines()) == 1
+
+
+def test_progress_line_left_open_on_a_terminal_is_ended_before_the_summary():
+    import io
+
+    from ndso.report.reproduce import ProgressLine
+
+    class Tty(io.StringIO):
+        def isatty(self):
+            return True
+
+    stream = Tty()
+    line = ProgressLine(stream)
+    line("writing 4.2", None)
+    line.close()
+    line.close()  # once only
+    assert stream.getvalue().endswith("writing 4.2\n") and stream.getvalue().count("\n") == 1
+    line("done", 1.0, done=True)
+    line.close()  # the line was ended already
+    assert stream.getvalue().count("\n") == 2
 
 
 def test_numba_gets_scipy_s_blas_without_all_of_scipy_linalg():

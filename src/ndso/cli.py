@@ -28,17 +28,21 @@ def _parser() -> argparse.ArgumentParser:
 
     run = sub.add_parser("run", help="run your own experiment file (same format as the shipped ones)")
     run.add_argument("file", help="experiment file (YAML), or a shipped experiment id")
-    run.add_argument("--out", default=None, help="output folder (default: results/<id>)")
-    run.add_argument("--format", default="png", choices=("png", "svg", "pdf"))
+    run.add_argument("--out", default=None,
+                     help="output folder: summary.json and report.html, the run itself in OUT/<id>/ "
+                          "(default: results/<id>, so the run is in results/<id>/<id>/)")
+    run.add_argument("--format", default="png", choices=("png", "svg", "pdf"), help="figure format")
     run.add_argument("--no-figures", action="store_true",
                      help="write the series, setup and summary only: no figures, report nor 3-D view (faster)")
-    run.add_argument("--quiet", action="store_true")
+    run.add_argument("--quiet", action="store_true", help="no progress display")
     run.add_argument("--seed", type=int, default=None, help="seed of the perturbed network (replays a sweep's run)")
     run.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                      help="override a sweep parameter (alpha, beta, rho_p, rho_v, lambda_v, lambda_p, gamma, "
                           "solver, path_scale, duration); repeatable")  # fmt: skip
 
-    sub.add_parser("experiments", help="list the shipped experiments")
+    sub.add_parser("experiments", help="list the shipped experiments",
+                   description="List the shipped experiment ids (for `ndso run ID`), their titles and the paper's "
+                               "section.")  # fmt: skip
 
     sw = sub.add_parser("sweep", help="parameter sweeps and Monte Carlo runs on Dask (resumable)")
     sw.add_argument("spec", nargs="?", help="sweep file (YAML)")
@@ -48,16 +52,17 @@ def _parser() -> argparse.ArgumentParser:
     sw.add_argument("--report", default=None, metavar="DIR", help="redraw the summary and figures from stored rows")
     sw.add_argument("--count", type=int, default=None, metavar="N",
                     help="run only the first N runs of the sweep (the same folder later takes the rest)")
-    sw.add_argument("--quiet", action="store_true")
+    sw.add_argument("--quiet", action="store_true", help="no progress display")
 
     a = sub.add_parser("animate", help="animate a stored run: the arms drawing their paths (nothing re-simulated)")
     a.add_argument("run_dir", metavar="RUN_DIR",
                    help="a run folder written by `ndso run` or `ndso reproduce` (result.npz, setup.json)")
     a.add_argument("--out", default=None, help="output .gif (or .mp4 with ffmpeg); default RUN_DIR/animation.gif")
-    a.add_argument("--quiet", action="store_true")
+    a.add_argument("--quiet", action="store_true", help="no progress display")
 
     v = sub.add_parser("view", help="an interactive 3-D view (one HTML file) of a stored run")
-    v.add_argument("run_dir", help="a run folder written by `ndso run` or `ndso reproduce` (result.npz, setup.json)")
+    v.add_argument("run_dir", metavar="RUN_DIR",
+                   help="a run folder written by `ndso run` or `ndso reproduce` (result.npz, setup.json)")
     v.add_argument("--out", default=None, help="output HTML file; default RUN_DIR/view.html")
     return p
 
@@ -170,20 +175,24 @@ def _run(args) -> int:
         oc = from_exception(exc).to_dict()
         Path(out).mkdir(parents=True, exist_ok=True)
         _write_json(Path(out) / "summary.json", {exp.id: {"title": exp.spec.get("title", ""), "outcome": oc}})
+        line.close()
         print(_run_line(exp.id, oc, None, out))
         return EXIT_CODES[oc["class"]]
     m = summary[exp.id]
     drift = max(abs(v) for arm in m["drift_rad"].values() for v in arm)
-    print(_run_line(exp.id, m["outcome"], drift, out))
+    line.close()  # the summary starts a line of its own, also after a progress line left open on a terminal
+    print(_run_line(exp.id, m["outcome"], drift, os.path.join(out, exp.id)))  # the run folder, for `ndso view`
     return EXIT_CODES[m["outcome"]["class"]]
 
 
 def _cmd_experiments(args) -> int:
     from .config import load_experiment, shipped_ids
 
-    for i in shipped_ids():
+    ids = shipped_ids()
+    width = max(map(len, ids))
+    for i in ids:
         spec = load_experiment(i).spec
-        print(f"{i:10s} {spec.get('title', '')} [{spec.get('paper', '')}]")
+        print(f"{i:{width}s}  {spec.get('title', '')} [{spec.get('paper', '')}]")
     return 0
 
 
@@ -219,25 +228,50 @@ def _cmd_sweep(args) -> int:
 
 def _cmd_animate(args) -> int:
     from .report.animate import animate, writable_file
+    from .report.reproduce import ProgressLine
     from .report.viewer import load_run
 
     _numba_fast_start()
-    out = args.out or os.path.join(args.run_dir, "animation.gif")
-    if os.path.splitext(out)[1].lower() not in (".gif", ".mp4"):
-        raise ConfigError(f"animation file must end in .gif or .mp4, got {out!r}")
     if args.out:
-        writable_file(out)  # at once: a missing or read-only folder is said before anything else
-    if not os.path.isfile(os.path.join(args.run_dir, "result.npz")):
-        _not_a_run(args.run_dir)
+        if os.path.splitext(args.out)[1].lower() not in (".gif", ".mp4"):
+            raise ConfigError(f"animation file must end in .gif or .mp4, got {args.out!r}")
+        writable_file(args.out)  # at once: a missing or read-only folder is said before anything else
+    run_dir = _run_folder(args.run_dir, "animate")
+    out = args.out or os.path.join(run_dir, "animation.gif")
     writable_file(out)
-    res, system, setup = load_run(args.run_dir)
+    res, system, setup = load_run(run_dir)
     exp = setup.get("experiment", {})
-    animate(res, system, out, f"{exp.get('id', '')}: {exp.get('title', '')}".strip(": "))
+    line = ProgressLine(quiet=args.quiet)
+    animate(res, system, out, f"{exp.get('id', '')}: {exp.get('title', '')}".strip(": "),
+            progress=lambda i, n: line(f"animating {run_dir}: frame {i + 1}/{n}", (i + 1) / n, done=i + 1 == n))
     print(f"wrote {out}")
     return 0
 
 
-def _not_a_run(path: str) -> None:
+def _run_folder(path: str, command: str) -> str:
+    """The run folder that RUN_DIR names: itself, or the one run of an output folder of `ndso run`
+    (``OUT/summary.json`` with one experiment, its run in ``OUT/<id>``); anything else is refused."""
+    if os.path.isfile(os.path.join(path, "result.npz")):
+        return path
+    summary = os.path.join(path, "summary.json")
+    if os.path.isfile(summary):
+        import json
+
+        try:
+            with open(summary, encoding="utf-8") as fh:
+                ids = [i for i in json.load(fh) if os.path.isfile(os.path.join(path, str(i), "result.npz"))]
+        except (OSError, ValueError, TypeError):
+            ids = []
+        if len(ids) == 1:
+            return os.path.join(path, str(ids[0]))
+        if ids:
+            raise ConfigError(f"{path} holds {len(ids)} runs; name one: "
+                              + ", ".join(os.path.join(path, str(i)) for i in ids))  # fmt: skip
+    _not_a_run(path, command)
+    raise AssertionError("unreachable")  # _not_a_run raises
+
+
+def _not_a_run(path: str, command: str) -> None:
     """Refuse a RUN_DIR that is not a run folder; for an experiment id or file, say how to make one."""
     from .config import load_experiment
 
@@ -245,17 +279,20 @@ def _not_a_run(path: str) -> None:
         exp = load_experiment(path)
     except NDSOError:
         exp = None
+    if not os.path.exists(path) and exp is None:
+        raise ConfigError(f"{path} does not exist: give a run folder written by `ndso run` (result.npz, setup.json)")
     if exp is None or os.path.isdir(path):
         raise ConfigError(f"{path} is not a run folder: it needs result.npz and setup.json (written by `ndso run`)")
     raise ConfigError(f"{path} is an experiment, not a stored run: `ndso run {path} --out DIR` first, "
-                      f"then `ndso animate DIR/{exp.id}`")  # fmt: skip
+                      f"then `ndso {command} DIR/{exp.id}`")  # fmt: skip
 
 
 def _cmd_view(args) -> int:
     from .report.viewer import view_run
 
     _numba_fast_start()
-    print(f"wrote {view_run(args.run_dir, args.out)}")
+    written = view_run(_run_folder(args.run_dir, "view"), args.out)
+    print(f"wrote {written}")
     return 0
 
 

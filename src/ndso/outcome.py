@@ -134,7 +134,8 @@ class Outcome:
             parts.append(f"max relative-pose error {p:.3e} m, {r:.3e} rad")
         if self.worst_limit_excess is not None:
             lv, arm, v = self.worst_limit_excess
-            parts.append(f"worst limit excess {v:.3e} ({lv}, arm {arm})")
+            # no excess anywhere has no worst level or arm to name
+            parts.append(f"worst limit excess {v:.3e} ({lv}, arm {arm})" if v > 0 else "no limit exceeded")
         if self.min_distance is not None:
             d, floor, pair = self.min_distance
             parts.append(f"min distance {d:.4g} m ({pair}; floor {floor:g} m)")

@@ -53,9 +53,9 @@ def feasibility_flags(chains, sp, scheme, w, blocks, inst, tol, max_iter, out):
 
     ``chains``: the system's kinematic chains; ``sp``: :class:`ndso.scheme.terms.Sparsity`, whose
     task-row fields the kinematics read (so they take the build the integrator's steps compiled);
-    ``scheme``: :class:`ndso.scheme.terms.SchemeParams`; ``w`` (N,): the positive diagonal of W; ``blocks`` = (starts, tstarts): the first joint and
-    the first task row of each block of C, and the totals; ``inst``: :class:`Instants`;
-    infeasible means ‖C x* − h‖₂ > ``tol`` (1 + ‖h‖₂).
+    ``scheme``: :class:`ndso.scheme.terms.SchemeParams`; ``w`` (N,): the positive diagonal of W;
+    ``blocks`` = (starts, tstarts): the first joint and the first task row of each block of C, and
+    the totals; ``inst``: :class:`Instants`; infeasible means ‖C x* − h‖₂ > ``tol`` (1 + ‖h‖₂).
     """
     starts, tstarts = blocks
     k_all = inst.q.shape[0]

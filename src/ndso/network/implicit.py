@@ -214,13 +214,13 @@ def _block_active_set(x, Ml, qv, ulo, uhi, idx, L, act):
             act[a + k], e = projection_side(x[a + k] - s - qv[i], x[a + k], ulo[i], uhi[i])
             err = max(err, abs(e))
         a += 4
-    for a in range(a, L):
-        i = idx[a]
+    for r in range(a, L):
+        i = idx[r]
         s = 0.0
-        mrow = Ml[a, :L]
+        mrow = Ml[r, :L]
         for b in range(L):
             s += mrow[b] * x[b]
-        act[a], e = projection_side(x[a] - s - qv[i], x[a], ulo[i], uhi[i])
+        act[r], e = projection_side(x[r] - s - qv[i], x[r], ulo[i], uhi[i])
         err = max(err, abs(e))
     return err
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import shutil
+from collections.abc import Callable
 
 import matplotlib
 
@@ -33,10 +34,12 @@ def writable_file(out: str | os.PathLike) -> None:
         raise ConfigError(f"cannot write {out!r}: the folder {folder!r} is not writable")
 
 
-def animate(res: SimulationResult, system: MultiArm, out: str, title: str = "", frames: int = 80, fps: int = 20) -> str:
+def animate(res: SimulationResult, system: MultiArm, out: str, title: str = "", frames: int = 80, fps: int = 20,
+            progress: Callable[[int, int], None] | None = None) -> str:  # fmt: skip
     """Write an animation of the stored run ``res`` of ``system`` to ``out`` (.gif, or .mp4 when
     ffmpeg is installed): the arms with their pedestals, the desired paths dashed and the tracked
-    paths drawn as they go, labelled axes [m]. Nothing is simulated."""
+    paths drawn as they go, labelled axes [m]. Nothing is simulated. ``progress(i, n)`` (optional)
+    is called as frame i of n is written."""
     ext = os.path.splitext(out)[1].lower()
     if ext not in (".gif", ".mp4"):
         raise ConfigError(f"animation file must end in .gif or .mp4, got {out!r}")
@@ -47,7 +50,7 @@ def animate(res: SimulationResult, system: MultiArm, out: str, title: str = "", 
     writer = animation.PillowWriter(fps=fps) if ext == ".gif" else animation.FFMpegWriter(fps=fps)
 
     def write(tmp: str) -> None:
-        anim.save(tmp, writer=writer)
+        anim.save(tmp, writer=writer, progress_callback=progress)
 
     writable_file(out)
     try:

@@ -66,6 +66,7 @@ class ProgressLine:
         self.quiet = quiet
         self.tty = hasattr(self.stream, "isatty") and self.stream.isatty()
         self._last = -1.0
+        self._open = False  # a terminal line written without its newline yet
 
     def __call__(self, text: str, fraction: float | None = None, done: bool = False) -> None:
         """Show ``text`` and the fraction done (in [0, 1]); ``done`` ends the line."""
@@ -74,12 +75,20 @@ class ProgressLine:
         pct = "" if fraction is None else f" {100 * fraction:5.1f}%"
         if self.tty:
             self.stream.write(f"\r\033[K{text}{pct}")
+            self._open = not done
             if done:
                 self.stream.write("\n")
         elif done or fraction is None or fraction - self._last >= 0.25:
             self.stream.write(f"{text}{pct}\n")
             self._last = -1.0 if done else (fraction or 0.0)
         self.stream.flush()
+
+    def close(self) -> None:
+        """End a terminal line left open, so that what is printed next starts on a line of its own."""
+        if self._open:
+            self.stream.write("\n")
+            self.stream.flush()
+            self._open = False
 
 
 def _writable(out: Path) -> None:
@@ -136,6 +145,12 @@ def default_jobs() -> int:
     return max(1, min(4, os.cpu_count() or 1))
 
 
+def _label(exp: Experiment) -> str:
+    """"ID: title" of an experiment, or its id alone where its file gives no title."""
+    title = exp.spec.get("title", "")
+    return f"{exp.id}: {title}" if title else exp.id
+
+
 def _cost(exp: Experiment) -> float:
     """A rough run time, to start the longest runs first: simulated seconds, ×4 without the
     repetitive criterion over cycles (its drift piles the joints on their limits, where the QP is
@@ -189,7 +204,7 @@ def run_experiments(
 
     if jobs <= 1 or n <= 1:
         for k, exp in enumerate(experiments):
-            label = f"[{k + 1}/{n}] {exp.id}: {exp.spec.get('title', '')}"
+            label = f"[{k + 1}/{n}] {_label(exp)}"
             t0 = time.perf_counter()
             cb = None if progress is None else (lambda f, t, label=label: progress(label, f))
             out[exp.id] = exp.run(cb)
@@ -216,7 +231,7 @@ def run_experiments(
         futures: dict[Any, tuple[Any, str]] = {}
         for exp in sorted(experiments, key=_cost, reverse=True):
             fut = pool.submit(_run_spec, exp.spec, wants(exp.id))
-            futures[fut] = (exp.id, f"{exp.id}: {exp.spec.get('title', '')}")
+            futures[fut] = (exp.id, _label(exp))
         for spec, seed in seeds:
             futures[pool.submit(_run_seed, spec, seed)] = (("seed", seed), f"4.5 stored seed {seed} re-run")
         for k, fut in enumerate(as_completed(futures)):
@@ -270,7 +285,7 @@ def _viewer(exp: Experiment, results: dict) -> str:
     """The report's 3-D viewer of one run (Plotly: imported here only)."""
     from .viewer import viewer_div
 
-    return viewer_div(results[exp.id], exp.task.system, f"{exp.id}: {exp.spec.get('title', '')}", f"view-{exp.id}")
+    return viewer_div(results[exp.id], exp.task.system, _label(exp), f"view-{exp.id}")
 
 
 def write_experiment(stage: Path, exp: Experiment, res: SimulationResult, fmt: str | None,
@@ -298,7 +313,7 @@ def write_experiment(stage: Path, exp: Experiment, res: SimulationResult, fmt: s
     if fmt is None:  # `ndso run --no-figures`: the series, setup and summary only
         series()
         return {}
-    title = f"{exp.id}: {exp.spec.get('title', '')}"
+    title = _label(exp)
     files = {k: os.fspath(d / f"{k}.{fmt}") for k in ("3d", "path", "joints", "error")}
     scene = arms_scene(res, exp.task.system)  # the arms' kinematics here: whoever draws needs none
     painting = paint(run_figures, (res, scene, title, exp.id, files), tuple(files.values())) if fork else None
