@@ -276,3 +276,17 @@ def test_viewer_axes_are_labelled(drawn):
     fig = viewer_figure(res, system, json.dumps(setup["experiment"]["id"]))
     scene = fig.layout.scene
     assert all(getattr(scene, f"{a}axis").title.text.endswith("[m]") for a in "xyz")
+
+
+def test_reproduce_only_into_a_whole_run_says_which_folders_it_does_not_cover(tmp_path, monkeypatch, capsys):
+    from ndso import cli
+
+    for i in ("4.1-set4", "4.2"):
+        (tmp_path / i).mkdir()
+        (tmp_path / i / "result.npz").write_bytes(b"")
+    fake = {"4.2": {"claims": [{"holds": True}], "outcome": {"class": "tracked"}}}
+    monkeypatch.setattr(rp, "reproduce", lambda *a, **k: fake)
+    assert cli.main(["reproduce", "--only", "4.2", "--out", str(tmp_path), "--quiet"]) == 0
+    out, err = capsys.readouterr()
+    assert out.startswith("1/1 claims hold")
+    assert "cover 4.2 only" in err and "from an earlier run: 4.1-set4" in err and len(err.strip().splitlines()) == 1

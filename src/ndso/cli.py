@@ -76,15 +76,22 @@ def _numba_fast_start() -> None:
 
 
 def _cmd_reproduce(args) -> int:
-    from .report.reproduce import ProgressLine, reproduce
+    from .report.reproduce import ProgressLine, compile_notice, reproduce
 
     _numba_fast_start()
-    summary = reproduce(args.out, args.only, args.format, ProgressLine(quiet=args.quiet))
+    line = ProgressLine(quiet=args.quiet)
+    compile_notice(line)  # before the experiments are built, which compiles their first kernels
+    summary = reproduce(args.out, args.only, args.format, line)
+    line.close()
     n = sum(c["holds"] is not None for s in summary.values() for c in s["claims"])
     held = sum(c["holds"] is True for s in summary.values() for c in s["claims"])
     outcomes = ", ".join(f"{i} {s['outcome']['class']}" for i, s in summary.items())
     print(f"{held}/{n} claims hold; outcomes: {outcomes}; wrote {os.path.join(args.out, 'summary.json')} "
           "and report.html")  # fmt: skip
+    older = sorted(d.name for d in Path(args.out).iterdir() if (d / "result.npz").is_file() and d.name not in summary)
+    if older:  # --only into a folder of a whole run: what the new summary and report do not cover
+        print(f"ndso: note: summary.json and report.html cover {', '.join(summary)} only; {len(older)} other "
+              f"run folder(s) in {args.out} are from an earlier run: {', '.join(older)}", file=sys.stderr)
     return 0  # every experiment ran; set 2 and the pseudo-inverse break limits by design
 
 
