@@ -163,3 +163,56 @@ def test_viewer_div_is_plotlys_fragment_without_autoplay(short_run):
     assert div.count("Plotly.newPlot(") == 1 and '<div id="view-x"' in div
     assert "Plotly.addFrames('view-x'" in div and "Plotly.animate(" not in div
     assert '"height":620' in div and "plotly.js v" not in div  # the page embeds the library once
+
+
+def _plane_normal(rd):
+    """The unit normal of the best-fit plane of every arm's desired points (each centred on its mean)."""
+    pts = np.vstack([rd[:, j : j + 3] - rd[:, j : j + 3].mean(axis=0) for j in range(0, rd.shape[1], 3)])
+    return np.linalg.svd(pts)[2][2]
+
+
+def test_viewer_camera_sees_the_pentagrams_face_on(short_run):
+    """Plotly's default eye (1.25, 1.25, 1.25) lies in the pentagrams' plane (x and (0, 1, 1)): both
+    stars were seen edge-on. The viewer's eye is near the plane's normal, above, as far as the default."""
+    from ndso.report.viewer import DEFAULT_EYE, viewer_spec
+
+    res, system, _ = short_run
+    camera = viewer_spec(res, system)["layout"]["scene"]["camera"]
+    eye = np.array([camera["eye"][a] for a in "xyz"])
+    normal = _plane_normal(res.rd)
+    assert abs(float(np.dot(np.asarray(DEFAULT_EYE), normal))) < 1e-6  # the bug: the default is in the plane
+    assert abs(float(eye @ normal)) / np.linalg.norm(eye) >= 0.8
+    assert abs(float(eye @ normal)) / np.linalg.norm(eye) <= 0.95  # tilted, so depth still reads
+    assert eye[2] > 0 and np.isclose(np.linalg.norm(eye), np.linalg.norm(DEFAULT_EYE))
+    assert camera["up"] == {"x": 0.0, "y": 0.0, "z": 1.0}
+
+
+@pytest.mark.parametrize("normal", [(0.0, 0.0, 1.0), (0.0, 1.0, 0.0), (1.0, -1.0, 0.0), (0.3, -0.5, 0.8)])
+def test_viewer_camera_faces_any_plane_of_any_number_of_arms(normal):
+    from ndso.report.viewer import viewer_camera
+
+    n = np.asarray(normal) / np.linalg.norm(normal)
+    u = np.cross(n, [0.6, 0.8, 0.0] if abs(n[2]) > 0.9 else [0.0, 0.0, 1.0])
+    u /= np.linalg.norm(u)
+    v = np.cross(n, u)
+    s = np.linspace(0.0, 2 * np.pi, 200)
+    circle = np.outer(0.1 * np.cos(s), u) + np.outer(0.1 * np.sin(s), v)
+    rd = np.hstack([circle + [0.5 * k, 0.2, 1.0] for k in range(3)])  # three arms, one plane each side by side
+    eye = np.array([viewer_camera(rd)["eye"][a] for a in "xyz"])
+    cos = float(eye @ n) / np.linalg.norm(eye)
+    assert 0.8 <= abs(cos) <= 0.95
+    assert eye[2] > 0 and np.linalg.norm(eye[:2]) > 0.3  # above, and never straight down along up = z
+
+
+@pytest.mark.parametrize("rd", [
+    np.column_stack([np.linspace(0.0, 0.4, 50), np.full(50, 0.2), np.linspace(1.0, 0.8, 50)] * 2),  # a line
+    np.tile([0.3, 0.1, 0.9], (20, 1)),  # a point
+    np.full((5, 3), np.nan),  # no finite point
+    np.zeros((0, 6)),  # no instant
+])  # fmt: skip
+def test_viewer_camera_without_a_plane_is_plotlys_default(rd):
+    from ndso.report.viewer import DEFAULT_EYE, viewer_camera
+
+    eye = viewer_camera(rd)["eye"]
+    assert np.all(np.isfinite(list(eye.values())))
+    assert tuple(eye[a] for a in "xyz") == DEFAULT_EYE

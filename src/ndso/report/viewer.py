@@ -22,7 +22,7 @@ from ..robot import MultiArm, SerialChain
 from .scene import pedestal, scene_points
 
 __all__ = ["arms_from_setup", "viewer_spec", "viewer_figure", "write_viewer", "view_run", "viewer_div", "plotly_script",
-           "load_run"]  # fmt: skip
+           "load_run", "viewer_camera"]  # fmt: skip
 
 #: arm colours, in the order of the arms (the first two match the report's figures)
 COLOURS = ("#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#e377c2", "#17becf")
@@ -30,6 +30,10 @@ COLOURS = ("#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#e
 MAX_FRAMES = 120
 #: points of each drawn path (the recorded series is subsampled to at most this many, keeping both ends)
 MAX_PATH_POINTS = 1000
+#: Plotly's default camera eye (in its normalised scene units, the axes' box spanning [-1, 1])
+DEFAULT_EYE = (1.25, 1.25, 1.25)
+#: the viewer's eye is this far off the paths' plane normal [deg], so that depth stays readable
+EYE_TILT_DEG = 25.0
 
 
 def arms_from_setup(system: dict) -> MultiArm:
@@ -61,10 +65,56 @@ def _template() -> dict:
     return json.loads(pkgutil.get_data("plotly", "package_data/templates/plotly.json") or b"{}")
 
 
+def viewer_camera(rd: np.ndarray) -> dict:
+    """Plotly's ``layout.scene.camera`` that looks at the desired paths face-on, tilted a little.
+
+    ``rd``: (n, 3·arms) the desired end-effector positions [m], one row per recorded instant (the
+    run's ``rd``). The normal of the best-fit plane of every arm's points (each arm's path centred on
+    its own mean, one SVD) gives the view direction, its sign chosen so that the eye is above the
+    paths (z > 0; for a vertical plane, on the side of Plotly's default eye); the direction is then
+    tilted by :data:`EYE_TILT_DEG` off the normal, half sideways and half in elevation (up when the
+    normal is within 50° of horizontal, else down; for flat paths down at Plotly's default azimuth,
+    never along ``up`` = z), so the paths are seen face-on and depth still reads. The eye is as far
+    from the scene's centre as Plotly's default (|eye| ≈ 2.17, normalised units of the axes' box;
+    ``center`` the box's centre, ``up`` = z). Paths on one line or one point (no plane), or with no
+    finite point, give Plotly's default eye :data:`DEFAULT_EYE`.
+    """
+    default = np.asarray(DEFAULT_EYE, dtype=float)
+    rd = np.asarray(rd, dtype=float)
+    arms = [rd[:, 3 * k : 3 * k + 3] for k in range(rd.shape[1] // 3)] if rd.ndim == 2 else []
+    arms = [p[np.all(np.isfinite(p), axis=1)] for p in arms]
+    centred = [p - p.mean(axis=0) for p in arms if len(p)]
+    eye = default
+    if centred:
+        _, sv, vt = np.linalg.svd(np.vstack(centred), full_matrices=False)
+        if len(sv) == 3 and sv[0] > 1e-9 and sv[1] > 1e-3 * sv[0]:  # a plane (not one line or a point)
+            n = vt[2]
+            flip = n[2] < 0 if abs(n[2]) > 1e-6 else float(n @ default) < 0
+            n = -n if flip else n
+            z = np.array([0.0, 0.0, 1.0])
+            side = np.cross(z, n)  # horizontal, across the view
+            if np.linalg.norm(side) < 1e-6:  # the paths lie flat: look down at Plotly's default azimuth
+                tilt = np.array([default[0], default[1], 0.0])
+            else:
+                up = z - n[2] * n  # in the plane of view, towards z
+                # up for a normal within 50° of horizontal (the pentagrams' 45° plane, away from the
+                # switch, so rounding cannot flip it), else down
+                up_or_down = up if n[2] < np.sin(np.radians(50.0)) else -up
+                tilt = up_or_down / np.linalg.norm(up_or_down) + side / np.linalg.norm(side)
+            a = np.radians(EYE_TILT_DEG)
+            direction = np.cos(a) * n + np.sin(a) * tilt / np.linalg.norm(tilt)
+            eye = np.linalg.norm(default) * direction
+    return {"eye": dict(zip("xyz", map(float, eye), strict=True)), "up": {"x": 0.0, "y": 0.0, "z": 1.0},
+            "center": {"x": 0.0, "y": 0.0, "z": 0.0}}  # fmt: skip
+
+
 def viewer_spec(res: SimulationResult, system: MultiArm, title: str = "") -> dict:
     """The viewer of the run as a plotly.js figure (``data``, ``layout``, ``frames``; plain JSON types):
     paths, the arms at every frame, a slider and play/pause. The same figure as :func:`viewer_figure`,
-    written directly (Plotly's figure classes validate every property and take ≈1 s for this one)."""
+    written directly (Plotly's figure classes validate every property and take ≈1 s for this one).
+
+    Positions are in metres, times in seconds. The camera looks at the desired paths face-on,
+    tilted a little (:func:`viewer_camera`)."""
     idx = np.unique(np.linspace(0, len(res.t) - 1, min(MAX_FRAMES, len(res.t))).astype(int))
     keep = np.unique(np.linspace(0, len(res.t) - 1, min(MAX_PATH_POINTS, len(res.t))).astype(int))
     static = []
@@ -101,7 +151,7 @@ def viewer_spec(res: SimulationResult, system: MultiArm, title: str = "") -> dic
     play = {"frame": {"duration": step_ms, "redraw": True}, "fromcurrent": True, "transition": {"duration": 0}}
     layout = {
         "template": _template(),
-        "scene": {**axis, "aspectmode": "cube"},
+        "scene": {**axis, "aspectmode": "cube", "camera": viewer_camera(res.rd)},
         "margin": {"l": 0, "r": 0, "t": 40, "b": 0},
         "legend": {"x": 0.0, "y": 1.0},
         "title": {"text": title or "ndso run"},
