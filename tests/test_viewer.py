@@ -216,3 +216,22 @@ def test_viewer_camera_without_a_plane_is_plotlys_default(rd):
     eye = viewer_camera(rd)["eye"]
     assert np.all(np.isfinite(list(eye.values())))
     assert tuple(eye[a] for a in "xyz") == DEFAULT_EYE
+
+
+def test_viewer_last_frame_is_the_runs_last_instant_and_the_slider_reads_it(short_run):
+    """The last frame holds the run's final state (does the arm return?), and the slider's steps are
+    labelled readably: few decimals, every step told apart, "t = … s of T s" as the current value."""
+    from ndso.report.viewer import MAX_FRAMES, viewer_spec
+
+    res, system, _ = short_run
+    spec = viewer_spec(res, system)
+    frames, slider = spec["frames"], spec["layout"]["sliders"][0]
+    assert float(frames[-1]["name"]) == res.t[-1] and float(frames[0]["name"]) == res.t[0]
+    assert len(res.t) > MAX_FRAMES and len(frames) == MAX_FRAMES  # subsampled, the end still kept
+    pts = np.column_stack([np.frombuffer(base64.b64decode(frames[-1]["data"][1][a]["bdata"]), "<f8") for a in "xyz"])
+    assert np.allclose(pts[-1], res.r[-1, 3:6], atol=1e-12)  # arm R's end-effector where the run ends
+    labels = [step["label"] for step in slider["steps"]]
+    assert labels[-1] == f"{res.t[-1]:.3f}" and len(set(labels)) == len(labels)  # 0.3 s over 119 gaps: 3 decimals
+    assert [step["args"][0] for step in slider["steps"]] == [[f["name"]] for f in frames]
+    assert slider["currentvalue"]["suffix"] == f" s of {res.t[-1]:.3f} s"
+    assert slider["font"]["color"] == "rgba(0,0,0,0)"  # tick labels hidden: Plotly draws every k-th, crowded

@@ -108,13 +108,26 @@ def viewer_camera(rd: np.ndarray) -> dict:
             "center": {"x": 0.0, "y": 0.0, "z": 0.0}}  # fmt: skip
 
 
+def _decimals(t: np.ndarray) -> int:
+    """Decimals that tell the instants ``t`` [s] apart (from their smallest spacing; 0 to 6)."""
+    gaps = np.diff(np.asarray(t, dtype=float))
+    gaps = gaps[gaps > 0]
+    if not len(gaps):
+        return 2
+    return int(np.clip(np.ceil(-np.log10(gaps.min())), 0, 6))
+
+
 def viewer_spec(res: SimulationResult, system: MultiArm, title: str = "") -> dict:
     """The viewer of the run as a plotly.js figure (``data``, ``layout``, ``frames``; plain JSON types):
     paths, the arms at every frame, a slider and play/pause. The same figure as :func:`viewer_figure`,
     written directly (Plotly's figure classes validate every property and take ≈1 s for this one).
 
-    Positions are in metres, times in seconds. The camera looks at the desired paths face-on,
-    tilted a little (:func:`viewer_camera`)."""
+    Positions are in metres, times in seconds. At most :data:`MAX_FRAMES` frames, spread over the
+    recorded instants and always holding the first and the last (the run's final state); each frame
+    is named by its instant ``t`` [s] exactly (``repr`` of the float). The slider's current value
+    reads "t = … s of T s" (T the last recorded instant); its tick labels are left transparent,
+    since Plotly draws only every few steps' labels, crowded and usually not the last one. The
+    camera looks at the desired paths face-on, tilted a little (:func:`viewer_camera`)."""
     idx = np.unique(np.linspace(0, len(res.t) - 1, min(MAX_FRAMES, len(res.t))).astype(int))
     keep = np.unique(np.linspace(0, len(res.t) - 1, min(MAX_PATH_POINTS, len(res.t))).astype(int))
     static = []
@@ -141,7 +154,9 @@ def viewer_spec(res: SimulationResult, system: MultiArm, title: str = "") -> dic
 
     n_static = len(static)
     arm_ids = list(range(n_static, n_static + system.n_arms))
-    frames = [{"data": arm_traces(int(i)), "name": f"{res.t[i]:.3f}", "traces": arm_ids} for i in idx]
+    frames = [{"data": arm_traces(int(i)), "name": repr(float(res.t[i])), "traces": arm_ids} for i in idx]
+    digits = _decimals(res.t[idx])
+    labels = [f"{res.t[i]:.{digits}f}" for i in idx]
     everything = scene_points(res, system)
     lo, hi = everything.min(axis=0), everything.max(axis=0)
     centre, half = (lo + hi) / 2, max(float(np.max(hi - lo)) / 2, 1e-3) * 1.05
@@ -149,8 +164,10 @@ def viewer_spec(res: SimulationResult, system: MultiArm, title: str = "") -> dic
             for j, a in enumerate("xyz")}  # fmt: skip
     step_ms = 1000.0 * float(res.t[idx[-1]] - res.t[idx[0]]) / max(len(idx) - 1, 1)
     play = {"frame": {"duration": step_ms, "redraw": True}, "fromcurrent": True, "transition": {"duration": 0}}
+    template = _template()
+    text_colour = template.get("layout", {}).get("font", {}).get("color", "#2a3f5f")
     layout = {
-        "template": _template(),
+        "template": template,
         "scene": {**axis, "aspectmode": "cube", "camera": viewer_camera(res.rd)},
         "margin": {"l": 0, "r": 0, "t": 40, "b": 0},
         "legend": {"x": 0.0, "y": 1.0},
@@ -164,9 +181,13 @@ def viewer_spec(res: SimulationResult, system: MultiArm, title: str = "") -> dic
             "direction": "left", "type": "buttons", "x": 0.05, "xanchor": "left", "y": 0.02, "yanchor": "bottom",
         }],
         "sliders": [{
-            "active": 0, "currentvalue": {"prefix": "t = ", "suffix": " s"}, "len": 0.75,
+            # Plotly shows a step's label both as the current value and as its tick label; the tick
+            # labels are transparent (Plotly draws every few of them only, crowded, often not the last)
+            "active": 0, "currentvalue": {"prefix": "t = ", "suffix": f" s of {labels[-1]} s",
+                                          "font": {"color": text_colour}},
+            "font": {"color": "rgba(0,0,0,0)"}, "len": 0.75,
             "steps": [{"args": [[f["name"]], {"frame": {"duration": 0, "redraw": True}, "mode": "immediate"}],
-                       "label": f["name"], "method": "animate"} for f in frames],
+                       "label": label, "method": "animate"} for f, label in zip(frames, labels, strict=True)],
             "x": 0.2, "y": 0.02,
         }],
     }  # fmt: skip
