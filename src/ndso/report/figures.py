@@ -271,9 +271,11 @@ def _limit_lines(ax, lo: np.ndarray, hi: np.ndarray, unit: str) -> None:
             js = np.flatnonzero(vals == v)
             if len(js) == n:
                 ax.axhline(v, color="k", ls="--", lw=0.7)
+                # inside the band, just under the upper line and over the lower one: outside it the
+                # text sat on the Axes' frame, which the shared limits put right by the line
                 ax.annotate(f"{v:+g} {unit}, every joint", (1.0, v), xycoords=("axes fraction", "data"),
-                            xytext=(-2, 2 if v > 0 else -8), textcoords="offset points", ha="right",
-                            fontsize=6)  # fmt: skip
+                            xytext=(-3, -3 if v > 0 else 3), textcoords="offset points", ha="right",
+                            va="top" if v > 0 else "bottom", fontsize=6)  # fmt: skip
                 continue
             for m, j in enumerate(js):
                 ls = "--" if len(js) == 1 else (4 * m, (4, 4 * (len(js) - 1)))
@@ -373,8 +375,12 @@ def figure_joints(res: SimulationResult, title: str, exp_id: str = ""):
                 ax.set_title(f"arm {name}: {lab.split(' ')[0]}  [paper {panel}]", fontsize=8)
             elif r_i == 0:
                 ax.set_title(f"arm {name}", fontsize=9)
-        axes[0, c].legend(fontsize=6, ncol=4, loc="best")
         axes[-1, c].set_xlabel("t [s]")
+        # the joints' key under the column, outside the panels: inside, seven curves over the whole
+        # run leave no corner free ("best" covered a curve of arm R in the pentagram)
+        handles, names = axes[0, c].get_legend_handles_labels()
+        axes[-1, c].legend(handles, names, fontsize=6, ncol=min(len(names), 7), loc="upper center",
+                           bbox_to_anchor=(0.5, -0.22), frameon=False, handlelength=1.5)  # fmt: skip
     # insets last: the rows' shared y-limits are final only once every column is drawn
     for c, name in enumerate(arms):
         s, lim = res.arm_slice(name), res.limits[c]
