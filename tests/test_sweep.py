@@ -219,3 +219,18 @@ def test_ctrl_c_stops_with_one_line_and_exit_130(tmp_path):
     assert f"ndso: stopped: {n} of 12 stored; the same command resumes" in err
     lines = [ln for ln in err.splitlines() if ln.strip()]
     assert lines == [f"ndso: stopped: {n} of 12 stored; the same command resumes"], err
+
+
+def test_every_shipped_experiment_passes_its_own_section_checks_again():
+    # a sweep checks its values on the base as validated: a base must not be refused by itself
+    from ndso.config.build import shipped_ids, shipped_path
+    from ndso.config.loader import load_yaml
+    from ndso.config.schema import SECTIONS, validate_experiment, validate_sections
+    from ndso.sweep import apply_params
+
+    for exp_id in shipped_ids():
+        doc = validate_experiment(load_yaml(shipped_path(exp_id)))
+        validate_sections(apply_params(doc, {}, None), SECTIONS, "x.yaml", 1)
+    doc["scheme"]["beta"] = 0.0
+    with pytest.raises(ConfigError, match=r"^x\.yaml:1: scheme\.beta must be positive, got 0\.0$"):
+        validate_sections(doc, SECTIONS, "x.yaml", 1)

@@ -33,7 +33,7 @@ from .keys import (
 )
 from .loader import Located, located_error
 
-__all__ = ["validate_experiment", "TOP_KEYS", "PATH_SHAPES"]
+__all__ = ["validate_experiment", "validate_sections", "SECTIONS", "TOP_KEYS", "PATH_SHAPES"]
 
 
 def _keys(node: Located, allowed, what: str) -> dict[str, Located]:
@@ -315,6 +315,38 @@ def _robot(node: Located, lines: dict) -> str | dict:
     return out
 
 
+#: validators of the sections a sweep parameter may change (:data:`ndso.sweep.spec.PARAMS`): each
+#: takes the section's node and returns its plain, typed value; shared by :func:`validate_experiment`
+#: and :func:`validate_sections`. Each checks its keys one by one (no key's check reads another's).
+SECTIONS = {
+    "paths": lambda node: _per_arm(node, "paths", _path),
+    "scheme": lambda node: _typed_mapping(node, SCHEME_KEYS, "scheme"),
+    "simulation": lambda node: _typed_mapping(node, SIMULATION_KEYS, "simulation"),
+    "solver": lambda node: _typed_mapping(node, SOLVER_KEYS, "solver"),
+}
+
+
+def _located(value, file: str, line: int) -> Located:
+    """A plain value (dicts, lists, tuples, scalars) as :class:`Located` nodes, all at ``file:line``."""
+    if isinstance(value, dict):
+        value = {k: _located(v, file, line) for k, v in value.items()}
+    elif isinstance(value, list | tuple):
+        value = [_located(v, file, line) for v in value]
+    return Located(value, file, line)
+
+
+def validate_sections(spec: dict, keys, file: str, line: int) -> None:
+    """Check again the sections ``keys`` (of :data:`SECTIONS`) of a document that
+    :func:`validate_experiment` returned and that was changed since (a sweep's parameters applied,
+    :func:`ndso.sweep.apply_params`): the same checks, without building anything. A section the
+    document lacks is skipped. Raises :class:`ConfigError` at ``file:line`` (where the change was
+    written) naming the key, e.g. ``scheme.alpha must be positive, got -2.0``.
+    """
+    for key in keys:
+        if key in spec:
+            SECTIONS[key](_located(spec[key], file, line))
+
+
 def validate_experiment(root: Located) -> dict:
     """Check an experiment document and return it as plain, typed Python values."""
     top = _keys(root, TOP_KEYS, "the experiment")
@@ -359,10 +391,9 @@ def validate_experiment(root: Located) -> dict:
         if node is not None and isinstance(node.value, dict):
             for arm, v in node.value.items():
                 lines[f"{key}.{arm}"] = v.line
-    out["paths"] = _per_arm(top["paths"], "paths", _path)
-    out["scheme"] = _typed_mapping(top["scheme"], SCHEME_KEYS, "scheme") if "scheme" in top else {}
-    out["simulation"] = _typed_mapping(top["simulation"], SIMULATION_KEYS, "simulation") if "simulation" in top else {}
-    out["solver"] = _typed_mapping(top["solver"], SOLVER_KEYS, "solver") if "solver" in top else {}
+    out["paths"] = SECTIONS["paths"](top["paths"])
+    for key in ("scheme", "simulation", "solver"):
+        out[key] = SECTIONS[key](top[key]) if key in top else {}
     for key, keys in (("disturbances", DISTURBANCE_KEYS), ("plant", PLANT_KEYS), ("filter", FILTER_KEYS)):
         if key in top:
             out[key] = _typed_mapping(top[key], keys, key)
