@@ -19,7 +19,7 @@ base: "4.4"
 grid:
   path_scale: [0.5, 1.0]
   rho_v: [100, 200]
-  lambda_v: [20, 0]
+  duration: [4, 1.0e+9]
 """
 
 
@@ -67,7 +67,7 @@ def test_a_failing_run_is_recorded_and_the_others_go_on(small_sweep):
     assert sum(s == "error" for _, s, _ in rows) == 4 and sum(s == "ok" for _, s, _ in rows) == 4
     with sqlite3.connect(out / "rows.sqlite") as db:
         errs = [e for (e,) in db.execute("SELECT error FROM runs WHERE status = 'error'")]
-    assert all("lambda_v must be a positive" in e for e in errs)
+    assert all("samples (1e+09 s every 0.001 s), above the ceiling" in e for e in errs)
 
 
 def test_rerun_computes_nothing_and_report_redraws(small_sweep, capsys):
@@ -75,11 +75,12 @@ def test_rerun_computes_nothing_and_report_redraws(small_sweep, capsys):
     assert run_sweep(spec, out, workers=1)["computed"] == 0
     assert main(["sweep", "--report", str(out)]) == 0
     text = capsys.readouterr().out
-    # lambda_v = 0 raises; the pseudo-inverse breaks the acceleration limit on the full-size star only
+    # the 1e9 s runs raise (beyond the run budget, found when built); the pseudo-inverse breaks the
+    # acceleration limit on the full-size star only
     assert "8 runs: 4 error, 2 limit-broken, 2 tracked" in text and "drift_norm_rad" in text
     assert "Failure rate (runs not in tracked / tracked-limits-active): 6/8 = 75.00 %" in text
     assert "| error | 4 | 50.00 % |" in text and "| limit-broken | 2 | 25.00 % |" in text
-    assert "## Runs that raised (4)" in text and "lambda_v must be a positive" in text
+    assert "## Runs that raised (4)" in text and "above the ceiling" in text
     csv_text = (out / "summary.csv").read_text()
     assert "outcome,limit-broken,8,2" in csv_text and "outcome,error,8,4" in csv_text
     for f in ("summary.md", "summary.csv", "distribution.png", "map.png"):
@@ -87,7 +88,7 @@ def test_rerun_computes_nothing_and_report_redraws(small_sweep, capsys):
 
 
 def test_killed_client_resumes_without_recomputing(tmp_path):
-    spec_file = write(tmp_path, SMALL.replace("lambda_v: [20, 0]", "rho_p: [0.5, 1, 2]"))
+    spec_file = write(tmp_path, SMALL.replace("duration: [4, 1.0e+9]", "rho_p: [0.5, 1, 2]"))
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "ndso", "sweep", str(spec_file), "--out", str(out), "--workers", "1", "--quiet"]
     proc = subprocess.Popen(cmd, start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
@@ -135,6 +136,72 @@ def test_bad_sweeps_are_refused(tmp_path, capsys):
     RowStore(tmp_path / "mixed", other.name, other.hash).close()
     assert main(["sweep", str(spec_file), "--out", str(tmp_path / "mixed"), "--quiet"]) == 2
     assert "holds rows of another sweep" in capsys.readouterr().err
+
+
+BAD_GRID = """sweep: bad
+base: "4.2"
+grid: {alpha: [1, -2]}
+"""
+
+
+def test_an_invalid_grid_value_is_refused_at_its_line(tmp_path):
+    f = write(tmp_path, BAD_GRID)
+    with pytest.raises(ConfigError) as info:
+        load_sweep(f)
+    assert str(info.value) == f"{f}:3: grid.alpha value -2 is invalid: scheme.alpha must be positive, got -2.0"
+    # a value on its own line is named by that line; the values a parameter scales or sets are
+    # checked where the run puts them (path_scale: the paths' sizes; duration: the paths' durations)
+    cases = [
+        ("grid:\n  rho_v: [100]\n  path_scale:\n    - 1\n    - -0.5\n", 7,
+         "grid.path_scale value -0.5 is invalid: paths.L.height must be positive, got -0.0205"),
+        ("grid:\n  duration: [2, 0]\n", 4, "grid.duration value 0 is invalid: paths.L.duration must be positive"),
+        ("grid:\n  gamma: [1.0e+5, .inf]\n", 4, "grid.gamma value inf is invalid: solver.gamma must be finite"),
+        ("grid:\n  solver: [lvi-pdnn, pinvv]\n", 4, "grid.solver value 'pinvv' is invalid: unknown solver 'pinvv'"),
+        ("random:\n  count: 3\n  params:\n    lambda_v: [-1, 5]\n", 6,
+         "random.params.lambda_v bound -1 is invalid: scheme.lambda_v must be positive, got -1.0"),
+        ("random:\n  count: 3\n  params:\n    lambda_v: [a, b]\n", 6, "random.params.lambda_v must be [low, high]"),
+    ]  # fmt: skip
+    for body, line, message in cases:
+        f = write(tmp_path, f'sweep: bad\nbase: "4.2"\n{body}')
+        with pytest.raises(ConfigError) as info:
+            load_sweep(f)
+        assert str(info.value).startswith(f"{f}:{line}: {message}"), (body, str(info.value))
+
+
+def test_cli_refuses_an_invalid_grid_value_before_any_cluster(tmp_path, capsys, monkeypatch):
+    import ndso.sweep as sweep_pkg
+
+    def no_sweep(*a, **k):
+        raise AssertionError("the sweep ran")
+
+    monkeypatch.setattr(sweep_pkg, "run_sweep", no_sweep)
+    f = write(tmp_path, BAD_GRID)
+    out = tmp_path / "out"
+    assert main(["sweep", str(f), "--out", str(out), "--workers", "1"]) == 2
+    captured = capsys.readouterr()
+    assert captured.err.splitlines() == [f"ndso: error: {f}:3: grid.alpha value -2 is invalid: scheme.alpha must be "
+                                         "positive, got -2.0"]  # fmt: skip
+    assert captured.out == "" and not out.exists()
+
+
+def test_a_valid_grid_loads_and_each_distinct_value_is_checked_once(tmp_path, monkeypatch):
+    import ndso.sweep.spec as spec_mod
+
+    checked = []
+    real = spec_mod.validate_sections
+
+    def counting(doc, *a, **k):
+        checked.append(doc)
+        return real(doc, *a, **k)
+
+    monkeypatch.setattr(spec_mod, "validate_sections", counting)
+    text = 'sweep: ok\nbase: "4.2"\ngrid:\n  alpha: [1, 2, 1, 2]\n  path_scale: [0.5, 1]\nrandom:\n  count: 3\n' \
+           "  params: {rho_v: [0, 150]}\n"  # fmt: skip
+    spec = load_sweep(write(tmp_path, text))
+    assert len(spec.runs) == 4 * 2 * 3
+    assert len(checked) == 2 + 2 + 2  # alpha 1, 2; path_scale 0.5, 1; the two bounds of rho_v
+    assert {p["alpha"] for p, _ in spec.runs} == {1.0, 2.0}
+    assert all(0 <= p["rho_v"] < 150 for p, _ in spec.runs)
 
 
 REPLAY = """
@@ -199,7 +266,7 @@ def test_interrupted_sweep_says_how_far_it_got(tmp_path, capsys, monkeypatch):
 
 
 def test_ctrl_c_stops_with_one_line_and_exit_130(tmp_path):
-    spec_file = write(tmp_path, SMALL.replace("lambda_v: [20, 0]", "rho_p: [0.5, 1, 2]"))
+    spec_file = write(tmp_path, SMALL.replace("duration: [4, 1.0e+9]", "rho_p: [0.5, 1, 2]"))
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "ndso", "sweep", str(spec_file), "--out", str(out), "--workers", "2", "--quiet"]
     proc = subprocess.Popen(cmd, start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

@@ -15,7 +15,7 @@ import numpy as np
 from .._validate import file_name
 from ..config.build import shipped_path
 from ..config.loader import Located, load_yaml, located_error
-from ..config.schema import validate_experiment
+from ..config.schema import SECTIONS, validate_experiment, validate_sections
 from ..exceptions import ConfigError
 
 __all__ = ["SweepSpec", "load_sweep", "PARAMS", "apply_params", "run_id", "parse_override", "replay_command"]
@@ -74,8 +74,35 @@ def _check_param(node: Located, name: str, where: str) -> None:
         raise located_error(node, f"unknown parameter {name!r} in {where}; valid: {', '.join(PARAMS)}")
 
 
+def _check_values(base: dict, name: str, nodes: list[Located], what: str) -> None:
+    """Refuse a value no run of the sweep can take, at its line: the base experiment with that
+    value alone applied (:func:`apply_params`, as a run applies it) must pass the experiment
+    schema's checks of the sections a parameter changes (:func:`ndso.config.schema.validate_sections`;
+    nothing is built). The schema checks each key alone and each parameter writes its own keys,
+    so a value refused here fails in every run that has it. Each distinct value is checked once.
+    """
+    kind = PARAMS[name][1]
+    seen: set = set()
+    for node in nodes:
+        value = kind(node.value)
+        if value in seen:
+            continue
+        seen.add(value)
+        try:
+            validate_sections(apply_params(base, {name: value}, None), SECTIONS, node.file, node.line)
+        except ConfigError as exc:
+            reason = str(exc).removeprefix(f"{node.where()}: ")
+            raise located_error(node, f"{what} {node.value!r} is invalid: {reason}") from None
+
+
 def load_sweep(path: str | os.PathLike) -> SweepSpec:
-    """Read and validate a sweep file; the base experiment is a shipped id or a path next to it."""
+    """Read and validate a sweep file; the base experiment is a shipped id or a path next to it.
+
+    Nothing is built or run: every refusal is a :class:`ConfigError` naming the sweep file's line.
+    A grid value or random bound the base experiment cannot take (``alpha: -2``: ``scheme.alpha``
+    must be positive) is refused at its line (see :func:`_check_values`); values wrong only in
+    combination, or only once built (a path out of reach), are the runs' error rows.
+    """
     root = load_yaml(path)
     if not isinstance(root.value, dict):
         raise located_error(root, "a sweep file must be a mapping")
@@ -119,6 +146,8 @@ def load_sweep(path: str | os.PathLike) -> SweepSpec:
         for n in names:
             _check_param(g.value[n], n, "grid")
         lists = [_values(g.value[n], n) for n in names]
+        for n in names:
+            _check_values(base, n, g.value[n].value, f"grid.{n} value")
         if math.prod(len(v) for v in lists) * len(seeds) > MAX_RUNS:
             raise located_error(g, f"the grid gives more than the ceiling of {MAX_RUNS:,} runs")
         combos = [dict(zip(names, vals, strict=True)) for vals in itertools.product(*lists)]
@@ -133,11 +162,17 @@ def load_sweep(path: str | os.PathLike) -> SweepSpec:
             raise located_error(r.value["count"], f"the sweep gives more than the ceiling of {MAX_RUNS:,} runs")
         rng = np.random.default_rng(r.value["seed"].value if "seed" in r.value else 0)
         ranges = {}
+        if not isinstance(r.value["params"].value, dict) or not r.value["params"].value:
+            raise located_error(r.value["params"], "random.params must map parameters to [low, high]")
         for n, node in r.value["params"].value.items():
             _check_param(node, n, "random.params")
-            lohi = [v.value for v in node.value] if isinstance(node.value, list) else None
-            if PARAMS[n][1] is not float or not lohi or len(lohi) != 2 or not lohi[0] < lohi[1]:
+            bounds = node.value if isinstance(node.value, list) else []
+            lohi = [v.value for v in bounds]
+            numbers = all(isinstance(v, int | float) and not isinstance(v, bool) for v in lohi)
+            if PARAMS[n][1] is not float or len(lohi) != 2 or not numbers or not lohi[0] < lohi[1]:
                 raise located_error(node, f"random.params.{n} must be [low, high] with low < high (numbers)")
+            # the schema's ranges are intervals: both ends pass, so does every value between them
+            _check_values(base, n, bounds, f"random.params.{n} bound")
             ranges[n] = lohi
         sample = [{n: float(rng.uniform(lo, hi)) for n, (lo, hi) in ranges.items()} for _ in range(count)]
         combos = [{**c, **s} for c in combos for s in sample]
