@@ -121,7 +121,17 @@ def test_solver_options_are_checked_per_solver(tmp_path, capsys, solver, message
 def test_a_seed_needs_a_solver_with_randomness(tmp_path, capsys):
     assert "has no randomness" in refused(tmp_path, capsys, SQUARE + "seed: 3\n")
     assert main(["run", "4.2", "--seed", "3", "--out", str(tmp_path / "o"), "--quiet"]) == 2
-    assert "has no randomness" in one_line(capsys)
+    err = one_line(capsys)
+    assert "--seed 3: solver 'lvi-pdnn' has no randomness" in err and ".yaml" not in err  # the option, not the file
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_bad_set_value_names_the_option_not_the_shipped_file(tmp_path, capsys):
+    assert main(["run", "4.1-set4", "--set", "alpha=-4", "--out", str(tmp_path / "o"), "--quiet"]) == 2
+    assert one_line(capsys) == "ndso: error: --set alpha=-4: scheme.alpha must be positive, got -4.0"
+    assert main(["run", "4.5", "--seed", "2", "--set", "gamma=0", "--out", str(tmp_path / "o"), "--quiet"]) == 2
+    assert one_line(capsys).startswith("ndso: error: --set gamma=0: solver.gamma must be positive")
+    assert not (tmp_path / "o").exists()
     f = tmp_path / "s.yaml"
     f.write_text('sweep: s\nbase: "4.2"\nseeds: {count: 2}\n')
     assert main(["sweep", str(f), "--quiet", "--out", str(tmp_path / "sw")]) == 2

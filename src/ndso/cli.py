@@ -158,10 +158,12 @@ def _run(args) -> int:
     if args.seed is not None or args.set:
         from ._validate import file_name
         from .sweep import apply_params, parse_override
+        from .sweep.spec import check_overrides
 
         if args.seed is not None and args.seed < 0:
             raise ConfigError(f"--seed must be >= 0, got {args.seed}")
         params = dict(parse_override(s) for s in args.set)
+        check_overrides(spec, params, args.seed)
         spec = apply_params(spec, params, args.seed)
         suffix = "".join(f"-{k}{v:g}" if isinstance(v, float) else f"-{k}{v}" for k, v in params.items())
         suffix += "" if args.seed is None else f"-seed{args.seed}"

@@ -224,6 +224,28 @@ def parse_override(text: str) -> tuple[str, object]:
         raise ConfigError(f"--set {name} needs a number, got {raw!r}") from None
 
 
+def check_overrides(base: dict, params: dict, seed: int | None) -> None:
+    """Refuse ``ndso run --set``/``--seed`` values the experiment cannot take, naming the option.
+
+    Each value alone applied to the validated document ``base`` (:func:`apply_params`) must pass
+    the schema's checks of the sections it changes (:func:`ndso.config.schema.validate_sections`);
+    a seed needs a solver with randomness. Nothing is built. The message names the command-line
+    option, not the experiment file, where the value came from.
+    """
+    from ..solvers.registry import RANDOM_SOLVERS, solver_option_names
+
+    for name, value in params.items():
+        shown = f"--set {name}={value:g}" if isinstance(value, float) else f"--set {name}={value}"
+        try:
+            validate_sections(apply_params(base, {name: value}, None), SECTIONS, "--set", 0)
+        except ConfigError as exc:
+            raise ConfigError(f"{shown}: {str(exc).removeprefix('--set:0: ')}") from None
+    solver = params.get("solver", base.get("solver", {}).get("name", "lvi-pdnn"))  # the build's default
+    if seed is not None and "seed" not in solver_option_names(solver):
+        raise ConfigError(f"--seed {seed}: solver {solver!r} has no randomness, so it takes no seed (only "
+                          f"{', '.join(RANDOM_SOLVERS)} does)")  # fmt: skip
+
+
 def replay_command(base_ref: str, params: dict, seed: int | None) -> str:
     """The ``ndso run`` command line that repeats one run of a sweep alone."""
     import shlex
