@@ -221,7 +221,8 @@ def _cmd_sweep(args) -> int:
     spec = load_sweep(args.spec)
     out = args.out or os.path.join("results", "sweeps", spec.name)
     line = ProgressLine(quiet=args.quiet)
-    compile_notice(line)
+    if args.scheduler is None:  # the local cluster's workers compile into this installation's cache
+        compile_notice(line)
 
     def progress(done: int, total: int, row: dict) -> None:
         line(f"sweep {spec.name}: {done}/{total} runs", done / total, done=done == total)
