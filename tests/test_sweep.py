@@ -160,6 +160,10 @@ def test_an_invalid_grid_value_is_refused_at_its_line(tmp_path):
         ("random:\n  count: 3\n  params:\n    lambda_v: [-1, 5]\n", 6,
          "random.params.lambda_v bound -1 is invalid: scheme.lambda_v must be positive, got -1.0"),
         ("random:\n  count: 3\n  params:\n    lambda_v: [a, b]\n", 6, "random.params.lambda_v must be [low, high]"),
+        ("random:\n  count: 3\n  seed: abc\n  params:\n    alpha: [1, 2]\n", 5,
+         "random.seed must be an integer >= 0, got 'abc'"),
+        ("random:\n  count: 3\n  seed: 1.5\n  params:\n    alpha: [1, 2]\n", 5, "random.seed must be an integer"),
+        ("random:\n  count: 3\n  sed: 1\n  params:\n    alpha: [1, 2]\n", 3, "unknown key 'sed' in random"),
     ]  # fmt: skip
     for body, line, message in cases:
         f = write(tmp_path, f'sweep: bad\nbase: "4.2"\n{body}')

@@ -160,7 +160,13 @@ def load_sweep(path: str | os.PathLike) -> SweepSpec:
             raise located_error(r.value["count"], "random.count must be a positive integer")
         if count * len(combos) * len(seeds) > MAX_RUNS:
             raise located_error(r.value["count"], f"the sweep gives more than the ceiling of {MAX_RUNS:,} runs")
-        rng = np.random.default_rng(r.value["seed"].value if "seed" in r.value else 0)
+        seed = r.value["seed"].value if "seed" in r.value else 0
+        if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
+            raise located_error(r.value["seed"], f"random.seed must be an integer >= 0, got {seed!r}")
+        unknown = set(r.value) - {"count", "params", "seed"}
+        if unknown:
+            raise located_error(r, f"unknown key {sorted(unknown)[0]!r} in random; valid: count, params, seed")
+        rng = np.random.default_rng(seed)
         ranges = {}
         if not isinstance(r.value["params"].value, dict) or not r.value["params"].value:
             raise located_error(r.value["params"], "random.params must map parameters to [low, high]")
