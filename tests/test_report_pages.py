@@ -290,3 +290,14 @@ def test_reproduce_only_into_a_whole_run_says_which_folders_it_does_not_cover(tm
     out, err = capsys.readouterr()
     assert out.startswith("1/1 claims hold")
     assert "cover 4.2 only" in err and "from an earlier run: 4.1-set4" in err and len(err.strip().splitlines()) == 1
+
+
+def test_runs_spread_over_processes_say_at_once_what_is_under_way():
+    from ndso.config import load_experiment
+
+    lines = []
+    out = rp.run_experiments([load_experiment("4.4"), load_experiment("4.1-set2")], lambda t, f=None, done=False:
+                             lines.append(t), jobs=2)  # fmt: skip
+    assert set(out) == {"4.4", "4.1-set2"}
+    assert lines[0] == "running 2 runs on 2 processes, longest first"
+    assert len(lines) == 3 and all("done at" in t for t in lines[1:])

@@ -234,6 +234,8 @@ def run_experiments(
             futures[fut] = (exp.id, _label(exp))
         for spec, seed in seeds:
             futures[pool.submit(_run_seed, spec, seed)] = (("seed", seed), f"4.5 stored seed {seed} re-run")
+        if progress is not None:  # the first run ends only after ≈30 s: say at once what is under way
+            progress(f"running {n} runs on {jobs} processes, longest first", None, done=True)
         for k, fut in enumerate(as_completed(futures)):
             key, label = futures[fut]
             if isinstance(key, tuple):
