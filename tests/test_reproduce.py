@@ -154,6 +154,10 @@ def test_cli_errors_are_one_line_with_exit_2(tmp_path, capsys):
     bad.write_text("id: [unclosed\n")
     assert main(["run", str(bad)]) == 2
     assert "malformed YAML" in capsys.readouterr().err
+    bad.write_text("id: x\nrobot: pa10\npaths: {L: [1, 2\nlimits: table1\n")  # noticed on line 4, opened on 3
+    assert main(["run", str(bad)]) == 2
+    assert f"{bad}:4: malformed YAML (expected ',' or ']', but got ':'; parsing a flow sequence that began at " \
+           "line 3)" in capsys.readouterr().err  # fmt: skip
 
 
 def test_user_file_with_own_waypoints_runs(tmp_path, capsys):

@@ -178,6 +178,10 @@ def load_yaml(path: str | os.PathLike | None = None, text: str | None = None, na
         mark = getattr(exc, "problem_mark", None)
         where = f"{file}:{mark.line + 1}" if mark is not None else file
         problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        # where the unfinished construct began (an unclosed '[' or '{'), when that is another line
+        context, start = getattr(exc, "context", None), getattr(exc, "context_mark", None)
+        if context and start is not None and (mark is None or start.line != mark.line):
+            problem += f"; {context.removeprefix('while ')} that began at line {start.line + 1}"
         raise ConfigError(f"{where}: malformed YAML ({problem})") from exc
     except Exception as exc:  # PyYAML raises a few non-YAMLError types on hostile input
         raise ConfigError(f"{file}: malformed YAML ({type(exc).__name__})") from exc
