@@ -122,7 +122,8 @@ def test_a_seed_needs_a_solver_with_randomness(tmp_path, capsys):
     assert "has no randomness" in refused(tmp_path, capsys, SQUARE + "seed: 3\n")
     assert main(["run", "4.2", "--seed", "3", "--out", str(tmp_path / "o"), "--quiet"]) == 2
     err = one_line(capsys)
-    assert "--seed 3: solver 'lvi-pdnn' has no randomness" in err and ".yaml" not in err  # the option, not the file
+    assert err.startswith("ndso: error: --seed 3: ") and "solver 'lvi-pdnn' has no randomness" in err
+    assert ".yaml" not in err  # the option, not the file
     assert not (tmp_path / "o").exists()
 
 

@@ -257,10 +257,14 @@ def build_experiment(spec: dict) -> Experiment:
         raise ConfigError(msg) from exc
 
 
+#: the solver of an experiment file that names none: the paper's network
+DEFAULT_SOLVER = "lvi-pdnn"
+
+
 def _solver(spec: dict) -> tuple[str, dict]:
     """The solver's name and options; an option it does not take (a seed included) is refused."""
     solver_spec = dict(spec.get("solver", {}))
-    solver = solver_spec.pop("name", "lvi-pdnn")
+    solver = solver_spec.pop("name", DEFAULT_SOLVER)
     try:
         check_solver_options(solver, solver_spec)
         if "seed" in spec:

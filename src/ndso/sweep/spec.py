@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._validate import file_name
-from ..config.build import shipped_path
+from ..config.build import DEFAULT_SOLVER, shipped_path
 from ..config.loader import Located, load_yaml, located_error
 from ..config.schema import SECTIONS, validate_experiment, validate_sections
 from ..exceptions import ConfigError
@@ -74,13 +74,23 @@ def _check_param(node: Located, name: str, where: str) -> None:
         raise located_error(node, f"unknown parameter {name!r} in {where}; valid: {', '.join(PARAMS)}")
 
 
-def _check_values(base: dict, name: str, nodes: list[Located], what: str) -> None:
-    """Refuse a value no run of the sweep can take, at its line: the base experiment with that
-    value alone applied (:func:`apply_params`, as a run applies it) must pass the experiment
-    schema's checks of the sections a parameter changes (:func:`ndso.config.schema.validate_sections`;
-    nothing is built). The schema checks each key alone and each parameter writes its own keys,
-    so a value refused here fails in every run that has it. Each distinct value is checked once.
+def _refusal(base: dict, name: str, value) -> str | None:
+    """Why the base experiment cannot take ``value`` for parameter ``name`` alone, or None if it can.
+
+    ``value`` is applied as a run applies it (:func:`apply_params`) and the sections a parameter
+    changes are checked by the experiment schema (:func:`ndso.config.schema.validate_sections`);
+    nothing is built. The schema checks each key alone and each parameter writes its own keys, so
+    a value refused here fails in every run that has it. The reason has no file or line.
     """
+    try:
+        validate_sections(apply_params(base, {name: value}, None), SECTIONS, "<value>", 0)
+    except ConfigError as exc:
+        return str(exc).removeprefix("<value>:0: ")
+    return None
+
+
+def _check_values(base: dict, name: str, nodes: list[Located], what: str) -> None:
+    """Refuse, at its line, a value no run of the sweep can take (:func:`_refusal`); each distinct value once."""
     kind = PARAMS[name][1]
     seen: set = set()
     for node in nodes:
@@ -88,11 +98,9 @@ def _check_values(base: dict, name: str, nodes: list[Located], what: str) -> Non
         if value in seen:
             continue
         seen.add(value)
-        try:
-            validate_sections(apply_params(base, {name: value}, None), SECTIONS, node.file, node.line)
-        except ConfigError as exc:
-            reason = str(exc).removeprefix(f"{node.where()}: ")
-            raise located_error(node, f"{what} {node.value!r} is invalid: {reason}") from None
+        reason = _refusal(base, name, value)
+        if reason is not None:
+            raise located_error(node, f"{what} {node.value!r} is invalid: {reason}")
 
 
 def load_sweep(path: str | os.PathLike) -> SweepSpec:
@@ -233,23 +241,23 @@ def parse_override(text: str) -> tuple[str, object]:
 def check_overrides(base: dict, params: dict, seed: int | None) -> None:
     """Refuse ``ndso run --set``/``--seed`` values the experiment cannot take, naming the option.
 
-    Each value alone applied to the validated document ``base`` (:func:`apply_params`) must pass
-    the schema's checks of the sections it changes (:func:`ndso.config.schema.validate_sections`);
-    a seed needs a solver with randomness. Nothing is built. The message names the command-line
-    option, not the experiment file, where the value came from.
+    Each value alone must be one the validated document ``base`` can take (:func:`_refusal`), and
+    a seed one the solver takes (the registry's own check). Nothing is built. The message names
+    the command-line option, not the experiment file, where the value came from.
     """
-    from ..solvers.registry import RANDOM_SOLVERS, solver_option_names
+    from ..solvers.registry import check_solver_options
 
     for name, value in params.items():
-        shown = f"--set {name}={value:g}" if isinstance(value, float) else f"--set {name}={value}"
+        reason = _refusal(base, name, value)
+        if reason is not None:
+            shown = f"{value:g}" if isinstance(value, float) else value
+            raise ConfigError(f"--set {name}={shown}: {reason}")
+    if seed is not None:
+        solver = params.get("solver", base.get("solver", {}).get("name", DEFAULT_SOLVER))
         try:
-            validate_sections(apply_params(base, {name: value}, None), SECTIONS, "--set", 0)
+            check_solver_options(solver, {"seed": seed})
         except ConfigError as exc:
-            raise ConfigError(f"{shown}: {str(exc).removeprefix('--set:0: ')}") from None
-    solver = params.get("solver", base.get("solver", {}).get("name", "lvi-pdnn"))  # the build's default
-    if seed is not None and "seed" not in solver_option_names(solver):
-        raise ConfigError(f"--seed {seed}: solver {solver!r} has no randomness, so it takes no seed (only "
-                          f"{', '.join(RANDOM_SOLVERS)} does)")  # fmt: skip
+            raise ConfigError(f"--seed {seed}: {exc}") from None
 
 
 def replay_command(base_ref: str, params: dict, seed: int | None) -> str:
