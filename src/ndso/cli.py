@@ -277,12 +277,11 @@ def _run_folder(path: str, command: str) -> str:
         if ids:
             raise ConfigError(f"{path} holds {len(ids)} runs; name one: "
                               + ", ".join(os.path.join(path, str(i)) for i in ids))  # fmt: skip
-    _not_a_run(path, command)
-    raise AssertionError("unreachable")  # _not_a_run raises
+    raise _not_a_run(path, command)
 
 
-def _not_a_run(path: str, command: str) -> None:
-    """Refuse a RUN_DIR that is not a run folder; for an experiment id or file, say how to make one."""
+def _not_a_run(path: str, command: str) -> ConfigError:
+    """The refusal of a RUN_DIR that is not a run folder; for an experiment id or file, how to make one."""
     from .config import load_experiment
 
     try:
@@ -290,11 +289,11 @@ def _not_a_run(path: str, command: str) -> None:
     except NDSOError:
         exp = None
     if not os.path.exists(path) and exp is None:
-        raise ConfigError(f"{path} does not exist: give a run folder written by `ndso run` (result.npz, setup.json)")
+        return ConfigError(f"{path} does not exist: give a run folder written by `ndso run` (result.npz, setup.json)")
     if exp is None or os.path.isdir(path):
-        raise ConfigError(f"{path} is not a run folder: it needs result.npz and setup.json (written by `ndso run`)")
-    raise ConfigError(f"{path} is an experiment, not a stored run: `ndso run {path} --out DIR` first, "
-                      f"then `ndso {command} DIR/{exp.id}`")  # fmt: skip
+        return ConfigError(f"{path} is not a run folder: it needs result.npz and setup.json (written by `ndso run`)")
+    return ConfigError(f"{path} is an experiment, not a stored run: `ndso run {path} --out DIR` first, "
+                       f"then `ndso {command} DIR/{exp.id}`")  # fmt: skip
 
 
 def _cmd_view(args) -> int:
