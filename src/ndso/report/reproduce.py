@@ -105,20 +105,15 @@ def kernels_cached() -> bool:
     """Whether Numba has cached this installation's compiled kernels: False on a first run, which compiles.
 
     Looks for the index file (``*.nbi``) of the QP terms' kernel, which every run compiles, where
-    Numba keeps it (the package's ``__pycache__``, NUMBA_CACHE_DIR or a user-wide folder, as
-    Numba's own cache locator says). Building an experiment compiles a few small kernels first,
-    so that any index file alone would not tell.
+    Numba's own cache locator keeps it (the package's ``__pycache__``, NUMBA_CACHE_DIR or the
+    user-wide folder of an installed package). Building an experiment compiles a few small kernels
+    first, so that any index file alone would not tell. A Numba without that (private) attribute
+    counts as cached: no notice rather than a wrong one.
     """
     from ..scheme.terms import qp_terms
 
-    try:
-        index = qp_terms._cache._cache_file._index_path  # Numba's locator (a private attribute)
-    except AttributeError:  # another Numba's layout: look for the index file by name
-        roots = [Path(__file__).resolve().parents[1]]
-        if os.environ.get("NUMBA_CACHE_DIR"):
-            roots.append(Path(os.environ["NUMBA_CACHE_DIR"]))
-        return any(next(r.rglob("terms.qp_terms-*.nbi"), None) is not None for r in roots if r.is_dir())
-    return os.path.exists(index)
+    index = getattr(getattr(getattr(qp_terms, "_cache", None), "_cache_file", None), "_index_path", None)
+    return index is None or os.path.exists(index)
 
 
 #: what a first run says before it compiles (`ndso run 4.1-set4` compiled for 65 s on a quiet two-core host)
