@@ -1,10 +1,15 @@
 """How the default simulation's cost grows with the number of arms (and joints per arm).
 
 Run:  python benchmarks/bench_arms.py [--repeat 3] [--against REV]
+      python benchmarks/bench_arms.py --joints 30 50 100 [--repeat 3] [--against REV]
       python benchmarks/bench_arms.py --pose [--repeat 5]
 
 K PA10 arms stand on a grid, each drawing a 2 cm circle in 1 s (BDF2 at 200 µs, the
 default). Prints the median wall time per K and its ratio to K = 2 ("linear" would be K / 2).
+
+``--joints N...``: two arms of N revolute joints each instead (a 1.2 m spatial "snake": equal
+links, twists alternating ±90°, every fourth joint bent at the start), the same circle;
+prints the medians per N and their ratio to the first N.
 With ``--against REV`` the same runs are timed, interleaved, on the source tree of git
 revision REV (checked out into a temporary worktree): the before/after of a change measured in
 one session. Not part of the test suite: medians and ratios only.
@@ -26,26 +31,35 @@ import tempfile
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
-#: the measurement, run in a fresh interpreter against one source tree (argv: src, K, repeat)
+#: the measurement, run in a fresh interpreter against one source tree (argv: src, K, repeat,
+#: joints: "pa10" for PA10 arms, or N for arms of N joints)
 CHILD = r"""
 import json, sys, time
 import numpy as np
 sys.path.insert(0, sys.argv[1])
 from ndso.paths import circle
-from ndso.robot import MultiArm, pa10_chain, paper_limits, transform_from_xyz_rpy
+from ndso.robot import DHTable, MultiArm, SerialChain, pa10_chain, paper_limits, transform_from_xyz_rpy
+from ndso.limits import JointLimits
 from ndso.task import Task
 try:
     from ndso.simulation import simulate, SimulationOptions
 except ImportError:  # ndso before the layout by stage
     from ndso.simulate import simulate, SimulationOptions
-K, repeat = int(sys.argv[2]), int(sys.argv[3])
+K, repeat, joints = int(sys.argv[2]), int(sys.argv[3]), sys.argv[4]
 side = int(np.ceil(np.sqrt(K)))
-arms = MultiArm([pa10_chain(f"A{k}", transform_from_xyz_rpy([2.5 * (k % side), 2.5 * (k // side), 0.315]))
-                 for k in range(K)])
-q0 = np.tile([0, -np.pi / 4, 0, np.pi / 2, 0, -np.pi / 6, 0], K)
+bases = [transform_from_xyz_rpy([2.5 * (k % side), 2.5 * (k // side), 0.315]) for k in range(K)]
+if joints == "pa10":
+    arms = MultiArm([pa10_chain(f"A{k}", bases[k]) for k in range(K)])
+    q0 = np.tile([0, -np.pi / 4, 0, np.pi / 2, 0, -np.pi / 6, 0], K)
+    lim = paper_limits("table1")["L"]
+else:
+    N = int(joints)
+    dh = DHTable.from_rows([[1.2 / N, np.pi / 2 * (-1) ** i, 0.0, 0.0] for i in range(N)])
+    arms = MultiArm([SerialChain(dh, bases[k], f"A{k}") for k in range(K)])
+    q0 = np.tile(np.where(np.arange(N) % 4 == 1, 4.2 / N, 0.0), K)
+    lim = JointLimits(*(np.full(N, v) for v in (-3.0, 3.0, -2.0, 2.0, -20.0, 20.0)))
 start = arms.positions(q0)
 paths = [circle(start[3 * k: 3 * k + 3], radius=0.02, duration=1.0) for k in range(K)]
-lim = paper_limits("table1")["L"]
 task = Task(arms, paths, [lim] * K, q0)
 simulate(task, options=SimulationOptions(duration=0.01))  # compile
 times = []
@@ -53,7 +67,9 @@ for _ in range(repeat):
     t0 = time.perf_counter()
     res = simulate(task)
     times.append(time.perf_counter() - t0)
-print(json.dumps({"times": times, "drift": float(np.abs(res.q[-1] - res.q[0]).max())}))
+m = res.metrics  # a dict in older trees
+errors = m["max_position_error_m"] if isinstance(m, dict) else m.max_position_error_m
+print(json.dumps({"times": times, "drift": float(np.abs(res.q[-1] - res.q[0]).max()), "error": max(errors.values())}))
 """
 
 
@@ -125,10 +141,11 @@ def pose_rows(repeat: int) -> None:
         print(f"| {label} | {med[k]:.3f} | {med[k] / med[kinds[0]]:.2f}× | {e:.1e} | {rot:.1e} |")
 
 
-def measure(src: str, K: int, repeat: int) -> dict:
-    out = subprocess.run([sys.executable, "-c", CHILD, src, str(K), str(repeat)], capture_output=True, text=True)
+def measure(src: str, K: int, repeat: int, joints: str = "pa10") -> dict:
+    out = subprocess.run([sys.executable, "-c", CHILD, src, str(K), str(repeat), joints], capture_output=True,
+                         text=True)  # fmt: skip
     if out.returncode != 0:
-        raise SystemExit(f"measurement failed for K = {K} on {src}:\n{out.stderr[-2000:]}")
+        raise SystemExit(f"measurement failed for K = {K}, joints {joints} on {src}:\n{out.stderr[-2000:]}")
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
@@ -136,6 +153,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--arms", type=int, nargs="+", default=[2, 8, 32, 64])
+    ap.add_argument("--joints", type=int, nargs="+", help="two arms of N joints each, for each N given")
     ap.add_argument("--against", help="a git revision to time beside the working tree")
     ap.add_argument("--pose", action="store_true", help="two URDF arms with m = 6 beside two PA10s with m = 3")
     args = ap.parse_args()
@@ -150,19 +168,22 @@ def main() -> None:
                        capture_output=True)  # fmt: skip
         trees = {args.against: os.path.join(tmp, "src"), **trees}
     try:
-        medians: dict[str, dict[int, float]] = {name: {} for name in trees}
-        for K in args.arms:
+        # (arms, joints per arm) of each case, and the label of its row
+        cases = [(2, str(N)) for N in args.joints] if args.joints else [(K, "pa10") for K in args.arms]
+        label = "joints per arm (2 arms)" if args.joints else "arms"
+        size = [int(j) if args.joints else K for K, j in cases]
+        medians: dict[str, list[float]] = {name: [] for name in trees}
+        for (K, joints), x in zip(cases, size, strict=True):
             for name, src in trees.items():
-                r = measure(src, K, args.repeat)
-                medians[name][K] = statistics.median(r["times"])
-                print(f"  K = {K:3d} arms, {name}: median {medians[name][K]:.3f} s (max drift {r['drift']:.1e} rad)",
-                      file=sys.stderr, flush=True)  # fmt: skip
-        k0 = args.arms[0]
-        print("| arms | " + " | ".join(f"{n} [s] | ×K={k0}" for n in trees) + " | linear would be |")
+                r = measure(src, K, args.repeat, joints)
+                medians[name].append(statistics.median(r["times"]))
+                print(f"  {label} {x:3d}, {name}: median {medians[name][-1]:.3f} s (max drift {r['drift']:.1e} rad, "
+                      f"max error {r['error']:.1e} m)", file=sys.stderr, flush=True)  # fmt: skip
+        print(f"| {label} | " + " | ".join(f"{n} [s] | × {size[0]}" for n in trees) + " | linear would be |")
         print("|---|" + "---|---|" * len(trees) + "---|")
-        for K in args.arms:
-            cells = " | ".join(f"{medians[n][K]:.3f} | {medians[n][K] / medians[n][k0]:.1f}×" for n in trees)
-            print(f"| {K} | {cells} | {K / k0:.0f}× |")
+        for i, x in enumerate(size):
+            cells = " | ".join(f"{medians[n][i]:.3f} | {medians[n][i] / medians[n][0]:.1f}×" for n in trees)
+            print(f"| {x} | {cells} | {x / size[0]:.1f}× |")
     finally:
         if tmp:
             subprocess.run(["git", "-C", ROOT, "worktree", "remove", "--force", tmp], capture_output=True)
