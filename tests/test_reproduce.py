@@ -232,3 +232,11 @@ def test_report_tables_parse_with_their_header_cell_count(reproduced):
     assert n_tables >= 10
     html_text = (out / "report.html").read_text(encoding="utf-8")
     assert "*Note" not in html_text and "<i>Note" in html_text
+
+
+def test_run_label_joins_id_and_title_or_keeps_the_one_given():
+    from ndso.report.reproduce import run_label
+
+    assert run_label("4.2", "Number 47") == "4.2: Number 47"
+    assert run_label("4.2", "") == "4.2"
+    assert run_label("", "Number 47") == "Number 47"

@@ -238,7 +238,7 @@ def _cmd_sweep(args) -> int:
 
 def _cmd_animate(args) -> int:
     from .report.animate import animate, writable_file
-    from .report.reproduce import ProgressLine
+    from .report.reproduce import ProgressLine, run_label
     from .report.viewer import load_run
 
     _numba_fast_start()
@@ -252,7 +252,7 @@ def _cmd_animate(args) -> int:
     res, system, setup = load_run(run_dir)
     exp = setup.get("experiment", {})
     line = ProgressLine(quiet=args.quiet)
-    animate(res, system, out, f"{exp.get('id', '')}: {exp.get('title', '')}".strip(": "),
+    animate(res, system, out, run_label(exp.get("id", ""), exp.get("title", "")),
             progress=lambda i, n: line(f"animating {run_dir}: frame {i + 1}/{n}", (i + 1) / n, done=i + 1 == n))
     print(f"wrote {out}")
     return 0

@@ -40,7 +40,7 @@ from .robustness import (
 from .tables import PAPER_TABLE_OF, drift_table
 
 __all__ = ["reproduce", "run_experiments", "summary_entry", "ProgressLine", "COMPARISONS", "MONTE_CARLO_OF",
-           "default_jobs", "kernels_cached", "compile_notice", "COMPILE_NOTICE"]  # fmt: skip
+           "default_jobs", "kernels_cached", "compile_notice", "COMPILE_NOTICE", "run_label"]  # fmt: skip
 
 #: experiment id → the sweep file of its stored Monte Carlo study (rows in ndso/data)
 MONTE_CARLO_OF = {"4.5": "examples/sweeps/robustness_4.5.yaml"}
@@ -142,8 +142,12 @@ def default_jobs() -> int:
 
 def _label(exp: Experiment) -> str:
     """"ID: title" of an experiment, or its id alone where its file gives no title."""
-    title = exp.spec.get("title", "")
-    return f"{exp.id}: {title}" if title else exp.id
+    return run_label(exp.id, exp.spec.get("title", ""))
+
+
+def run_label(run_id: str, title: str) -> str:
+    """"ID: title", or whichever of the two is not empty."""
+    return f"{run_id}: {title}" if run_id and title else run_id or title
 
 
 def _cost(exp: Experiment) -> float:
