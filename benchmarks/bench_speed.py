@@ -154,7 +154,8 @@ def row(name: str, times: list[float], unit: str, base: float | None, note: str 
 
 
 #: the controller step timed in a fresh interpreter on one source tree (argv: src, states.npz, passes,
-#: hard.npz): the 4 s pentagram's states in order, then those of the 3.5 s one (infeasible instants)
+#: hard.npz, hard duration [s]): the 4 s pentagram's states in order, then those of the faster one
+#: (infeasible instants)
 CONTROLLER_CHILD = r"""
 import inspect, json, sys, time
 import numpy as np
@@ -194,7 +195,7 @@ for rep in range(2 * passes + 1):
         times.append(time.perf_counter() - t0)
     if rep:  # the first pass compiles and warms up
         out["into" if rep % 2 == 1 else "own"].append(float(np.median(times)))
-hard = pentagram_task(3.5)
+hard = pentagram_task(float(sys.argv[5]))
 states, data = load(sys.argv[4])
 for rep in range(passes + 1):
     ctl = Controller(hard)
@@ -206,8 +207,8 @@ for rep in range(passes + 1):
 print(json.dumps(out))
 """
 
-#: the pentagram drawn in 3.5 s instead of 4: about a fifth of its instants are infeasible
-HARD_DURATION = 3.5
+#: the pentagram drawn in 3.4 s instead of 4: 29 % of its instants are infeasible
+HARD_DURATION = 3.4
 
 
 def controller_against(rev: str, rounds: int, passes: int) -> None:
@@ -227,7 +228,8 @@ def controller_against(rev: str, rounds: int, passes: int) -> None:
         np.savez(hard_states, t=hard.t, q=hard.q, dq=hard.dq, infeasible=hard.infeasible)
         for r in range(rounds):
             for name in list(trees)[:: 1 if r % 2 == 0 else -1]:  # alternate which tree goes first
-                cmd = [sys.executable, "-c", CONTROLLER_CHILD, trees[name], states, str(passes), hard_states]
+                cmd = [sys.executable, "-c", CONTROLLER_CHILD, trees[name], states, str(passes), hard_states,
+                       str(HARD_DURATION)]  # fmt: skip
                 res = subprocess.run(cmd, capture_output=True, text=True)
                 if res.returncode != 0:
                     raise SystemExit(f"controller timing failed on {name}:\n{res.stderr[-2000:]}")
@@ -414,7 +416,7 @@ def main() -> None:
     )
     rows.append(row("controller step returning a new array (step(t, q, dq))", own_times, "µs", bmed))
     rows += controller_pose_rows(args.repeat)
-    # the pentagram in 3.5 s: about a fifth of its instants are infeasible (least violation, compiled)
+    # the pentagram in HARD_DURATION s: 29 % of its instants are infeasible (least violation, compiled)
     hard_task = paper_pentagram(duration=HARD_DURATION)
     hard = simulate(hard_task, None, "exact", SimulationOptions(duration=HARD_DURATION))
     feasible_t, infeasible_t, fallbacks = [], [], 0

@@ -304,3 +304,11 @@ def test_the_painter_of_ndso_run_loads_no_numba_and_draws_the_same_figures(tmp_p
     assert not (tmp_path / "here.json").exists()  # without a fork nothing is handed to a painter
     for name in ("3d.png", "path.png", "joints.png", "error.png", "trajectory.csv", "setup.json"):
         assert (runs["painter"] / name).read_bytes() == (runs["here"] / name).read_bytes(), name
+
+
+def test_a_write_onto_a_folder_names_the_file_not_its_temporary_copy(tmp_path):
+    (tmp_path / "summary.json").mkdir()
+    with pytest.raises(OSError) as info:
+        atomic_write(tmp_path / "summary.json", lambda tmp: open(tmp, "w").close())
+    assert info.value.filename == str(tmp_path / "summary.json")
+    assert [p.name for p in tmp_path.iterdir()] == ["summary.json"]  # no temporary file left

@@ -66,10 +66,39 @@ def test_a_run_into_a_used_folder_leaves_no_stale_report(tmp_path):
     (out / "comparisons").mkdir(parents=True)
     (out / "comparisons" / "old.png").write_bytes(b"an earlier run's figure")
     (out / "report.html").write_text("an earlier run's report")
+    (out / "report.md").write_text("an earlier run's report")
     (out / "notes.txt").write_text("the user's own file")
     assert main(["run", "4.1-set4", *QUICK, "--out", str(out), "--quiet", "--no-figures"]) == 0
-    assert not (out / "comparisons").exists() and not (out / "report.html").exists()
+    assert not [n for n in ("comparisons", "report.html", "report.md") if (out / n).exists()]
     assert (out / "notes.txt").read_text() == "the user's own file"
+
+
+def test_a_run_into_the_folder_of_other_runs_is_refused_before_it_runs(tmp_path, capsys):
+    """`ndso run` into `ndso reproduce`'s folder would replace the summary and report of every
+    other run: one line, exit 2, nothing written, the earlier summary as it was."""
+    out = tmp_path / "o"
+    out.mkdir()
+    before = json.dumps({"4.2": {"outcome": {"class": "tracked"}}, "4.3": {"outcome": {"class": "tracked"}}})
+    (out / "summary.json").write_text(before)
+    assert main(["run", "4.1-set4", *QUICK, "--out", str(out), "--quiet", "--no-figures"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "2 other run(s) (4.2, 4.3)" in err and "--out" in err
+    assert sorted(p.name for p in out.iterdir()) == ["summary.json"]
+    assert (out / "summary.json").read_text() == before
+
+
+def test_a_run_keeps_what_it_did_not_write_under_its_id_or_as_summary(tmp_path, capsys):
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / "4.1-set4").write_text("the user's own file")
+    assert main(["run", "4.1-set4", *QUICK, "--out", str(out), "--quiet", "--no-figures"]) == 2
+    assert "is not a run folder" in capsys.readouterr().err
+    assert (out / "4.1-set4").read_text() == "the user's own file"
+    (out / "4.1-set4").unlink()
+    (out / "summary.json").mkdir()
+    assert main(["run", "4.1-set4", *QUICK, "--out", str(out), "--quiet", "--no-figures"]) == 2
+    assert "is not a summary written by ndso" in capsys.readouterr().err
+    assert sorted(p.name for p in out.iterdir()) == ["summary.json"]
 
 
 def test_run_without_figures_loads_no_plotting_nor_cluster_library():

@@ -34,7 +34,10 @@ def atomic_write(path: str | os.PathLike, write) -> None:
         umask = os.umask(0)
         os.umask(umask)
         os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600 files; give the usual permissions
-        os.replace(tmp, path)
+        try:
+            os.replace(tmp, path)
+        except OSError as exc:  # name the file that could not be written, not the temporary one
+            raise OSError(exc.errno, exc.strerror, os.fspath(path)) from exc
     except BaseException:
         if os.path.exists(tmp):
             os.unlink(tmp)

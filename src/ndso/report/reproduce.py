@@ -101,6 +101,37 @@ def _writable(out: Path) -> None:
         raise ConfigError(f"cannot write to output folder {os.fspath(out)!r}: {exc.strerror or exc}") from exc
 
 
+#: what :func:`reproduce` writes into its folder besides the run folders and summary.json: an earlier
+#: run's copy is replaced, or removed where this run writes none
+_REPLACED = ("comparisons", "tables", "report.html", "report.md")
+
+
+def _check_folder(out: Path, ids: Sequence[str]) -> None:
+    """Refuse ``out`` where writing the runs ``ids`` would replace what is not theirs: the summary and
+    report of other runs, a summary.json ndso did not write, or a file or folder that is not a run
+    folder (no result.npz) under a run's id. Checked before anything runs or is written."""
+    summary = out / "summary.json"
+    if summary.exists() or summary.is_symlink():
+        try:
+            old = json.loads(summary.read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            old = None
+        if not isinstance(old, dict):
+            raise ConfigError(f"{os.fspath(summary)!r} is not a summary written by ndso; move it away or choose "
+                              "another output folder (--out)")  # fmt: skip
+        other = [i for i in old if i not in ids]
+        if other:
+            shown = ", ".join(other[:4]) + (", ..." if len(other) > 4 else "")
+            raise ConfigError(f"{os.fspath(out)!r} holds the summary and report of {len(other)} other run(s) "
+                              f"({shown}); writing {', '.join(ids)} there would replace them: choose another "
+                              "output folder (--out), or remove that one")  # fmt: skip
+    for i in ids:
+        target = out / i
+        if (target.exists() or target.is_symlink()) and not (target / "result.npz").is_file():
+            raise ConfigError(f"{os.fspath(target)!r} exists and is not a run folder (it has no result.npz): move "
+                              "it away or choose another output folder (--out)")  # fmt: skip
+
+
 def kernels_cached() -> bool:
     """Whether Numba has cached this installation's compiled kernels: False on a first run, which compiles.
 
@@ -400,6 +431,7 @@ def reproduce(
         ids = [e.id for e in experiments]
     out = Path(out)
     _writable(out)
+    _check_folder(out, ids)
     stage = Path(tempfile.mkdtemp(dir=out, prefix=".staging-"))
     try:
         by_id = {e.id: e for e in experiments}
@@ -442,7 +474,7 @@ def reproduce(
             write_report(stage, summary, figures, tables, comparisons, viewers)
         if not any(comp_dir.iterdir()):
             comp_dir.rmdir()  # no comparison (one run, or no figures): no empty folder
-        for stale in ("comparisons", "report.html"):  # an earlier run's, which this run does not replace
+        for stale in _REPLACED:  # an earlier run's, which this run does not replace
             old = out / stale
             if not (stage / stale).exists() and (old.exists() or old.is_symlink()):
                 if old.is_dir() and not old.is_symlink():
