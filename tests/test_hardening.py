@@ -141,6 +141,16 @@ def test_a_bad_set_value_names_the_option_not_the_shipped_file(tmp_path, capsys)
         get_solver("exact", gamma=1e5)
 
 
+def test_a_run_setting_given_as_a_solver_option_says_where_it_belongs():
+    with pytest.raises(ConfigError, match=r"record_dt is a field of SimulationOptions: pass options="):
+        get_solver("lvi-pdnn", record_dt=0.1)
+    with pytest.raises(ConfigError, match=r"alpha is a field of SchemeSettings: pass settings="):
+        get_solver("lvi-pdnn", alpha=4.0)
+    with pytest.raises(ConfigError) as err:
+        get_solver("lvi-pdnn", nothing_of_ours=1)
+    assert "field of" not in str(err.value)
+
+
 def test_the_readme_solver_line_works_by_changing_the_name_only():
     from ndso.sweep import apply_params
 

@@ -75,6 +75,14 @@ def test_relative_partner_must_be_the_arm_before(rng):
         MultiArm(base.arms, ["pose", "relative"])
 
 
+def test_with_tasks_says_a_relative_task_needs_the_joint_angles(rng):
+    from ndso.exceptions import ConfigError
+
+    base = _pair(rng)
+    with pytest.raises(ConfigError, match="needs q, the stacked joint angles"):
+        base.with_tasks(["pose", "relative"], {"B": "A"})
+
+
 def _carry(duration=3.0):
     """Two PA10s facing each other hold an object between their hands and carry it round a circle."""
     L = pa10_chain("L", transform_from_xyz_rpy([-0.5, 0.0, 0.315]))

@@ -88,6 +88,18 @@ def test_limit_errors_carry_their_data():
     assert (err.value.arm, err.value.joint, err.value.level) == ("X", 1, "angle")
 
 
+def test_a_task_names_the_arm_its_limits_bound_not_the_limits_own_label():
+    """Limits labelled "L" (the paper's table) given to an arm "A": a state outside them names arm A."""
+    import numpy as np
+
+    arms = ndso.MultiArm([ndso.pa10_chain("A")])
+    lim = ndso.paper_limits("table1")["L"]
+    q0 = np.zeros(7)  # joint 4 of table 1 starts above 0
+    with pytest.raises(ndso.LimitError) as err:
+        ndso.Task(arms, [ndso.paths.circle(arms.positions(q0), radius=0.01, duration=1.0)], [lim], q0)
+    assert err.value.arm == "A" and "arm 'A'" in str(err.value)
+
+
 def _module_imports(name: str, path: str, modules: set[str]) -> set[str]:
     """The ndso modules ``name`` imports when it is loaded (module level, outside ``if TYPE_CHECKING``)."""
     package = name if path.endswith("__init__.py") else name.rsplit(".", 1)[0]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping, Sequence
 
 import numpy as np
@@ -45,12 +46,17 @@ class Task:
     ):
         self.system = system
         self.paths: tuple[Path | None, ...] = tuple(self._per_arm("path", paths))
-        self.limits: tuple[JointLimits, ...] = tuple(self._per_arm("limits", limits))
-        for arm, lim in zip(system.arms, self.limits, strict=True):
+        given = tuple(self._per_arm("limits", limits))
+        for arm, lim in zip(system.arms, given, strict=True):
             if not isinstance(lim, JointLimits):
                 raise ConfigError(f"limits of arm {arm.name!r} must be JointLimits, got {type(lim).__name__}")
             if lim.n_joints != arm.n_joints:
                 raise ShapeError(f"limits of arm {arm.name!r} cover {lim.n_joints} joints, the arm has {arm.n_joints}")
+        # each arm's limits carry its name, so that a message about them names the arm they bound
+        self.limits: tuple[JointLimits, ...] = tuple(
+            lim if lim.name == arm.name else dataclasses.replace(lim, name=arm.name)
+            for arm, lim in zip(system.arms, given, strict=True)
+        )
         for k, (arm, p) in enumerate(zip(system.arms, self.paths, strict=True)):
             if p is None and not any(a < 3 for a in system.task_axes[k]):
                 continue  # an arm that only holds its pose relative to another needs no path

@@ -172,12 +172,12 @@ def default_jobs() -> int:
 
 
 def _label(exp: Experiment) -> str:
-    """"ID: title" of an experiment, or its id alone where its file gives no title."""
+    """The label "ID: title" of an experiment, or its id alone where its file gives no title."""
     return run_label(exp.id, exp.spec.get("title", ""))
 
 
 def run_label(run_id: str, title: str) -> str:
-    """"ID: title", or whichever of the two is not empty."""
+    """The label "ID: title", or whichever of the two is not empty."""
     return f"{run_id}: {title}" if run_id and title else run_id or title
 
 

@@ -200,7 +200,13 @@ class MultiArm:
 
     def with_tasks(self, task_axes: Sequence[object], relative_to: dict[str, str] | None = None,
                    q: object | None = None) -> MultiArm:  # fmt: skip
-        """The same arms with other task axes; ``relative_to`` (arm → partner) keeps the relative poses at q."""
+        """The same arms with other task axes; ``relative_to`` (arm → partner) keeps the relative poses
+        at the stacked joint angles ``q`` [rad], which a relative task needs."""
+        if relative_to and q is None:
+            raise ConfigError(
+                f"with_tasks: a relative task (relative_to) needs q, the stacked joint angles "
+                f"({self.n_joints}) at which each arm's pose relative to its partner is kept"
+            )
         rel = {a: (p, *self.relative_pose(q, a, p)) for a, p in (relative_to or {}).items()}
         return MultiArm(self.arms, task_axes, rel)
 

@@ -79,8 +79,11 @@ def solver_option_names(name: str) -> list[str]:
     return names
 
 
-def check_solver_options(name: str, options: dict) -> None:
-    """Refuse (:class:`ConfigError`) an option that solver ``name`` does not take, listing those it takes."""
+def check_solver_options(name: str, options: dict, field_hints: bool = False) -> None:
+    """Refuse (:class:`ConfigError`) an option that solver ``name`` does not take, listing those it takes.
+
+    ``field_hints`` (keyword options of a Python call): name the settings class where such an option
+    belongs (``record_dt`` → :class:`ndso.SimulationOptions`)."""
     valid = solver_option_names(name)
     backend = name.split(":", 1)[1] if name.startswith("exact:") else options.get("backend")
     if backend is not None and backend not in qpsolvers.available_solvers:
@@ -96,7 +99,21 @@ def check_solver_options(name: str, options: dict) -> None:
                 f"bad options: solver {name!r} has no randomness, so it takes no seed (only "
                 f"{', '.join(RANDOM_SOLVERS)} does); its options: {listed}"
             )
-        raise ConfigError(f"bad options: solver {name!r} takes no option {key!r}; its options: {listed}")
+        raise ConfigError(f"bad options: solver {name!r} takes no option {key!r}; its options: {listed}"
+                          f"{_field_hint(key) if field_hints else ''}")  # fmt: skip
+
+
+def _field_hint(key: str) -> str:
+    """Where an option that is not a solver's belongs, if it is a field of the run's settings."""
+    from dataclasses import fields
+
+    from ..scheme import SchemeSettings
+    from ..simulation.options import SimulationOptions
+
+    for cls, arg in ((SimulationOptions, "options"), (SchemeSettings, "settings")):
+        if key in {f.name for f in fields(cls)}:
+            return f" ({key} is a field of {cls.__name__}: pass {arg}={cls.__name__}({key}=...))"
+    return ""
 
 
 def get_solver(name: str | Solver, **options: object) -> Solver:
@@ -112,7 +129,7 @@ def get_solver(name: str | Solver, **options: object) -> Solver:
             raise ConfigError("options cannot be given together with a solver instance")
         return name
     cls = _class(name)
-    check_solver_options(name, options)
+    check_solver_options(name, options, field_hints=True)
     if name.startswith("exact:"):
         options = {"backend": name.split(":", 1)[1], **options}
     try:
