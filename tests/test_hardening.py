@@ -220,3 +220,12 @@ def test_short_fuzz_of_the_shipped_files():
     stats = fuzz_configs.fuzz(200, seed=1, timeout=10.0)
     assert stats["cases"] == 200 and stats["failures"] == 0, stats["examples"]
     assert stats["refused"] > 100
+
+
+def test_a_sweep_file_given_to_run_says_to_run_it_with_sweep(tmp_path, capsys):
+    f = tmp_path / "tiny.yaml"
+    f.write_text('sweep: tiny\nbase: "4.2"\ngrid: {alpha: [2, 4]}\n')
+    assert main(["run", str(f), "--quiet", "--out", str(tmp_path / "o")]) == 2
+    assert one_line(capsys).endswith(f"this is a sweep file (it has 'sweep' and 'base'), not an experiment: "
+                                     f"run it with `ndso sweep {f}`")  # fmt: skip
+    assert not (tmp_path / "o").exists()

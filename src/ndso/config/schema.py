@@ -349,6 +349,9 @@ def validate_sections(spec: dict, keys, file: str, line: int) -> None:
 
 def validate_experiment(root: Located) -> dict:
     """Check an experiment document and return it as plain, typed Python values."""
+    if isinstance(root.value, dict) and "sweep" in root.value and "base" in root.value:
+        raise located_error(root, "this is a sweep file (it has 'sweep' and 'base'), not an experiment: run it "
+                                  f"with `ndso sweep {root.file}`")  # fmt: skip
     top = _keys(root, TOP_KEYS, "the experiment")
     missing = [k for k in REQUIRED if k not in top]
     if missing:
