@@ -412,6 +412,17 @@ def test_validation_functions_give_one_clear_line():
     check_initial_clearance(MODEL, q0, 0.02)
     with pytest.raises(ConfigError, match=r"at θ\(0\) the pair 'L.link3 / R.link3' is 0.5 m apart"):
         check_initial_clearance(CollisionModel(SYSTEM, pairs=[("L.link3", "R.link3")]), q0, 0.6)
+    # every pair inside the margin at once, closest first, so that one edit can deal with all of them:
+    # three pairs 0.5 m apart and one 0.68 m apart
+    pairs = [("L.link3", "R.link7"), ("L.link3", "R.link3"), ("L.link5", "R.link5"), ("L.link7", "R.link7")]
+    with pytest.raises(ConfigError) as err:
+        check_initial_clearance(CollisionModel(SYSTEM, pairs=pairs), q0, 0.55)
+    text = str(err.value)
+    assert "3 pairs are inside the collision margin 0.55 m: 'L.link3 / R.link3' (0.5 m)" in text
+    assert "'L.link7 / R.link7' (0.5 m)" in text and "'L.link3 / R.link7'" not in text  # 0.68 m: clear
+    with pytest.raises(ConfigError) as err:
+        check_initial_clearance(CollisionModel(SYSTEM, pairs=pairs), q0, 0.7)
+    assert str(err.value).index("'L.link7 / R.link7'") < str(err.value).index("'L.link3 / R.link7' (0.681 m)")
     # the signed point distance of every kind
     assert point_clearance(Sphere([0, 0, 0], 0.5), [1.0, 0, 0]) == pytest.approx(0.5)
     assert point_clearance(Box([0, 0, 0], [1, 1, 1]), [0.5, 0, 0]) == pytest.approx(-0.5)

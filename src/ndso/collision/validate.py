@@ -66,12 +66,19 @@ def check_bases_clear(system: MultiArm, obstacles: Sequence[Obstacle]) -> None:
 
 
 def check_initial_clearance(model: CollisionModel, q0: object, margin: float) -> None:
-    """ConfigError naming the closest pair if some pair is nearer than ``margin`` [m] at θ(0) = ``q0``."""
+    """ConfigError naming every pair nearer than ``margin`` [m] at θ(0) = ``q0``, closest first (all at
+    once, so that one edit can exclude them or change the shapes)."""
     if not model.pairs:
         return
     q = np.asarray(q0, dtype=float)
     d = measure(model, q, np.zeros_like(q)).d
-    k = int(np.argmin(d))
-    if d[k] < margin:
+    inside = [int(k) for k in np.argsort(d, kind="stable") if d[k] < margin]
+    if not inside:
+        return
+    k = inside[0]
+    if len(inside) == 1:
         raise ConfigError(f"at θ(0) the pair {model.pair_names[k]!r} is {d[k]:.4g} m apart, inside the collision "
                           f"margin {margin} m; start the arms clear of it or exclude the pair")  # fmt: skip
+    listed = ", ".join(f"{model.pair_names[j]!r} ({d[j]:.4g} m)" for j in inside)
+    raise ConfigError(f"at θ(0) {len(inside)} pairs are inside the collision margin {margin} m: {listed}; start "
+                      "the arms clear of them, exclude the pairs or make the shapes smaller")  # fmt: skip
