@@ -141,6 +141,18 @@ def test_a_bad_set_value_names_the_option_not_the_shipped_file(tmp_path, capsys)
         get_solver("exact", gamma=1e5)
 
 
+@pytest.mark.parametrize("value", ["0", "-1", "nan", "inf"])
+def test_a_path_scale_that_is_not_positive_is_refused_for_waypoint_paths(tmp_path, capsys, value):
+    # a waypoint path was multiplied unchecked: path_scale=0 ran a path of zero size, "tracked"
+    square = os.path.join(ROOT, "examples", "my_square.yaml")
+    out = tmp_path / "o"
+    argv = ["run", square, "--set", f"path_scale={value}", "--out", str(out), "--quiet", "--no-figures"]
+    assert main(argv) == 2
+    assert one_line(capsys) == (f"ndso: error: --set path_scale={float(value):g}: path_scale must be a finite "
+                                f"number > 0 (a factor on the base paths' sizes), got {float(value)!r}")  # fmt: skip
+    assert not out.exists()
+
+
 def test_the_readme_solver_line_works_by_changing_the_name_only():
     from ndso.sweep import apply_params
 

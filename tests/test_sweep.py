@@ -1,6 +1,7 @@
 """Sweeps on a local (loopback) Dask cluster: same rows as one by one, resume, failures, bad input."""
 
 import os
+import re
 import signal
 import sqlite3
 import subprocess
@@ -11,7 +12,7 @@ import pytest
 
 from ndso import ConfigError
 from ndso.cli import main
-from ndso.sweep import load_sweep, run_one, run_sweep
+from ndso.sweep import apply_params, load_sweep, run_one, run_sweep
 
 SMALL = """
 sweep: small
@@ -153,7 +154,7 @@ def test_an_invalid_grid_value_is_refused_at_its_line(tmp_path):
     # checked where the run puts them (path_scale: the paths' sizes; duration: the paths' durations)
     cases = [
         ("grid:\n  rho_v: [100]\n  path_scale:\n    - 1\n    - -0.5\n", 7,
-         "grid.path_scale value -0.5 is invalid: paths.L.height must be positive, got -0.0205"),
+         "grid.path_scale value -0.5 is invalid: path_scale must be a finite number > 0"),
         ("grid:\n  duration: [2, 0]\n", 4, "grid.duration value 0 is invalid: paths.L.duration must be positive"),
         ("grid:\n  gamma: [1.0e+5, .inf]\n", 4, "grid.gamma value inf is invalid: solver.gamma must be finite"),
         ("grid:\n  solver: [lvi-pdnn, pinvv]\n", 4, "grid.solver value 'pinvv' is invalid: unknown solver 'pinvv'"),
@@ -170,6 +171,38 @@ def test_an_invalid_grid_value_is_refused_at_its_line(tmp_path):
         with pytest.raises(ConfigError) as info:
             load_sweep(f)
         assert str(info.value).startswith(f"{f}:{line}: {message}"), (body, str(info.value))
+
+
+SCALE = "path_scale must be a finite number > 0 (a factor on the base paths' sizes), got"
+
+
+def test_path_scale_must_be_positive_for_every_kind_of_path(tmp_path):
+    # waypoints were multiplied unchecked: path_scale 0 ran a path of zero size (tracked, error 0),
+    # -1 a mirrored one; a shape's 0 was refused only as "paths.L.height must be positive"
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    (tmp_path / "my-square.yaml").write_text(open(os.path.join(root, "examples", "my_square.yaml")).read())
+    cases = [
+        ("my-square.yaml", "grid:\n  path_scale:\n    - 0\n    - 1\n", 5,
+         f"grid.path_scale value 0 is invalid: {SCALE} 0.0"),
+        ("my-square.yaml", "grid: {path_scale: [1, -1]}\n", 3, f"grid.path_scale value -1 is invalid: {SCALE} -1.0"),
+        ("my-square.yaml", "grid: {path_scale: [1, .nan]}\n", 3, f"grid.path_scale value nan is invalid: {SCALE} nan"),
+        ("my-square.yaml", "random:\n  count: 2\n  params:\n    path_scale: [0, 2]\n", 6,
+         f"random.params.path_scale bound 0 is invalid: {SCALE} 0.0"),
+        ("4.2", "grid: {path_scale: [1, 0]}\n", 3, f"grid.path_scale value 0 is invalid: {SCALE} 0.0"),
+        ("4.2", "grid: {path_scale: [1, .inf]}\n", 3, f"grid.path_scale value inf is invalid: {SCALE} inf"),
+    ]  # fmt: skip
+    for base, body, line, message in cases:
+        f = write(tmp_path, f'sweep: scale\nbase: "{base}"\n{body}')
+        with pytest.raises(ConfigError) as info:
+            load_sweep(f)
+        assert str(info.value) == f"{f}:{line}: {message}", (base, body)
+    for value in (0.0, -1.0, float("nan"), float("inf")):
+        with pytest.raises(ConfigError, match="^" + re.escape(SCALE)):
+            apply_params(load_sweep(write(tmp_path, 'sweep: s\nbase: "my-square.yaml"\ngrid: {alpha: [4]}\n')).base,
+                         {"path_scale": value}, None)  # fmt: skip
+    spec = load_sweep(write(tmp_path, 'sweep: ok\nbase: "my-square.yaml"\ngrid: {path_scale: [0.5, 1]}\n'))
+    half = apply_params(spec.base, spec.runs[0][0], None)
+    assert half["paths"]["L"]["waypoints"][1] == [0.02, 0.0, 0.0]
 
 
 def test_cli_refuses_an_invalid_grid_value_before_any_cluster(tmp_path, capsys, monkeypatch):

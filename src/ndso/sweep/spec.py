@@ -290,8 +290,26 @@ def _drop_foreign_options(spec: dict, solver: str, params: dict, seed: int | Non
         del spec["seed"]
 
 
+def _check_path_scale(value) -> None:
+    """Refuse a ``path_scale`` that is not a finite number > 0, whatever the paths are.
+
+    ``path_scale`` is a dimensionless factor on every base path's size (a shape's ``radius`` or
+    ``height`` [m], a waypoint path's points [m] relative to the arm's start): 0 would ask for a
+    path of zero size, which every arm "tracks" perfectly, and a negative factor for a mirrored one.
+    """
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value) or value <= 0:
+        raise ConfigError(
+            f"path_scale must be a finite number > 0 (a factor on the base paths' sizes), got {value!r}"
+        )
+
+
 def apply_params(base: dict, params: dict, seed: int | None) -> dict:
-    """The base experiment document with the run's parameters and seed applied."""
+    """The base experiment document with the run's parameters and seed applied.
+
+    ``path_scale`` multiplies the base paths' sizes [m] (it must be a finite number > 0, for
+    every kind of path: :class:`~ndso.exceptions.ConfigError` otherwise); ``duration`` [s] sets
+    the paths' and the simulation's durations; the others set the scheme's or solver's key.
+    """
     spec = copy.deepcopy(base)
     spec.setdefault("scheme", {})
     spec.setdefault("solver", {})
@@ -306,6 +324,7 @@ def apply_params(base: dict, params: dict, seed: int | None) -> dict:
         elif where == "solver":
             spec["solver"][name] = value
         elif name == "path_scale":
+            _check_path_scale(value)
             for p in spec["paths"].values():
                 for key in ("radius", "height"):
                     if key in p:
