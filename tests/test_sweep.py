@@ -45,7 +45,8 @@ def small_sweep(tmp_path_factory):
 
 def test_rows_equal_the_same_runs_one_by_one(small_sweep):
     spec, out, stats = small_sweep
-    assert stats == {"total": 8, "already_done": 0, "computed": 8, "errors": 4, "failed": 6}
+    assert stats == {"total": 8, "already_done": 0, "computed": 8, "errors": 4, "failed": 6, "stored": 8,
+                     "sweep_runs": 8}
     from ndso.sweep import RowStore
 
     store = RowStore(out, spec.name, spec.hash)
@@ -258,9 +259,15 @@ def test_count_shrinks_and_the_replay_command_of_a_worst_run_reproduces_it(tmp_p
     out = tmp_path / "out"
     assert main(["sweep", str(spec_file), "--out", str(out), "--workers", "2", "--count", "3", "--quiet"]) == 0
     text = capsys.readouterr().out
-    assert "3 runs: " in text and "3 runs computed now, 0 were already stored" in text
+    # a partial sweep says so: in summary.md (printed) and in the last line
+    assert "3 of 4 runs: " in text and "; 1 not run (--count, or the sweep stopped early)" in text
+    assert "Failure rate over the 3 runs done " in text
+    assert text.splitlines()[-1].startswith("3 runs computed now, 0 were already stored, ")
+    assert text.splitlines()[-1].endswith("; 3 of the sweep's 4 runs are stored, 1 not run (--count 3): the same "
+                                          f"command without --count runs them; rows in {out / 'rows.sqlite'}")
     assert len(stored(out)) == 3
     md = (out / "summary.md").read_text()
+    assert md.splitlines()[2].startswith("3 of 4 runs: ")
     block = md.split("## Worst runs by max position error [m]")[1]
     line = [ln for ln in block.splitlines() if ln.startswith("| ") and "`ndso run" in ln][0]
     cmd = line.split("`")[1]
@@ -286,7 +293,10 @@ def test_count_shrinks_and_the_replay_command_of_a_worst_run_reproduces_it(tmp_p
     assert alone["outcome"]["class"] == row["outcome"]
     # without --count the same folder takes the rest
     assert main(["sweep", str(spec_file), "--out", str(out), "--workers", "1", "--quiet"]) == 0
-    assert "1 runs computed now, 3 were already stored" in capsys.readouterr().out
+    text = capsys.readouterr().out
+    assert "1 runs computed now, 3 were already stored" in text
+    assert "4 runs: " in text and "not run" not in text and "Failure rate (runs not in" in text  # complete again
+    assert (out / "summary.md").read_text().splitlines()[2].startswith("4 runs: ")
 
 
 def test_interrupted_sweep_says_how_far_it_got(tmp_path, capsys, monkeypatch):

@@ -46,7 +46,8 @@ def test_batched_rows_are_the_rows_of_one_run_per_task(tmp_path):
     seen = []
     one = run_sweep(spec, tmp_path / "one", workers=2, batch=1)
     three = run_sweep(spec, tmp_path / "three", workers=1, batch=3, progress=lambda k, n, row: seen.append(k))
-    assert one == three == {"total": 8, "already_done": 0, "computed": 8, "errors": 4, "failed": 6}
+    assert one == three == {"total": 8, "already_done": 0, "computed": 8, "errors": 4, "failed": 6, "stored": 8,
+                            "sweep_runs": 8}
     assert sorted(seen) == list(range(1, 9))  # progress once per row, batches or not
     a, b = _rows(tmp_path / "one", spec), _rows(tmp_path / "three", spec)
     assert a.keys() == b.keys() == {rid for rid, _, _ in spec.tasks()}

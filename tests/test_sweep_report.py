@@ -63,3 +63,32 @@ def test_the_yes_no_map_has_a_legend_of_its_categories_not_a_colour_bar(drawn):
     # rows path_scale 0.5, 1, 2; columns duration 2, 4: the raised run is its own category,
     # the infeasible one "not done"
     assert image.shape == (3, 2) and image[2, 0] == 2 and image[2, 1] == 1 and (image[:2] == 0).all()
+
+
+def _summary(folder, sweep_runs):
+    _rows(folder, [0.5, 1.0, 2.0], [2.0, 4.0], lambda a, b: "error" if a == 2.0 and b == 2.0 else "tracked")
+    store = RowStore(folder, "map-test", "h")
+    store.set_meta("runs", str(sweep_runs))  # what run_sweep stores: the runs the sweep file defines
+    store.close()
+    sweep_report.write_sweep_report(folder)
+    return (folder / "summary.md").read_text(), (folder / "summary.csv").read_text()
+
+
+def test_a_partial_sweep_says_how_many_of_its_runs_did_not_run(tmp_path):
+    # 6 of the sweep's 8 runs stored (--count 6): the summary read "6 runs: ... Failure rate 1/6"
+    md, csv_text = _summary(tmp_path, 8)
+    head = md.splitlines()
+    assert head[2] == "6 of 8 runs: 1 error, 5 tracked; 2 not run (--count, or the sweep stopped early)"
+    assert head[4].startswith("Failure rate over the 6 runs done (runs not in tracked / tracked-limits-active): "
+                              "1/6 = 16.67 % (95 % Wilson interval ")  # fmt: skip
+    assert head[4].endswith("); the 2 not run are not in it: the same sweep into this folder without --count "
+                            "runs them")  # fmt: skip
+    assert "sweep_runs,done,8,6" in csv_text and "sweep_runs,not run,8,2" in csv_text
+
+
+def test_a_complete_sweep_reads_as_complete(tmp_path):
+    md, csv_text = _summary(tmp_path, 6)
+    head = md.splitlines()
+    assert head[2] == "6 runs: 1 error, 5 tracked"
+    assert head[4].startswith("Failure rate (runs not in tracked / tracked-limits-active): 1/6 = 16.67 %")
+    assert "not run" not in md and "sweep_runs,not run,6,0" in csv_text

@@ -230,8 +230,14 @@ def _cmd_sweep(args) -> int:
     stats = run_sweep(spec, out, args.scheduler, args.workers, progress, count=args.count)
     write_sweep_report(out)
     print((Path(out) / "summary.md").read_text(encoding="utf-8"), end="")
+    not_run = stats["sweep_runs"] - stats["stored"]
+    partial = ""
+    if not_run > 0:  # --count: a partial sweep must not read as a complete one
+        why = f" (--count {args.count})" if args.count is not None else ""
+        partial = (f"; {stats['stored']} of the sweep's {stats['sweep_runs']} runs are stored, {not_run} not "
+                   f"run{why}: the same command without --count runs them")  # fmt: skip
     print(f"{stats['computed']} runs computed now, {stats['already_done']} were already stored, "
-          f"{stats['failed']} of those computed now did not succeed ({stats['errors']} raised); "
+          f"{stats['failed']} of those computed now did not succeed ({stats['errors']} raised){partial}; "
           f"rows in {os.path.join(out, 'rows.sqlite')}")  # fmt: skip
     return 0  # the sweep ran; its summary counts the outcomes
 

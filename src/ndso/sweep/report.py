@@ -44,21 +44,35 @@ def _fmt(v) -> str:
     return "n/a" if v is None else (f"{v:.3e}" if isinstance(v, float) else str(v))
 
 
-def summarise(rows: list[dict], base_ref: str = "") -> tuple[str, str]:
+def summarise(rows: list[dict], base_ref: str = "", sweep_runs: int | None = None) -> tuple[str, str]:
     """(Markdown, CSV) of a sweep: runs per outcome class, the failure rate with its 95 % Wilson
     interval, the worst runs with the command that replays each alone, and quantiles of every
     metric over the runs that finished (whatever their outcome).
+
+    ``sweep_runs`` is the number of runs the sweep file defines (None: not known, as in a folder
+    of an older ndso). When ``rows`` cover fewer (``--count``, or a sweep stopped early), the first
+    line says "N of M runs" and how many did not run, and the failure rate says it is over the
+    runs done only; summary.csv gets ``sweep_runs`` rows (done, not run) whenever it is known.
     """
     n = len(rows)
+    not_run = max(sweep_runs - n, 0) if sweep_runs is not None else 0
     counts = outcome_counts(rows)
     failed = sum(v for c, v in counts.items() if c not in SUCCESS)
     lo, hi = wilson_interval(failed, n)
     finished = [r for r in rows if r["status"] == "ok"]
+    first = (f"{n} of {sweep_runs} runs: " if not_run else f"{n} runs: ") + ", ".join(
+        f"{v} {c}" for c, v in counts.items()
+    )
+    rate = f"Failure rate over the {n} runs done" if not_run else "Failure rate"
+    rate += (f" (runs not in {' / '.join(SUCCESS)}): {failed}/{n} = {100 * failed / max(n, 1):.2f} % "
+             f"(95 % Wilson interval {100 * lo:.2f}–{100 * hi:.2f} %)")  # fmt: skip
+    if not_run:  # a partial sweep must not read as a complete one
+        first += f"; {not_run} not run (--count, or the sweep stopped early)"
+        rate += f"; the {not_run} not run are not in it: the same sweep into this folder without --count runs them"
     md = [
-        f"{n} runs: " + ", ".join(f"{v} {c}" for c, v in counts.items()),
+        first,
         "",
-        f"Failure rate (runs not in {' / '.join(SUCCESS)}): {failed}/{n} = {100 * failed / max(n, 1):.2f} % "
-        f"(95 % Wilson interval {100 * lo:.2f}–{100 * hi:.2f} %)",
+        rate,
         "",
         "| outcome | runs | share |",
         "|---|---|---|",
@@ -69,6 +83,9 @@ def summarise(rows: list[dict], base_ref: str = "") -> tuple[str, str]:
     head = ["table", "name", "runs", "value", "low95", "high95"] + [f"q{int(q * 100)}" for q in QUANTILES]
     w.writerow(head)
     pad = [""] * len(QUANTILES)
+    if sweep_runs is not None:  # how many of the sweep's runs these rows are
+        w.writerow(["sweep_runs", "done", sweep_runs, n, "", "", *pad])
+        w.writerow(["sweep_runs", "not run", sweep_runs, not_run, "", "", *pad])
     for c, v in counts.items():
         w.writerow(["outcome", c, n, v, "", "", *pad])
     w.writerow(["failure_rate", "not " + "/".join(SUCCESS), n, repr(failed / n if n else float("nan")),
@@ -158,16 +175,22 @@ def _done_map(ax, feas: np.ndarray) -> None:
 
 
 def write_sweep_report(folder: str | os.PathLike, fmt: str = "png") -> dict[str, str]:
-    """Write summary.md, summary.csv and figures into ``folder`` from its stored rows."""
+    """Write summary.md, summary.csv and figures into ``folder`` from its stored rows.
+
+    The number of runs the sweep defines is the store's meta ``runs`` (written by
+    :func:`ndso.sweep.runner.run_sweep`): rows that cover fewer are summarised as a partial sweep
+    (:func:`summarise`).
+    """
     folder = Path(folder)
     store = RowStore(folder, "", "", create=False)
     try:
         rows = store.rows()
         name = store.meta.get("name", "")
         base_ref = store.meta.get("base", "")
+        sweep_runs = store.meta.get("runs")
     finally:
         store.close()
-    md, csv_text = summarise(rows, base_ref)
+    md, csv_text = summarise(rows, base_ref, int(sweep_runs) if sweep_runs and sweep_runs.isdigit() else None)
     (folder / "summary.md").write_text(f"# Sweep {name}\n\n{md}", encoding="utf-8")
     (folder / "summary.csv").write_text(csv_text, encoding="utf-8")
     out = {"summary": "summary.md"}

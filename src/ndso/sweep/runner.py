@@ -139,8 +139,11 @@ def run_sweep(spec: SweepSpec, out: str, scheduler: str | None = None, workers: 
     the other (:func:`ndso.sweep.batch.run_batch`; None: the sweep file's ``batch``, else about
     four tasks per worker, at most :data:`ndso.sweep.batch.MAX_BATCH` runs); the rows are the
     same whatever the batch, and ``progress`` is called once per row. Returns ``{"total", "already_done", "computed",
-    "errors", "failed"}``: ``errors`` counts runs that raised (outcome error or diverged),
-    ``failed`` every run whose outcome is not a success (see :mod:`ndso.outcome`). Ctrl-C raises
+    "errors", "failed", "stored", "sweep_runs"}``: ``total`` counts the runs this call covers (the
+    first ``count``), ``errors`` runs that raised (outcome error or diverged), ``failed`` every run
+    whose outcome is not a success (see :mod:`ndso.outcome`), ``stored`` the rows in ``out`` at the
+    end and ``sweep_runs`` the runs the sweep defines (also stored as the folder's meta ``runs``,
+    so its summary can say that a partial sweep is partial). Ctrl-C raises
     :class:`SweepInterrupted` after closing the cluster; every row stored so far is kept.
     """
     from dask.distributed import as_completed
@@ -155,11 +158,13 @@ def run_sweep(spec: SweepSpec, out: str, scheduler: str | None = None, workers: 
     try:
         if spec.base_ref and store.meta.get("base") != spec.base_ref:
             store.set_meta("base", spec.base_ref)
+        if store.meta.get("runs") != str(len(spec.runs)):
+            store.set_meta("runs", str(len(spec.runs)))
         tasks = spec.tasks()[:count] if count is not None else spec.tasks()
         done = store.done_ids()
         todo = [t for t in tasks if t[0] not in done]
         stats = {"total": len(tasks), "already_done": len(tasks) - len(todo), "computed": 0, "errors": 0,
-                 "failed": 0}  # fmt: skip
+                 "failed": 0, "stored": len(done), "sweep_runs": len(spec.runs)}  # fmt: skip
         if not todo:
             return stats
         invocation = store.next_invocation()
@@ -209,6 +214,7 @@ def run_sweep(spec: SweepSpec, out: str, scheduler: str | None = None, workers: 
                     client.close()
                 if cluster is not None:
                     cluster.close()
+        stats["stored"] = len(store.done_ids())
         return stats
     finally:
         store.close()
