@@ -131,6 +131,7 @@ def test_bad_sweeps_are_refused(tmp_path, capsys):
     code = main(["sweep", str(spec_file), "--out", str(tmp_path / "x"), "--scheduler", "tcp://127.0.0.1:9", "--quiet"])
     assert code == 2
     assert "cannot reach the Dask scheduler at 'tcp://127.0.0.1:9'" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()  # nothing written: it left x/rows.sqlite (a meta table, no run)
     other = load_sweep(write(tmp_path, SMALL.replace("rho_v: [100, 200]", "rho_v: [300]"), "other.yaml"))
     (tmp_path / "mixed").mkdir()
     from ndso.sweep import RowStore
@@ -138,6 +139,59 @@ def test_bad_sweeps_are_refused(tmp_path, capsys):
     RowStore(tmp_path / "mixed", other.name, other.hash).close()
     assert main(["sweep", str(spec_file), "--out", str(tmp_path / "mixed"), "--quiet"]) == 2
     assert "holds rows of another sweep" in capsys.readouterr().err
+
+
+def _closed_port() -> int:
+    """A local TCP port nothing listens on (bound, then let go)."""
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_an_unreachable_scheduler_writes_nothing_and_keeps_what_was_there(tmp_path):
+    from ndso.sweep import RowStore
+
+    spec = load_sweep(write(tmp_path, 'sweep: tiny\nbase: "4.2"\ngrid: {path_scale: [1.0, 3.0], alpha: [2, 4]}\n'))
+    address = f"tcp://127.0.0.1:{_closed_port()}"
+
+    def refused(out):
+        with pytest.raises(ConfigError, match=f"^cannot reach the Dask scheduler at '{address}' within 0.5 s"):
+            run_sweep(spec, out, scheduler=address, timeout_s=0.5)
+
+    refused(tmp_path / "new" / "sch")  # the folders it made go too
+    assert not (tmp_path / "new").exists()
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    refused(empty)  # a folder that was there stays, without a store
+    assert empty.is_dir() and os.listdir(empty) == []
+    kept = tmp_path / "kept"
+    store = RowStore(kept, spec.name, spec.hash)  # a store that was there, with one run of four
+    rid, params, seed = spec.tasks()[0]
+    store.add({"run_id": rid, "params": params, "seed": seed, "status": "error", "error": "x", "wall_time_s": 0.0,
+               "outcome": "error", "flags": ["error"]}, 1)  # fmt: skip
+    store.close()
+    refused(kept)
+    assert stored(kept) == [(rid, "error", 1)]
+    bare = tmp_path / "bare"
+    RowStore(bare, spec.name, spec.hash).close()  # a store that was there without a run is not this call's
+    refused(bare)
+    assert (bare / "rows.sqlite").is_file() and stored(bare) == []
+
+
+def test_ctrl_c_before_the_first_row_leaves_no_folder(tmp_path, monkeypatch):
+    import ndso.sweep.runner as runner
+    from ndso.sweep import SweepInterrupted
+
+    def interrupted(*a, **k):  # Ctrl-C while the local cluster starts
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(runner, "_client", interrupted)
+    spec = load_sweep(write(tmp_path, 'sweep: tiny\nbase: "4.2"\ngrid: {alpha: [2, 4]}\n'))
+    with pytest.raises(SweepInterrupted, match="stopped: 0 of 2 stored"):
+        run_sweep(spec, tmp_path / "out")
+    assert not (tmp_path / "out").exists()
 
 
 BAD_GRID = """sweep: bad

@@ -5,9 +5,11 @@ from __future__ import annotations
 import logging
 import os
 import signal
+import sqlite3
 import time
 import warnings
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 
@@ -154,6 +156,8 @@ def run_sweep(spec: SweepSpec, out: str, scheduler: str | None = None, workers: 
         raise ConfigError(f"--count must be at least 1, got {count}")
     if batch is not None and (isinstance(batch, bool) or not isinstance(batch, int) or batch < 1):
         raise ConfigError(f"batch must be a positive integer (runs per Dask task), got {batch!r}")
+    new_dirs = _missing_dirs(Path(out))
+    had_store = (Path(out) / "rows.sqlite").exists()
     store = RowStore(out, spec.name, spec.hash)
     try:
         if spec.base_ref and store.meta.get("base") != spec.base_ref:
@@ -216,8 +220,41 @@ def run_sweep(spec: SweepSpec, out: str, scheduler: str | None = None, workers: 
                     cluster.close()
         stats["stored"] = len(store.done_ids())
         return stats
+    except BaseException:  # an unreachable scheduler, a cluster that did not start, Ctrl-C, ...
+        if not had_store:
+            _discard_new_store(store, new_dirs)
+        raise
     finally:
         store.close()
+
+
+def _missing_dirs(folder: Path) -> list[Path]:
+    """``folder`` and those of its parents that do not exist yet, innermost first."""
+    out = []
+    p = folder.absolute()
+    while not p.exists() and p != p.parent:
+        out.append(p)
+        p = p.parent
+    return out
+
+
+def _discard_new_store(store: RowStore, new_dirs: list[Path]) -> None:
+    """Remove the store this call created, if it holds no run, and the folders made for it.
+
+    A refusal or failure before any run is stored leaves nothing behind (docs/guarantees.md); a
+    store that was there before the call, or one that holds a row, is never removed. Best effort:
+    a file that cannot be removed stays, and the failure that got here is the one reported.
+    """
+    try:
+        if store.done_ids():
+            return
+        store.close()
+        for suffix in ("", "-wal", "-shm", "-journal"):
+            (store.path.parent / f"rows.sqlite{suffix}").unlink(missing_ok=True)
+        for d in new_dirs:  # innermost first; one that holds anything else stays, and so do its parents
+            d.rmdir()
+    except (OSError, sqlite3.Error):
+        pass
 
 
 def _store(store: RowStore, row: dict, invocation: int, stats: dict, progress) -> None:
