@@ -1,6 +1,7 @@
 """Sweeps on a local (loopback) Dask cluster: same rows as one by one, resume, failures, bad input."""
 
 import os
+import re
 import signal
 import sqlite3
 import subprocess
@@ -11,7 +12,7 @@ import pytest
 
 from ndso import ConfigError
 from ndso.cli import main
-from ndso.sweep import load_sweep, run_one, run_sweep
+from ndso.sweep import apply_params, load_sweep, run_one, run_sweep
 
 SMALL = """
 sweep: small
@@ -44,7 +45,8 @@ def small_sweep(tmp_path_factory):
 
 def test_rows_equal_the_same_runs_one_by_one(small_sweep):
     spec, out, stats = small_sweep
-    assert stats == {"total": 8, "already_done": 0, "computed": 8, "errors": 4, "failed": 6}
+    assert stats == {"total": 8, "already_done": 0, "computed": 8, "errors": 4, "failed": 6, "stored": 8,
+                     "sweep_runs": 8}
     from ndso.sweep import RowStore
 
     store = RowStore(out, spec.name, spec.hash)
@@ -129,6 +131,7 @@ def test_bad_sweeps_are_refused(tmp_path, capsys):
     code = main(["sweep", str(spec_file), "--out", str(tmp_path / "x"), "--scheduler", "tcp://127.0.0.1:9", "--quiet"])
     assert code == 2
     assert "cannot reach the Dask scheduler at 'tcp://127.0.0.1:9'" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()  # nothing written: it left x/rows.sqlite (a meta table, no run)
     other = load_sweep(write(tmp_path, SMALL.replace("rho_v: [100, 200]", "rho_v: [300]"), "other.yaml"))
     (tmp_path / "mixed").mkdir()
     from ndso.sweep import RowStore
@@ -136,6 +139,59 @@ def test_bad_sweeps_are_refused(tmp_path, capsys):
     RowStore(tmp_path / "mixed", other.name, other.hash).close()
     assert main(["sweep", str(spec_file), "--out", str(tmp_path / "mixed"), "--quiet"]) == 2
     assert "holds rows of another sweep" in capsys.readouterr().err
+
+
+def _closed_port() -> int:
+    """A local TCP port nothing listens on (bound, then let go)."""
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_an_unreachable_scheduler_writes_nothing_and_keeps_what_was_there(tmp_path):
+    from ndso.sweep import RowStore
+
+    spec = load_sweep(write(tmp_path, 'sweep: tiny\nbase: "4.2"\ngrid: {path_scale: [1.0, 3.0], alpha: [2, 4]}\n'))
+    address = f"tcp://127.0.0.1:{_closed_port()}"
+
+    def refused(out):
+        with pytest.raises(ConfigError, match=f"^cannot reach the Dask scheduler at '{address}' within 0.5 s"):
+            run_sweep(spec, out, scheduler=address, timeout_s=0.5)
+
+    refused(tmp_path / "new" / "sch")  # the folders it made go too
+    assert not (tmp_path / "new").exists()
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    refused(empty)  # a folder that was there stays, without a store
+    assert empty.is_dir() and os.listdir(empty) == []
+    kept = tmp_path / "kept"
+    store = RowStore(kept, spec.name, spec.hash)  # a store that was there, with one run of four
+    rid, params, seed = spec.tasks()[0]
+    store.add({"run_id": rid, "params": params, "seed": seed, "status": "error", "error": "x", "wall_time_s": 0.0,
+               "outcome": "error", "flags": ["error"]}, 1)  # fmt: skip
+    store.close()
+    refused(kept)
+    assert stored(kept) == [(rid, "error", 1)]
+    bare = tmp_path / "bare"
+    RowStore(bare, spec.name, spec.hash).close()  # a store that was there without a run is not this call's
+    refused(bare)
+    assert (bare / "rows.sqlite").is_file() and stored(bare) == []
+
+
+def test_ctrl_c_before_the_first_row_leaves_no_folder(tmp_path, monkeypatch):
+    import ndso.sweep.runner as runner
+    from ndso.sweep import SweepInterrupted
+
+    def interrupted(*a, **k):  # Ctrl-C while the local cluster starts
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(runner, "_client", interrupted)
+    spec = load_sweep(write(tmp_path, 'sweep: tiny\nbase: "4.2"\ngrid: {alpha: [2, 4]}\n'))
+    with pytest.raises(SweepInterrupted, match="stopped: 0 of 2 stored"):
+        run_sweep(spec, tmp_path / "out")
+    assert not (tmp_path / "out").exists()
 
 
 BAD_GRID = """sweep: bad
@@ -153,7 +209,7 @@ def test_an_invalid_grid_value_is_refused_at_its_line(tmp_path):
     # checked where the run puts them (path_scale: the paths' sizes; duration: the paths' durations)
     cases = [
         ("grid:\n  rho_v: [100]\n  path_scale:\n    - 1\n    - -0.5\n", 7,
-         "grid.path_scale value -0.5 is invalid: paths.L.height must be positive, got -0.0205"),
+         "grid.path_scale value -0.5 is invalid: path_scale must be a finite number > 0"),
         ("grid:\n  duration: [2, 0]\n", 4, "grid.duration value 0 is invalid: paths.L.duration must be positive"),
         ("grid:\n  gamma: [1.0e+5, .inf]\n", 4, "grid.gamma value inf is invalid: solver.gamma must be finite"),
         ("grid:\n  solver: [lvi-pdnn, pinvv]\n", 4, "grid.solver value 'pinvv' is invalid: unknown solver 'pinvv'"),
@@ -170,6 +226,38 @@ def test_an_invalid_grid_value_is_refused_at_its_line(tmp_path):
         with pytest.raises(ConfigError) as info:
             load_sweep(f)
         assert str(info.value).startswith(f"{f}:{line}: {message}"), (body, str(info.value))
+
+
+SCALE = "path_scale must be a finite number > 0 (a factor on the base paths' sizes), got"
+
+
+def test_path_scale_must_be_positive_for_every_kind_of_path(tmp_path):
+    # waypoints were multiplied unchecked: path_scale 0 ran a path of zero size (tracked, error 0),
+    # -1 a mirrored one; a shape's 0 was refused only as "paths.L.height must be positive"
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    (tmp_path / "my-square.yaml").write_text(open(os.path.join(root, "examples", "my_square.yaml")).read())
+    cases = [
+        ("my-square.yaml", "grid:\n  path_scale:\n    - 0\n    - 1\n", 5,
+         f"grid.path_scale value 0 is invalid: {SCALE} 0.0"),
+        ("my-square.yaml", "grid: {path_scale: [1, -1]}\n", 3, f"grid.path_scale value -1 is invalid: {SCALE} -1.0"),
+        ("my-square.yaml", "grid: {path_scale: [1, .nan]}\n", 3, f"grid.path_scale value nan is invalid: {SCALE} nan"),
+        ("my-square.yaml", "random:\n  count: 2\n  params:\n    path_scale: [0, 2]\n", 6,
+         f"random.params.path_scale bound 0 is invalid: {SCALE} 0.0"),
+        ("4.2", "grid: {path_scale: [1, 0]}\n", 3, f"grid.path_scale value 0 is invalid: {SCALE} 0.0"),
+        ("4.2", "grid: {path_scale: [1, .inf]}\n", 3, f"grid.path_scale value inf is invalid: {SCALE} inf"),
+    ]  # fmt: skip
+    for base, body, line, message in cases:
+        f = write(tmp_path, f'sweep: scale\nbase: "{base}"\n{body}')
+        with pytest.raises(ConfigError) as info:
+            load_sweep(f)
+        assert str(info.value) == f"{f}:{line}: {message}", (base, body)
+    for value in (0.0, -1.0, float("nan"), float("inf")):
+        with pytest.raises(ConfigError, match="^" + re.escape(SCALE)):
+            apply_params(load_sweep(write(tmp_path, 'sweep: s\nbase: "my-square.yaml"\ngrid: {alpha: [4]}\n')).base,
+                         {"path_scale": value}, None)  # fmt: skip
+    spec = load_sweep(write(tmp_path, 'sweep: ok\nbase: "my-square.yaml"\ngrid: {path_scale: [0.5, 1]}\n'))
+    half = apply_params(spec.base, spec.runs[0][0], None)
+    assert half["paths"]["L"]["waypoints"][1] == [0.02, 0.0, 0.0]
 
 
 def test_cli_refuses_an_invalid_grid_value_before_any_cluster(tmp_path, capsys, monkeypatch):
@@ -225,9 +313,15 @@ def test_count_shrinks_and_the_replay_command_of_a_worst_run_reproduces_it(tmp_p
     out = tmp_path / "out"
     assert main(["sweep", str(spec_file), "--out", str(out), "--workers", "2", "--count", "3", "--quiet"]) == 0
     text = capsys.readouterr().out
-    assert "3 runs: " in text and "3 runs computed now, 0 were already stored" in text
+    # a partial sweep says so: in summary.md (printed) and in the last line
+    assert "3 of 4 runs: " in text and "; 1 not run (--count, or the sweep stopped early)" in text
+    assert "Failure rate over the 3 runs done " in text
+    assert text.splitlines()[-1].startswith("3 runs computed now, 0 were already stored, ")
+    assert text.splitlines()[-1].endswith("; 3 of the sweep's 4 runs are stored, 1 not run (--count 3): the same "
+                                          f"command without --count runs them; rows in {out / 'rows.sqlite'}")
     assert len(stored(out)) == 3
     md = (out / "summary.md").read_text()
+    assert md.splitlines()[2].startswith("3 of 4 runs: ")
     block = md.split("## Worst runs by max position error [m]")[1]
     line = [ln for ln in block.splitlines() if ln.startswith("| ") and "`ndso run" in ln][0]
     cmd = line.split("`")[1]
@@ -253,7 +347,10 @@ def test_count_shrinks_and_the_replay_command_of_a_worst_run_reproduces_it(tmp_p
     assert alone["outcome"]["class"] == row["outcome"]
     # without --count the same folder takes the rest
     assert main(["sweep", str(spec_file), "--out", str(out), "--workers", "1", "--quiet"]) == 0
-    assert "1 runs computed now, 3 were already stored" in capsys.readouterr().out
+    text = capsys.readouterr().out
+    assert "1 runs computed now, 3 were already stored" in text
+    assert "4 runs: " in text and "not run" not in text and "Failure rate (runs not in" in text  # complete again
+    assert (out / "summary.md").read_text().splitlines()[2].startswith("4 runs: ")
 
 
 def test_interrupted_sweep_says_how_far_it_got(tmp_path, capsys, monkeypatch):

@@ -5,9 +5,11 @@ from __future__ import annotations
 import logging
 import os
 import signal
+import sqlite3
 import time
 import warnings
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 
@@ -139,8 +141,11 @@ def run_sweep(spec: SweepSpec, out: str, scheduler: str | None = None, workers: 
     the other (:func:`ndso.sweep.batch.run_batch`; None: the sweep file's ``batch``, else about
     four tasks per worker, at most :data:`ndso.sweep.batch.MAX_BATCH` runs); the rows are the
     same whatever the batch, and ``progress`` is called once per row. Returns ``{"total", "already_done", "computed",
-    "errors", "failed"}``: ``errors`` counts runs that raised (outcome error or diverged),
-    ``failed`` every run whose outcome is not a success (see :mod:`ndso.outcome`). Ctrl-C raises
+    "errors", "failed", "stored", "sweep_runs"}``: ``total`` counts the runs this call covers (the
+    first ``count``), ``errors`` runs that raised (outcome error or diverged), ``failed`` every run
+    whose outcome is not a success (see :mod:`ndso.outcome`), ``stored`` the rows in ``out`` at the
+    end and ``sweep_runs`` the runs the sweep defines (also stored as the folder's meta ``runs``,
+    so its summary can say that a partial sweep is partial). Ctrl-C raises
     :class:`SweepInterrupted` after closing the cluster; every row stored so far is kept.
     """
     from dask.distributed import as_completed
@@ -151,15 +156,19 @@ def run_sweep(spec: SweepSpec, out: str, scheduler: str | None = None, workers: 
         raise ConfigError(f"--count must be at least 1, got {count}")
     if batch is not None and (isinstance(batch, bool) or not isinstance(batch, int) or batch < 1):
         raise ConfigError(f"batch must be a positive integer (runs per Dask task), got {batch!r}")
+    new_dirs = _missing_dirs(Path(out))
+    had_store = (Path(out) / "rows.sqlite").exists()
     store = RowStore(out, spec.name, spec.hash)
     try:
         if spec.base_ref and store.meta.get("base") != spec.base_ref:
             store.set_meta("base", spec.base_ref)
+        if store.meta.get("runs") != str(len(spec.runs)):
+            store.set_meta("runs", str(len(spec.runs)))
         tasks = spec.tasks()[:count] if count is not None else spec.tasks()
         done = store.done_ids()
         todo = [t for t in tasks if t[0] not in done]
         stats = {"total": len(tasks), "already_done": len(tasks) - len(todo), "computed": 0, "errors": 0,
-                 "failed": 0}  # fmt: skip
+                 "failed": 0, "stored": len(done), "sweep_runs": len(spec.runs)}  # fmt: skip
         if not todo:
             return stats
         invocation = store.next_invocation()
@@ -209,9 +218,43 @@ def run_sweep(spec: SweepSpec, out: str, scheduler: str | None = None, workers: 
                     client.close()
                 if cluster is not None:
                     cluster.close()
+        stats["stored"] = len(store.done_ids())
         return stats
+    except BaseException:  # an unreachable scheduler, a cluster that did not start, Ctrl-C, ...
+        if not had_store:
+            _discard_new_store(store, new_dirs)
+        raise
     finally:
         store.close()
+
+
+def _missing_dirs(folder: Path) -> list[Path]:
+    """``folder`` and those of its parents that do not exist yet, innermost first."""
+    out = []
+    p = folder.absolute()
+    while not p.exists() and p != p.parent:
+        out.append(p)
+        p = p.parent
+    return out
+
+
+def _discard_new_store(store: RowStore, new_dirs: list[Path]) -> None:
+    """Remove the store this call created, if it holds no run, and the folders made for it.
+
+    A refusal or failure before any run is stored leaves nothing behind (docs/guarantees.md); a
+    store that was there before the call, or one that holds a row, is never removed. Best effort:
+    a file that cannot be removed stays, and the failure that got here is the one reported.
+    """
+    try:
+        if store.done_ids():
+            return
+        store.close()
+        for suffix in ("", "-wal", "-shm", "-journal"):
+            (store.path.parent / f"rows.sqlite{suffix}").unlink(missing_ok=True)
+        for d in new_dirs:  # innermost first; one that holds anything else stays, and so do its parents
+            d.rmdir()
+    except (OSError, sqlite3.Error):
+        pass
 
 
 def _store(store: RowStore, row: dict, invocation: int, stats: dict, progress) -> None:
