@@ -239,3 +239,9 @@ def test_a_sweep_file_given_to_run_says_to_run_it_with_sweep(tmp_path, capsys):
     assert one_line(capsys).endswith(f"this is a sweep file (it has 'sweep' and 'base'), not an experiment: "
                                      f"run it with `ndso sweep {f}`")  # fmt: skip
     assert not (tmp_path / "o").exists()
+    e = tmp_path / "square.yaml"
+    e.write_text(SQUARE)
+    assert main(["sweep", str(e), "--quiet", "--out", str(tmp_path / "o")]) == 2
+    assert one_line(capsys).endswith(f"this is an experiment file (it has 'id' and 'paths'), not a sweep: run it "
+                                     f"with `ndso run {e}`")  # fmt: skip
+    assert not (tmp_path / "o").exists()

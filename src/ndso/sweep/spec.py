@@ -115,6 +115,9 @@ def load_sweep(path: str | os.PathLike) -> SweepSpec:
     if not isinstance(root.value, dict):
         raise located_error(root, "a sweep file must be a mapping")
     top = root.value
+    if "sweep" not in top and "id" in top and "paths" in top:
+        raise located_error(root, "this is an experiment file (it has 'id' and 'paths'), not a sweep: run it with "
+                                  f"`ndso run {os.fspath(path)}`")  # fmt: skip
     for k, v in top.items():
         if k not in SWEEP_KEYS:
             raise located_error(v, f"unknown key {k!r} in the sweep; valid: {', '.join(SWEEP_KEYS)}")
