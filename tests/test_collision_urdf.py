@@ -178,7 +178,7 @@ initial_state: {{A: [0, 0.3]}}
 paths:
   A: {{waypoints: [[0, 0, 0], [0.0, 0.02, 0], [0, 0, 0]], duration: 1.0}}
 solver: {{name: exact}}
-simulation: {{duration: 1.0, control_dt: 0.001, record_dt: 0.01}}
+simulation: {{duration: 1.0, control_dt: 0.001, record_dt: 0.001}}
 collision:
 {collision}
 """

@@ -86,6 +86,34 @@ def test_budget_refuses_a_huge_run_before_allocating(tmp_path, capsys, monkeypat
         time_grid(1e7, 1e-3, 1e-3)  # the Python API guard: 1e10 samples
 
 
+CROSSING = open(os.path.join(ROOT, "examples", "crossing_arms.yaml"), encoding="utf-8").read()
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        # the crossing hands collide mid-run: recorded every 4 s, only t = 0 and T were judged ("tracked")
+        (CROSSING.replace("record_dt: 0.001", "record_dt: 4.0"),
+         "bad.yaml:18: simulation.record_dt = 4 s is coarser than the control period control_dt = 0.001 s"),
+        (CROSSING.replace("record_dt: 0.001", "record_dt: 0.002"), "set simulation.record_dt to at most 0.001 s"),
+        (SQUARE.replace("record_dt: 0.001", "record_dt: 5"),
+         "simulation.record_dt = 5 s is coarser than ndso.simulation.MAX_RECORD_DT = 0.01 s"),
+        (SQUARE.replace("record_dt: 0.001", "record_dt: 0.02"), "outcomes are judged on the recorded samples only"),
+    ],
+    ids=["sampled-4s", "sampled-2-periods", "network-5s", "network-20ms"],
+)  # fmt: skip
+def test_a_record_dt_that_would_hide_failures_is_refused(tmp_path, capsys, monkeypatch, text, message):
+    """Outcomes are judged on the recorded samples: a sampled run records every QP, a network run at 10 ms at most."""
+    import ndso.config.build
+
+    def no_run(*a, **k):
+        raise AssertionError("the run was started")
+
+    monkeypatch.setattr(ndso.config.build, "simulate", no_run)
+    err = refused(tmp_path, capsys, text)
+    assert message in err, err
+
+
 @pytest.mark.parametrize("ident", ["/tmp/evil", "../../evil", "..", "a\x00b", "a\\b", ""])
 def test_ids_that_are_not_one_file_name_are_refused(tmp_path, capsys, ident):
     text = SQUARE.replace("id: my-square", f"id: {ident!r}".replace("'", '"').replace("\\x00", "\\0"))

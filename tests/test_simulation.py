@@ -96,6 +96,22 @@ def test_bad_input_is_rejected():
         simulate(TASK, None, "lvi-pdnn", network_integrator="rk4")
 
 
+def test_options_refuse_a_record_dt_that_would_hide_failures():
+    """Outcomes are judged on the recorded samples: record_dt at most MAX_RECORD_DT and the run's duration."""
+    from ndso.simulation import MAX_RECORD_DT
+
+    assert MAX_RECORD_DT == 0.01
+    SimulationOptions(record_dt=MAX_RECORD_DT)  # the bound itself is fine
+    coarse = r"record_dt = 0.02 s is coarser than ndso.simulation.MAX_RECORD_DT = 0.01 s: outcomes are judged on"
+    with pytest.raises(ConfigError, match=coarse):
+        SimulationOptions(record_dt=0.02)
+    with pytest.raises(ConfigError, match=r"record_dt = 0.008 s is coarser than the run's duration 0.005 s"):
+        SimulationOptions(duration=0.005, record_dt=0.008)
+    short = paper_pentagram(duration=0.004)
+    with pytest.raises(ConfigError, match=r"coarser than the run's duration 0.004 s"):
+        simulate(short, None, "exact", SimulationOptions(record_dt=0.005))
+
+
 def test_fast_network_integration_matches_the_fine_step_reference(network_run):
     """Euler at 5 µs with kinematics every 20 steps vs Euler at 1 µs with kinematics every step."""
     fast = simulate(TASK, None, "lvi-pdnn", network_integrator="euler", network_dt=5e-6, kin_every=20)

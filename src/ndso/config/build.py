@@ -60,6 +60,7 @@ from ..robot import (
 from ..robot.urdf import DEFAULT_ACCELERATION_LIMIT, UrdfArm, urdf_arms
 from ..scheme import SchemeSettings
 from ..simulation import Progress, SimulationOptions, simulate
+from ..simulation.options import check_record_dt
 from ..solvers import get_solver
 from ..solvers.registry import check_solver_options, is_continuous, refuse_disturbed_continuous, solver_option_names
 from ..task import Task
@@ -352,6 +353,7 @@ def _build(spec: dict) -> Experiment:
     if is_continuous(solver):
         for key, value in network.items():
             solver_spec.setdefault(key, value)
+    _check_record_dt(spec, simulation, task, solver)  # before SimulationOptions: one message with every bound
     options = SimulationOptions(**simulation)
     check_before_running(task, options, spec, solver, solver_spec)
     disturbances, plant = _real_loop(spec, task)
@@ -368,6 +370,21 @@ def _build(spec: dict) -> Experiment:
                           "limits")  # fmt: skip
     collision = _collision(spec, task, solver) if "collision" in spec else None
     return Experiment(spec, task, settings, solver, solver_spec, options, disturbances, plant, estimator, collision)
+
+
+def _check_record_dt(spec: dict, simulation: dict, task: Task, solver: str) -> None:
+    """simulation.record_dt at most MAX_RECORD_DT, the run's duration and, with a sampled-data solver, control_dt.
+
+    Outcomes are judged on the recorded samples only; a sampled-data run then records (and judges)
+    every QP it solved. A network has no control period (its steps are network_dt apart).
+    """
+    T = simulation.get("duration", task.duration)
+    control_dt = None if is_continuous(solver) else simulation.get("control_dt", SimulationOptions.control_dt)
+    try:
+        check_record_dt(simulation.get("record_dt", SimulationOptions.record_dt), T, control_dt,
+                        "simulation.record_dt")  # fmt: skip
+    except ConfigError as exc:
+        raise ConfigError(f"{_where(spec, 'simulation')}: {exc}") from None
 
 
 def _collision(spec: dict, task: Task, solver: str) -> Collision:

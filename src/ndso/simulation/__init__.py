@@ -22,10 +22,10 @@ from ..solvers import ContinuousSolver, Solver, get_solver
 from ..solvers.exact import SUSPECT_RESIDUAL
 from ..solvers.registry import refuse_disturbed_continuous
 from ..task import Task
-from .options import SimulationOptions
+from .options import MAX_RECORD_DT, SimulationOptions, check_record_dt
 from .sampled import Progress, flag_infeasible, record_every, run_sampled
 
-__all__ = ["simulate", "SimulationOptions", "Progress"]
+__all__ = ["simulate", "SimulationOptions", "Progress", "MAX_RECORD_DT"]
 
 
 def simulate(
@@ -60,7 +60,9 @@ def simulate(
     measures the recorded states (any solver). The result's ``config["collision"]`` holds the
     set-up and the summary (smallest distance, its pair and time, instants whose rows were
     given up), ``result.collision`` the per-instant :class:`ndso.collision.monitor.CollisionRecord`.
-    Returns a :class:`SimulationResult` with the recorded series, the settings and metrics.
+    Returns a :class:`SimulationResult` with the recorded series, the settings and metrics,
+    all judged on the recorded samples: ``options.record_dt`` must be at most
+    :data:`MAX_RECORD_DT` and the run's duration (else :class:`ndso.ConfigError`).
     Raises :class:`ndso.IntegrationError` when the run diverges.
     """
     settings = SchemeSettings() if settings is None else settings
@@ -74,6 +76,7 @@ def simulate(
     slv = get_solver(solver, **solver_options)
     settings.weight_matrix(task.system.n_joints)  # checks the weight size
     T = task.duration if options.duration is None else options.duration
+    check_record_dt(options.record_dt, T)  # the task's T when options.duration is None
     wall0 = time.perf_counter()
     if (disturbances is not None and disturbances.active) or plant is not None or estimator is not None:
         refuse_disturbed_continuous(slv.name)
