@@ -114,6 +114,35 @@ def test_a_record_dt_that_would_hide_failures_is_refused(tmp_path, capsys, monke
     assert message in err, err
 
 
+EULER_1E4 = "network_integrator: euler, network_dt: 1.0e-4"  # 16x the step explicit Euler is stable at
+
+
+def test_a_too_long_explicit_euler_step_is_bad_input_not_a_divergence(tmp_path, capsys, monkeypatch):
+    """Refused when the experiment is built (exit 2, one line, no summary.json), not reported as diverged (exit 4)."""
+    import ndso.config.build
+
+    def no_run(*a, **k):
+        raise AssertionError("the run was started")
+
+    monkeypatch.setattr(ndso.config.build, "simulate", no_run)
+    text = SQUARE.replace("network_integrator: bdf2, network_dt: 2.0e-4", EULER_1E4)
+    err = refused(tmp_path, capsys, text)
+    assert "bad.yaml:14: network_dt = 0.0001 s is too long for explicit Euler" in err and "use network_dt <" in err
+    assert "diverged" not in err
+
+
+def test_an_explicit_euler_step_refused_during_the_run_writes_nothing(tmp_path, capsys, monkeypatch):
+    """The in-run refusal (here: the checks before the run skipped) is bad input too: exit 2, no summary.json."""
+    import ndso.config.build
+    import ndso.network.integrate
+
+    for module in (ndso.config.build, ndso.network.integrate):
+        monkeypatch.setattr(module, "check_euler_step", lambda *a: None)
+    text = SQUARE.replace("network_integrator: bdf2, network_dt: 2.0e-4", EULER_1E4)
+    err = refused(tmp_path, capsys, text, "--no-figures")
+    assert "network_dt = 0.0001 s is too long for explicit Euler at t = 0.0500 s" in err and "diverged" not in err
+
+
 @pytest.mark.parametrize("ident", ["/tmp/evil", "../../evil", "..", "a\x00b", "a\\b", ""])
 def test_ids_that_are_not_one_file_name_are_refused(tmp_path, capsys, ident):
     text = SQUARE.replace("id: my-square", f"id: {ident!r}".replace("'", '"').replace("\\x00", "\\0"))

@@ -90,7 +90,7 @@ def test_bad_input_is_rejected():
         build_qp(TASK, SchemeSettings(), 0.0, q_nan, np.zeros(14))
     with pytest.raises(ConfigError, match="unknown solver"):
         simulate(TASK, None, "lvi")
-    with pytest.raises(IntegrationError, match=r"network_dt = 2e-05 s is too long for explicit Euler"):
+    with pytest.raises(ConfigError, match=r"network_dt = 2e-05 s is too long for explicit Euler"):
         simulate(TASK, None, "lvi-pdnn", SimulationOptions(duration=0.1), network_integrator="euler", network_dt=2e-5)
     with pytest.raises(ConfigError, match="unknown network_integrator 'rk4'; use one of euler, backward-euler, bdf2"):
         simulate(TASK, None, "lvi-pdnn", network_integrator="rk4")
@@ -110,6 +110,25 @@ def test_options_refuse_a_record_dt_that_would_hide_failures():
     short = paper_pentagram(duration=0.004)
     with pytest.raises(ConfigError, match=r"coarser than the run's duration 0.004 s"):
         simulate(short, None, "exact", SimulationOptions(record_dt=0.005))
+
+
+def test_a_too_long_explicit_euler_step_is_refused_before_the_first_step():
+    """A refused setting, not a divergence: ConfigError at t = 0, before any step or progress report."""
+    reports = []
+    with pytest.raises(ConfigError, match=r"network_dt = 0.0001 s is too long for explicit Euler at t = 0.0000 s: .*"
+                                          r"use network_dt < 6.\de-06 s") as info:
+        simulate(TASK, None, "lvi-pdnn", SimulationOptions(duration=0.1), lambda f, t: reports.append(t),
+                 network_integrator="euler", network_dt=1e-4)  # fmt: skip
+    assert not isinstance(info.value, IntegrationError) and reports == []
+
+
+def test_an_explicit_euler_step_refused_during_the_run_is_a_config_error(monkeypatch):
+    """Where the bound is first exceeded later in the run (here: the check at t = 0 skipped), still ConfigError."""
+    import ndso.network.integrate
+
+    monkeypatch.setattr(ndso.network.integrate, "check_euler_step", lambda *a: None)
+    with pytest.raises(ConfigError, match=r"network_dt = 0.0001 s is too long for explicit Euler at t = 0.0500 s"):
+        simulate(TASK, None, "lvi-pdnn", SimulationOptions(duration=0.1), network_integrator="euler", network_dt=1e-4)
 
 
 def test_fast_network_integration_matches_the_fine_step_reference(network_run):

@@ -31,7 +31,7 @@ from ..disturbance import Disturbances, plant_with_errors
 from ..estimation import FilterSettings
 from ..exceptions import ConfigError, NDSOError
 from ..limits import JERK_FIELD, LIMIT_FIELDS, JointLimits
-from ..network.integrate import NetworkIntegration
+from ..network.integrate import NetworkIntegration, check_euler_step
 from ..paths import (
     MirroredPath,
     OrientationPath,
@@ -62,6 +62,7 @@ from ..scheme import SchemeSettings
 from ..simulation import Progress, SimulationOptions, simulate
 from ..simulation.options import check_record_dt
 from ..solvers import get_solver
+from ..solvers.lvi_pdnn import LVIPDNNSolver
 from ..solvers.registry import check_solver_options, is_continuous, refuse_disturbed_continuous, solver_option_names
 from ..task import Task
 from ..timegrid import check_budget
@@ -355,7 +356,7 @@ def _build(spec: dict) -> Experiment:
             solver_spec.setdefault(key, value)
     _check_record_dt(spec, simulation, task, solver)  # before SimulationOptions: one message with every bound
     options = SimulationOptions(**simulation)
-    check_before_running(task, options, spec, solver, solver_spec)
+    check_before_running(task, options, spec, solver, solver_spec, settings)
     disturbances, plant = _real_loop(spec, task)
     estimator = None
     if "filter" in spec:
@@ -535,13 +536,17 @@ def reach_bound(chain, limits: JointLimits | None = None) -> tuple[np.ndarray, f
 
 
 def check_before_running(task: Task, options: SimulationOptions, spec: dict | None = None,
-                         solver: str = "lvi-pdnn", solver_options: dict | None = None) -> None:  # fmt: skip
+                         solver: str = "lvi-pdnn", solver_options: dict | None = None,
+                         settings: SchemeSettings | None = None) -> None:  # fmt: skip
     """Refuse, before simulating, what cannot give a meaningful run (raises :class:`ConfigError`).
 
     * a run beyond the budget of :mod:`ndso.timegrid`: more than ``MAX_SAMPLES`` recorded
       samples (or path nodes, or control instants) or more than ``MAX_STEPS`` integration steps
       (environment variables ``NDSO_MAX_SAMPLES``, ``NDSO_MAX_STEPS`` raise them), checked on
       the numbers alone, before anything is allocated;
+    * explicit Euler (``network_integrator: euler``) with a network_dt that is unstable at the
+      initial state (:func:`ndso.network.integrate.check_euler_step`; ``settings``: the scheme's,
+      for its weight W);
     * a path point farther from its arm's shoulder than :func:`reach_bound` (sampled at
       :data:`REACH_SAMPLES` instants);
     * a simulated ``duration`` shorter than the paths' duration: the paths would not close, and
@@ -556,6 +561,12 @@ def check_before_running(task: Task, options: SimulationOptions, spec: dict | No
         grid = NetworkIntegration(**given)  # the solver's own defaults and checks
         check_budget(T, options.record_dt, grid.network_dt, f"{where}: the run")
         check_budget(T, grid.path_node_dt, grid.network_dt, f"{where}: the path table")
+        network = get_solver(solver, **(solver_options or {}))
+        if isinstance(network, LVIPDNNSolver):  # an unstable Euler step is refused here, not reported as diverged
+            try:
+                check_euler_step(task, settings or SchemeSettings(), network.gamma, network.integration)
+            except ConfigError as exc:
+                raise ConfigError(f"{where}: {exc}") from None
     else:
         check_budget(T, min(options.record_dt, options.control_dt), options.control_dt, f"{where}: the run")
     if T < task.duration - 1e-12:

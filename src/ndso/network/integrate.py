@@ -11,18 +11,20 @@ import numpy as np
 from .._validate import positive
 from ..collision.monitor import Collision
 from ..exceptions import ConfigError, IntegrationError, ShapeError
+from ..robot.kernels import task_kinematics
 from ..scheme import SchemeSettings, scheme_params
 from ..scheme.terms import structure
 from ..task import Task
 from ..timegrid import new_series, time_grid
-from .coupled import PathTable, Recorder, StepRange, held_kinematics_buffers
+from .coupled import PathTable, Recorder, StepRange, held_kinematics_buffers, raise_stiffness
 from .explicit import EulerState, network_run
 from .field import NetworkParams
 from .implicit import ImplicitOptions, ImplicitState, network_run_implicit
 from .perturbation import Perturbation, perturbation_table
 from .rows import network_rows, row_blocks
 
-__all__ = ["NetworkIntegration", "NETWORK_INTEGRATORS", "integrate_network"]
+__all__ = ["NetworkIntegration", "NETWORK_INTEGRATORS", "integrate_network", "check_euler_step",
+           "euler_rate_at_start"]  # fmt: skip
 
 #: integrators of the network's continuous-time field (NetworkIntegration.integrator)
 NETWORK_INTEGRATORS = ("euler", "backward-euler", "bdf2")
@@ -50,8 +52,9 @@ class NetworkIntegration:
       equilibrium (‖e‖∞ > 0.05, in practice where the QP is infeasible) is split into 4.
     * ``"backward-euler"``: the same, first order (about 1e-6 rad at 2e-4 s).
     * ``"euler"``: explicit Euler, the fine-step reference at network_dt = 1e-6 s; it is stable
-      only while network_dt · γ(2 + ‖J‖_F²) < 2 (about 7 µs at γ = 1e5) and stops with an
-      error naming a safe step otherwise.
+      only while network_dt · γ(2 + ‖J‖_F²) < 2 (about 7 µs at γ = 1e5) and stops with a
+      :class:`ConfigError` naming a safe step otherwise (before the run where the initial
+      state already shows it, :func:`check_euler_step`).
 
     network_dt [s]: the integration step. kin_every: steps between exact kinematics
     evaluations (1 = every step). path_node_dt [s]: spacing of the path samples the network
@@ -98,8 +101,10 @@ def integrate_network(
     recorded series (``SimulationResult``'s names) plus ``_certified`` (instants certified
     feasible), for the implicit integrators ``_stats`` (linear solves, unsettled and refined
     steps) and with rows ``_rows`` (the slots, the most active at once). Raises
-    :class:`IntegrationError` when the state stops being finite or explicit Euler's step is too
-    long for the network's fastest rate.
+    :class:`IntegrationError` when the state stops being finite, and :class:`ConfigError` (a
+    refused setting, not a divergence) when explicit Euler's step is too long for the network's
+    fastest rate: before the first step at the initial state (:func:`check_euler_step`), or at the
+    kinematics update where the bound first exceeds 2 / network_dt.
     """
     sys = task.system
     n, m = sys.n_joints, sys.n_task
@@ -141,6 +146,7 @@ def integrate_network(
         opts = ImplicitOptions(float(gamma), MAX_ACTIVE_SETS, integration.network_integrator == "bdf2", REFINE,
                                REFINE_ERROR)  # fmt: skip
     else:
+        check_euler_step(task, settings, gamma, integration)
         euler = EulerState(q, dq, np.zeros(n), np.zeros(m))
         x = euler.x
         eta_max = settings.varpi if rows is None else min(settings.varpi, rows.eta_max)
@@ -161,12 +167,8 @@ def integrate_network(
             ri = network_run(sys.chains, sp, euler, held, steps, path, scheme, net, pert, rec, stiffness, ri)
         else:
             ri = network_run(sys.chains, sp, euler, held, steps, path, scheme, net, pert, rec, stiffness, ri, rows)
-        if not implicit and dt * stiffness[0] >= 2.0:
-            raise IntegrationError(
-                f"network_dt = {dt:g} s is too long for explicit Euler at t = {i1 * dt:.4f} s: the network's "
-                f"fastest rate may reach {stiffness[0]:.3g} 1/s here; use network_dt < {2.0 / stiffness[0]:.2g} s"
-                " or network_integrator 'bdf2'"
-            )
+        if not implicit and dt * stiffness[0] >= 2.0:  # refused before it could diverge: a setting, not a failure
+            raise _euler_step_error(dt, stiffness[0], i1 * dt)
         mu = None if rows is None else (state.u[n + m :] if implicit else rows.ineq.mu)
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(x)) and (mu is None or np.all(np.isfinite(mu)))):
             raise IntegrationError(f"the network diverged at t = {i1 * dt:.4f} s; reduce network_dt")
@@ -187,6 +189,44 @@ def integrate_network(
         certified[:] = False  # the certificate checks the task and the box only, not the rows
     series["_certified"] = certified
     return series
+
+
+def euler_rate_at_start(task: Task, settings: SchemeSettings, gamma: float) -> float:
+    """γ(2 + ‖J_k(θ(0))‖_F²) [1/s], the largest over the arms' blocks k of J at the initial state.
+
+    The bound of the network's fastest rate that explicit Euler checks at every kinematics update
+    (:func:`ndso.network.coupled.raise_stiffness`), at t = 0; avoidance rows, which add γ‖A‖_F²
+    where they are active, are left to that check.
+    """
+    sys = task.system
+    n, m = sys.n_joints, sys.n_task
+    f, J, Jd = np.empty(m), np.empty((m, n)), np.empty((m, n))
+    sp = structure(settings.weight_matrix(n), J, sys.starts, sys.rows)
+    task_kinematics(sys.chains, sp, task.q0.copy(), task.dq0.copy(), task.sample_orientations(np.zeros(1))[0], f, J, Jd)
+    rate = np.zeros(1)
+    raise_stiffness(J, sys.starts, sp, float(gamma), rate)
+    return float(rate[0])
+
+
+def check_euler_step(task: Task, settings: SchemeSettings, gamma: float, integration: NetworkIntegration) -> None:
+    """Refuse explicit Euler whose network_dt [s] is unstable at the initial state: dt · rate ≥ 2.
+
+    ``rate`` = :func:`euler_rate_at_start`. Raises :class:`ConfigError` naming the safe step
+    (< 2 / rate) before anything is integrated; the other integrators are A-stable and never refused.
+    """
+    if integration.network_integrator != "euler":
+        return
+    rate = euler_rate_at_start(task, settings, gamma)
+    if integration.network_dt * rate >= 2.0:
+        raise _euler_step_error(integration.network_dt, rate, 0.0)
+
+
+def _euler_step_error(dt: float, rate: float, t: float) -> ConfigError:
+    return ConfigError(
+        f"network_dt = {dt:g} s is too long for explicit Euler at t = {t:.4f} s: the network's fastest rate may "
+        f"reach {rate:.3g} 1/s there (stable only while network_dt · rate < 2); use network_dt < {2.0 / rate:.2g} s "
+        "or network_integrator 'bdf2'"
+    )
 
 
 #: the path tables sampled so far, per task object (a sweep's batch runs one task with many seeds)
