@@ -411,7 +411,12 @@ def test_task_axes_subset_from_a_file(tmp_path):
         ("    task: pose\n    orientation: {waypoints: [[0, 0, 0], [0.2, 0, 0]]}", "needs times"),
         ("    task: pose\n    orientation: {waypoints: [[0.1, 0, 0], [0.2, 0, 0]], times: [0, 2]}",
          "starts 1.000e-01 rad away"),
+        ("    task: pose\n    orientation: {waypoints: [[0, 0, 0], [0.2, 0, 0]], times: [0, 2]}",
+         "paths.P.orientation: the orientation path of arm 'P' is not closed: its last orientation is 2.000e-01 rad"),
+        ("    task: pose\n    orientation: {waypoints: [[0, 0, 0], [0.2, 0, 0], [0, 0, 0]], times: [0, 1, 3]}",
+         "the orientation path of arm 'P' lasts 3 s, longer than its position path (2 s)"),
     ],
+    ids=["task-typo", "task-list", "hold-without-pose", "no-times", "bad-start", "open", "too-long"],
 )
 def test_bad_pose_input_is_one_line_exit_2(tmp_path, capsys, lines, message):
     from ndso.cli import main
@@ -420,6 +425,49 @@ def test_bad_pose_input_is_one_line_exit_2(tmp_path, capsys, lines, message):
     err = capsys.readouterr().err.strip()
     assert code == 2
     assert len(err.splitlines()) == 1 and message in err, err
+    assert "t.yaml:" in err and not (tmp_path / "o").exists()
+
+
+WALKTHROUGH = """id: t
+robot: pa10
+initial_state: s4.1
+limits: table1
+paths:
+  L: {shape: circle, radius: 0.05, duration: 2.0, task: pose,
+      orientation: {waypoints: [[0,0,0],[0.3,0,0]], times: [0, 5]}}
+  R: {mirror_of: L}
+"""
+
+
+def test_an_orientation_path_that_never_returns_is_refused_not_tracked(tmp_path, capsys):
+    """The walkthrough's file: the turn outlasts the 2 s circle and never comes back (it ran "tracked", drift 0.55)."""
+    from ndso.cli import main
+
+    f = tmp_path / "w.yaml"
+    f.write_text(WALKTHROUGH, encoding="utf-8")
+    assert main(["run", str(f), "--out", str(tmp_path / "o"), "--quiet", "--no-figures"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "w.yaml:6: paths.L.orientation: the orientation path of arm 'L'" in err, err
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_task_refuses_an_orientation_path_that_does_not_close_or_outlasts_its_path():
+    from ndso.exceptions import PathError
+
+    arm = pa10_chain("L", transform_from_xyz_rpy([0.0, 0.0, 0.315]))
+    q0 = np.array([0.0, 0.8, 0.0, 1.2, 0.0, 1.1, 0.0])
+    system = MultiArm([arm], ["pose"])
+    path = CirclePath(arm.frame(q0)[:3, 3], 0.04, 2.0)
+    lim = JointLimits.uniform(np.full(7, -3.0), np.full(7, 3.0), 1.5, 6.0, "L")
+    R0, turned = arm.frame(q0)[:3, :3], rotation_exp([0.0, 0.0, 0.2]) @ arm.frame(q0)[:3, :3]
+    with pytest.raises(PathError, match=r"orientation path of arm 'L' is not closed: its last orientation is "
+                                        r"2.000e-01 rad from its first \(at most 1e-09 rad\)"):  # fmt: skip
+        Task(system, [path], [lim], q0, orientations=[SlerpOrientation([0.0, 2.0], [R0, turned])])
+    with pytest.raises(PathError, match=r"orientation path of arm 'L' lasts 3 s, longer than its position path"):
+        Task(system, [path], [lim], q0, orientations=[SlerpOrientation([0.0, 1.0, 3.0], [R0, turned, R0])])
+    # closed and ending before the position path: held at its last (= first) orientation afterwards
+    early = Task(system, [path], [lim], q0, orientations=[SlerpOrientation([0.0, 0.5, 1.5], [R0, turned, R0])])
+    assert early.duration == 2.0
 
 
 def test_orientations_by_arm_name_default_to_holding_the_start():
@@ -430,7 +478,7 @@ def test_orientations_by_arm_name_default_to_holding_the_start():
     paths = [CirclePath(a.frame(q0[:7])[:3, 3], 0.04, 2.0) for a in (L, R)]
     lim = JointLimits.uniform(np.full(7, -3.0), np.full(7, 3.0), 1.5, 6.0, "x")
     RL = L.frame(q0[:7])[:3, :3]
-    turn = SlerpOrientation([0.0, 2.0], [RL, rotation_exp([0.0, 0.0, 0.2]) @ RL])
+    turn = SlerpOrientation([0.0, 1.0, 2.0], [RL, rotation_exp([0.0, 0.0, 0.2]) @ RL, RL])
     task = Task(sys, paths, [lim, lim], q0, orientations={"L": turn})
     assert task.orientations[0] is turn
     held = task.orientations[1]  # R not named: it holds its start orientation

@@ -31,7 +31,9 @@ class Task:
     ``orientations`` (per arm, as ``paths``; None entries allowed): the
     :class:`ndso.paths.OrientationPath` of arms whose task axes (``system.task_axes``) include
     orientation; such an arm without one holds its initial orientation. It must start at the
-    arm's initial orientation.
+    arm's initial orientation, end there (:data:`ndso.paths.CLOSURE_TOL_RAD`) and end no later
+    than the arm's position path (it holds its last orientation after its last time); else
+    :class:`ndso.exceptions.PathError`.
     """
 
     def __init__(
@@ -95,6 +97,9 @@ class Task:
                 raise ConfigError(f"arm {arm.name!r} has an orientation path but its task has no orientation axis; "
                                   "use task 'pose' or list rx, ry, rz")  # fmt: skip
             o.check_starts_at(R0, arm=arm.name)
+            o.check_closed(arm=arm.name)  # as positions: the drift of a path that does not return means nothing
+            if self.paths[k] is not None:
+                o.check_fits(self.paths[k].duration, arm.name)  # type: ignore[union-attr]
             out.append(o)
         return tuple(out)
 

@@ -220,11 +220,14 @@ def _build_base_path(spec: dict, arm: str, start: np.ndarray, built: dict[str, P
     return ScaledPath(base, p.get("scale", [1.0, 1.0, 1.0]), start)
 
 
-def _build_orientation(spec: dict, arm: str, system: MultiArm, q: np.ndarray) -> OrientationPath | None:
+def _build_orientation(spec: dict, arm: str, system: MultiArm, q: np.ndarray, path: Path | None
+                       ) -> OrientationPath | None:  # fmt: skip
     """paths.<arm>.orientation: None (hold the initial orientation) or a slerp through waypoint turns.
 
     Waypoint i is roll-pitch-yaw [rad] of the turn from the initial orientation R0, in the
-    world frame: R_i = R(rpy_i) R0 (so the first is [0, 0, 0]).
+    world frame: R_i = R(rpy_i) R0 (so the first is [0, 0, 0]). Refused at the file's line, as
+    :class:`ndso.task.Task` would: a start other than R0, a last orientation other than the
+    first, a last time after the end of the arm's position ``path``.
     """
     o = spec["paths"][arm].get("orientation", "hold")
     if o == "hold":
@@ -233,7 +236,12 @@ def _build_orientation(spec: dict, arm: str, system: MultiArm, q: np.ndarray) ->
     R0 = system.arms[k].frame(q[system.arm_slice(k)])[:3, :3]
     rots = [transform_from_xyz_rpy([0.0, 0.0, 0.0], r)[:3, :3] @ R0 for r in o["waypoints"]]
     try:
-        return SlerpOrientation(o["times"], rots)
+        turns = SlerpOrientation(o["times"], rots)
+        turns.check_starts_at(R0, arm=arm)
+        turns.check_closed(arm=arm)
+        if path is not None:
+            turns.check_fits(path.duration, arm)
+        return turns
     except ConfigError as exc:
         raise ConfigError(f"{_where(spec, f'paths.{arm}')}: paths.{arm}.orientation: {exc}") from None
 
@@ -344,7 +352,7 @@ def _build(spec: dict) -> Experiment:
             system = system.with_tasks(axes, relative, q)
         except ConfigError as exc:
             raise ConfigError(f"{_where(spec, f'paths.{next(iter(relative), names[0])}')}: {exc}") from None
-        orientations = {a: _build_orientation(spec, a, system, q) for a in names}
+        orientations = {a: _build_orientation(spec, a, system, q, built[a]) for a in names}
     task = Task(system, built, limits, q0, orientations=orientations)
     settings = SchemeSettings(**spec.get("scheme", {}))
     simulation = dict(spec.get("simulation", {}))

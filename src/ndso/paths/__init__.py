@@ -2,7 +2,7 @@
 
 from .base import CLOSURE_TOL_M, Path
 from .derived import FunctionPath, MirroredPath, RepeatedPath, ScaledPath
-from .orientation import START_TOL_RAD, ConstantOrientation, OrientationPath, SlerpOrientation
+from .orientation import CLOSURE_TOL_RAD, START_TOL_RAD, ConstantOrientation, OrientationPath, SlerpOrientation
 from .shapes import (
     NUMBER_47_HEIGHT_M,
     PENTAGRAM_RADIUS_M,
@@ -16,6 +16,7 @@ from .strokes import WaypointPath, cycloidal
 
 __all__ = [
     "CLOSURE_TOL_M",
+    "CLOSURE_TOL_RAD",
     "Path",
     "FunctionPath",
     "MirroredPath",

@@ -21,10 +21,13 @@ from .._validate import finite_array, positive
 from ..exceptions import PathError
 from ..robot.orientation import as_rotation, orientation_error, quat_from_matrix, quat_multiply, rotation_log
 
-__all__ = ["OrientationPath", "ConstantOrientation", "SlerpOrientation", "START_TOL_RAD"]
+__all__ = ["OrientationPath", "ConstantOrientation", "SlerpOrientation", "START_TOL_RAD", "CLOSURE_TOL_RAD"]
 
 #: Largest angle [rad] between an orientation path's start and its arm's initial orientation.
 START_TOL_RAD = 1e-6
+#: Largest angle |log(R_d(T) R_d(0)ᵀ)| [rad] of a closed orientation path in a task (the value
+#: of :data:`ndso.paths.CLOSURE_TOL_M` for positions).
+CLOSURE_TOL_RAD = 1e-9
 
 
 class OrientationPath(ABC):
@@ -62,6 +65,34 @@ class OrientationPath(ABC):
         from ..robot.orientation import matrix_from_quat
 
         return matrix_from_quat(self.evaluate(0.0)[0])
+
+    def check_closed(self, tol: float = CLOSURE_TOL_RAD, arm: str = "arm") -> None:
+        """Raise :class:`PathError` unless R_d(T) is within ``tol`` [rad] of R_d(0) (the angle between them).
+
+        A task's drift θ(T) − θ(0) measures something only when every path returns to its start.
+        """
+        from ..robot.orientation import matrix_from_quat
+
+        gap = float(np.linalg.norm(orientation_error(matrix_from_quat(self.evaluate(self.duration)[0]), self.start)))
+        if not np.isfinite(gap) or gap > tol:
+            raise PathError(
+                f"the orientation path of arm {arm!r} is not closed: its last orientation is {gap:.3e} rad from its "
+                f"first (at most {tol:g} rad); end it where it starts (last waypoint = first)"
+            )
+
+    def check_fits(self, duration: float, arm: str = "arm") -> None:
+        """Raise :class:`PathError` if this path lasts longer than ``duration`` [s] (its arm's position path).
+
+        After its last time an orientation path holds its last orientation at rest, so a closed
+        one that ends earlier holds its start: ending at or before the position path is fine,
+        later would leave the arm turned when the position path (and the run) ends.
+        """
+        if self.duration > duration * (1.0 + 1e-12):
+            raise PathError(
+                f"the orientation path of arm {arm!r} lasts {self.duration:g} s, longer than its position path "
+                f"({duration:g} s): the run would end before it returns; end its times at {duration:g} s at the latest "
+                "(after its last time it holds its last orientation, so it may end earlier)"
+            )
 
     def check_starts_at(self, rotation: object, tol: float = START_TOL_RAD, arm: str = "arm") -> None:
         """Raise :class:`PathError` unless R_d(0) is within ``tol`` [rad] of ``rotation`` (3, 3)."""
