@@ -84,6 +84,21 @@ def test_excess_beyond_round_off_breaks_a_limit():
     assert classify(crafted(excess=EXCESS_TOL / 10)).name == TRACKED_LIMITS_ACTIVE  # round-off: inside, on the bound
 
 
+def test_a_run_without_excess_names_no_level_or_arm():
+    """summary.json had {"level": "angle", "arm": "A", "value": 0.0} for a run that exceeded nothing."""
+    oc = classify(crafted())
+    assert oc.worst_limit_excess is None and crafted().metrics.worst_limit_excess() is None
+    assert oc.to_dict()["worst_limit_excess"] is None
+    assert "no limit exceeded" in oc.describe()
+    from ndso.cli import _run_line
+
+    assert "no limit exceeded" in _run_line("x", json.loads(json.dumps(oc.to_dict())), 0.0, "out")
+    broken = classify(crafted(excess=1e-6)).to_dict()
+    named = broken["worst_limit_excess"]
+    assert named["level"] == "acceleration" and named["arm"] == "A" and named["value"] == pytest.approx(1e-6)
+    assert "worst limit excess 1.000e-06 (acceleration, arm A)" in _run_line("x", broken, 0.0, "out")
+
+
 def test_several_problems_keep_every_flag_and_the_worst_wins():
     oc = classify(crafted(err=0.1, excess=0.5, infeasible=4))
     assert oc.name == LIMIT_BROKEN and oc.flags == (LIMIT_BROKEN, NOT_TRACKED, INFEASIBLE)

@@ -156,8 +156,12 @@ class Metrics:
         """The largest position-error norm over all arms at the last sample [m]."""
         return max(self.final_position_error_m.values())
 
-    def worst_limit_excess(self) -> tuple[str, str, float]:
-        """(level, arm, value) of the largest limit excess of the run (level "jerk" too when bounded)."""
+    def worst_limit_excess(self) -> tuple[str, str, float] | None:
+        """(level, arm, value) of the largest limit excess of the run (level "jerk" too when bounded).
+
+        None when nothing is exceeded (every excess 0): there is no worst level or arm to name.
+        (NaN excesses, of a diverged run, compare false and are not named either; ``finite`` says it.)
+        """
         best = (LEVELS[0], self.arm_names[0], -1.0)
         for a in self.arm_names:
             for lv in LEVELS:
@@ -167,7 +171,7 @@ class Metrics:
         for a, peak in (self.max_jerk or {}).items():
             if peak.excess > best[2]:
                 best = ("jerk", a, peak.excess)
-        return best
+        return best if best[2] > 0.0 else None
 
     def to_dict(self) -> dict:
         """The JSON layout of ``summary.json`` (the untyped dict of ndso ≤ 0.2, same keys)."""

@@ -95,13 +95,14 @@ class Outcome:
     """The class of a run, every flag it raised and the numbers they were decided on.
 
     ``infeasible_steps`` and ``limits_active_steps`` are None where they do not apply (no box:
-    the pseudo-inverse) or are unknown (the run did not finish).
+    the pseudo-inverse) or are unknown (the run did not finish). ``worst_limit_excess`` is None
+    when no limit was exceeded (or the run did not finish: ``error``, ``diverged``).
     """
 
     name: str
     flags: tuple[str, ...]
     max_position_error_m: float | None = None
-    worst_limit_excess: tuple[str, str, float] | None = None  # (level, arm, value)
+    worst_limit_excess: tuple[str, str, float] | None = None  # (level, arm, value); None: nothing exceeded
     infeasible_steps: int | None = None
     limits_active_steps: int | None = None
     message: str = ""
@@ -132,10 +133,11 @@ class Outcome:
         if self.max_relative_pose_error is not None:
             p, r = self.max_relative_pose_error
             parts.append(f"max relative-pose error {p:.3e} m, {r:.3e} rad")
-        if self.worst_limit_excess is not None:
+        if self.worst_limit_excess is not None and self.worst_limit_excess[2] > 0:
             lv, arm, v = self.worst_limit_excess
-            # no excess anywhere has no worst level or arm to name
-            parts.append(f"worst limit excess {v:.3e} ({lv}, arm {arm})" if v > 0 else "no limit exceeded")
+            parts.append(f"worst limit excess {v:.3e} ({lv}, arm {arm})")
+        else:  # no excess anywhere has no worst level or arm to name
+            parts.append("no limit exceeded")
         if self.min_distance is not None:
             d, floor, pair = self.min_distance
             parts.append(f"min distance {d:.4g} m ({pair}; floor {floor:g} m)")
@@ -221,9 +223,10 @@ def classify(result, position_tol: float = POSITION_TOL_M, excess_tol: float = E
     rot_all = rot if relative is None else max(rot or 0.0, relative[1])
     clear = m.collision
     dist = None if clear is None or clear.min_distance_m is None else clear.min_distance_m
+    excess = 0.0 if worst is None else worst[2]  # None: nothing exceeded
     name, flags = classify_values(
-        err, worst[2], m.infeasible_steps, m.limits_active_steps, m.finite, position_tol, excess_tol, rot_all,
-        dist, 0.0 if clear is None else clear.floor_m,
+        err, excess, m.infeasible_steps, m.limits_active_steps, m.finite, position_tol, excess_tol, rot_all, dist,
+        0.0 if clear is None else clear.floor_m,
     )  # fmt: skip
     tolerances = {"position_m": position_tol, "excess": excess_tol}
     if rot_all is not None:
