@@ -42,3 +42,19 @@ def test_run_without_figures_and_the_sweep_package_do_not_import_matplotlib_or_d
             "print(sorted(m for m in heavy if m in sys.modules))")  # fmt: skip
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"
+
+
+def test_every_public_submodule_is_an_attribute_after_import_ndso():
+    """`ndso.outcome.classify`, `ndso.collision.Collision` (README) after a bare `import ndso`, which stays light."""
+    import pathlib
+
+    src = pathlib.Path(__file__).resolve().parents[1] / "src" / "ndso"
+    public = sorted(p.stem for p in src.iterdir() if not p.name.startswith("_")
+                    and (p.suffix == ".py" or (p / "__init__.py").is_file()))  # fmt: skip
+    assert {"outcome", "collision", "metrics", "controller", "result", "disturbance", "estimation"} <= set(public)
+    code = ("import sys, types, ndso; light = 'numpy' not in sys.modules; "
+            f"missing = [m for m in {public!r} if not isinstance(getattr(ndso, m, None), types.ModuleType)]; "
+            f"listed = set({public!r}) <= set(dir(ndso)) and set({public!r}) <= set(ndso.__all__); "
+            "print(light, missing, listed)")  # fmt: skip
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "True [] True", out

@@ -8,7 +8,8 @@ baselines, for one arm or several. The pipeline's public names are importable fr
     result = ndso.simulate(ndso.tasks.paper_pentagram(), ndso.SchemeSettings())
 
 They are loaded on first use, so ``import ndso`` (and the command line's ``--help``) stays
-fast; the exceptions are loaded at once.
+fast; the exceptions are loaded at once. Every public submodule is an attribute too, imported
+on first use (``ndso.outcome.classify``, ``ndso.collision.Collision``).
 """
 
 from __future__ import annotations
@@ -67,7 +68,12 @@ _LAZY = {
     "load_experiment": "ndso.config",
     "reproduce": "ndso.report.reproduce",
 }
-_SUBMODULES = ("tasks", "robot", "paths", "scheme", "solvers", "network", "simulation", "config", "report", "sweep")
+#: every public submodule, an attribute of ``ndso`` imported on first use (``ndso.outcome.classify``)
+_SUBMODULES = (
+    "cli", "collision", "config", "controller", "data", "disturbance", "estimation", "exceptions", "experiments",
+    "limits", "metrics", "network", "outcome", "paths", "report", "result", "robot", "scheme", "simulation",
+    "solvers", "sweep", "task", "tasks", "timegrid",
+)  # fmt: skip
 
 __all__ = [
     "__version__",
@@ -99,7 +105,31 @@ def __dir__() -> list[str]:
 
 
 if TYPE_CHECKING:  # the names above, for type checkers and editors
-    from . import config, network, paths, report, robot, scheme, simulation, solvers, sweep, tasks  # noqa: F401
+    from . import (  # noqa: F401
+        cli,
+        collision,
+        config,
+        controller,
+        data,
+        disturbance,
+        estimation,
+        experiments,
+        limits,
+        metrics,
+        network,
+        outcome,
+        paths,
+        report,
+        result,
+        robot,
+        scheme,
+        simulation,
+        solvers,
+        sweep,
+        task,
+        tasks,
+        timegrid,
+    )
     from .config import load_experiment  # noqa: F401
     from .controller import Controller  # noqa: F401
     from .limits import JointLimits  # noqa: F401
