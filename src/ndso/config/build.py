@@ -31,7 +31,7 @@ from ..disturbance import Disturbances, plant_with_errors
 from ..estimation import FilterSettings
 from ..exceptions import ConfigError, NDSOError
 from ..limits import JERK_FIELD, LIMIT_FIELDS, JointLimits
-from ..network.integrate import NetworkIntegration
+from ..network.integrate import NetworkIntegration, check_euler_step
 from ..paths import (
     MirroredPath,
     OrientationPath,
@@ -60,7 +60,9 @@ from ..robot import (
 from ..robot.urdf import DEFAULT_ACCELERATION_LIMIT, UrdfArm, urdf_arms
 from ..scheme import SchemeSettings
 from ..simulation import Progress, SimulationOptions, simulate
+from ..simulation.options import check_record_dt
 from ..solvers import get_solver
+from ..solvers.lvi_pdnn import LVIPDNNSolver
 from ..solvers.registry import check_solver_options, is_continuous, refuse_disturbed_continuous, solver_option_names
 from ..task import Task
 from ..timegrid import check_budget
@@ -218,11 +220,14 @@ def _build_base_path(spec: dict, arm: str, start: np.ndarray, built: dict[str, P
     return ScaledPath(base, p.get("scale", [1.0, 1.0, 1.0]), start)
 
 
-def _build_orientation(spec: dict, arm: str, system: MultiArm, q: np.ndarray) -> OrientationPath | None:
+def _build_orientation(spec: dict, arm: str, system: MultiArm, q: np.ndarray, path: Path | None
+                       ) -> OrientationPath | None:  # fmt: skip
     """paths.<arm>.orientation: None (hold the initial orientation) or a slerp through waypoint turns.
 
     Waypoint i is roll-pitch-yaw [rad] of the turn from the initial orientation R0, in the
-    world frame: R_i = R(rpy_i) R0 (so the first is [0, 0, 0]).
+    world frame: R_i = R(rpy_i) R0 (so the first is [0, 0, 0]). Refused at the file's line, as
+    :class:`ndso.task.Task` would: a start other than R0, a last orientation other than the
+    first, a last time after the end of the arm's position ``path``.
     """
     o = spec["paths"][arm].get("orientation", "hold")
     if o == "hold":
@@ -231,7 +236,12 @@ def _build_orientation(spec: dict, arm: str, system: MultiArm, q: np.ndarray) ->
     R0 = system.arms[k].frame(q[system.arm_slice(k)])[:3, :3]
     rots = [transform_from_xyz_rpy([0.0, 0.0, 0.0], r)[:3, :3] @ R0 for r in o["waypoints"]]
     try:
-        return SlerpOrientation(o["times"], rots)
+        turns = SlerpOrientation(o["times"], rots)
+        turns.check_starts_at(R0, arm=arm)
+        turns.check_closed(arm=arm)
+        if path is not None:
+            turns.check_fits(path.duration, arm)
+        return turns
     except ConfigError as exc:
         raise ConfigError(f"{_where(spec, f'paths.{arm}')}: paths.{arm}.orientation: {exc}") from None
 
@@ -342,7 +352,7 @@ def _build(spec: dict) -> Experiment:
             system = system.with_tasks(axes, relative, q)
         except ConfigError as exc:
             raise ConfigError(f"{_where(spec, f'paths.{next(iter(relative), names[0])}')}: {exc}") from None
-        orientations = {a: _build_orientation(spec, a, system, q) for a in names}
+        orientations = {a: _build_orientation(spec, a, system, q, built[a]) for a in names}
     task = Task(system, built, limits, q0, orientations=orientations)
     settings = SchemeSettings(**spec.get("scheme", {}))
     simulation = dict(spec.get("simulation", {}))
@@ -352,8 +362,9 @@ def _build(spec: dict) -> Experiment:
     if is_continuous(solver):
         for key, value in network.items():
             solver_spec.setdefault(key, value)
+    _check_record_dt(spec, simulation, task, solver)  # before SimulationOptions: one message with every bound
     options = SimulationOptions(**simulation)
-    check_before_running(task, options, spec, solver, solver_spec)
+    check_before_running(task, options, spec, solver, solver_spec, settings)
     disturbances, plant = _real_loop(spec, task)
     estimator = None
     if "filter" in spec:
@@ -368,6 +379,21 @@ def _build(spec: dict) -> Experiment:
                           "limits")  # fmt: skip
     collision = _collision(spec, task, solver) if "collision" in spec else None
     return Experiment(spec, task, settings, solver, solver_spec, options, disturbances, plant, estimator, collision)
+
+
+def _check_record_dt(spec: dict, simulation: dict, task: Task, solver: str) -> None:
+    """simulation.record_dt at most MAX_RECORD_DT, the run's duration and, with a sampled-data solver, control_dt.
+
+    Outcomes are judged on the recorded samples only; a sampled-data run then records (and judges)
+    every QP it solved. A network has no control period (its steps are network_dt apart).
+    """
+    T = simulation.get("duration", task.duration)
+    control_dt = None if is_continuous(solver) else simulation.get("control_dt", SimulationOptions.control_dt)
+    try:
+        check_record_dt(simulation.get("record_dt", SimulationOptions.record_dt), T, control_dt,
+                        "simulation.record_dt")  # fmt: skip
+    except ConfigError as exc:
+        raise ConfigError(f"{_where(spec, 'simulation')}: {exc}") from None
 
 
 def _collision(spec: dict, task: Task, solver: str) -> Collision:
@@ -518,13 +544,17 @@ def reach_bound(chain, limits: JointLimits | None = None) -> tuple[np.ndarray, f
 
 
 def check_before_running(task: Task, options: SimulationOptions, spec: dict | None = None,
-                         solver: str = "lvi-pdnn", solver_options: dict | None = None) -> None:  # fmt: skip
+                         solver: str = "lvi-pdnn", solver_options: dict | None = None,
+                         settings: SchemeSettings | None = None) -> None:  # fmt: skip
     """Refuse, before simulating, what cannot give a meaningful run (raises :class:`ConfigError`).
 
     * a run beyond the budget of :mod:`ndso.timegrid`: more than ``MAX_SAMPLES`` recorded
       samples (or path nodes, or control instants) or more than ``MAX_STEPS`` integration steps
       (environment variables ``NDSO_MAX_SAMPLES``, ``NDSO_MAX_STEPS`` raise them), checked on
       the numbers alone, before anything is allocated;
+    * explicit Euler (``network_integrator: euler``) with a network_dt that is unstable at the
+      initial state (:func:`ndso.network.integrate.check_euler_step`; ``settings``: the scheme's,
+      for its weight W);
     * a path point farther from its arm's shoulder than :func:`reach_bound` (sampled at
       :data:`REACH_SAMPLES` instants);
     * a simulated ``duration`` shorter than the paths' duration: the paths would not close, and
@@ -539,6 +569,12 @@ def check_before_running(task: Task, options: SimulationOptions, spec: dict | No
         grid = NetworkIntegration(**given)  # the solver's own defaults and checks
         check_budget(T, options.record_dt, grid.network_dt, f"{where}: the run")
         check_budget(T, grid.path_node_dt, grid.network_dt, f"{where}: the path table")
+        network = get_solver(solver, **(solver_options or {}))
+        if isinstance(network, LVIPDNNSolver):  # an unstable Euler step is refused here, not reported as diverged
+            try:
+                check_euler_step(task, settings or SchemeSettings(), network.gamma, network.integration)
+            except ConfigError as exc:
+                raise ConfigError(f"{where}: {exc}") from None
     else:
         check_budget(T, min(options.record_dt, options.control_dt), options.control_dt, f"{where}: the run")
     if T < task.duration - 1e-12:
