@@ -227,3 +227,20 @@ def test_bad_overrides_are_refused(tmp_path, capsys):
 def test_success_classes_exit_0():
     assert all(classify(crafted(active=a)).exit_code == 0 and classify(crafted(active=a)).name in SUCCESS
                for a in (False, True))  # fmt: skip
+
+
+def test_a_partial_run_says_its_drift_measures_nothing():
+    """The Python API may stop a run before its paths end (ndso run refuses it): the outcome's line
+    says so; a whole run's says nothing of the kind, nor does a result saved without the paths' duration."""
+    from ndso.outcome import classify, partial_run_note
+    from ndso.simulation import SimulationOptions, simulate
+    from ndso.tasks import paper_pentagram
+
+    part = simulate(paper_pentagram(), options=SimulationOptions(duration=1.0))
+    assert classify(part).describe().endswith(
+        "; partial run: 1 s of the paths' 4 s, so the paths did not close and the drift θ(T) − θ(0) measures nothing"
+    )
+    assert classify(part).to_dict()["message"].startswith("partial run")
+    del part.config["paths_duration_s"]
+    assert "partial" not in classify(part).describe()
+    assert partial_run_note(4.0, 4.0) == "" and partial_run_note(5.0, 4.0) == ""

@@ -24,6 +24,10 @@ Classes (``ndso run`` exit code in brackets):
 * ``diverged`` [4] — the integration diverged (:class:`ndso.IntegrationError`) or a recorded
   sample is NaN/inf.
 * ``error`` [1] — any other exception.
+
+A *partial* run (the Python API's ``simulate`` with a ``duration`` shorter than the paths'; ``ndso
+run`` refuses one) is classed on what it simulated, and its message says that it is partial: its
+paths did not close, so its drift θ(T) − θ(0) measures nothing.
 """
 
 from __future__ import annotations
@@ -38,6 +42,7 @@ __all__ = [
     "TRACKED", "TRACKED_LIMITS_ACTIVE", "INFEASIBLE", "NOT_TRACKED", "LIMIT_BROKEN", "DIVERGED", "ERROR",
     "PRECEDENCE", "SUCCESS", "POSITION_TOL_M", "ORIENTATION_TOL_RAD", "EXCESS_TOL", "EXIT_CODES",
     "EXIT_OK", "EXIT_ERROR", "EXIT_BAD_INPUT", "EXIT_FAILED", "EXIT_DIVERGED", "EXIT_INTERRUPTED",
+    "partial_run_note",
 ]  # fmt: skip
 
 TRACKED = "tracked"
@@ -142,7 +147,8 @@ class Outcome:
             d, floor, pair = self.min_distance
             parts.append(f"min distance {d:.4g} m ({pair}; floor {floor:g} m)")
         parts.append(f"infeasible instants {'n/a' if self.infeasible_steps is None else self.infeasible_steps}")
-        return ", ".join(parts)
+        text = ", ".join(parts)
+        return f"{text}; {self.message}" if self.message else text
 
     def to_dict(self) -> dict:
         """The outcome as written into summary.json."""
@@ -235,10 +241,23 @@ def classify(result, position_tol: float = POSITION_TOL_M, excess_tol: float = E
     if clear is not None and dist is not None:
         tolerances["distance_m"] = DISTANCE_TOL_M
         closest = (dist, clear.floor_m, str(clear.pair))
+    message = "" if m.finite else "non-finite samples in the recorded series"
+    if m.finite:
+        simulated = result.config.get("options", {}).get("duration", m.duration_s)
+        message = partial_run_note(simulated, result.config.get("paths_duration_s"))
     return Outcome(
-        name, flags, m.max_error_m, worst, m.infeasible_steps, m.limits_active_steps,
-        "" if m.finite else "non-finite samples in the recorded series", tolerances, rot, relative, closest,
+        name, flags, m.max_error_m, worst, m.infeasible_steps, m.limits_active_steps, message, tolerances, rot,
+        relative, closest,
     )  # fmt: skip
+
+
+def partial_run_note(duration_s: float, paths_duration_s: float | None) -> str:
+    """What a run shorter than its paths [s] leaves unjudged ("" for a whole run, or where the paths'
+    duration is not known: a result saved by an older ndso)."""
+    if paths_duration_s is None or duration_s >= paths_duration_s - 1e-9:
+        return ""
+    return (f"partial run: {duration_s:g} s of the paths' {paths_duration_s:g} s, so the paths did not close and "
+            "the drift θ(T) − θ(0) measures nothing")  # fmt: skip
 
 
 def from_exception(exc: BaseException) -> Outcome:

@@ -122,6 +122,7 @@ def simulate(
         "solver": {"name": slv.name, **slv.options()},
         "options": opts,
         "system": _system_dict(task),
+        "paths_duration_s": task.duration,  # a shorter run is partial (ndso.outcome.classify says so)
     }
     if stats is not None:
         config["network_integration"] = stats
