@@ -4,6 +4,7 @@ nothing outside --out and no partial result folder."""
 from __future__ import annotations
 
 import os
+import subprocess
 import sys
 
 import pytest
@@ -302,3 +303,13 @@ def test_a_sweep_file_given_to_run_says_to_run_it_with_sweep(tmp_path, capsys):
     assert one_line(capsys).endswith(f"this is an experiment file (it has 'id' and 'paths'), not a sweep: run it "
                                      f"with `ndso run {e}`")  # fmt: skip
     assert not (tmp_path / "o").exists()
+
+
+def test_a_closed_stdout_stops_the_command_quietly_with_the_sigpipe_status():
+    """`ndso experiments | head -1`: the reader leaves early; no "Broken pipe" error line, status 141."""
+    env = {**os.environ, "PYTHONPATH": os.path.join(ROOT, "src")}
+    p = subprocess.Popen([sys.executable, "-m", "ndso", "experiments"], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, env=env)  # fmt: skip
+    p.stdout.close()  # before the command writes its first line
+    err = p.stderr.read().decode()
+    assert p.wait(timeout=60) == 141 and err == ""

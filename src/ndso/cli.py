@@ -337,6 +337,10 @@ def _sweep_interrupted() -> type[BaseException]:
     return _NeverRaised if runner is None else runner.SweepInterrupted
 
 
+#: exit status after the reader of stdout went away: 128 + SIGPIPE, as a shell reports a command it killed
+EXIT_BROKEN_PIPE = 141
+
+
 def _main(argv: list[str] | None) -> int:
     args = _parser().parse_args(argv)
     handler = {
@@ -361,6 +365,10 @@ def _main(argv: list[str] | None) -> int:
     except _sweep_interrupted() as exc:  # evaluated only when an exception gets here
         print(f"\nndso: {exc}", file=sys.stderr)
         return EXIT_INTERRUPTED
+    except BrokenPipeError:  # the reader of stdout left (`| head`): stop, as a command killed by SIGPIPE
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())  # no second error when Python flushes stdout at exit
+        return EXIT_BROKEN_PIPE
     except OSError as exc:  # a file or folder that cannot be read or written: bad input, one line
         print(_os_error_line(exc), file=sys.stderr)
         return EXIT_BAD_INPUT
