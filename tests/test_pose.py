@@ -488,3 +488,19 @@ def test_orientations_by_arm_name_default_to_holding_the_start():
         Task(sys, paths, [lim, lim], q0, orientations={"Q": turn})
     with pytest.raises(ConfigError, match="expected one orientation per arm"):
         Task(sys, paths, [lim, lim], q0, orientations=[turn])
+
+
+def test_a_duration_parameter_scales_the_orientation_turns_with_their_path():
+    """`--set duration=2` (or a sweep's duration) on the Panda pose example: the turns keep their
+    share of the path, so the orientation path still closes and fits, and the run tracks."""
+    from ndso.config import build_experiment, load_experiment
+    from ndso.sweep import apply_params
+
+    path = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "examples", "urdf",
+                        "panda_pose.yaml")  # fmt: skip
+    base = load_experiment(path).spec
+    turns = base["paths"]["P"]["orientation"]["times"]
+    spec = apply_params(base, {"duration": 2.0}, None)
+    assert spec["paths"]["P"]["orientation"]["times"] == [t * 2.0 / base["paths"]["P"]["duration"] for t in turns]
+    exp = build_experiment(spec)  # refused before: the turns lasted 4 s, the path 2 s
+    assert exp.task.orientations[0].duration == pytest.approx(2.0 * turns[-1] / base["paths"]["P"]["duration"])

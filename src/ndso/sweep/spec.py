@@ -311,7 +311,8 @@ def apply_params(base: dict, params: dict, seed: int | None) -> dict:
 
     ``path_scale`` multiplies the base paths' sizes [m] (it must be a finite number > 0, for
     every kind of path: :class:`~ndso.exceptions.ConfigError` otherwise); ``duration`` [s] sets
-    the paths' and the simulation's durations; the others set the scheme's or solver's key.
+    the paths' and the simulation's durations (an orientation path's times are scaled with its
+    position path's); the others set the scheme's or solver's key.
     """
     spec = copy.deepcopy(base)
     spec.setdefault("scheme", {})
@@ -338,11 +339,15 @@ def apply_params(base: dict, params: dict, seed: int | None) -> dict:
                     raise ConfigError("path_scale needs the base path's radius or height given explicitly")
         elif name == "duration":
             for p in spec["paths"].values():
+                old = None
                 if "duration" in p:
-                    p["duration"] = value
+                    old, p["duration"] = p["duration"], value
                 if "durations" in p:
-                    total = sum(p["durations"])
-                    p["durations"] = [v * value / total for v in p["durations"]]
+                    old = sum(p["durations"])
+                    p["durations"] = [v * value / old for v in p["durations"]]
+                turns = p.get("orientation")
+                if old and isinstance(turns, dict) and "times" in turns:  # the turns keep their share of the path
+                    turns["times"] = [t * value / old for t in turns["times"]]
             spec["simulation"]["duration"] = value
     if seed is not None:
         spec["seed"] = seed  # used by the perturbed network (62); other solvers are deterministic
