@@ -99,6 +99,19 @@ def test_a_run_keeps_what_it_did_not_write_under_its_id_or_as_summary(tmp_path, 
     assert main(["run", "4.1-set4", *QUICK, "--out", str(out), "--quiet", "--no-figures"]) == 2
     assert "is not a summary written by ndso" in capsys.readouterr().err
     assert sorted(p.name for p in out.iterdir()) == ["summary.json"]
+    (out / "summary.json").rmdir()
+    (out / "summary.json").write_text('{"4.1-set4": {"x": 1}}')  # the run's id, but not ndso's entry
+    assert main(["run", "4.1-set4", *QUICK, "--out", str(out), "--quiet", "--no-figures"]) == 2
+    assert "is not a summary written by ndso" in capsys.readouterr().err
+    (out / "summary.json").unlink()
+    for mine in ("tables/mine.txt", "report.md/notes.txt"):  # ndso's names, holding what ndso never writes
+        (out / mine).parent.mkdir()
+        (out / mine).write_text("the user's own file")
+        assert main(["run", "4.1-set4", *QUICK, "--out", str(out), "--quiet", "--no-figures"]) == 2
+        assert "is not one ndso wrote" in capsys.readouterr().err
+        assert (out / mine).read_text() == "the user's own file"
+        (out / mine).unlink()
+        (out / mine).parent.rmdir()
 
 
 def test_run_without_figures_loads_no_plotting_nor_cluster_library():

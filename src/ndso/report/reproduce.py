@@ -104,6 +104,8 @@ def _writable(out: Path) -> None:
 #: what :func:`reproduce` writes into its folder besides the run folders and summary.json: an earlier
 #: run's copy is replaced, or removed where this run writes none
 _REPLACED = ("comparisons", "tables", "report.html", "report.md")
+#: the files ndso writes into ``tables/`` and ``comparisons/``
+_OWN_SUFFIXES = (".md", ".csv", ".png", ".svg", ".pdf")
 
 
 def _check_folder(out: Path, ids: Sequence[str]) -> None:
@@ -116,7 +118,7 @@ def _check_folder(out: Path, ids: Sequence[str]) -> None:
             old = json.loads(summary.read_text(encoding="utf-8"))
         except (OSError, ValueError):
             old = None
-        if not isinstance(old, dict):
+        if not isinstance(old, dict) or not all(isinstance(e, dict) and "outcome" in e for e in old.values()):
             raise ConfigError(f"{os.fspath(summary)!r} is not a summary written by ndso; move it away or choose "
                               "another output folder (--out)")  # fmt: skip
         other = [i for i in old if i not in ids]
@@ -130,6 +132,16 @@ def _check_folder(out: Path, ids: Sequence[str]) -> None:
         if (target.exists() or target.is_symlink()) and not (target / "result.npz").is_file():
             raise ConfigError(f"{os.fspath(target)!r} exists and is not a run folder (it has no result.npz): move "
                               "it away or choose another output folder (--out)")  # fmt: skip
+    for name in _REPLACED:  # ndso's own names: a report is a file, tables and figures a folder of them
+        target = out / name
+        folder = "." not in name
+        if target.is_symlink() or not target.exists():
+            continue
+        theirs = target.is_dir() != folder or (folder and any(
+            not f.is_file() or f.suffix not in _OWN_SUFFIXES for f in target.iterdir()))  # fmt: skip
+        if theirs:
+            raise ConfigError(f"{os.fspath(target)!r} is not one ndso wrote (a run writes its {name} there): move it "
+                              "away or choose another output folder (--out)")  # fmt: skip
 
 
 def kernels_cached() -> bool:
