@@ -58,3 +58,6 @@ def test_every_public_submodule_is_an_attribute_after_import_ndso():
             "print(light, missing, listed)")  # fmt: skip
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "True [] True", out
+    code = "import ndso; print(ndso.robot.urdf.urdf_arms.__name__)"  # the README's URDF line, after import ndso
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out == "urdf_arms\n"

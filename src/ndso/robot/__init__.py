@@ -32,3 +32,12 @@ __all__ = [
     "paper_initial_state",
     "paper_limits",
 ]
+
+
+def __getattr__(name: str) -> object:
+    """``ndso.robot.urdf`` after ``import ndso`` alone, imported on first use (it is not needed by DH robots)."""
+    if name == "urdf":
+        import importlib
+
+        return importlib.import_module(f"{__name__}.urdf")
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
