@@ -303,6 +303,10 @@ def test_a_sweep_file_given_to_run_says_to_run_it_with_sweep(tmp_path, capsys):
     assert one_line(capsys).endswith(f"this is an experiment file (it has 'id' and 'paths'), not a sweep: run it "
                                      f"with `ndso run {e}`")  # fmt: skip
     assert not (tmp_path / "o").exists()
+    assert main(["sweep", "4.2", "--quiet", "--out", str(tmp_path / "o")]) == 2
+    assert one_line(capsys).endswith("'4.2' is an experiment id, not a sweep file: run it with `ndso run 4.2`, or "
+                                     'sweep it from a file with `base: "4.2"`')  # fmt: skip
+    assert not (tmp_path / "o").exists()
 
 
 def test_a_closed_stdout_stops_the_command_quietly_with_the_sigpipe_status():
