@@ -37,7 +37,7 @@ def test_run_with_set_builds_the_experiment_once(tmp_path, monkeypatch, capsys):
 def test_run_names_its_folder_after_the_set_values_and_refuses_a_bad_one(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     assert main(["run", "4.1-set4", *QUICK, "--quiet", "--no-figures"]) == 0
-    assert (tmp_path / "results" / "4.1-set4-rho_v200" / "summary.json").is_file()
+    assert (tmp_path / "runs" / "4.1-set4-rho_v200" / "summary.json").is_file()
     capsys.readouterr()
     assert main(["run", "4.1-set4", "--set", "solver=a/b", "--quiet", "--no-figures"]) == 2
     err = capsys.readouterr().err
@@ -95,6 +95,10 @@ def test_a_run_keeps_what_it_did_not_write_under_its_id_or_as_summary(tmp_path, 
     assert "is not a run folder" in capsys.readouterr().err
     assert (out / "4.1-set4").read_text() == "the user's own file"
     (out / "4.1-set4").unlink()
+    (out / "result.npz").write_bytes(b"")  # `ndso run 4.1-set4` into `ndso reproduce`'s results/4.1-set4
+    assert main(["run", "4.1-set4", *QUICK, "--out", str(out), "--quiet", "--no-figures"]) == 2
+    assert "is a run folder (it holds result.npz)" in capsys.readouterr().err
+    (out / "result.npz").unlink()
     (out / "summary.json").mkdir()
     assert main(["run", "4.1-set4", *QUICK, "--out", str(out), "--quiet", "--no-figures"]) == 2
     assert "is not a summary written by ndso" in capsys.readouterr().err

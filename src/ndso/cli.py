@@ -30,7 +30,7 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("file", help="experiment file (YAML), or a shipped experiment id")
     run.add_argument("--out", default=None,
                      help="output folder: summary.json and report.html, the run itself in OUT/<id>/ "
-                          "(default: results/<id>, so the run is in results/<id>/<id>/)")
+                          "(default: runs/<id>, so the run is in runs/<id>/<id>/)")
     run.add_argument("--format", default="png", choices=("png", "svg", "pdf"), help="figure format")
     run.add_argument("--no-figures", action="store_true",
                      help="write the series, setup and summary only: no figures, report nor 3-D view (faster)")
@@ -171,7 +171,7 @@ def _run(args) -> int:
             file_name("the output folder's name (id and --set values)", spec["id"] + suffix)
     compile_notice(line)  # before the experiment's build, which compiles its first kernels
     exp = build_experiment(spec)
-    out = args.out or os.path.join("results", exp.id + suffix)
+    out = args.out or os.path.join(RUN_FOLDER, exp.id + suffix)  # not results/<id>: reproduce's run folder
     existed = os.path.exists(out)
     try:
         fmt = None if args.no_figures else args.format
@@ -342,6 +342,9 @@ def _sweep_interrupted() -> type[BaseException]:
     runner = sys.modules.get("ndso.sweep.runner")
     return _NeverRaised if runner is None else runner.SweepInterrupted
 
+
+#: where ``ndso run`` writes without ``--out`` (``runs/<id>/``), apart from ``ndso reproduce``'s ``results/``
+RUN_FOLDER = "runs"
 
 #: exit status after the reader of stdout went away: 128 + SIGPIPE, as a shell reports a command it killed
 EXIT_BROKEN_PIPE = 141

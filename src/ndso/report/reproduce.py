@@ -109,9 +109,14 @@ _OWN_SUFFIXES = (".md", ".csv", ".png", ".svg", ".pdf")
 
 
 def _check_folder(out: Path, ids: Sequence[str]) -> None:
-    """Refuse ``out`` where writing the runs ``ids`` would replace what is not theirs: the summary and
-    report of other runs, a summary.json ndso did not write, or a file or folder that is not a run
-    folder (no result.npz) under a run's id. Checked before anything runs or is written."""
+    """Refuse ``out`` where writing the runs ``ids`` would replace or mix with what is not theirs: a
+    run folder itself, the summary and report of other runs, a summary.json ndso did not write, a
+    file or folder that is not a run folder (no result.npz) under a run's id, or ndso's own names
+    holding what ndso never writes there. Checked before anything runs or is written."""
+    if (out / "result.npz").is_file():
+        raise ConfigError(f"{os.fspath(out)!r} is a run folder (it holds result.npz): a summary, report and run "
+                          "folders written into it would mix with that run; choose another output folder "
+                          "(--out)")  # fmt: skip
     summary = out / "summary.json"
     if summary.exists() or summary.is_symlink():
         try:
