@@ -268,6 +268,22 @@ def test_run_says_it_compiles_before_the_experiment_is_built(tmp_path, monkeypat
     assert rp.COMPILE_NOTICE in capsys.readouterr().err
 
 
+def test_reproduce_says_it_compiles_and_checks_its_folder_before_it_builds(tmp_path, monkeypatch, capsys):
+    from ndso import cli
+
+    def stop(*a, **k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(rp, "kernels_cached", lambda: False)
+    monkeypatch.setattr(rp, "load_experiment", stop)
+    assert cli.main(["reproduce", "--only", "4.2", "--out", str(tmp_path / "a")]) == 130
+    assert rp.COMPILE_NOTICE in capsys.readouterr().err
+    (tmp_path / "b").mkdir()
+    (tmp_path / "b" / "summary.json").write_text('{"4.3": {"outcome": {"class": "tracked"}}}')
+    assert cli.main(["reproduce", "--only", "4.2", "--out", str(tmp_path / "b"), "--quiet"]) == 2  # not 130
+    assert "other run(s) (4.3)" in capsys.readouterr().err
+
+
 def test_viewer_axes_are_labelled(drawn):
     from ndso.report.viewer import load_run, viewer_figure
 

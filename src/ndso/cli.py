@@ -76,12 +76,11 @@ def _numba_fast_start() -> None:
 
 
 def _cmd_reproduce(args) -> int:
-    from .report.reproduce import ProgressLine, compile_notice, reproduce
+    from .report.reproduce import ProgressLine, reproduce
 
     _numba_fast_start()
     line = ProgressLine(quiet=args.quiet)
-    compile_notice(line)  # before the experiments are built, which compiles their first kernels
-    summary = reproduce(args.out, args.only, args.format, line)
+    summary = reproduce(args.out, args.only, args.format, line)  # it says it compiles before it builds
     line.close()
     n = sum(c["holds"] is not None for s in summary.values() for c in s["claims"])
     held = sum(c["holds"] is True for s in summary.values() for c in s["claims"])

@@ -442,20 +442,21 @@ def reproduce(
         if unknown:
             raise ConfigError(f"unknown experiment id {unknown[0]!r}; valid ids: {', '.join(valid)}")
         needed = list(dict.fromkeys(ids + [n for i in ids for n in _needs(i) if n not in ids]))
-        experiments = [load_experiment(i) for i in sorted(needed, key=valid.index)]
         ids = [i for i in valid if i in ids]
     else:
         ids = [e.id for e in experiments]
     out = Path(out)
     _writable(out)
-    _check_folder(out, ids)
+    _check_folder(out, ids)  # before the experiments are built (their build compiles on a first run)
+    compile_notice(progress)
+    if experiments is None:
+        experiments = [load_experiment(i) for i in sorted(needed, key=valid.index)]
     stage = Path(tempfile.mkdtemp(dir=out, prefix=".staging-"))
     try:
         by_id = {e.id: e for e in experiments}
         study = _load_study() if shipped and "4.5" in ids else None
         n_each = CHECK_SEEDS if check_seeds_each is None else check_seeds_each
         rerun = [(by_id["4.5"].spec, int(r["seed"])) for r in seeds_to_check(study, n_each)] if study else []
-        compile_notice(progress)
         results = run_experiments(
             experiments, progress, default_jobs() if jobs is None else jobs, rerun, (stage, fmt, ids)
         )
