@@ -217,12 +217,6 @@ def _cmd_sweep(args) -> int:
         return 0
     if not args.spec:
         raise ConfigError("give a sweep file (or --report DIR to redraw stored results)")
-    if not os.path.exists(args.spec):
-        from .config import shipped_ids
-
-        if args.spec in shipped_ids():
-            raise ConfigError(f"{args.spec!r} is an experiment id, not a sweep file: run it with `ndso run "
-                              f"{args.spec}`, or sweep it from a file with `base: \"{args.spec}\"`")  # fmt: skip
     spec = load_sweep(args.spec)
     out = args.out or os.path.join("results", "sweeps", spec.name)
     line = ProgressLine(quiet=args.quiet)

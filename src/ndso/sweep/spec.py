@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._validate import file_name
-from ..config.build import DEFAULT_SOLVER, shipped_path
+from ..config.build import DEFAULT_SOLVER, shipped_ids, shipped_path
 from ..config.loader import Located, load_yaml, located_error
 from ..config.schema import SECTIONS, validate_experiment, validate_sections
 from ..exceptions import ConfigError
@@ -111,6 +111,10 @@ def load_sweep(path: str | os.PathLike) -> SweepSpec:
     must be positive) is refused at its line (see :func:`_check_values`); values wrong only in
     combination, or only once built (a path out of reach), are the runs' error rows.
     """
+    name = os.fspath(path)
+    if not os.path.exists(name) and name in shipped_ids():
+        raise ConfigError(f"{name!r} is an experiment id, not a sweep file: run it with `ndso run {name}`, or "
+                          f'sweep it from a file with `base: "{name}"`')  # fmt: skip
     root = load_yaml(path)
     if not isinstance(root.value, dict):
         raise located_error(root, "a sweep file must be a mapping")
