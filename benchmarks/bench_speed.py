@@ -207,7 +207,7 @@ for rep in range(passes + 1):
 print(json.dumps(out))
 """
 
-#: the pentagram drawn in 3.4 s instead of 4: 29 % of its instants are infeasible
+#: the pentagram drawn in 3.4 s instead of 4: 985 of its 3,401 instants (≥ 25 %) are infeasible
 HARD_DURATION = 3.4
 
 
@@ -416,7 +416,7 @@ def main() -> None:
     )
     rows.append(row("controller step returning a new array (step(t, q, dq))", own_times, "µs", bmed))
     rows += controller_pose_rows(args.repeat)
-    # the pentagram in HARD_DURATION s: 29 % of its instants are infeasible (least violation, compiled)
+    # the pentagram in HARD_DURATION s: ≥ 25 % of its instants are infeasible (least violation, compiled)
     hard_task = paper_pentagram(duration=HARD_DURATION)
     hard = simulate(hard_task, None, "exact", SimulationOptions(duration=HARD_DURATION))
     feasible_t, infeasible_t, fallbacks = [], [], 0

@@ -2,8 +2,8 @@
 
 Run:  python benchmarks/bench_worst_step.py [--passes 5] [--duration 3.4]
 
-The pentagram drawn in ``--duration`` seconds (3.4 s: 29 % of its instants are infeasible) is
-solved once by the exact solver for its states; then ``--passes`` fresh controllers step through
+The pentagram drawn in ``--duration`` seconds is solved once by the exact solver for its states
+(3.4 s: 985 of its 3,401 instants infeasible); then ``--passes`` fresh controllers step through
 those states in order, each step timed. A slow step that is the controller's own work is slow
 in every pass at the same state; a preemption by the machine lands on a different state each
 pass. Prints, per pass, the largest and the 99th-percentile infeasible step and where the
@@ -26,12 +26,15 @@ from ndso.tasks import paper_pentagram
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--passes", type=int, default=5)
-    ap.add_argument("--duration", type=float, default=3.4, help="pentagram duration [s] (4.0: the paper's)")
+    ap.add_argument("--duration", type=float, default=3.4,
+                    help="pentagram duration [s]; the paper's 4 s has no infeasible instant")  # fmt: skip
     args = ap.parse_args()
     task = paper_pentagram(duration=args.duration)
     ref = simulate(task, None, "exact", SimulationOptions(duration=args.duration))
     states = [(float(t), q, dq) for t, q, dq in zip(ref.t, ref.q, ref.dq, strict=True)]
     bad = ref.infeasible.astype(bool)
+    if not bad.any():
+        raise SystemExit(f"the {args.duration} s pentagram has no infeasible instant: give a shorter --duration (3.4)")
     times = np.empty((args.passes, len(states)))
     for p in range(args.passes + 1):  # pass 0 compiles and warms up
         ctl = Controller(task)

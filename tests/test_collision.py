@@ -420,9 +420,12 @@ def test_validation_functions_give_one_clear_line():
     text = str(err.value)
     assert "3 pairs are inside the collision margin 0.55 m: 'L.link3 / R.link3' (0.5 m)" in text
     assert "'L.link7 / R.link7' (0.5 m)" in text and "'L.link3 / R.link7'" not in text  # 0.68 m: clear
+    model = CollisionModel(SYSTEM, pairs=pairs)
+    far = dict(zip(model.pair_names, measure(model, q0, np.zeros_like(q0)).d, strict=True))["L.link3 / R.link7"]
+    assert 0.55 < far < 0.7
     with pytest.raises(ConfigError) as err:
-        check_initial_clearance(CollisionModel(SYSTEM, pairs=pairs), q0, 0.7)
-    assert str(err.value).index("'L.link7 / R.link7'") < str(err.value).index("'L.link3 / R.link7' (0.681 m)")
+        check_initial_clearance(model, q0, 0.7)
+    assert str(err.value).index("'L.link7 / R.link7'") < str(err.value).index(f"'L.link3 / R.link7' ({far:.4g} m)")
     # the signed point distance of every kind
     assert point_clearance(Sphere([0, 0, 0], 0.5), [1.0, 0, 0]) == pytest.approx(0.5)
     assert point_clearance(Box([0, 0, 0], [1, 1, 1]), [0.5, 0, 0]) == pytest.approx(-0.5)

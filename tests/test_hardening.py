@@ -141,7 +141,8 @@ def test_an_explicit_euler_step_refused_during_the_run_writes_nothing(tmp_path, 
         monkeypatch.setattr(module, "check_euler_step", lambda *a: None)
     text = SQUARE.replace("network_integrator: bdf2, network_dt: 2.0e-4", EULER_1E4)
     err = refused(tmp_path, capsys, text, "--no-figures")
-    assert "network_dt = 0.0001 s is too long for explicit Euler at t = 0.0500 s" in err and "diverged" not in err
+    assert "network_dt = 0.0001 s is too long for explicit Euler at t = " in err and "diverged" not in err
+    assert "at t = 0.0000 s" not in err  # the in-run check, after the first steps
 
 
 @pytest.mark.parametrize("ident", ["/tmp/evil", "../../evil", "..", "a\x00b", "a\\b", ""])
@@ -183,6 +184,12 @@ def test_a_seed_needs_a_solver_with_randomness(tmp_path, capsys):
     assert err.startswith("ndso: error: --seed 3: ") and "solver 'lvi-pdnn' has no randomness" in err
     assert ".yaml" not in err  # the option, not the file
     assert not (tmp_path / "o").exists()
+    f = tmp_path / "s.yaml"
+    f.write_text('sweep: s\nbase: "4.2"\nseeds: {count: 2}\n')
+    assert main(["sweep", str(f), "--quiet", "--out", str(tmp_path / "sw")]) == 2
+    assert "no randomness" in one_line(capsys) and not (tmp_path / "sw").exists()
+    with pytest.raises(ConfigError, match="takes no option 'gamma'"):
+        get_solver("exact", gamma=1e5)
 
 
 def test_a_bad_set_value_names_the_option_not_the_shipped_file(tmp_path, capsys):
@@ -191,12 +198,6 @@ def test_a_bad_set_value_names_the_option_not_the_shipped_file(tmp_path, capsys)
     assert main(["run", "4.5", "--seed", "2", "--set", "gamma=0", "--out", str(tmp_path / "o"), "--quiet"]) == 2
     assert one_line(capsys).startswith("ndso: error: --set gamma=0: solver.gamma must be positive")
     assert not (tmp_path / "o").exists()
-    f = tmp_path / "s.yaml"
-    f.write_text('sweep: s\nbase: "4.2"\nseeds: {count: 2}\n')
-    assert main(["sweep", str(f), "--quiet", "--out", str(tmp_path / "sw")]) == 2
-    assert "no randomness" in one_line(capsys) and not (tmp_path / "sw").exists()
-    with pytest.raises(ConfigError, match="takes no option 'gamma'"):
-        get_solver("exact", gamma=1e5)
 
 
 def test_a_run_setting_given_as_a_solver_option_says_where_it_belongs():
@@ -207,6 +208,8 @@ def test_a_run_setting_given_as_a_solver_option_says_where_it_belongs():
     with pytest.raises(ConfigError) as err:
         get_solver("lvi-pdnn", nothing_of_ours=1)
     assert "field of" not in str(err.value)
+
+
 @pytest.mark.parametrize("value", ["0", "-1", "nan", "inf"])
 def test_a_path_scale_that_is_not_positive_is_refused_for_waypoint_paths(tmp_path, capsys, value):
     # a waypoint path was multiplied unchecked: path_scale=0 ran a path of zero size, "tracked"

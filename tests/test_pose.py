@@ -428,29 +428,6 @@ def test_bad_pose_input_is_one_line_exit_2(tmp_path, capsys, lines, message):
     assert "t.yaml:" in err and not (tmp_path / "o").exists()
 
 
-WALKTHROUGH = """id: t
-robot: pa10
-initial_state: s4.1
-limits: table1
-paths:
-  L: {shape: circle, radius: 0.05, duration: 2.0, task: pose,
-      orientation: {waypoints: [[0,0,0],[0.3,0,0]], times: [0, 5]}}
-  R: {mirror_of: L}
-"""
-
-
-def test_an_orientation_path_that_never_returns_is_refused_not_tracked(tmp_path, capsys):
-    """The walkthrough's file: the turn outlasts the 2 s circle and never comes back (it ran "tracked", drift 0.55)."""
-    from ndso.cli import main
-
-    f = tmp_path / "w.yaml"
-    f.write_text(WALKTHROUGH, encoding="utf-8")
-    assert main(["run", str(f), "--out", str(tmp_path / "o"), "--quiet", "--no-figures"]) == 2
-    err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and "w.yaml:6: paths.L.orientation: the orientation path of arm 'L'" in err, err
-    assert not (tmp_path / "o").exists()
-
-
 def test_a_task_refuses_an_orientation_path_that_does_not_close_or_outlasts_its_path():
     from ndso.exceptions import PathError
 

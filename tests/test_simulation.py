@@ -114,21 +114,31 @@ def test_options_refuse_a_record_dt_that_would_hide_failures():
 
 def test_a_too_long_explicit_euler_step_is_refused_before_the_first_step():
     """A refused setting, not a divergence: ConfigError at t = 0, before any step or progress report."""
+    from ndso.network.integrate import euler_rate_at_start
+    from ndso.scheme import SchemeSettings
+
+    safe = 2.0 / euler_rate_at_start(TASK, SchemeSettings(), 1e5)  # γ(2 + ‖J‖_F²) at θ(0), the default γ
+    assert 1e-6 < safe < 1e-4  # the fine-step reference's 1 µs is stable there, 100 µs is not
     reports = []
     with pytest.raises(ConfigError, match=r"network_dt = 0.0001 s is too long for explicit Euler at t = 0.0000 s: .*"
-                                          r"use network_dt < 6.\de-06 s") as info:
+                                          rf"use network_dt < {safe:.2g} s") as info:
         simulate(TASK, None, "lvi-pdnn", SimulationOptions(duration=0.1), lambda f, t: reports.append(t),
                  network_integrator="euler", network_dt=1e-4)  # fmt: skip
     assert not isinstance(info.value, IntegrationError) and reports == []
 
 
 def test_an_explicit_euler_step_refused_during_the_run_is_a_config_error(monkeypatch):
-    """Where the bound is first exceeded later in the run (here: the check at t = 0 skipped), still ConfigError."""
+    """The check after each compiled chunk of steps (here the check at t = 0 is skipped, so it is the
+    first chunk's end that refuses the step) is a ConfigError too, not a divergence."""
+    import re
+
     import ndso.network.integrate
 
     monkeypatch.setattr(ndso.network.integrate, "check_euler_step", lambda *a: None)
-    with pytest.raises(ConfigError, match=r"network_dt = 0.0001 s is too long for explicit Euler at t = 0.0500 s"):
+    with pytest.raises(ConfigError, match=r"network_dt = 0.0001 s is too long for explicit Euler at t = ") as info:
         simulate(TASK, None, "lvi-pdnn", SimulationOptions(duration=0.1), network_integrator="euler", network_dt=1e-4)
+    assert not isinstance(info.value, IntegrationError)
+    assert 0.0 < float(re.search(r"at t = ([0-9.]+) s", str(info.value)).group(1)) < 0.1  # after steps, within T
 
 
 def test_fast_network_integration_matches_the_fine_step_reference(network_run):
