@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import HealthCheck, assume, example, given, settings
 from hypothesis import strategies as st
 from scipy.optimize import minimize, minimize_scalar
 
@@ -232,6 +232,7 @@ def test_random_sphere_placements(p, q, c, r, seed):
 
 @HYP
 @given(p=point, q=point, c=point, half=st.tuples(*[st.floats(0.05, 0.5)] * 3), seed=st.integers(0, 10_000))
+@example(p=np.zeros(3), q=np.array([1e-9, 0.0, 0.0]), c=np.array([1.0, 0.0, 0.0]), half=(0.5, 0.5, 0.5), seed=0)
 def test_random_box_placements(p, q, c, half, seed):
     box = Box(c, half)
     rng = np.random.default_rng(seed)

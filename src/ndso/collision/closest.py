@@ -148,7 +148,9 @@ def segment_box(p, q, R, center, half):
             elif x < -half[i]:
                 num += (u[i] + half[i]) * v[i]
                 den += v[i] * v[i]
-        s = mid if den <= EPS else min(max(-num / den, a), b)
+        # den = 0: the excess is constant on the piece; a tiny den (a segment of 1e-9 m) still has its
+        # exact minimiser, clamped to the piece (a huge or infinite -num/den lands on an end)
+        s = mid if den == 0.0 else min(max(-num / den, a), b)
         f = _box_excess(u, v, half, s)
         if j == 0 or f < best_f - 1e-15 * max(1.0, best_f):
             best_f = f
