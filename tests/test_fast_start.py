@@ -1,6 +1,7 @@
 """A fast ``ndso run``: --no-figures writes the same numbers without any figure; the front door stays light."""
 
 import json
+import os
 import subprocess
 import sys
 
@@ -26,6 +27,9 @@ def test_no_figures_writes_the_same_summary_and_series_without_figures(tmp_path,
     assert s_fast == s_full
     a, b = np.load(fast / "4.4" / "result.npz"), np.load(full / "4.4" / "result.npz")
     assert np.array_equal(a["q"], b["q"])
+    # the CSV's rows written by two processes without figures, by one with them: the same bytes
+    assert (fast / "4.4" / "trajectory.csv").read_bytes() == (full / "4.4" / "trajectory.csv").read_bytes()
+    assert not [f for f in files if os.path.basename(f).startswith(".")]  # no part file left
     assert main(["view", str(fast)]) == 0  # the output folder of one run: its run is viewed
     assert capsys.readouterr().out.strip() == f"wrote {fast / '4.4' / 'view.html'}"
 
@@ -61,3 +65,17 @@ def test_every_public_submodule_is_an_attribute_after_import_ndso():
     code = "import ndso; print(ndso.robot.urdf.urdf_arms.__name__)"  # the README's URDF line, after import ndso
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out == "urdf_arms\n"
+
+
+def test_the_command_exits_with_main_s_status_and_complete_files(tmp_path):
+    """``python -m ndso`` (console_main: main, then the garbage collector's heap frozen for a short exit)."""
+    out = tmp_path / "o"
+    proc = subprocess.run([sys.executable, "-m", "ndso", "run", "4.4", "--no-figures", "--out", str(out), "--quiet"],
+                          capture_output=True, text=True)  # fmt: skip
+    assert proc.returncode == 3, proc.stderr  # the pseudo-inverse breaks a limit: said in the exit status
+    assert "limit-broken" in proc.stdout and proc.stderr == ""
+    assert json.loads((out / "summary.json").read_text())["4.4"]["outcome"]["class"] == "limit-broken"
+    rows = (out / "4.4" / "trajectory.csv").read_text().splitlines()
+    assert len(rows) == len(np.load(out / "4.4" / "result.npz")["t"]) + 1
+    bad = subprocess.run([sys.executable, "-m", "ndso", "run", "no-such-id"], capture_output=True, text=True)
+    assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and "no-such-id" in bad.stderr

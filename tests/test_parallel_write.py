@@ -9,6 +9,7 @@ import sys
 import threading
 import time
 
+import numpy as np
 import pytest
 
 from ndso.cli import main
@@ -312,3 +313,52 @@ def test_a_write_onto_a_folder_names_the_file_not_its_temporary_copy(tmp_path):
         atomic_write(tmp_path / "summary.json", lambda tmp: open(tmp, "w").close())
     assert info.value.filename == str(tmp_path / "summary.json")
     assert [p.name for p in tmp_path.iterdir()] == ["summary.json"]  # no temporary file left
+
+
+@pytest.fixture(scope="module")
+def short_run():
+    """A 0.3 s pentagram run (301 recorded instants)."""
+    from ndso.config import build_experiment, load_experiment
+    from ndso.sweep import apply_params
+
+    return build_experiment(apply_params(load_experiment("4.1-set4").spec, {"duration": 0.3}, None)).run()
+
+
+def test_consecutive_pieces_of_the_csv_rows_are_the_whole_file(tmp_path, short_run):
+    import io
+
+    short_run.to_csv(tmp_path / "t.csv")
+    pieces = []
+    for start, stop in ((0, 1), (1, 150), (150, None)):
+        buf = io.StringIO(newline="")
+        short_run.write_csv_rows(buf, start, stop)
+        pieces.append(buf.getvalue())
+    whole = (tmp_path / "t.csv").read_bytes()
+    assert "".join(pieces).encode() == whole
+    assert pieces[0].count("\r\n") == 2 and pieces[0].startswith("t,")  # the header and one row
+    assert whole.count(b"\r\n") == len(short_run.series["t"]) + 1
+
+
+@needs_fork
+@pytest.mark.parametrize("child", ["writes", "fails"])
+def test_the_series_split_over_two_processes_are_the_files_written_in_turn(tmp_path, short_run, monkeypatch, child):
+    from ndso.report import reproduce
+
+    here, split = tmp_path / "here", tmp_path / "split"
+    here.mkdir(), split.mkdir()
+    short_run.to_csv(here / "trajectory.csv")
+    short_run.save(here / "result.npz")
+    if child == "fails":  # the child's rows fail in the child only: they are written again here
+        me, real = os.getpid(), type(short_run).write_csv_rows
+
+        def only_here(self, fh, start=0, stop=None):
+            if os.getpid() != me:
+                raise RuntimeError("not in the child")
+            real(self, fh, start, stop)
+
+        monkeypatch.setattr(type(short_run), "write_csv_rows", only_here)
+    reproduce._series_split(split, short_run)
+    assert (split / "trajectory.csv").read_bytes() == (here / "trajectory.csv").read_bytes()
+    assert sorted(p.name for p in split.iterdir()) == ["result.npz", "setup.json", "trajectory.csv"]
+    with np.load(split / "result.npz") as a, np.load(here / "result.npz") as b:
+        assert a.files == b.files and all(np.array_equal(a[k], b[k]) for k in a.files)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import gc
 import os
 import sys
 from pathlib import Path
@@ -317,6 +318,22 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:  # Ctrl-C before a command started (while parsing, importing)
         print("\nndso: interrupted; nothing was written", file=sys.stderr)
         return 130
+
+
+def console_main() -> int:
+    """The ``ndso`` command and ``python -m ndso``: :func:`main` on ``sys.argv``, then a short exit.
+
+    Numba's typing registries, set up in any process that runs a kernel, leave about a million
+    Python objects behind, and the interpreter's last garbage collection at exit walks them all:
+    ≈0.15 s on a 2-core machine, twice the default run's simulation. They are frozen here
+    (:func:`gc.freeze`) once the command is done, so that last search for reference cycles skips
+    them: the atexit handlers, the joining of threads and the release of every object that is not
+    in a cycle happen as before; the memory of the cycles goes back to the operating system with
+    the process. ndso closes its files itself (each written atomically), so none waits on it.
+    """
+    code = main()
+    gc.freeze()
+    return code
 
 
 def _os_error_line(exc: OSError) -> str:

@@ -272,16 +272,25 @@ class SimulationResult:
 
     def to_csv(self, path: str | os.PathLike) -> None:
         """Write t, then per arm A: A.q1.., A.dq1.., A.ddq1.., A.rd_xyz, A.r_xyz (full precision)."""
-        cols, mat = self.csv_columns(), self.csv_matrix()
 
         def write(tmp: str) -> None:
-            # repr of a Python float is its shortest exact decimal: the CSV reads back bit for bit
             with open(tmp, "w", newline="") as fh:
-                csv.writer(fh).writerow(cols)
-                for start in range(0, len(mat), 4096):
-                    fh.write("".join(",".join(map(repr, row)) + "\r\n" for row in mat[start : start + 4096].tolist()))
+                self.write_csv_rows(fh)
 
         atomic_write(path, write)
+
+    def write_csv_rows(self, fh, start: int = 0, stop: int | None = None) -> None:
+        """Write :meth:`to_csv`'s rows ``start:stop`` to the text file ``fh`` (opened with ``newline=""``).
+
+        The header comes first where ``start`` is 0; the pieces of consecutive ranges, one after
+        the other, are the whole file. Each value is the ``repr`` of its float, its shortest exact
+        decimal: the CSV reads back bit for bit. Lines end in CRLF, as the ``csv`` module writes them.
+        """
+        mat = self.csv_matrix()[start:stop]
+        if start == 0:
+            csv.writer(fh).writerow(self.csv_columns())
+        for first in range(0, len(mat), 4096):
+            fh.write("".join(",".join(map(repr, row)) + "\r\n" for row in mat[first : first + 4096].tolist()))
 
     def joint_trajectories(self, joint_names: dict[str, Sequence[str]] | None = None) -> dict:
         """The run as robot software reads it: one ``trajectory_msgs/JointTrajectory``-shaped dict per arm.

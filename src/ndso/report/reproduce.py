@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 import json
 import os
 import shutil
@@ -337,6 +338,45 @@ def _viewer(exp: Experiment, results: dict) -> str:
     return viewer_div(results[exp.id], exp.task.system, _label(exp), f"view-{exp.id}")
 
 
+#: share of trajectory.csv's rows written here by :func:`_series_split`, beside result.npz and
+#: setup.json; the forked child writes the rest (the two halves of the work then take about as long)
+CSV_SHARE_HERE = 0.35
+
+
+def _series_split(d: Path, res: SimulationResult) -> None:
+    """Write trajectory.csv, result.npz and setup.json into ``d`` on two cores: the same files as in order.
+
+    Formatting the CSV's floats is most of the series' time (≈0.18 s of ≈0.25 s for the 4 s
+    pentagram). A forked child (:func:`ndso.report.parallel.beside`) writes the last rows into a
+    hidden part file while this process writes the first :data:`CSV_SHARE_HERE` of them, then
+    result.npz and setup.json; trajectory.csv is then this process's rows and the part, written
+    atomically, and the part is removed. Where no child can help, everything runs here, in turn.
+    """
+    csv_path, part = d / "trajectory.csv", d / ".trajectory.csv.rest"
+    cut = int(len(res.series["t"]) * CSV_SHARE_HERE)
+
+    def rest(tmp: str) -> None:
+        with open(tmp, "w", newline="") as fh:
+            res.write_csv_rows(fh, cut)
+
+    def first() -> str:
+        buf = io.StringIO(newline="")
+        res.write_csv_rows(buf, 0, cut)
+        res.save(d / "result.npz")
+        _write_json(d / "setup.json", _setup(res))
+        return buf.getvalue()
+
+    head = beside(lambda: atomic_write(part, rest), first, (part,))
+
+    def whole(tmp: str) -> None:
+        with open(tmp, "w", newline="") as fh, open(part, newline="") as tail:
+            fh.write(head)
+            shutil.copyfileobj(tail, fh)
+
+    atomic_write(csv_path, whole)
+    part.unlink()
+
+
 def write_experiment(stage: Path, exp: Experiment, res: SimulationResult, fmt: str | None,
                      fork: bool = False, meanwhile: Callable[[], object] | None = None) -> dict[str, str]:  # fmt: skip
     """Write one experiment's folder; returns the figure paths relative to the output folder.
@@ -346,10 +386,9 @@ def write_experiment(stage: Path, exp: Experiment, res: SimulationResult, fmt: s
     imported Matplotlib meanwhile and draws the four figures, two of them in a child of its own),
     else the joint and error figures in a forked child while this process draws the others
     (:func:`ndso.report.parallel.beside`). The same files either way, errors raised here as without
-    them. Without figures nothing is forked: ``trajectory.csv`` (≈0.16 s) beside ``result.npz``
-    and ``setup.json`` (≈0.06 s) would save at most those 0.06 s of wall time and cost ≈0.05 s
-    more CPU (measured: the fork, the pages copied after it). ``meanwhile`` (with figures) is called
-    here once the series are written, while the figures are drawn elsewhere.
+    them. Without figures, ``fork`` splits the series' work instead (:func:`_series_split`).
+    ``meanwhile`` (with figures) is called here once the series are written, while the figures are
+    drawn elsewhere.
     """
     d = stage / exp.id
     d.mkdir(parents=True, exist_ok=True)
@@ -360,7 +399,10 @@ def write_experiment(stage: Path, exp: Experiment, res: SimulationResult, fmt: s
         _write_json(d / "setup.json", _setup(res))
 
     if fmt is None:  # `ndso run --no-figures`: the series, setup and summary only
-        series()
+        if fork:
+            _series_split(d, res)
+        else:
+            series()
         return {}
     title = _label(exp)
     files = {k: os.fspath(d / f"{k}.{fmt}") for k in ("3d", "path", "joints", "error")}
