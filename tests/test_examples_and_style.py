@@ -53,3 +53,32 @@ def test_types_check():
     """mypy on src/ndso with the settings of pyproject.toml: no errors, no unused `type: ignore`."""
     out = subprocess.run([sys.executable, "-m", "mypy"], cwd=ROOT, capture_output=True, text=True, timeout=900)
     assert out.returncode == 0, out.stdout[-3000:]
+
+
+def _anchor(heading: str) -> str:
+    """GitHub's anchor of a Markdown heading: lower case, punctuation dropped, spaces as hyphens."""
+    import re
+
+    return re.sub(r"[^\w\- ]", "", heading.strip().lower()).replace(" ", "-")
+
+
+def test_every_relative_link_of_the_readme_and_docs_reaches_its_file_and_heading():
+    import re
+
+    pages = ["README.md"] + [os.path.join("docs", f) for f in sorted(os.listdir(os.path.join(ROOT, "docs")))
+                             if f.endswith(".md")]  # fmt: skip
+    broken = []
+    for page in pages:
+        text = open(os.path.join(ROOT, page), encoding="utf-8").read()
+        for target, anchor in re.findall(r"(?<!\\)\[[^\]\n]*\]\(([^)#\s]*)(?:#([^)\s]+))?\)", text):
+            if target.startswith(("http://", "https://", "mailto:")) or (not target and not anchor):
+                continue
+            path = os.path.normpath(os.path.join(ROOT, os.path.dirname(page), target)) if target else \
+                os.path.join(ROOT, page)  # fmt: skip
+            if not os.path.exists(path):
+                broken.append(f"{page}: {target}")
+            elif anchor and path.endswith(".md"):
+                headings = re.findall(r"^#+ (.+)$", open(path, encoding="utf-8").read(), re.M)
+                if anchor not in {_anchor(h) for h in headings}:
+                    broken.append(f"{page}: {target}#{anchor}")
+    assert not broken, broken
