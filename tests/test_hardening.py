@@ -59,6 +59,16 @@ def test_bad_yaml_is_bounded_with_file_and_line(tmp_path, capsys, text, message)
 
 
 @pytest.mark.parametrize(
+    "old, new, quoted",
+    [("rho_v: 200", "rho_v: [1, 2]", "got [1, 2]"), ("separation: 1.0", "separation: {a: 1}", "got {'a': 1}")],
+)
+def test_a_list_or_mapping_where_a_number_belongs_is_quoted_as_the_file_writes_it(tmp_path, capsys, old, new, quoted):
+    assert old in SQUARE
+    err = refused(tmp_path, capsys, SQUARE.replace(old, new, 1))
+    assert err.endswith(quoted) and "bad.yaml:" in err and "Located" not in err
+
+
+@pytest.mark.parametrize(
     "expr, message",
     [("(" * 150 + "1" + ")" * 150, "longer than 200"), ("-" * 100 + "pi", "nests deeper"),
      ("1" + "*1" * 40, "nests deeper"), ("9" * 40, "out of range"), ("1/0", "divides by zero")],

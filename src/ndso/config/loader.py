@@ -51,6 +51,18 @@ class Located:
         """``file:line`` of this node, for error messages."""
         return f"{self.file}:{self.line}"
 
+    def plain(self) -> object:
+        """The value with every nested node replaced by its plain value (what the file says)."""
+        v = self.value
+        if isinstance(v, dict):
+            return {k: x.plain() for k, x in v.items()}
+        if isinstance(v, list):
+            return [x.plain() for x in v]
+        return v
+
+    def __repr__(self) -> str:  # what the file says: error messages quote a node's value with !r
+        return repr(self.plain())
+
 
 def located_error(node: Located, message: str) -> ConfigError:
     """A :class:`ConfigError` whose message starts with the node's ``file:line``."""

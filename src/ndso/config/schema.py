@@ -88,7 +88,7 @@ def _scalar(node: Located, kind: str, what: str):
     if kind in ("vec3", "posvec", "numvec"):
         if not isinstance(v, list) or (kind == "vec3" and len(v) != 3) or not v:
             want = "a list of 3 numbers" if kind == "vec3" else "a non-empty list of numbers"
-            raise located_error(node, f"{what} must be {want}, got {_plain(node)!r}")
+            raise located_error(node, f"{what} must be {want}, got {node!r}")
         sub = "pos" if kind == "posvec" else "num"
         return [_scalar(e, sub, f"{what}[{i}]") for i, e in enumerate(v)]
     if kind == "points":
@@ -96,15 +96,6 @@ def _scalar(node: Located, kind: str, what: str):
             raise located_error(node, f"{what} must be a list of at least 2 points [dx, dy, dz] in m")
         return [_scalar(e, "vec3", f"{what}[{i}]") for i, e in enumerate(v)]
     raise AssertionError(kind)  # pragma: no cover
-
-
-def _plain(node: Located):
-    v = node.value
-    if isinstance(v, dict):
-        return {k: _plain(x) for k, x in v.items()}
-    if isinstance(v, list):
-        return [_plain(x) for x in v]
-    return v
 
 
 def _typed_mapping(node: Located, spec: dict[str, str], what: str) -> dict:
@@ -121,7 +112,7 @@ def _task(node: Located, what: str) -> str | list[str]:
             return names
     raise located_error(
         node,
-        f"{what} must be position, pose or a list of distinct axes from {', '.join(TASK_AXES)}, got {_plain(node)!r}",
+        f"{what} must be position, pose or a list of distinct axes from {', '.join(TASK_AXES)}, got {node!r}",
     )
 
 
@@ -190,7 +181,7 @@ def _name_pairs(node: Located, what: str) -> list[tuple[str, str]]:
     out = []
     for i, e in enumerate(node.value):
         if not (isinstance(e.value, list) and len(e.value) == 2 and all(isinstance(x.value, str) for x in e.value)):
-            raise located_error(e, f"{what}[{i}] must be a pair [name, name] of links or obstacles, got {_plain(e)!r}")
+            raise located_error(e, f"{what}[{i}] must be a pair [name, name] of links or obstacles, got {e!r}")
         out.append((e.value[0].value, e.value[1].value))
     return out
 
