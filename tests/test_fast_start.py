@@ -79,3 +79,11 @@ def test_the_command_exits_with_main_s_status_and_complete_files(tmp_path):
     assert len(rows) == len(np.load(out / "4.4" / "result.npz")["t"]) + 1
     bad = subprocess.run([sys.executable, "-m", "ndso", "run", "no-such-id"], capture_output=True, text=True)
     assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and "no-such-id" in bad.stderr
+
+
+def test_dir_of_ndso_lists_its_public_names_not_its_helpers():
+    import ndso
+
+    public = {n for n in dir(ndso) if not n.startswith("__")}
+    assert public == set(ndso.__all__) - {"__version__"}
+    assert {"Controller", "simulate", "outcome"} <= public and not {"importlib", "annotations", "_LAZY"} & public

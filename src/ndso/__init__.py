@@ -100,8 +100,8 @@ def __getattr__(name: str) -> object:
     return value
 
 
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+def __dir__() -> list[str]:  # the public names and the module's dunders, not its helpers (importlib, _LAZY)
+    return sorted(set(__all__) | {n for n in globals() if n.startswith("__") and n.endswith("__")})
 
 
 if TYPE_CHECKING:  # the names above, for type checkers and editors
