@@ -82,13 +82,24 @@ def test_a_child_killed_mid_write_leaves_no_stray_file(tmp_path):
 
 
 @needs_fork
-def test_an_error_here_stops_the_child_at_once_and_goes_on():
+def test_an_error_here_stops_the_child_at_once_and_goes_on(monkeypatch):
+    forked, real_fork = [], os.fork
+
+    def fork():
+        pid = real_fork()
+        if pid:
+            forked.append(pid)
+        return pid
+
+    monkeypatch.setattr(parallel.os, "fork", fork)
     t0 = time.perf_counter()
     with pytest.raises(KeyError):
         parallel.beside(lambda: time.sleep(60), lambda: {}["missing"])
     assert time.perf_counter() - t0 < 30  # the child was stopped, not waited for
-    with pytest.raises(ChildProcessError):
-        os.waitpid(-1, os.WNOHANG)  # and reaped: no child left
+    assert len(forked) == 1
+    with pytest.raises(ChildProcessError):  # and reaped
+        os.waitpid(forked[0], os.WNOHANG)
+    _no_child_left()
 
 
 def test_with_another_thread_running_both_run_here(tmp_path):
@@ -173,9 +184,29 @@ def _fail_everywhere(parent, path):
     raise ValueError(f"bad figure in {'painter' if os.getpid() != parent else 'parent'}")
 
 
+def _children() -> set[int]:
+    """This process's children, running or not yet reaped (Linux's /proc/<pid>/task/<tid>/children)."""
+    pids: set[int] = set()
+    for tid in os.listdir(f"/proc/{os.getpid()}/task"):
+        with open(f"/proc/{os.getpid()}/task/{tid}/children") as fh:
+            pids |= {int(p) for p in fh.read().split()}
+    return pids
+
+
+@pytest.fixture(autouse=True)
+def _children_before():
+    """The children this process had before the test (other tests' spawn start a resource tracker)."""
+    global _BEFORE
+    _BEFORE = _children() if os.path.isdir("/proc/self/task") else set()
+    yield
+
+
+_BEFORE: set[int] = set()
+
+
 def _no_child_left():
-    with pytest.raises(ChildProcessError):
-        os.waitpid(-1, os.WNOHANG)
+    """No child the test made is left, running or unreaped."""
+    assert _children() <= _BEFORE
 
 
 @needs_fork

@@ -149,7 +149,7 @@ def _run(args) -> int:
     from .config import build_experiment
     from .exceptions import IntegrationError
     from .outcome import EXIT_CODES, from_exception
-    from .report.reproduce import ProgressLine, _write_json, compile_notice, reproduce
+    from .report.reproduce import ProgressLine, compile_notice, reproduce, write_failed_run
 
     _numba_fast_start()
     line = ProgressLine(quiet=args.quiet)
@@ -172,18 +172,12 @@ def _run(args) -> int:
     compile_notice(line)  # before the experiment's build, which compiles its first kernels
     exp = build_experiment(spec)
     out = args.out or os.path.join(RUN_FOLDER, exp.id + suffix)  # not results/<id>: reproduce's run folder
-    existed = os.path.exists(out)
-    try:
+    try:  # a folder made for results that never came goes again (nothing partial)
         fmt = None if args.no_figures else args.format
         summary = reproduce(out, fmt=fmt, progress=line, experiments=[exp])
-    except BaseException as exc:
-        if not existed and os.path.isdir(out) and not os.listdir(out):
-            os.rmdir(out)  # nothing partial: a folder made for results that never came goes again
-        if not isinstance(exc, IntegrationError):
-            raise
+    except IntegrationError as exc:
         oc = from_exception(exc).to_dict()
-        Path(out).mkdir(parents=True, exist_ok=True)
-        _write_json(Path(out) / "summary.json", {exp.id: {"title": exp.spec.get("title", ""), "outcome": oc}})
+        write_failed_run(out, exp.id, {"title": exp.spec.get("title", ""), "outcome": oc})
         line.close()
         print(_run_line(exp.id, oc, None, out))
         return EXIT_CODES[oc["class"]]

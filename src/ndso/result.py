@@ -6,6 +6,7 @@ import csv
 import json
 import os
 import tempfile
+import zipfile
 from collections.abc import Sequence
 from pathlib import Path as FsPath
 from typing import Any
@@ -228,8 +229,11 @@ class SimulationResult:
             with np.load(path, allow_pickle=False) as z:
                 meta = json.loads(str(z["meta"]))
                 series = {k: z[k] for k in SERIES}
-        except (OSError, KeyError, ValueError) as exc:
-            raise ConfigError(f"cannot read result file {os.fspath(path)!r}: {exc}") from exc
+        except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile) as exc:  # missing, cut short, not ndso's
+            # NumPy reads a file that is no archive as a pickle and suggests allow_pickle: never for a result
+            not_npz = isinstance(exc, (EOFError, zipfile.BadZipFile)) or "pickle" in str(exc)
+            why = "not an .npz archive (cut short, or another kind of file)" if not_npz else str(exc)
+            raise ConfigError(f"cannot read result file {os.fspath(path)!r}: {why}") from exc
         limits = [
             JointLimits.from_dict({k: v for k, v in d.items() if k != "name"}, name=d["name"]) for d in meta["limits"]
         ]

@@ -6,18 +6,21 @@ import io
 import json
 import os
 import shutil
+import signal
 import sys
 import tempfile
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager, suppress
 from pathlib import Path
 from typing import Any
 
 from ..config import Experiment, load_experiment, shipped_ids
 from ..exceptions import ConfigError
-from ..outcome import EXCESS_TOL, classify
+from ..outcome import EXCESS_TOL, EXIT_INTERRUPTED, classify
 from ..result import SimulationResult, atomic_write
 from .claims import judge, monte_carlo_claims
+from .commit import SUMMARY, commit
 from .cycles import cycle_drift, cycle_table, cycles_of, figure_cycles
 from .figures import (
     arms_scene,
@@ -100,6 +103,21 @@ def _writable(out: Path) -> None:
         os.unlink(probe)
     except OSError as exc:
         raise ConfigError(f"cannot write to output folder {os.fspath(out)!r}: {exc.strerror or exc}") from exc
+
+
+@contextmanager
+def _folder_for_results(out: Path) -> Iterator[None]:
+    """``out`` made where it is missing, and checked writable; where what the block does fails or
+    is interrupted, a folder made here goes again if nothing was written into it."""
+    made = not out.exists()
+    _writable(out)
+    try:
+        yield
+    except BaseException:
+        if made:
+            with suppress(OSError):  # not empty (a diverged run's summary, a file of the user's): kept
+                out.rmdir()
+        raise
 
 
 #: what :func:`reproduce` writes into its folder besides the run folders and summary.json: an earlier
@@ -275,7 +293,9 @@ def run_experiments(
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
     t0 = time.perf_counter()
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
+    pool = ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("spawn"),
+                               initializer=_worker_quiet_on_interrupt)  # fmt: skip
+    try:
         futures: dict[Any, tuple[Any, str]] = {}
         for exp in sorted(experiments, key=_cost, reverse=True):
             fut = pool.submit(_run_spec, exp.spec, wants(exp.id))
@@ -294,7 +314,30 @@ def run_experiments(
                     out[("figures", key)] = figs
             if progress is not None:
                 progress(f"[{k + 1}/{n}] {label} — done at {time.perf_counter() - t0:.1f} s", 1.0, done=True)
+    except BaseException:  # a run's error or Ctrl-C: the other runs are not wanted, nor waited for
+        _stop_workers(pool)
+        raise
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
     return out
+
+
+def _worker_quiet_on_interrupt() -> None:
+    """In each worker of :func:`run_experiments`: Ctrl-C (the terminal's SIGINT reaches every process
+    of the command) ends the worker at once and silently; the command itself reports the
+    interruption, in its one line."""
+    signal.signal(signal.SIGINT, lambda *_: os._exit(EXIT_INTERRUPTED))
+
+
+def _stop_workers(pool) -> None:
+    """Terminate the worker processes of ``pool`` (a ``ProcessPoolExecutor``) now, mid-run. Before
+    Python 3.14's ``terminate_workers`` there is no public way: its table ``_processes`` is used."""
+    terminate = getattr(pool, "terminate_workers", None)
+    if terminate is not None:
+        terminate()
+        return
+    for proc in list((getattr(pool, "_processes", None) or {}).values()):
+        proc.terminate()
 
 
 def summary_entry(exp_id: str, res: SimulationResult, others: dict[str, SimulationResult]) -> dict:
@@ -488,68 +531,72 @@ def reproduce(
     else:
         ids = [e.id for e in experiments]
     out = Path(out)
-    _writable(out)
-    _check_folder(out, ids)  # before the experiments are built (their build compiles on a first run)
-    compile_notice(progress)
-    if experiments is None:
-        experiments = [load_experiment(i) for i in sorted(needed, key=valid.index)]
+    with _folder_for_results(out):
+        _check_folder(out, ids)  # before the experiments are built (their build compiles on a first run)
+        compile_notice(progress)
+        if experiments is None:
+            experiments = [load_experiment(i) for i in sorted(needed, key=valid.index)]
+        stage = Path(tempfile.mkdtemp(dir=out, prefix=".staging-"))
+        try:
+            by_id = {e.id: e for e in experiments}
+            study = _load_study() if shipped and "4.5" in ids else None
+            n_each = CHECK_SEEDS if check_seeds_each is None else check_seeds_each
+            rerun = [(by_id["4.5"].spec, int(r["seed"])) for r in seeds_to_check(study, n_each)] if study else []
+            results = run_experiments(
+                experiments, progress, default_jobs() if jobs is None else jobs, rerun, (stage, fmt, ids)
+            )
+            summary: dict = {}
+            figures: dict[str, dict[str, str]] = {}
+            tables: dict[str, str] = {}
+            for i in ids:
+                if progress is not None:
+                    progress(f"writing {i}", None)
+                summary[i] = summary_entry(i, results[i], results)
+                figures[i] = results[("figures", i)]
+                if i in PAPER_TABLE_OF:
+                    md, csv_text = drift_table(i, results[i])
+                    (stage / "tables").mkdir(exist_ok=True)
+                    name = f"drift_{i}_{PAPER_TABLE_OF[i]}"
+                    (stage / "tables" / f"{name}.md").write_text(md, encoding="utf-8")
+                    (stage / "tables" / f"{name}.csv").write_text(csv_text, encoding="utf-8")
+                    tables[i] = f"tables/{name}.md"
+            comp_dir = stage / "comparisons"
+            comp_dir.mkdir(exist_ok=True)
+            comparisons: dict[str, str] = {}
+            if shipped and "4.5" in summary:
+                _add_monte_carlo(summary["4.5"], study, by_id["4.5"].spec, results, n_each, comp_dir, fmt, comparisons)
+            _add_cycles(summary, results, stage, tables, comp_dir, fmt, comparisons)
+            for name, a, b, what, paper in COMPARISONS if fmt else ():
+                if a in results and b in results and (a in ids or b in ids):
+                    fig = figure_compare(results[a], results[b], a, b, what, paper=paper)
+                    save(fig, os.fspath(comp_dir / f"{name}.{fmt}"))
+                    comparisons[name] = f"comparisons/{name}.{fmt}"
+            if fmt is not None:  # the report, with a 3-D view of each run (Plotly: only here)
+                viewers = {i: results[("viewer", i)] if ("viewer", i) in results else _viewer(by_id[i], results)
+                           for i in ids}  # fmt: skip
+                write_report(stage, summary, figures, tables, comparisons, viewers)
+            if not any(comp_dir.iterdir()):
+                comp_dir.rmdir()  # no comparison (one run, or no figures): no empty folder
+            _write_json(stage / SUMMARY, summary)
+            commit(out, stage, _REPLACED)  # all at once: an interruption leaves the previous results whole
+            return summary
+        finally:
+            shutil.rmtree(stage, ignore_errors=True)
+
+
+def write_failed_run(out: str | os.PathLike, exp_id: str, entry: dict) -> None:
+    """The output folder of a run that ended without results (it diverged): its summary only.
+
+    ``entry`` is the run's summary.json entry (its outcome). The folder of an earlier run of
+    ``exp_id`` and the earlier report (``_REPLACED``) go, in the same single step as a run's files
+    come (:func:`ndso.report.commit.commit`): nothing left there describes another run.
+    """
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
     stage = Path(tempfile.mkdtemp(dir=out, prefix=".staging-"))
     try:
-        by_id = {e.id: e for e in experiments}
-        study = _load_study() if shipped and "4.5" in ids else None
-        n_each = CHECK_SEEDS if check_seeds_each is None else check_seeds_each
-        rerun = [(by_id["4.5"].spec, int(r["seed"])) for r in seeds_to_check(study, n_each)] if study else []
-        results = run_experiments(
-            experiments, progress, default_jobs() if jobs is None else jobs, rerun, (stage, fmt, ids)
-        )
-        summary: dict = {}
-        figures: dict[str, dict[str, str]] = {}
-        tables: dict[str, str] = {}
-        for i in ids:
-            if progress is not None:
-                progress(f"writing {i}", None)
-            summary[i] = summary_entry(i, results[i], results)
-            figures[i] = results[("figures", i)]
-            if i in PAPER_TABLE_OF:
-                md, csv_text = drift_table(i, results[i])
-                (stage / "tables").mkdir(exist_ok=True)
-                name = f"drift_{i}_{PAPER_TABLE_OF[i]}"
-                (stage / "tables" / f"{name}.md").write_text(md, encoding="utf-8")
-                (stage / "tables" / f"{name}.csv").write_text(csv_text, encoding="utf-8")
-                tables[i] = f"tables/{name}.md"
-        comp_dir = stage / "comparisons"
-        comp_dir.mkdir(exist_ok=True)
-        comparisons: dict[str, str] = {}
-        if shipped and "4.5" in summary:
-            _add_monte_carlo(summary["4.5"], study, by_id["4.5"].spec, results, n_each, comp_dir, fmt, comparisons)
-        _add_cycles(summary, results, stage, tables, comp_dir, fmt, comparisons)
-        for name, a, b, what, paper in COMPARISONS if fmt else ():
-            if a in results and b in results and (a in ids or b in ids):
-                fig = figure_compare(results[a], results[b], a, b, what, paper=paper)
-                save(fig, os.fspath(comp_dir / f"{name}.{fmt}"))
-                comparisons[name] = f"comparisons/{name}.{fmt}"
-        if fmt is not None:  # the report, with a 3-D view of each run (Plotly: only here)
-            viewers = {i: results[("viewer", i)] if ("viewer", i) in results else _viewer(by_id[i], results)
-                       for i in ids}  # fmt: skip
-            write_report(stage, summary, figures, tables, comparisons, viewers)
-        if not any(comp_dir.iterdir()):
-            comp_dir.rmdir()  # no comparison (one run, or no figures): no empty folder
-        for stale in _REPLACED:  # an earlier run's, which this run does not replace
-            old = out / stale
-            if not (stage / stale).exists() and (old.exists() or old.is_symlink()):
-                if old.is_dir() and not old.is_symlink():
-                    shutil.rmtree(old)
-                else:
-                    old.unlink()
-        for item in sorted(stage.iterdir()):
-            target = out / item.name
-            if target.is_dir() and not target.is_symlink():
-                shutil.rmtree(target)
-            elif target.exists():
-                target.unlink()
-            os.replace(item, target)
-        _write_json(out / "summary.json", summary)
-        return summary
+        _write_json(stage / SUMMARY, {exp_id: entry})
+        commit(out, stage, (exp_id, *_REPLACED))
     finally:
         shutil.rmtree(stage, ignore_errors=True)
 

@@ -97,8 +97,11 @@ def simulate(
     elif isinstance(slv, ContinuousSolver):
         series = slv.integrate(task, settings, T, options.record_dt, progress)
     else:
-        series = run_sampled(task, settings, slv, options, T, progress, disturbances, plant, estimator,
-                             collision if avoiding else None)  # fmt: skip
+        # a diverging run overflows before its θ̈ turns non-finite, which the loop reports as an
+        # IntegrationError: NumPy's overflow warnings on the way would only add lines to that one
+        with np.errstate(over="ignore", invalid="ignore"):
+            series = run_sampled(task, settings, slv, options, T, progress, disturbances, plant, estimator,
+                                 collision if avoiding else None)  # fmt: skip
     record: CollisionRecord | None = series.pop("_collision", None)  # type: ignore[assignment]
     if collision is not None and record is None:  # measuring only: the distances of the recorded states
         record = measure_record(collision, series["t"], series["q"])

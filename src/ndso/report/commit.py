@@ -1,0 +1,73 @@
+"""A run's files moved into its output folder in one step: all of them, or none.
+
+A command builds its files in a staging folder inside the output folder (same file system), then
+:func:`commit` swaps them in: the items the new ones replace, and the stale items the run no
+longer writes, are first renamed aside into a hidden folder, then the new items are renamed into
+place, ``summary.json`` last, and only then is the old content removed. Renames within one file
+system are atomic and take microseconds whatever a folder holds, so the swap is short; SIGINT
+(Ctrl-C) and SIGTERM are ignored while it and the removal run, so that neither can stop them
+halfway, and an error halfway (a permission) puts every item back where it was before it is raised. What
+a reader of the folder sees is the old results or the new ones, never a mixture.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import tempfile
+import threading
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
+from pathlib import Path
+
+__all__ = ["commit", "SUMMARY"]
+
+#: the file that says what the folder holds: moved in last, so it never describes files not yet there
+SUMMARY = "summary.json"
+
+
+@contextmanager
+def _uninterrupted() -> Iterator[None]:
+    """SIGINT and SIGTERM ignored in the block (in the main thread, the only one Python delivers
+    signals to; elsewhere the block runs as it is). A Ctrl-C pressed meanwhile is dropped: the
+    swap it would have cut takes milliseconds, and the command then ends as it would have."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    held = {s: signal.signal(s, signal.SIG_IGN) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for s, handler in held.items():
+            signal.signal(s, handler)
+
+
+def commit(out: Path, stage: Path, stale: Sequence[str] = ()) -> None:
+    """Replace ``out``'s items by the items of ``stage`` (a folder inside ``out``), all at once.
+
+    Every item of ``stage`` takes the place of ``out``'s item of the same name (a file or a
+    folder, replaced whole), :data:`SUMMARY` last; the names in ``stale`` that ``stage`` lacks are
+    removed from ``out`` (an earlier run's report, which this run does not write). ``stage`` is
+    left empty. Raises what a rename raised, with ``out`` as it was before the call.
+    """
+    items = sorted(stage.iterdir(), key=lambda p: (p.name == SUMMARY, p.name))
+    names = [n for n in stale if not (stage / n).exists()] + [p.name for p in items]
+    aside = Path(tempfile.mkdtemp(dir=out, prefix=".replaced-"))
+    moved: list[tuple[Path, Path]] = []  # (from, to), in the order made
+    with _uninterrupted():  # the old content's removal too: an interrupted one would leave it half there
+        try:
+            for name in names:
+                old = out / name
+                if old.exists() or old.is_symlink():
+                    os.replace(old, aside / name)
+                    moved.append((old, aside / name))
+            for item in items:
+                os.replace(item, out / item.name)
+                moved.append((item, out / item.name))
+        except BaseException:
+            for src, dst in reversed(moved):
+                os.replace(dst, src)
+            raise
+        finally:
+            shutil.rmtree(aside, ignore_errors=True)

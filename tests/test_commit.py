@@ -1,0 +1,137 @@
+"""A run's files reach its output folder in one step (ndso.report.commit): an interruption or an error
+leaves the previous results whole, a diverged re-run leaves nothing that describes the run before it."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from ndso.cli import main
+from ndso.report import commit as commit_mod
+from ndso.report.commit import commit
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def _tree(folder) -> dict:
+    """Every file under ``folder`` (hidden ones too) and its text."""
+    return {p.relative_to(folder).as_posix(): p.read_text() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def _old_and_new(tmp_path):
+    """An output folder holding an earlier run (A, a report, a summary), and a staged new run."""
+    out = tmp_path / "out"
+    (out / "A").mkdir(parents=True)
+    (out / "A" / "result.npz").write_text("old A")
+    (out / "A" / "setup.json").write_text("old setup")
+    (out / "report.md").write_text("old report")
+    (out / "summary.json").write_text("old summary")
+    stage = out / ".staging-x"
+    (stage / "A").mkdir(parents=True)
+    (stage / "A" / "result.npz").write_text("new A")
+    (stage / "tables").mkdir()
+    (stage / "tables" / "t.md").write_text("new table")
+    (stage / "summary.json").write_text("new summary")
+    return out, stage
+
+
+def test_commit_replaces_whole_items_puts_the_summary_last_and_removes_stale_ones(tmp_path, monkeypatch):
+    out, stage = _old_and_new(tmp_path)
+    order = []
+    real = os.replace
+    monkeypatch.setattr(commit_mod.os, "replace", lambda a, b: (order.append((str(a), str(b))), real(a, b)))
+    commit(out, stage, ("report.md", "report.html", "tables"))
+    # A replaced whole (its old setup.json gone), the stale report gone, the new tables there
+    assert _tree(out) == {"A/result.npz": "new A", "summary.json": "new summary", "tables/t.md": "new table"}
+    assert sorted(p.name for p in out.iterdir()) == [".staging-x", "A", "summary.json", "tables"]
+    assert not any(stage.iterdir())  # the stage is left empty; nothing aside is left either
+    placed = [b for a, b in order if ".staging-x" in a]
+    assert placed[-1] == str(out / "summary.json")  # the summary comes last
+    assert all(".staging-x" not in b for a, b in order)  # never into the stage: the old goes aside
+
+
+def test_an_error_halfway_puts_every_item_back(tmp_path, monkeypatch):
+    out, stage = _old_and_new(tmp_path)
+    before = _tree(out)
+    real, calls = os.replace, []
+
+    def fail_on_the_fifth(a, b):
+        calls.append(a)
+        if len(calls) == 5:  # after the old items went aside and the first new ones came in
+            raise PermissionError(13, "Permission denied", str(b))
+        real(a, b)
+
+    monkeypatch.setattr(commit_mod.os, "replace", fail_on_the_fifth)
+    with pytest.raises(PermissionError):
+        commit(out, stage, ("report.md",))
+    assert _tree(out) == before  # the old results and the staged files, each where it was
+    assert sorted(p.name for p in out.iterdir()) == [".staging-x", "A", "report.md", "summary.json"]
+
+
+def test_ctrl_c_during_the_swap_does_not_cut_it_and_the_handler_comes_back(tmp_path, monkeypatch):
+    out, stage = _old_and_new(tmp_path)
+    real = os.replace
+
+    def interrupted(a, b):
+        os.kill(os.getpid(), signal.SIGINT)  # a Ctrl-C between two renames
+        real(a, b)
+
+    monkeypatch.setattr(commit_mod.os, "replace", interrupted)
+    commit(out, stage, ("report.md",))  # not interrupted
+    assert (out / "summary.json").read_text() == "new summary" and (out / "A" / "result.npz").read_text() == "new A"
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    with pytest.raises(KeyboardInterrupt):
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(1)
+
+
+def test_a_diverged_rerun_leaves_no_file_of_the_run_before_it(tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main(["run", "4.4", "--set", "duration=0.2", "--out", str(out), "--quiet"]) == 3  # limit-broken, files
+    capsys.readouterr()
+    assert (out / "4.4" / "result.npz").is_file() and (out / "report.md").is_file()
+    assert main(["run", "4.4", "--set", "rho_p=1e9", "--out", str(out), "--quiet"]) == 4
+    captured = capsys.readouterr()
+    assert "diverged" in captured.out and captured.err == ""  # no NumPy overflow warnings beside the line
+    assert sorted(p.name for p in out.iterdir()) == ["summary.json"]
+    assert json.loads((out / "summary.json").read_text())["4.4"]["outcome"]["class"] == "diverged"
+    assert main(["view", str(out)]) == 2  # nothing to view: said in one line
+    assert capsys.readouterr().err.count("\n") == 1
+
+
+def test_a_result_file_cut_short_is_bad_input_naming_the_file(tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main(["run", "4.4", "--set", "duration=0.2", "--out", str(out), "--quiet", "--no-figures"]) == 3
+    npz = out / "4.4" / "result.npz"
+    npz.write_bytes(npz.read_bytes()[:5000])
+    capsys.readouterr()
+    assert main(["view", str(out / "4.4")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "result.npz" in err and "not an .npz archive" in err
+    npz.write_text('{"not": "an archive"}')  # NumPy would read it as a pickle and suggest allow_pickle
+    assert main(["view", str(out / "4.4")]) == 2
+    err = capsys.readouterr().err
+    assert "not an .npz archive" in err and "pickle" not in err
+
+
+@pytest.mark.skipif(not hasattr(os, "killpg"), reason="process groups (POSIX)")
+def test_ctrl_c_to_reproduce_and_its_workers_is_one_line_and_leaves_no_folder(tmp_path):
+    """The terminal's Ctrl-C reaches every process of the command: the workers end silently."""
+    out = tmp_path / "new"
+    proc = subprocess.Popen([sys.executable, "-m", "ndso", "reproduce", "--out", str(out), "--only", "4.1-set4",
+                             "4.2", "4.3"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)  # fmt: skip
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and not list(out.glob(".staging-*")):  # the workers are under way
+        time.sleep(0.05)
+    time.sleep(1.0)  # the workers importing Numba, or running
+    os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
+    assert err.strip().splitlines()[-1].startswith("ndso: interrupted")
+    assert not out.exists()  # the folder made for the results goes again
