@@ -194,6 +194,49 @@ def test_ctrl_c_before_the_first_row_leaves_no_folder(tmp_path, monkeypatch):
     assert not (tmp_path / "out").exists()
 
 
+def test_ctrl_c_while_the_local_cluster_starts_stops_the_sweep(tmp_path, capsys, monkeypatch):
+    # SIGINT was ignored for the whole start: a Ctrl-C then was lost and the sweep ran to its end (exit 0)
+    import dask.distributed
+
+    from ndso.sweep import RowStore
+
+    real = dask.distributed.LocalCluster
+    started = []
+
+    def ctrl_c_during_the_start(*a, **k):
+        started.append(real(*a, **k))
+        os.kill(os.getpid(), signal.SIGINT)  # the terminal's Ctrl-C, before the start returns
+        return started[-1]
+
+    monkeypatch.setattr(dask.distributed, "LocalCluster", ctrl_c_during_the_start)
+    spec_file = write(tmp_path, 'sweep: tiny\nbase: "4.2"\ngrid: {alpha: [2, 4, 6]}\n')
+    spec = load_sweep(spec_file)
+    out = tmp_path / "out"
+    store = RowStore(out, spec.name, spec.hash)  # one run stored by an earlier invocation
+    rid, params, seed = spec.tasks()[0]
+    store.add({"run_id": rid, "params": params, "seed": seed, "status": "error", "error": "x", "wall_time_s": 0.0,
+               "outcome": "error", "flags": ["error"]}, 1)  # fmt: skip
+    store.close()
+    assert main(["sweep", str(spec_file), "--out", str(out), "--workers", "1", "--quiet"]) == 130
+    err = capsys.readouterr().err
+    assert [ln for ln in err.splitlines() if ln.strip()] == ["ndso: stopped: 1 of 3 stored; the same command resumes"]
+    assert stored(out) == [(rid, "error", 1)]  # kept, and no run computed after the Ctrl-C
+    assert len(started) == 1 and started[0].status.name == "closed"
+
+
+def test_the_local_cluster_workers_ignore_ctrl_c_and_this_process_takes_it_again():
+    from ndso.sweep.runner import _client, _quiet_close
+
+    client, cluster = _client(None, 2, 5.0)
+    try:  # the workers ignore SIGINT themselves (they no longer inherit an ignored SIGINT)
+        ignored = client.run(lambda: __import__("signal").getsignal(2) == __import__("signal").SIG_IGN)
+    finally:
+        _quiet_close(client, cluster)
+    assert list(ignored.values()) == [True, True]
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    assert signal.SIGINT not in signal.pthread_sigmask(signal.SIG_BLOCK, [])
+
+
 BAD_GRID = """sweep: bad
 base: "4.2"
 grid: {alpha: [1, -2]}

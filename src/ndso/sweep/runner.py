@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
 import signal
@@ -85,6 +86,10 @@ LOCAL_WORKER_CONFIG = {
 }
 
 
+#: the module each worker of a local cluster loads at its start (:func:`ndso.sweep.worker.dask_setup`)
+WORKER_PRELOAD = "ndso.sweep.worker"
+
+
 def _client(scheduler: str | None, workers: int | None, timeout_s: float):
     import dask
     from dask.distributed import Client, LocalCluster
@@ -96,27 +101,56 @@ def _client(scheduler: str | None, workers: int | None, timeout_s: float):
             raise ConfigError(
                 f"cannot reach the Dask scheduler at {scheduler!r} within {timeout_s:g} s: {exc}"
             ) from exc
-    # The worker processes inherit an ignored SIGINT, so Ctrl-C reaches only this process: it
-    # stops the sweep cleanly instead of every worker printing a KeyboardInterrupt traceback.
-    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    cluster = None
     try:
-        with warnings.catch_warnings(), dask.config.set(LOCAL_WORKER_CONFIG):
+        with _sigint_held(), warnings.catch_warnings(), dask.config.set(LOCAL_WORKER_CONFIG):
             # another local cluster holds the default dashboard port: no matter
             warnings.filterwarnings("ignore", message=r"Port \d+ is already in use", category=UserWarning)
             before = {k: os.environ.get(k) for k in dask.config.get("distributed.nanny.pre-spawn-environ")}
+            preload = [*dask.config.get("distributed.worker.preload"), WORKER_PRELOAD]
             try:
                 cluster = LocalCluster(n_workers=workers or 2, threads_per_worker=1, processes=True,
-                                       host="127.0.0.1", dashboard_address=None,
-                                       silence_logs=logging.CRITICAL)  # fmt: skip
+                                       host="127.0.0.1", dashboard_address=None, silence_logs=logging.CRITICAL,
+                                       preload=preload)  # fmt: skip
             finally:  # Dask's nanny sets the workers' environment in this process too: put it back
                 for k, v in before.items():
                     if v is None:
                         os.environ.pop(k, None)
                     else:
                         os.environ[k] = v
+        return Client(cluster), cluster
+    except BaseException:  # a Ctrl-C held back during the start, or one while the client connects
+        if cluster is not None:
+            _quiet_close(None, cluster)
+        raise
+
+
+@contextlib.contextmanager
+def _sigint_held():
+    """Hold a Ctrl-C back while a local cluster starts; raise it as KeyboardInterrupt once started.
+
+    A terminal's Ctrl-C goes to the whole foreground group; it must stop the sweep through this
+    process alone. SIGINT is blocked in this thread meanwhile: the threads Dask starts inherit the
+    mask, and so do the worker processes they spawn, until each worker ignores SIGINT
+    (:data:`WORKER_PRELOAD`). Python's resource tracker unblocks SIGINT in the thread that starts
+    it (:mod:`multiprocessing.resource_tracker`), so it is started here first. A Ctrl-C that another
+    thread of this process takes meanwhile (one started before, as NumPy's BLAS threads) is
+    recorded, not raised inside Dask's start. Either way it is raised on leaving, once the start
+    finished or failed, so the caller holds the cluster to close. Main thread only.
+    """
+    from multiprocessing import resource_tracker
+
+    resource_tracker.ensure_running()
+    caught = []
+    mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: caught.append(signum))
+    try:
+        yield
     finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, mask)  # a Ctrl-C held in the mask is recorded now
         signal.signal(signal.SIGINT, previous)
-    return Client(cluster), cluster
+        if caught:
+            raise KeyboardInterrupt
 
 
 def _quiet_close(client, cluster) -> None:

@@ -1,0 +1,18 @@
+"""Set-up of each worker process of a sweep's local Dask cluster: a Dask worker preload."""
+
+from __future__ import annotations
+
+import signal
+
+__all__ = ["dask_setup"]
+
+
+def dask_setup(worker) -> None:
+    """Ignore SIGINT in this worker process (Dask calls this in the worker's main thread, at its start).
+
+    A terminal's Ctrl-C goes to the whole foreground group: the client process stops the sweep
+    and closes the cluster; a worker that took it would only print a KeyboardInterrupt traceback.
+    Until this runs, the worker holds SIGINT blocked, as inherited (:func:`ndso.sweep.runner._sigint_held`);
+    ignoring it also drops one pending since.
+    """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
