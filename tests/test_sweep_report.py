@@ -1,5 +1,6 @@
 """The sweep summary's figures from stored rows (no cluster): units on the map's axes, a yes/no legend."""
 
+import numpy as np
 import pytest
 
 from ndso.sweep import report as sweep_report
@@ -92,3 +93,65 @@ def test_a_complete_sweep_reads_as_complete(tmp_path):
     assert head[2] == "6 runs: 1 error, 5 tracked"
     assert head[4].startswith("Failure rate (runs not in tracked / tracked-limits-active): 1/6 = 16.67 %")
     assert "not run" not in md and "sweep_runs,not run,6,0" in csv_text
+
+
+def _seeded_rows(outcome_of):
+    """Rows of alpha × rho_p × seeds 100–104, as the store returns them; ``outcome_of(alpha, rho_p, seed)``."""
+    rows = []
+    for a in (2.0, 4.0):
+        for b in (1.0, 10.0):
+            for seed in range(100, 105):
+                oc = outcome_of(a, b, seed)
+                row = {"run_id": f"a{a:g}-r{b:g}-s{seed}", "params": {"alpha": a, "rho_p": b}, "seed": seed,
+                       "wall_time_s": 0.1, "drift_rad": [1e-4], "flags": []}  # fmt: skip
+                if oc == "error":
+                    row |= {"status": "error", "error": "raised", "outcome": "error"}
+                else:
+                    row |= {"status": "ok", "error": None, "outcome": oc} | dict.fromkeys(METRIC_COLUMNS, 1e-4)
+                    row["max_abs_drift_rad"] = 1e-4 * (1 + seed - 100)  # seed 104 drifts most: 5e-4 rad
+                    row["infeasible_steps"] = 0
+                rows.append(row)
+    return rows
+
+
+def _first_seed_fails(a, b, seed):
+    # seed 100 fails in every cell; in cell (alpha 4, rho_p 10) every run raised, in (4, 1) seed 101 raised
+    if (a, b) == (4.0, 10.0):
+        return "error"
+    if (a, b, seed) == (4.0, 1.0, 101):
+        return "error"
+    return "not-tracked" if seed == 100 else "tracked"
+
+
+def test_map_cells_pool_the_runs_of_a_cell():
+    # the map wrote every row into its cell, so the last one stored won: one arbitrary seed per cell
+    rows = _seeded_rows(_first_seed_fails)
+    done, runs, drift = sweep_report.map_cells(rows, "alpha", "rho_p", [2.0, 4.0], [1.0, 10.0])
+    assert runs.tolist() == [[5, 5], [5, 5]]  # [rho_p index][alpha index]
+    assert done[0].tolist() == [4, 3] and done[1, 0] == 4 and np.isnan(done[1, 1])  # (4, 10): all raised
+    assert drift[0].tolist() == [5e-4, 5e-4] and drift[1, 0] == 5e-4 and np.isnan(drift[1, 1])  # the worst
+
+
+def test_the_map_of_several_runs_per_cell_shows_the_share_done_and_says_what_it_pools(tmp_path, monkeypatch):
+    figures = {}
+    real_save = sweep_report.save
+
+    def keep(fig, path):
+        figures[path.rsplit("/", 1)[-1]] = fig
+        fig.canvas.draw()
+        return real_save(fig, path)
+
+    monkeypatch.setattr(sweep_report, "save", keep)
+    store = RowStore(tmp_path, "seeded", "h")
+    for row in _seeded_rows(_first_seed_fails):
+        store.add(row, 1)
+    store.close()
+    sweep_report.write_sweep_report(tmp_path)
+    fig = figures["map.png"]
+    done, worst = (ax for ax in fig.axes if ax.get_label() != "<colorbar>")
+    share = done.get_images()[0].get_array()
+    assert share[0].tolist() == [0.8, 0.6] and share[1, 0] == 0.8 and share.mask[1, 1]  # all raised: no result
+    assert sorted(t.get_text() for t in done.texts) == ["0 of 5, all raised", "3 of 5", "4 of 5", "4 of 5"]
+    assert "share of each cell's runs (over seeds)" in done.get_title()
+    assert worst.get_title() == "worst max |drift| of each cell's runs that finished"
+    assert np.allclose(worst.get_images()[0].get_array()[0], np.log10(5e-4))

@@ -14,7 +14,7 @@ from ..report.figures import plt, save  # pyplot on the Agg backend, imported wh
 from .spec import replay_command
 from .store import METRIC_COLUMNS, RowStore
 
-__all__ = ["summarise", "write_sweep_report", "QUANTILES", "WORST_RUNS", "outcome_counts"]
+__all__ = ["summarise", "write_sweep_report", "map_cells", "QUANTILES", "WORST_RUNS", "outcome_counts"]
 
 #: axis label of each sweep parameter, with its unit (docs/equations.md, :class:`ndso.SchemeSettings`)
 PARAM_LABELS = {
@@ -174,6 +174,55 @@ def _done_map(ax, feas: np.ndarray) -> None:
     ax.set_title(f"task done inside the limits? (outcome {' / '.join(SUCCESS)})", fontsize=9)
 
 
+def map_cells(rows: list[dict], a: str, b: str, xs: list, ys: list) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The map's cells: ``(done, runs, drift)``, each of shape (len(ys), len(xs)), cell [i, j] at
+    ``b = ys[i]``, ``a = xs[j]``, over every row with those two values (its seeds, the other
+    parameters' values).
+
+    ``runs`` counts the cell's rows; ``done`` those whose outcome is a success (:data:`SUCCESS`;
+    a run that raised counts as not done), NaN where every run of the cell raised or there is
+    none; ``drift`` the worst (largest) max |θ(T) − θ(0)| [rad] over the cell's finished runs, NaN
+    where none finished or none has a number.
+    """
+    done = np.zeros((len(ys), len(xs)))
+    runs = np.zeros_like(done, dtype=int)
+    finished = np.zeros_like(runs)
+    drift = np.full_like(done, np.nan)
+    for r in rows:
+        i, j = ys.index(r["params"][b]), xs.index(r["params"][a])
+        runs[i, j] += 1
+        done[i, j] += r["outcome"] in SUCCESS
+        if r["status"] == "ok":
+            finished[i, j] += 1
+            drift[i, j] = np.fmax(drift[i, j], r["max_abs_drift_rad"])  # NaN only where no run has a number
+    done[finished == 0] = np.nan
+    return done, runs, drift
+
+
+def _pooled(rows: list[dict], others: list[str]) -> str:
+    """What a cell of the map pools besides its two values: the seeds and the other swept parameters."""
+    parts = (["seeds"] if len({r["seed"] for r in rows}) > 1 else []) + others
+    return " and ".join(parts) if parts else "repeated runs"
+
+
+def _share_map(ax, done: np.ndarray, runs: np.ndarray, pooled: str) -> None:
+    """The map of several runs per cell: coloured by the share done, "k of n" written in each cell."""
+    from matplotlib.colors import LinearSegmentedColormap
+
+    cmap = LinearSegmentedColormap.from_list("done-share", ["tab:red", "gold", "tab:green"]).with_extremes(
+        bad=DONE_CATEGORIES[2][2]  # every run of the cell raised, or no run
+    )
+    share = np.ma.masked_invalid(done / np.maximum(runs, 1))
+    im = ax.imshow(share, origin="lower", aspect="auto", cmap=cmap, vmin=0.0, vmax=1.0, interpolation="nearest")
+    for (i, j), n in np.ndenumerate(runs):
+        if n:
+            text = f"0 of {n}, all raised" if np.isnan(done[i, j]) else f"{int(done[i, j])} of {n}"
+            ax.text(j, i, text, ha="center", va="center", fontsize=8)
+    ax.figure.colorbar(im, ax=ax, label="share of the cell's runs done [0–1]")
+    ax.set_title(f"share of each cell's runs (over {pooled}) done inside the limits (outcome {' / '.join(SUCCESS)})",
+                 fontsize=9)  # fmt: skip
+
+
 def write_sweep_report(folder: str | os.PathLike, fmt: str = "png") -> dict[str, str]:
     """Write summary.md, summary.csv and figures into ``folder`` from its stored rows.
 
@@ -206,18 +255,16 @@ def write_sweep_report(folder: str | os.PathLike, fmt: str = "png") -> dict[str,
         a, b = swept[:2]
         xs = sorted({r["params"][a] for r in rows})
         ys = sorted({r["params"][b] for r in rows})
-        feas = np.full((len(ys), len(xs)), np.nan)
-        drift = np.full_like(feas, np.nan)
-        for r in rows:
-            i, j = ys.index(r["params"][b]), xs.index(r["params"][a])
-            if r["status"] == "ok":
-                feas[i, j] = 1.0 if r["outcome"] in SUCCESS else 0.0
-                drift[i, j] = r["max_abs_drift_rad"]
+        done, runs, drift = map_cells(rows, a, b, xs, ys)
         fig, axes = plt.subplots(1, 2, figsize=(12, 4.4))
-        _done_map(axes[0], feas)
+        if runs.max() == 1:  # one run per cell: yes, no, or no result
+            _done_map(axes[0], done)
+            axes[1].set_title("max |drift| of the runs that finished", fontsize=9)
+        else:
+            _share_map(axes[0], done, runs, _pooled(rows, swept[2:]))
+            axes[1].set_title("worst max |drift| of each cell's runs that finished", fontsize=9)
         with np.errstate(divide="ignore"):
             im = axes[1].imshow(np.log10(drift), origin="lower", aspect="auto", cmap="viridis")
-        axes[1].set_title("max |drift| of the runs that finished", fontsize=9)
         fig.colorbar(im, ax=axes[1], label="log10 max |θ(T) − θ(0)| [log10 rad]")
         for ax in axes:
             ax.set_xticks(range(len(xs)), [_tick(v) for v in xs], rotation=45)
