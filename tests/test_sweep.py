@@ -409,6 +409,61 @@ def test_interrupted_sweep_says_how_far_it_got(tmp_path, capsys, monkeypatch):
     assert err == "ndso: stopped: 481 of 1000 stored; the same command resumes"
 
 
+def _stopped_after(spec, out, n_before, n_now, monkeypatch):
+    """A folder with ``n_before`` rows and their summary; a sweep into it that stores up to ``n_now`` and is stopped."""
+    import ndso.sweep as sweep_pkg
+    from ndso.sweep import RowStore, SweepInterrupted, write_sweep_report
+
+    def add(rows):
+        store = RowStore(out, spec.name, spec.hash)
+        store.set_meta("runs", str(len(spec.runs)))
+        for rid, params, seed in rows:
+            store.add({"run_id": rid, "params": params, "seed": seed, "status": "error", "error": "x",
+                       "wall_time_s": 0.0, "outcome": "error", "flags": ["error"]}, 1)  # fmt: skip
+        store.close()
+
+    add(spec.tasks()[:n_before])
+    write_sweep_report(out)  # what the earlier invocation, a complete one, left
+
+    def stopped(*a, **k):  # rows stored, then Ctrl-C
+        add(spec.tasks()[n_before:n_now])
+        raise SweepInterrupted(n_now, len(spec.runs))
+
+    monkeypatch.setattr(sweep_pkg, "run_sweep", stopped)
+
+
+def test_a_stopped_sweep_rewrites_its_summary_from_the_rows_stored(tmp_path, capsys, monkeypatch):
+    # summary.md still said "2 of 8 runs" (the earlier invocation's) with 5 rows stored
+    spec_file = write(tmp_path, SMALL)
+    out = tmp_path / "o"
+    _stopped_after(load_sweep(spec_file), out, 2, 5, monkeypatch)
+    assert (out / "summary.md").read_text().splitlines()[2].startswith("2 of 8 runs: 2 error; 6 not run")
+    assert main(["sweep", str(spec_file), "--out", str(out), "--quiet"]) == 130
+    assert capsys.readouterr().err.strip() == "ndso: stopped: 5 of 8 stored; the same command resumes"
+    md = (out / "summary.md").read_text().splitlines()
+    assert md[2] == "5 of 8 runs: 5 error; 3 not run (--count, or the sweep stopped early)"
+    csv_text = (out / "summary.csv").read_text()
+    assert "sweep_runs,done,8,5" in csv_text and "sweep_runs,not run,8,3" in csv_text
+
+
+def test_a_second_ctrl_c_while_the_summary_is_rewritten_leaves_none_rather_than_a_stale_one(tmp_path, capsys,
+                                                                                             monkeypatch):  # fmt: skip
+    import ndso.sweep as sweep_pkg
+
+    spec_file = write(tmp_path, SMALL)
+    out = tmp_path / "o"
+    _stopped_after(load_sweep(spec_file), out, 2, 5, monkeypatch)
+
+    def second_ctrl_c(folder, fmt="png"):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(sweep_pkg, "write_sweep_report", second_ctrl_c)
+    assert main(["sweep", str(spec_file), "--out", str(out), "--quiet"]) == 130
+    assert capsys.readouterr().err.strip() == "ndso: stopped: 5 of 8 stored; the same command resumes"
+    assert not (out / "summary.md").exists() and not (out / "summary.csv").exists()
+    assert len(stored(out)) == 5
+
+
 def test_ctrl_c_stops_with_one_line_and_exit_130(tmp_path):
     spec_file = write(tmp_path, SMALL.replace("duration: [4, 1.0e+9]", "rho_p: [0.5, 1, 2]"))
     out = tmp_path / "out"

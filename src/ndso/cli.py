@@ -207,7 +207,7 @@ def _cmd_experiments(args) -> int:
 
 def _cmd_sweep(args) -> int:
     from .report.reproduce import ProgressLine, compile_notice
-    from .sweep import load_sweep, run_sweep, write_sweep_report
+    from .sweep import SweepInterrupted, load_sweep, run_sweep, write_sweep_report
 
     if args.report:
         if args.spec:
@@ -227,7 +227,11 @@ def _cmd_sweep(args) -> int:
     def progress(done: int, total: int, row: dict) -> None:
         line(f"sweep {spec.name}: {done}/{total} runs", done / total, done=done == total)
 
-    stats = run_sweep(spec, out, args.scheduler, args.workers, progress, count=args.count)
+    try:
+        stats = run_sweep(spec, out, args.scheduler, args.workers, progress, count=args.count)
+    except SweepInterrupted:
+        _summarise_stopped_sweep(out)
+        raise
     write_sweep_report(out)
     print((Path(out) / "summary.md").read_text(encoding="utf-8"), end="")
     not_run = stats["sweep_runs"] - stats["stored"]
@@ -240,6 +244,28 @@ def _cmd_sweep(args) -> int:
           f"{stats['failed']} of those computed now did not succeed ({stats['errors']} raised){partial}; "
           f"rows in {os.path.join(out, 'rows.sqlite')}")  # fmt: skip
     return 0  # the sweep ran; its summary counts the outcomes
+
+
+def _summarise_stopped_sweep(out: str) -> None:
+    """After a Ctrl-C, rewrite the sweep's summary and figures from the rows ``out`` holds now.
+
+    The summary is written only by a sweep that ends: without this, the one of an earlier
+    invocation would stay, counting fewer rows. It says "N of M runs" as any partial sweep's
+    (:func:`ndso.sweep.report.summarise`). Nothing to do where the sweep stopped before its first
+    row (no rows.sqlite: the folder was not kept). A second Ctrl-C, or a file that cannot be
+    written, leaves no summary rather than a stale one; the rows stay, and ``ndso sweep --report``
+    writes it.
+    """
+    from .sweep import write_sweep_report
+
+    folder = Path(out)
+    if not (folder / "rows.sqlite").exists():
+        return
+    try:
+        write_sweep_report(folder)
+    except (KeyboardInterrupt, OSError, NDSOError):
+        for name in ("summary.md", "summary.csv"):
+            (folder / name).unlink(missing_ok=True)
 
 
 def _cmd_animate(args) -> int:

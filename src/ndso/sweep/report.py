@@ -11,6 +11,7 @@ import numpy as np
 
 from ..outcome import PRECEDENCE, SUCCESS, wilson_interval
 from ..report.figures import plt, save  # pyplot on the Agg backend, imported when a figure is drawn
+from ..result import atomic_write
 from .spec import replay_command
 from .store import METRIC_COLUMNS, RowStore
 
@@ -240,8 +241,8 @@ def write_sweep_report(folder: str | os.PathLike, fmt: str = "png") -> dict[str,
     finally:
         store.close()
     md, csv_text = summarise(rows, base_ref, int(sweep_runs) if sweep_runs and sweep_runs.isdigit() else None)
-    (folder / "summary.md").write_text(f"# Sweep {name}\n\n{md}", encoding="utf-8")
-    (folder / "summary.csv").write_text(csv_text, encoding="utf-8")
+    for file, text in (("summary.md", f"# Sweep {name}\n\n{md}"), ("summary.csv", csv_text)):  # each whole or not
+        atomic_write(folder / file, lambda tmp, text=text: Path(tmp).write_text(text, encoding="utf-8"))
     out = {"summary": "summary.md"}
     ok = [r for r in rows if r["status"] == "ok"]
     if ok:
