@@ -330,3 +330,44 @@ def test_a_closed_stdout_stops_the_command_quietly_with_the_sigpipe_status():
     p.stdout.close()  # before the command writes its first line
     err = p.stderr.read().decode()
     assert p.wait(timeout=60) == 141 and err == ""
+
+
+def _line_of(text: str, key: str, after: str = "") -> int:
+    """1-based line of the first line starting (past indentation) with ``key``, at or below the line ``after``."""
+    lines = text.splitlines()
+    start = next(i for i, s in enumerate(lines) if s.startswith(after)) if after else 0
+    return next(i for i, s in enumerate(lines) if i >= start and s.lstrip().startswith(key)) + 1
+
+
+SEVEN = "[{}, {}, {}, {}, {}, {}, {}]"
+OWN_LIMITS = "limits:\n" + "".join(
+    f"  {arm}:\n"
+    f"    angle_lower: {SEVEN.format(*[lo] + [-3] * 6)}\n"
+    f"    angle_upper: {SEVEN.format(*[1] + [3] * 6)}\n"
+    f"    velocity_lower: {SEVEN.format(*[-1.5] * 7)}\n"
+    f"    velocity_upper: {SEVEN.format(*[1.5] * 7)}\n"
+    f"    acceleration_lower: {SEVEN.format(*[-6] * 7)}\n"
+    f"    acceleration_upper: {SEVEN.format(*[6] * 7)}\n"
+    for arm, lo in (("L", -3), ("R", 2))
+)
+
+
+@pytest.mark.parametrize(
+    "old, new, key, after, message",
+    [
+        ("limits: table1\n", OWN_LIMITS, "angle_lower:", "  R:",
+         "arm 'R' joint 1: angle lower limit 2.0 must be below the upper limit 1.0"),
+        ("initial_state: s4.1\n", "initial_state:\n  L: [0, -pi/4, 0, pi/2, 0, -pi/6, 0]\n  R: [9, 0, 0, 0, 0, 0, 0]\n",
+         "R:", "initial_state:", "arm 'R' joint 1: angle 9 rad is outside its limits"),
+        ("R: {mirror_of: L}", "R:\n    mirror_of: Q", "mirror_of:", "", "paths.R refers to arm 'Q', which has no path"),
+        ("duration: 2.0, close: true}", "durations: [1, 1], close: true}", "L:", "paths:",
+         "stroke durations must have shape (4)"),
+    ],
+    ids=["crossed-limits", "initial-state-outside", "mirror-of-pathless", "path-refused"],
+)  # fmt: skip
+def test_a_refusal_of_the_build_step_names_the_line_of_the_offending_key(tmp_path, capsys, old, new, key, after,
+                                                                          message):  # fmt: skip
+    assert old in SQUARE
+    text = SQUARE.replace(old, new, 1)
+    err = refused(tmp_path, capsys, text)
+    assert message in err and f"bad.yaml:{_line_of(text, key, after)}: " in err, err

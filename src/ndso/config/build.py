@@ -29,7 +29,7 @@ from ..collision.points import point_index
 from ..collision.urdf_capsules import urdf_link_capsules
 from ..disturbance import Disturbances, plant_with_errors
 from ..estimation import FilterSettings
-from ..exceptions import ConfigError, NDSOError
+from ..exceptions import ConfigError, LimitError, NDSOError
 from ..limits import JERK_FIELD, LIMIT_FIELDS, JointLimits
 from ..network.integrate import NetworkIntegration, check_euler_step
 from ..paths import (
@@ -110,8 +110,10 @@ class Experiment:
 
 
 def _where(spec: dict, key: str) -> str:
+    """``file:line`` of a dotted key (``limits.A.angle_lower``), else of its nearest recorded parent (else line 1)."""
     lines = spec.get("_lines", {})
-    line = lines.get(key, lines.get(key.split(".")[0], 1))
+    parts = key.split(".")
+    line = next((lines[k] for k in (".".join(parts[:i]) for i in range(len(parts), 0, -1)) if k in lines), 1)
     return f"{spec.get('_file', '<experiment>')}:{line}"
 
 
@@ -183,8 +185,14 @@ def _arm_limits(spec: dict, chain: SerialChain, urdf: dict | None) -> JointLimit
             )
     if JERK_FIELD in given and len(given[JERK_FIELD]) != n:
         raise ConfigError(f"{where}: limits.{arm}.{JERK_FIELD} must give {n} values, one per joint of the arm")
-    return JointLimits.from_dict({k: d[k] for k in LIMIT_FIELDS + ((JERK_FIELD,) if JERK_FIELD in given else ())},
-                                 name=arm)  # fmt: skip
+    try:
+        return JointLimits.from_dict({k: d[k] for k in LIMIT_FIELDS + ((JERK_FIELD,) if JERK_FIELD in given else ())},
+                                     name=arm)  # fmt: skip
+    except LimitError as exc:  # crossed or mis-signed: the line of the level's bound the file gives
+        level = exc.level or ""
+        key = next((f"limits.{arm}.{level}_{s}" for s in ("lower", "upper") if f"{level}_{s}" in given),
+                   f"limits.{arm}")  # fmt: skip
+        raise ConfigError(f"{_where(spec, key)}: {exc}") from None
 
 
 def _build_path(spec: dict, arm: str, start: np.ndarray, built: dict[str, Path | None]) -> Path:
@@ -198,21 +206,25 @@ def _build_path(spec: dict, arm: str, start: np.ndarray, built: dict[str, Path |
 def _build_base_path(spec: dict, arm: str, start: np.ndarray, built: dict[str, Path | None]) -> Path:
     p = spec["paths"][arm]
     axes = {k: p[k] for k in ("u_axis", "v_axis") if k in p}
-    if "shape" in p:
-        dur = p.get("duration", 2.0 if p["shape"] == "number47" else 4.0)
-        if p["shape"] == "pentagram":
-            return pentagram(start, **({"radius": p["radius"]} if "radius" in p else {}), duration=dur, **axes)
-        if p["shape"] == "number47":
-            return number_47(start, **({"height": p["height"]} if "height" in p else {}), duration=dur, **axes)
-        return circle(start, p.get("radius", 0.1), dur, **axes)
-    if "waypoints" in p:
-        pts = start + np.asarray(p["waypoints"], dtype=float)
-        return WaypointPath(pts, p.get("duration"), p.get("durations"), p.get("close", False))
+    try:  # a path's own refusal (stroke durations, axes, ...) at the line of paths.<arm>
+        if "shape" in p:
+            dur = p.get("duration", 2.0 if p["shape"] == "number47" else 4.0)
+            if p["shape"] == "pentagram":
+                return pentagram(start, **({"radius": p["radius"]} if "radius" in p else {}), duration=dur, **axes)
+            if p["shape"] == "number47":
+                return number_47(start, **({"height": p["height"]} if "height" in p else {}), duration=dur, **axes)
+            return circle(start, p.get("radius", 0.1), dur, **axes)
+        if "waypoints" in p:
+            pts = start + np.asarray(p["waypoints"], dtype=float)
+            return WaypointPath(pts, p.get("duration"), p.get("durations"), p.get("close", False))
+    except ConfigError as exc:
+        raise ConfigError(f"{_where(spec, f'paths.{arm}')}: {exc}") from None
     ref = p.get("mirror_of", p.get("scaled_from"))
     base = built.get(ref)
     if base is None:
+        key = "mirror_of" if "mirror_of" in p else "scaled_from"
         raise ConfigError(
-            f"paths.{arm} refers to arm {ref!r}, which has no path of its own; "
+            f"{_where(spec, f'paths.{arm}.{key}')}: paths.{arm} refers to arm {ref!r}, which has no path of its own; "
             f"arms with paths: {', '.join(built) or 'none'}"
         )
     if "mirror_of" in p:
@@ -328,7 +340,10 @@ def _build(spec: dict) -> Experiment:
             )
     q = np.concatenate([q0[a] for a in names])
     for k, a in enumerate(names):
-        limits[a].check_state(q[system.arm_slice(k)])
+        try:
+            limits[a].check_state(q[system.arm_slice(k)])
+        except LimitError as exc:
+            raise ConfigError(f"{_where(spec, f'initial_state.{a}')}: {exc}") from None
     f0 = system.positions(q)
     built: dict[str, Path | None] = {}
     order = sorted(names, key=lambda a: "mirror_of" in spec["paths"][a] or "scaled_from" in spec["paths"][a])

@@ -385,6 +385,9 @@ def validate_experiment(root: Located) -> dict:
         if node is not None and isinstance(node.value, dict):
             for arm, v in node.value.items():
                 lines[f"{key}.{arm}"] = v.line
+                if isinstance(v.value, dict):  # limits.A.angle_lower, paths.R.mirror_of, ...
+                    for sub, x in v.value.items():
+                        lines[f"{key}.{arm}.{sub}"] = x.line
     out["paths"] = SECTIONS["paths"](top["paths"])
     for key in ("scheme", "simulation", "solver"):
         out[key] = SECTIONS[key](top[key]) if key in top else {}
