@@ -402,6 +402,28 @@ def test_task_axes_subset_from_a_file(tmp_path):
     assert np.abs(w).max() < 1e-4 * np.abs(w_all).max()
 
 
+def test_shipped_yaw_subset_example_tracks_its_component_while_the_hand_tilts_freely(tmp_path):
+    """panda_yaw.yaml, the subset the pose example points to, is judged tracked; its free turns are large."""
+    import json
+
+    from ndso.cli import main
+    from ndso.outcome import ORIENTATION_TOL_RAD
+    from ndso.result import SimulationResult
+
+    assert main(["run", os.path.join(EXAMPLES, "urdf", "panda_yaw.yaml"), "--out", str(tmp_path), "--quiet",
+                 "--no-figures"]) == 0  # fmt: skip
+    (s,) = json.loads((tmp_path / "summary.json").read_text()).values()
+    assert s["outcome"]["class"] == "tracked" and s["outcome"]["max_orientation_error_rad"] < ORIENTATION_TOL_RAD
+    res = SimulationResult.load(tmp_path / "panda-yaw" / "result.npz")
+    assert res.task_axes == ((0, 1, 2, 5),)
+    chain = res._chain(0)
+    R0 = chain.frame(res.q[0])[:3, :3]
+    e = np.array([orientation_error(R0, chain.frame(q)[:3, :3]) for q in res.q])  # R_d = R0 (hold)
+    np.testing.assert_allclose(e[:, 2], res.orientation_error("P")[:, 2], rtol=0, atol=1e-12)  # the judged e_z
+    assert np.abs(e[:, :2]).max() > 100 * ORIENTATION_TOL_RAD  # x and y turn freely: a subset, not a pose
+    assert np.abs(e[:, 2]).max() < ORIENTATION_TOL_RAD
+
+
 @pytest.mark.parametrize(
     "lines,message",
     [

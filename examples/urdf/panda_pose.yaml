@@ -1,7 +1,9 @@
 # A Franka Emika Panda read from a URDF (panda.urdf: see its header for source and licence)
 # tracks a pose (m = 6): its tool centre point draws a 10 cm circle in 4 s while the hand
 # turns 0.3 rad about the world x axis and back (slerp between the waypoint orientations).
-# task: pose tracks position and orientation; task: [x, y, z, rz] would track a subset.
+# task: pose tracks position and orientation. An axis subset such as [x, y, z, rz] holds those
+# components of the angular velocity only; with this turn about x left free its e_R.z moves by
+# more than 1e-3 rad (not-tracked): see panda_yaw.yaml for a subset that tracks, and what it needs.
 # Orientation waypoints are roll-pitch-yaw [rad] of the turn from the initial orientation
 # (world frame), reached at the given times [s]; orientation: hold keeps the initial one.
 # Run:  ndso run examples/urdf/panda_pose.yaml
