@@ -371,3 +371,16 @@ def test_a_refusal_of_the_build_step_names_the_line_of_the_offending_key(tmp_pat
     text = SQUARE.replace(old, new, 1)
     err = refused(tmp_path, capsys, text)
     assert message in err and f"bad.yaml:{_line_of(text, key, after)}: " in err, err
+
+
+def test_an_unusable_urdf_limit_is_refused_at_the_line_of_robot_urdf(tmp_path, capsys):
+    """No ``limits:`` in the file: the limits come from the URDF, so its key's line is the one to name."""
+    urdf = open(os.path.join(ROOT, "examples", "urdf", "panda.urdf"), encoding="utf-8").read()
+    assert urdf.index('lower="-2.8973" ') < urdf.index('name="panda_joint2"')  # the first is joint 1's
+    (tmp_path / "panda.urdf").write_text(urdf.replace('lower="-2.8973" ', 'lower="2.9" ', 1), encoding="utf-8")
+    text = open(os.path.join(ROOT, "examples", "panda_circle.yaml"), encoding="utf-8").read().replace(
+        "urdf: urdf/panda.urdf", "urdf: panda.urdf")  # fmt: skip
+    assert "limits:" not in text
+    err = refused(tmp_path, capsys, text)
+    assert "arm 'P' joint 1 (panda_joint1) has no angle_lower in the URDF" in err
+    assert f"bad.yaml:{_line_of(text, 'urdf:')}: " in err, err

@@ -165,7 +165,8 @@ def _arm_limits(spec: dict, chain: SerialChain, urdf: dict | None) -> JointLimit
     """The file's limits of the arm, completed from its URDF (accelerations: robot.acceleration_limit)."""
     arm, n = chain.name, chain.n_joints
     given = spec["limits"].get(arm, {})
-    where = _where(spec, f"limits.{arm}")
+    own = f"limits.{arm}" if arm in spec["limits"] or urdf is None else "robot.urdf"  # the limits' source
+    where = _where(spec, own)
     if urdf is None:
         if arm not in spec["limits"]:
             raise ConfigError(f"{_where(spec, 'limits')}: limits has no entry for arm {arm!r}")
@@ -191,7 +192,7 @@ def _arm_limits(spec: dict, chain: SerialChain, urdf: dict | None) -> JointLimit
     except LimitError as exc:  # crossed or mis-signed: the line of the level's bound the file gives
         level = exc.level or ""
         key = next((f"limits.{arm}.{level}_{s}" for s in ("lower", "upper") if f"{level}_{s}" in given),
-                   f"limits.{arm}")  # fmt: skip
+                   own)  # fmt: skip
         raise ConfigError(f"{_where(spec, key)}: {exc}") from None
 
 
