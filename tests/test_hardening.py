@@ -330,3 +330,57 @@ def test_a_closed_stdout_stops_the_command_quietly_with_the_sigpipe_status():
     p.stdout.close()  # before the command writes its first line
     err = p.stderr.read().decode()
     assert p.wait(timeout=60) == 141 and err == ""
+
+
+def _line_of(text: str, key: str, after: str = "") -> int:
+    """1-based line of the first line starting (past indentation) with ``key``, at or below the line ``after``."""
+    lines = text.splitlines()
+    start = next(i for i, s in enumerate(lines) if s.startswith(after)) if after else 0
+    return next(i for i, s in enumerate(lines) if i >= start and s.lstrip().startswith(key)) + 1
+
+
+SEVEN = "[{}, {}, {}, {}, {}, {}, {}]"
+OWN_LIMITS = "limits:\n" + "".join(
+    f"  {arm}:\n"
+    f"    angle_lower: {SEVEN.format(*[lo] + [-3] * 6)}\n"
+    f"    angle_upper: {SEVEN.format(*[1] + [3] * 6)}\n"
+    f"    velocity_lower: {SEVEN.format(*[-1.5] * 7)}\n"
+    f"    velocity_upper: {SEVEN.format(*[1.5] * 7)}\n"
+    f"    acceleration_lower: {SEVEN.format(*[-6] * 7)}\n"
+    f"    acceleration_upper: {SEVEN.format(*[6] * 7)}\n"
+    for arm, lo in (("L", -3), ("R", 2))
+)
+
+
+@pytest.mark.parametrize(
+    "old, new, key, after, message",
+    [
+        ("limits: table1\n", OWN_LIMITS, "angle_lower:", "  R:",
+         "arm 'R' joint 1: angle lower limit 2.0 must be below the upper limit 1.0"),
+        ("initial_state: s4.1\n", "initial_state:\n  L: [0, -pi/4, 0, pi/2, 0, -pi/6, 0]\n  R: [9, 0, 0, 0, 0, 0, 0]\n",
+         "R:", "initial_state:", "arm 'R' joint 1: angle 9 rad is outside its limits"),
+        ("R: {mirror_of: L}", "R:\n    mirror_of: Q", "mirror_of:", "", "paths.R refers to arm 'Q', which has no path"),
+        ("duration: 2.0, close: true}", "durations: [1, 1], close: true}", "L:", "paths:",
+         "stroke durations must have shape (4)"),
+    ],
+    ids=["crossed-limits", "initial-state-outside", "mirror-of-pathless", "path-refused"],
+)  # fmt: skip
+def test_a_refusal_of_the_build_step_names_the_line_of_the_offending_key(tmp_path, capsys, old, new, key, after,
+                                                                          message):  # fmt: skip
+    assert old in SQUARE
+    text = SQUARE.replace(old, new, 1)
+    err = refused(tmp_path, capsys, text)
+    assert message in err and f"bad.yaml:{_line_of(text, key, after)}: " in err, err
+
+
+def test_an_unusable_urdf_limit_is_refused_at_the_line_of_robot_urdf(tmp_path, capsys):
+    """No ``limits:`` in the file: the limits come from the URDF, so its key's line is the one to name."""
+    urdf = open(os.path.join(ROOT, "examples", "urdf", "panda.urdf"), encoding="utf-8").read()
+    assert urdf.index('lower="-2.8973" ') < urdf.index('name="panda_joint2"')  # the first is joint 1's
+    (tmp_path / "panda.urdf").write_text(urdf.replace('lower="-2.8973" ', 'lower="2.9" ', 1), encoding="utf-8")
+    text = open(os.path.join(ROOT, "examples", "panda_circle.yaml"), encoding="utf-8").read().replace(
+        "urdf: urdf/panda.urdf", "urdf: panda.urdf")  # fmt: skip
+    assert "limits:" not in text
+    err = refused(tmp_path, capsys, text)
+    assert "arm 'P' joint 1 (panda_joint1) has no angle_lower in the URDF" in err
+    assert f"bad.yaml:{_line_of(text, 'urdf:')}: " in err, err
