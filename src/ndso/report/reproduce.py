@@ -15,6 +15,7 @@ from contextlib import contextmanager, suppress
 from pathlib import Path
 from typing import Any
 
+from .._interrupts import sigint_held
 from ..config import Experiment, load_experiment, shipped_ids
 from ..exceptions import ConfigError
 from ..outcome import EXCESS_TOL, EXIT_INTERRUPTED, classify
@@ -297,11 +298,12 @@ def run_experiments(
                                initializer=_worker_quiet_on_interrupt)  # fmt: skip
     try:
         futures: dict[Any, tuple[Any, str]] = {}
-        for exp in sorted(experiments, key=_cost, reverse=True):
-            fut = pool.submit(_run_spec, exp.spec, wants(exp.id))
-            futures[fut] = (exp.id, _label(exp))
-        for spec, seed in seeds:
-            futures[pool.submit(_run_seed, spec, seed)] = (("seed", seed), f"4.5 stored seed {seed} re-run")
+        with sigint_held():  # the workers start (here, in submit) with Ctrl-C held until they can end quietly
+            for exp in sorted(experiments, key=_cost, reverse=True):
+                fut = pool.submit(_run_spec, exp.spec, wants(exp.id))
+                futures[fut] = (exp.id, _label(exp))
+            for spec, seed in seeds:
+                futures[pool.submit(_run_seed, spec, seed)] = (("seed", seed), f"4.5 stored seed {seed} re-run")
         if progress is not None:  # the first run ends only after ≈30 s: say at once what is under way
             progress(f"running {n} runs on {jobs} processes, longest first", None, done=True)
         for k, fut in enumerate(as_completed(futures)):
@@ -325,8 +327,11 @@ def run_experiments(
 def _worker_quiet_on_interrupt() -> None:
     """In each worker of :func:`run_experiments`: Ctrl-C (the terminal's SIGINT reaches every process
     of the command) ends the worker at once and silently; the command itself reports the
-    interruption, in its one line."""
+    interruption, in its one line. The worker starts with SIGINT held (:func:`ndso._interrupts.sigint_held`):
+    one that came while it was starting ends it here."""
     signal.signal(signal.SIGINT, lambda *_: os._exit(EXIT_INTERRUPTED))
+    if hasattr(signal, "pthread_sigmask"):
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
 
 
 def _stop_workers(pool) -> None:

@@ -2,10 +2,8 @@
 
 from __future__ import annotations
 
-import contextlib
 import logging
 import os
-import signal
 import sqlite3
 import time
 import warnings
@@ -14,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._interrupts import sigint_held
 from ..exceptions import ConfigError
 from ..outcome import classify, from_exception
 from .batch import batch_size, batches, run_batch
@@ -103,7 +102,7 @@ def _client(scheduler: str | None, workers: int | None, timeout_s: float):
             ) from exc
     cluster = None
     try:
-        with _sigint_held(), warnings.catch_warnings(), dask.config.set(LOCAL_WORKER_CONFIG):
+        with sigint_held(), warnings.catch_warnings(), dask.config.set(LOCAL_WORKER_CONFIG):
             # another local cluster holds the default dashboard port: no matter
             warnings.filterwarnings("ignore", message=r"Port \d+ is already in use", category=UserWarning)
             before = {k: os.environ.get(k) for k in dask.config.get("distributed.nanny.pre-spawn-environ")}
@@ -123,34 +122,6 @@ def _client(scheduler: str | None, workers: int | None, timeout_s: float):
         if cluster is not None:
             _quiet_close(None, cluster)
         raise
-
-
-@contextlib.contextmanager
-def _sigint_held():
-    """Hold a Ctrl-C back while a local cluster starts; raise it as KeyboardInterrupt once started.
-
-    A terminal's Ctrl-C goes to the whole foreground group; it must stop the sweep through this
-    process alone. SIGINT is blocked in this thread meanwhile: the threads Dask starts inherit the
-    mask, and so do the worker processes they spawn, until each worker ignores SIGINT
-    (:data:`WORKER_PRELOAD`). Python's resource tracker unblocks SIGINT in the thread that starts
-    it (:mod:`multiprocessing.resource_tracker`), so it is started here first. A Ctrl-C that another
-    thread of this process takes meanwhile (one started before, as NumPy's BLAS threads) is
-    recorded, not raised inside Dask's start. Either way it is raised on leaving, once the start
-    finished or failed, so the caller holds the cluster to close. Main thread only.
-    """
-    from multiprocessing import resource_tracker
-
-    resource_tracker.ensure_running()
-    caught = []
-    mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
-    previous = signal.signal(signal.SIGINT, lambda signum, frame: caught.append(signum))
-    try:
-        yield
-    finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, mask)  # a Ctrl-C held in the mask is recorded now
-        signal.signal(signal.SIGINT, previous)
-        if caught:
-            raise KeyboardInterrupt
 
 
 def _quiet_close(client, cluster) -> None:

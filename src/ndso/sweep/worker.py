@@ -12,7 +12,7 @@ def dask_setup(worker) -> None:
 
     A terminal's Ctrl-C goes to the whole foreground group: the client process stops the sweep
     and closes the cluster; a worker that took it would only print a KeyboardInterrupt traceback.
-    Until this runs, the worker holds SIGINT blocked, as inherited (:func:`ndso.sweep.runner._sigint_held`);
+    Until this runs, the worker holds SIGINT blocked, as inherited (:func:`ndso._interrupts.sigint_held`);
     ignoring it also drops one pending since.
     """
     signal.signal(signal.SIGINT, signal.SIG_IGN)

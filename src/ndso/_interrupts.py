@@ -1,0 +1,47 @@
+"""Ctrl-C while worker processes start: held back in this process, ignored or ended in the workers.
+
+A terminal's Ctrl-C sends SIGINT to every process of the foreground group: the command itself
+must stop and report it, in its one line; a worker that took it while still importing would only
+print a ``KeyboardInterrupt`` traceback. A worker process started inside :func:`sigint_held`
+inherits the blocked mask across ``exec`` and keeps the signal pending until its own set-up
+handles it (:func:`ndso.sweep.worker.dask_setup`, :func:`ndso.report.reproduce`'s worker
+initializer).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import signal
+from collections.abc import Iterator
+
+__all__ = ["sigint_held"]
+
+
+@contextlib.contextmanager
+def sigint_held() -> Iterator[None]:
+    """Hold a Ctrl-C back for the block; raise it as ``KeyboardInterrupt`` on leaving.
+
+    SIGINT is blocked in this thread meanwhile: the threads started in the block inherit the mask,
+    and so do the processes they spawn. Python's resource tracker unblocks SIGINT in the thread that
+    starts it (:mod:`multiprocessing.resource_tracker`), so it is started here first. A Ctrl-C that
+    another thread of this process takes meanwhile (one started before, as NumPy's BLAS threads) is
+    recorded, not raised inside the block. Either way it is raised on leaving, once the block
+    finished or failed, so the caller holds what it started and can stop it. Main thread only;
+    where the platform has no signal masks (Windows) the block runs as it is.
+    """
+    if not hasattr(signal, "pthread_sigmask"):
+        yield
+        return
+    from multiprocessing import resource_tracker
+
+    resource_tracker.ensure_running()
+    caught = []
+    mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: caught.append(signum))
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, mask)  # a Ctrl-C held in the mask is recorded now
+        signal.signal(signal.SIGINT, previous)
+        if caught:
+            raise KeyboardInterrupt

@@ -1,0 +1,61 @@
+"""Ctrl-C while worker processes start: held in the command, pending in a starting worker."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+
+import pytest
+
+from ndso._interrupts import sigint_held
+
+pytestmark = pytest.mark.skipif(not hasattr(signal, "pthread_sigmask"), reason="no signal masks here")
+
+SIGINT_BIT = 1 << (signal.SIGINT - 1)
+
+
+def _blocked_mask(status: str) -> int:
+    line = next(ln for ln in status.splitlines() if ln.startswith("SigBlk:"))
+    return int(line.split()[1], 16)
+
+
+def test_a_ctrl_c_inside_is_held_and_raised_on_leaving():
+    reached_end = False
+    with pytest.raises(KeyboardInterrupt):
+        with sigint_held():
+            os.kill(os.getpid(), signal.SIGINT)
+            for _ in range(1000):  # bytecodes run: a SIGINT not held would be raised here
+                pass
+            reached_end = True
+    assert reached_end
+    assert not _blocked_mask(open("/proc/self/status").read()) & SIGINT_BIT  # the mask is as before
+
+
+def test_nothing_is_raised_without_a_ctrl_c():
+    with sigint_held():
+        pass
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+def test_a_process_started_inside_starts_with_sigint_blocked():
+    code = "print(open('/proc/self/status').read())"
+    with sigint_held():
+        inside = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    outside = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert _blocked_mask(inside) & SIGINT_BIT
+    assert not _blocked_mask(outside) & SIGINT_BIT
+
+
+def test_a_worker_that_took_ctrl_c_while_starting_ends_quietly_at_its_set_up():
+    """What a reproduce worker does: a SIGINT pending since its start ends it, exit 130, no traceback."""
+    code = ("import os, signal\n"
+            "os.kill(os.getpid(), signal.SIGINT)\n"  # held: the worker is still importing
+            "from ndso.report.reproduce import _worker_quiet_on_interrupt\n"
+            "_worker_quiet_on_interrupt()\n"
+            "print('survived')\n")  # fmt: skip
+    with sigint_held():
+        proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 130, proc.stderr
+    assert proc.stdout == "" and proc.stderr == ""
