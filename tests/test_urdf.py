@@ -323,6 +323,19 @@ def test_closed_loops_and_mimic_joints_are_not_supported(tmp_path, capsys):
     assert "joint 'turn' mimics 'slide': mimic joints are not supported" in msg
 
 
+def test_crossed_urdf_range_is_refused_as_crossed(tmp_path, capsys):
+    """lower > upper in the URDF is the file's error, named as such (not "has no angle_lower")."""
+    urdf = open(os.path.join(EXAMPLES, "urdf", "panda.urdf")).read()
+    start = urdf.index('<joint name="panda_joint2" type="revolute">')
+    lim = urdf.index("<limit ", start)
+    end = urdf.index("/>", lim)
+    urdf = urdf[:lim] + '<limit effort="87" lower="1.0" upper="-1.0" velocity="2.175"' + urdf[end:]
+    msg = _one_line_error(tmp_path, capsys, _panda_yaml(), urdf)
+    assert "exp.yaml:3" in msg  # robot.urdf's line
+    assert "joint 2: angle lower limit 1.0 must be below the upper limit -1.0" in msg
+    assert "read from the URDF: correct its <limit>, or give limits.P.angle_lower and _upper" in msg
+
+
 def test_arm_name_in_paths_not_defined(tmp_path, capsys):
     text = _panda_yaml(paths="P: {shape: circle, radius: 0.05}\n  Q: {mirror_of: P}")
     msg = _one_line_error(tmp_path, capsys, text)

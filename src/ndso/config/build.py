@@ -193,7 +193,10 @@ def _arm_limits(spec: dict, chain: SerialChain, urdf: dict | None) -> JointLimit
         level = exc.level or ""
         key = next((f"limits.{arm}.{level}_{s}" for s in ("lower", "upper") if f"{level}_{s}" in given),
                    own)  # fmt: skip
-        raise ConfigError(f"{_where(spec, key)}: {exc}") from None
+        came = ""
+        if urdf is not None and key == own == "robot.urdf" and level in ("angle", "velocity"):
+            came = f" (read from the URDF: correct its <limit>, or give limits.{arm}.{level}_lower and _upper)"
+        raise ConfigError(f"{_where(spec, key)}: {exc}{came}") from None
 
 
 def _build_path(spec: dict, arm: str, start: np.ndarray, built: dict[str, Path | None]) -> Path:

@@ -195,7 +195,7 @@ def urdf_chain(
         acc = np.eye(4)
         L = j.limit
         has_range = j.type != "continuous" and L is not None and L.lower is not None and L.upper is not None
-        has_range = has_range and L.lower < L.upper
+        has_range = has_range and L.lower != L.upper  # 0 and 0: URDF's defaults, no range given; crossed: refused
         lim["angle_lower"].append(L.lower if has_range else np.nan)
         lim["angle_upper"].append(L.upper if has_range else np.nan)
         v = L.velocity if L is not None and L.velocity is not None and L.velocity > 0 else np.nan
