@@ -376,8 +376,10 @@ def test_a_refusal_of_the_build_step_names_the_line_of_the_offending_key(tmp_pat
 def test_an_unusable_urdf_limit_is_refused_at_the_line_of_robot_urdf(tmp_path, capsys):
     """No ``limits:`` in the file: the limits come from the URDF, so its key's line is the one to name."""
     urdf = open(os.path.join(ROOT, "examples", "urdf", "panda.urdf"), encoding="utf-8").read()
-    assert urdf.index('lower="-2.8973" ') < urdf.index('name="panda_joint2"')  # the first is joint 1's
-    (tmp_path / "panda.urdf").write_text(urdf.replace('lower="-2.8973" ', 'lower="2.9" ', 1), encoding="utf-8")
+    assert urdf.index('lower="-2.8973" upper="2.8973" ') < urdf.index('name="panda_joint2"')  # joint 1's
+    # URDF's defaults, 0 and 0: no range given
+    urdf = urdf.replace('lower="-2.8973" upper="2.8973" ', 'lower="0" upper="0" ', 1)
+    (tmp_path / "panda.urdf").write_text(urdf, encoding="utf-8")
     text = open(os.path.join(ROOT, "examples", "panda_circle.yaml"), encoding="utf-8").read().replace(
         "urdf: urdf/panda.urdf", "urdf: panda.urdf")  # fmt: skip
     assert "limits:" not in text

@@ -10,7 +10,7 @@ import pytest
 
 from ndso.cli import main
 from ndso.config import load_experiment
-from ndso.exceptions import ConfigError
+from ndso.exceptions import ConfigError, LimitError
 from ndso.robot import REVOLUTE, JointModel, SerialChain, pa10_chain, transform_from_xyz_rpy
 from ndso.robot.urdf import UrdfArm, urdf_arms
 
@@ -334,6 +334,17 @@ def test_crossed_urdf_range_is_refused_as_crossed(tmp_path, capsys):
     assert "exp.yaml:3" in msg  # robot.urdf's line
     assert "joint 2: angle lower limit 1.0 must be below the upper limit -1.0" in msg
     assert "read from the URDF: correct its <limit>, or give limits.P.angle_lower and _upper" in msg
+    # the file's limits.P gives other levels only: the angle range is still the URDF's, named at its line
+    eights = ", ".join(["8"] * 7)
+    limits = f"limits:\n  P: {{acceleration_lower: [-{eights.replace(', ', ', -')}], acceleration_upper: [{eights}]}}"
+    msg = _one_line_error(tmp_path, capsys, _panda_yaml(limits=limits), urdf)
+    assert "exp.yaml:3" in msg and "read from the URDF" in msg, msg
+    # a caller acting on the fields still can: the refusal is a LimitError with them
+    (tmp_path / "exp.yaml").write_text(_panda_yaml())
+    with pytest.raises(LimitError) as info:
+        load_experiment(str(tmp_path / "exp.yaml"))
+    assert (info.value.arm, info.value.joint, info.value.level) == ("P", 2, "angle")
+    assert (info.value.lower, info.value.upper) == (1.0, -1.0)
 
 
 def test_arm_name_in_paths_not_defined(tmp_path, capsys):

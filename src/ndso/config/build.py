@@ -191,12 +191,20 @@ def _arm_limits(spec: dict, chain: SerialChain, urdf: dict | None) -> JointLimit
                                      name=arm)  # fmt: skip
     except LimitError as exc:  # crossed or mis-signed: the line of the level's bound the file gives
         level = exc.level or ""
-        key = next((f"limits.{arm}.{level}_{s}" for s in ("lower", "upper") if f"{level}_{s}" in given),
-                   own)  # fmt: skip
+        key = next((f"limits.{arm}.{level}_{s}" for s in ("lower", "upper") if f"{level}_{s}" in given), None)
         came = ""
-        if urdf is not None and key == own == "robot.urdf" and level in ("angle", "velocity"):
+        if key is None and urdf is not None and level in ("angle", "velocity"):  # both bounds from the URDF
+            key = "robot.urdf"
             came = f" (read from the URDF: correct its <limit>, or give limits.{arm}.{level}_lower and _upper)"
-        raise ConfigError(f"{_where(spec, key)}: {exc}{came}") from None
+        elif key is None and urdf is not None and "acceleration_limit" in spec["robot"]:
+            key = "robot.acceleration_limit"
+        raise _located_limit_error(exc, f"{_where(spec, key or own)}: {exc}{came}") from None
+
+
+def _located_limit_error(exc: LimitError, message: str) -> LimitError:
+    """``exc`` with ``message`` (its place in the file prefixed), keeping the fields a caller acts on."""
+    return LimitError(message, arm=exc.arm, joint=exc.joint, level=exc.level, value=exc.value, lower=exc.lower,
+                      upper=exc.upper)  # fmt: skip
 
 
 def _build_path(spec: dict, arm: str, start: np.ndarray, built: dict[str, Path | None]) -> Path:
@@ -280,6 +288,8 @@ def build_experiment(spec: dict) -> Experiment:
         msg = str(exc)
         if not msg.startswith(spec.get("_file", "\0")):
             msg = f"{spec.get('_file', '<experiment>')}: {msg}"
+        if isinstance(exc, LimitError):  # its fields stay for a caller that acts on them
+            raise _located_limit_error(exc, msg) from exc
         raise ConfigError(msg) from exc
 
 
@@ -347,7 +357,7 @@ def _build(spec: dict) -> Experiment:
         try:
             limits[a].check_state(q[system.arm_slice(k)])
         except LimitError as exc:
-            raise ConfigError(f"{_where(spec, f'initial_state.{a}')}: {exc}") from None
+            raise _located_limit_error(exc, f"{_where(spec, f'initial_state.{a}')}: {exc}") from None
     f0 = system.positions(q)
     built: dict[str, Path | None] = {}
     order = sorted(names, key=lambda a: "mirror_of" in spec["paths"][a] or "scaled_from" in spec["paths"][a])
