@@ -59,3 +59,37 @@ def test_a_worker_that_took_ctrl_c_while_starting_ends_quietly_at_its_set_up():
         proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 130, proc.stderr
     assert proc.stdout == "" and proc.stderr == ""
+
+
+def test_outside_the_main_thread_the_block_runs_as_it_is():
+    """``ndso.reproduce(jobs=2)`` from a worker thread (a server, a GUI): nothing raised, no mask left."""
+    import threading
+
+    seen = []
+
+    def body():
+        with sigint_held():
+            seen.append("ran")
+        seen.append(_blocked_mask(open(f"/proc/self/task/{threading.get_native_id()}/status").read()) & SIGINT_BIT)
+
+    thread = threading.Thread(target=body)
+    thread.start()
+    thread.join()
+    assert seen == ["ran", 0]
+
+
+def test_an_ignored_sigint_stays_ignored_in_the_command_and_its_workers():
+    """Started in the background by a non-interactive shell (SIGINT ignored, inherited): Ctrl-C meant
+    for the shell's foreground job neither stops the command nor ends its workers."""
+    code = ("import os, signal\n"
+            "from ndso._interrupts import sigint_held\n"
+            "from ndso.report.reproduce import _worker_quiet_on_interrupt\n"
+            "with sigint_held():\n"
+            "    os.kill(os.getpid(), signal.SIGINT)\n"
+            "_worker_quiet_on_interrupt()\n"
+            "os.kill(os.getpid(), signal.SIGINT)\n"
+            "print('survived')\n")  # fmt: skip
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
+                          preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout == "survived\n" and proc.stderr == ""

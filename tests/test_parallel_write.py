@@ -371,10 +371,26 @@ def test_consecutive_pieces_of_the_csv_rows_are_the_whole_file(tmp_path, short_r
 
 
 @needs_fork
-@pytest.mark.parametrize("child", ["writes", "fails"])
+@pytest.mark.parametrize("child", ["writes", "fails", "two-instants"])
 def test_the_series_split_over_two_processes_are_the_files_written_in_turn(tmp_path, short_run, monkeypatch, child):
     from ndso.report import reproduce
 
+    if child == "two-instants":  # the first piece has no row, only the header: the file has it once
+        from ndso.config import build_experiment, load_experiment
+        from ndso.sweep import apply_params
+
+        short_run = build_experiment(apply_params(load_experiment("4.1-set4").spec, {"duration": 0.001}, None)).run()
+        assert int(len(short_run.series["t"]) * reproduce.CSV_SHARE_HERE) == 0
+    forked, real_fork = [], os.fork
+
+    def fork():
+        pid = real_fork()
+        if pid:
+            forked.append(pid)
+        return pid
+
+    monkeypatch.setattr(parallel.os, "fork", fork)
+    monkeypatch.setattr(parallel, "spare_core", lambda: True)  # a busy host would keep both pieces here
     here, split = tmp_path / "here", tmp_path / "split"
     here.mkdir(), split.mkdir()
     short_run.to_csv(here / "trajectory.csv")
@@ -382,13 +398,14 @@ def test_the_series_split_over_two_processes_are_the_files_written_in_turn(tmp_p
     if child == "fails":  # the child's rows fail in the child only: they are written again here
         me, real = os.getpid(), type(short_run).write_csv_rows
 
-        def only_here(self, fh, start=0, stop=None):
+        def only_here(self, fh, start=0, stop=None, header=None):
             if os.getpid() != me:
                 raise RuntimeError("not in the child")
-            real(self, fh, start, stop)
+            real(self, fh, start, stop, header)
 
         monkeypatch.setattr(type(short_run), "write_csv_rows", only_here)
     reproduce._series_split(split, short_run)
+    assert len(forked) == 1  # the rows were split over two processes
     assert (split / "trajectory.csv").read_bytes() == (here / "trajectory.csv").read_bytes()
     assert sorted(p.name for p in split.iterdir()) == ["result.npz", "setup.json", "trajectory.csv"]
     with np.load(split / "result.npz") as a, np.load(here / "result.npz") as b:

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import contextlib
 import signal
+import threading
 from collections.abc import Iterator
 
 __all__ = ["sigint_held"]
@@ -26,18 +27,23 @@ def sigint_held() -> Iterator[None]:
     starts it (:mod:`multiprocessing.resource_tracker`), so it is started here first. A Ctrl-C that
     another thread of this process takes meanwhile (one started before, as NumPy's BLAS threads) is
     recorded, not raised inside the block. Either way it is raised on leaving, once the block
-    finished or failed, so the caller holds what it started and can stop it. Main thread only;
-    where the platform has no signal masks (Windows) the block runs as it is.
+    finished or failed, so the caller holds what it started and can stop it.
+
+    The block runs as it is where there is nothing to hold: outside the main thread (Python runs
+    signal handlers there only), where the platform has no signal masks (Windows), or where SIGINT
+    is ignored (a command started in the background by a non-interactive shell: the workers then
+    ignore it too, as they inherit).
     """
-    if not hasattr(signal, "pthread_sigmask"):
+    if (not hasattr(signal, "pthread_sigmask") or threading.current_thread() is not threading.main_thread()
+            or signal.getsignal(signal.SIGINT) is signal.SIG_IGN):  # fmt: skip
         yield
         return
     from multiprocessing import resource_tracker
 
     resource_tracker.ensure_running()
     caught = []
-    mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
     previous = signal.signal(signal.SIGINT, lambda signum, frame: caught.append(signum))
+    mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
     try:
         yield
     finally:

@@ -283,15 +283,16 @@ class SimulationResult:
 
         atomic_write(path, write)
 
-    def write_csv_rows(self, fh, start: int = 0, stop: int | None = None) -> None:
+    def write_csv_rows(self, fh, start: int = 0, stop: int | None = None, header: bool | None = None) -> None:
         """Write :meth:`to_csv`'s rows ``start:stop`` to the text file ``fh`` (opened with ``newline=""``).
 
-        The header comes first where ``start`` is 0; the pieces of consecutive ranges, one after
-        the other, are the whole file. Each value is the ``repr`` of its float, its shortest exact
-        decimal: the CSV reads back bit for bit. Lines end in CRLF, as the ``csv`` module writes them.
+        The header comes first where ``header`` is true (None: where ``start`` is 0); the pieces
+        of consecutive ranges, one after the other, are the whole file. Each value is the ``repr``
+        of its float, its shortest exact decimal: the CSV reads back bit for bit. Lines end in
+        CRLF, as the ``csv`` module writes them.
         """
         mat = self.csv_matrix()[start:stop]
-        if start == 0:
+        if start == 0 if header is None else header:
             csv.writer(fh).writerow(self.csv_columns())
         for first in range(0, len(mat), 4096):
             fh.write("".join(",".join(map(repr, row)) + "\r\n" for row in mat[first : first + 4096].tolist()))

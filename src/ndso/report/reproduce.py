@@ -328,8 +328,10 @@ def _worker_quiet_on_interrupt() -> None:
     """In each worker of :func:`run_experiments`: Ctrl-C (the terminal's SIGINT reaches every process
     of the command) ends the worker at once and silently; the command itself reports the
     interruption, in its one line. The worker starts with SIGINT held (:func:`ndso._interrupts.sigint_held`):
-    one that came while it was starting ends it here."""
-    signal.signal(signal.SIGINT, lambda *_: os._exit(EXIT_INTERRUPTED))
+    one that came while it was starting ends it here. A SIGINT ignored since the command started
+    (inherited) stays ignored."""
+    if signal.getsignal(signal.SIGINT) is not signal.SIG_IGN:
+        signal.signal(signal.SIGINT, lambda *_: os._exit(EXIT_INTERRUPTED))
     if hasattr(signal, "pthread_sigmask"):
         signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
 
@@ -405,11 +407,11 @@ def _series_split(d: Path, res: SimulationResult) -> None:
 
     def rest(tmp: str) -> None:
         with open(tmp, "w", newline="") as fh:
-            res.write_csv_rows(fh, cut)
+            res.write_csv_rows(fh, cut, header=False)  # the header is the first piece's, even where cut is 0
 
     def first() -> str:
         buf = io.StringIO(newline="")
-        res.write_csv_rows(buf, 0, cut)
+        res.write_csv_rows(buf, 0, cut, header=True)
         res.save(d / "result.npz")
         _write_json(d / "setup.json", _setup(res))
         return buf.getvalue()
