@@ -72,6 +72,29 @@ def test_an_error_halfway_puts_every_item_back(tmp_path, monkeypatch):
     assert sorted(p.name for p in out.iterdir()) == [".staging-x", "A", "report.md", "summary.json"]
 
 
+def test_where_putting_back_fails_too_the_old_items_are_kept_and_named(tmp_path, monkeypatch):
+    out, stage = _old_and_new(tmp_path)
+    real, calls = os.replace, []
+
+    def fail_on_the_fifth_and_sixth(a, b):  # the fifth moves a new item in; the sixth puts it back
+        calls.append(a)
+        if len(calls) in (5, 6):
+            raise PermissionError(13, "Permission denied", str(b))
+        real(a, b)
+
+    monkeypatch.setattr(commit_mod.os, "replace", fail_on_the_fifth_and_sixth)
+    with pytest.raises(OSError, match=r"could not put .* back after PermissionError.*previous results") as info:
+        commit(out, stage, ("report.md",))
+    assert isinstance(info.value.__cause__, PermissionError)
+    aside = [p for p in out.iterdir() if p.name.startswith(".replaced-")]
+    assert len(aside) == 1 and str(aside[0]) in str(info.value)
+    kept = {**_tree(out)}
+    # every old file is still somewhere under out: back in place or in the folder the error names
+    for name, text in {"A/result.npz": "old A", "A/setup.json": "old setup", "report.md": "old report",
+                       "summary.json": "old summary"}.items():  # fmt: skip
+        assert kept.get(name) == text or kept.get(f"{aside[0].name}/{name}") == text, name
+
+
 def test_ctrl_c_during_the_swap_does_not_cut_it_and_the_handler_comes_back(tmp_path, monkeypatch):
     out, stage = _old_and_new(tmp_path)
     real = os.replace

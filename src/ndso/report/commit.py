@@ -5,9 +5,11 @@ A command builds its files in a staging folder inside the output folder (same fi
 longer writes, are first renamed aside into a hidden folder, then the new items are renamed into
 place, ``summary.json`` last, and only then is the old content removed. Renames within one file
 system are atomic and take microseconds whatever a folder holds, so the swap is short; SIGINT
-(Ctrl-C) and SIGTERM are ignored while it and the removal run, so that neither can stop them
-halfway, and an error halfway (a permission) puts every item back where it was before it is raised. What
-a reader of the folder sees is the old results or the new ones, never a mixture.
+(Ctrl-C) and SIGTERM are ignored while it and the removal run (one sent meanwhile is dropped, and
+the command ends as it would have), so that neither can stop them halfway, and an error halfway
+(a permission) puts every item back where it was before it is raised; where even that fails, the
+old items not yet back are kept, in the hidden folder the error names. What a reader of the
+folder sees is the old results or the new ones, never a mixture.
 """
 
 from __future__ import annotations
@@ -53,9 +55,9 @@ def commit(out: Path, stage: Path, stale: Sequence[str] = ()) -> None:
     """
     items = sorted(stage.iterdir(), key=lambda p: (p.name == SUMMARY, p.name))
     names = [n for n in stale if not (stage / n).exists()] + [p.name for p in items]
-    aside = Path(tempfile.mkdtemp(dir=out, prefix=".replaced-"))
     moved: list[tuple[Path, Path]] = []  # (from, to), in the order made
     with _uninterrupted():  # the old content's removal too: an interrupted one would leave it half there
+        aside = Path(tempfile.mkdtemp(dir=out, prefix=".replaced-"))
         try:
             for name in names:
                 old = out / name
@@ -65,9 +67,22 @@ def commit(out: Path, stage: Path, stale: Sequence[str] = ()) -> None:
             for item in items:
                 os.replace(item, out / item.name)
                 moved.append((item, out / item.name))
-        except BaseException:
-            for src, dst in reversed(moved):
-                os.replace(dst, src)
+        except BaseException as exc:
+            _put_back(moved, aside, exc)
             raise
-        finally:
-            shutil.rmtree(aside, ignore_errors=True)
+        shutil.rmtree(aside, ignore_errors=True)
+
+
+def _put_back(moved: Sequence[tuple[Path, Path]], aside: Path, exc: BaseException) -> None:
+    """Undo the renames ``moved`` (latest first) after ``exc``; then remove the emptied ``aside``.
+
+    Where a rename back fails too, nothing more is removed: what is not yet back stays in
+    ``aside``, which the error names (raised from ``exc``).
+    """
+    for src, dst in reversed(moved):
+        try:
+            os.replace(dst, src)
+        except OSError as undo:
+            raise OSError(f"could not put {src.name} back after {type(exc).__name__}: {exc} ({undo}); "
+                          f"the previous results not yet back are in {aside}") from exc  # fmt: skip
+    shutil.rmtree(aside, ignore_errors=True)
