@@ -158,3 +158,26 @@ def test_ctrl_c_to_reproduce_and_its_workers_is_one_line_and_leaves_no_folder(tm
     assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
     assert err.strip().splitlines()[-1].startswith("ndso: interrupted")
     assert not out.exists()  # the folder made for the results goes again
+
+
+def test_stopped_workers_have_ended_when_stop_workers_returns():
+    """Python 3.14's ``terminate_workers`` only sends the signal: the wait is ours, so that no worker
+    still writes into the staging folder when it is removed."""
+    import multiprocessing
+
+    from ndso.report.reproduce import _stop_workers
+
+    ctx = multiprocessing.get_context("fork")
+    procs = [ctx.Process(target=time.sleep, args=(60,)) for _ in range(2)]
+    for p in procs:
+        p.start()
+
+    class Pool314:  # terminate_workers as 3.14 has it: a signal to each, no wait
+        _processes = {p.pid: p for p in procs}
+
+        def terminate_workers(self):
+            for p in self._processes.values():
+                os.kill(p.pid, signal.SIGTERM)
+
+    _stop_workers(Pool314())
+    assert all(p.exitcode == -signal.SIGTERM for p in procs)

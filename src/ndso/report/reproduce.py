@@ -337,14 +337,20 @@ def _worker_quiet_on_interrupt() -> None:
 
 
 def _stop_workers(pool) -> None:
-    """Terminate the worker processes of ``pool`` (a ``ProcessPoolExecutor``) now, mid-run. Before
-    Python 3.14's ``terminate_workers`` there is no public way: its table ``_processes`` is used."""
+    """Terminate the worker processes of ``pool`` (a ``ProcessPoolExecutor``) now, mid-run, and wait
+    for them to end (at most 10 s each), so that none still writes into the staging folder once it
+    is removed. Before Python 3.14's ``terminate_workers`` there is no public way: its table
+    ``_processes`` is used; it is read either way for the wait, which ``terminate_workers`` leaves
+    to no one (its ``shutdown(wait=False)`` makes the later ``shutdown(wait=True)`` join nothing)."""
+    procs = list((getattr(pool, "_processes", None) or {}).values())
     terminate = getattr(pool, "terminate_workers", None)
     if terminate is not None:
         terminate()
-        return
-    for proc in list((getattr(pool, "_processes", None) or {}).values()):
-        proc.terminate()
+    else:
+        for proc in procs:
+            proc.terminate()
+    for proc in procs:
+        proc.join(timeout=10)
 
 
 def summary_entry(exp_id: str, res: SimulationResult, others: dict[str, SimulationResult]) -> dict:
