@@ -446,22 +446,39 @@ def test_a_stopped_sweep_rewrites_its_summary_from_the_rows_stored(tmp_path, cap
     assert "sweep_runs,done,8,5" in csv_text and "sweep_runs,not run,8,3" in csv_text
 
 
-def test_a_second_ctrl_c_while_the_summary_is_rewritten_leaves_none_rather_than_a_stale_one(tmp_path, capsys,
-                                                                                             monkeypatch):  # fmt: skip
+@pytest.mark.parametrize("meanwhile", [KeyboardInterrupt, ValueError])  # a second Ctrl-C, a figure's error
+def test_a_second_ctrl_c_while_the_summary_is_rewritten_leaves_none_rather_than_a_stale_one(
+    tmp_path, capsys, monkeypatch, meanwhile
+):
     import ndso.sweep as sweep_pkg
 
     spec_file = write(tmp_path, SMALL)
     out = tmp_path / "o"
     _stopped_after(load_sweep(spec_file), out, 2, 5, monkeypatch)
+    for figure in ("distribution.png", "map.png"):  # an earlier invocation's figures
+        (out / figure).write_bytes(b"old figure")
 
     def second_ctrl_c(folder, fmt="png"):
-        raise KeyboardInterrupt
+        raise meanwhile
 
     monkeypatch.setattr(sweep_pkg, "write_sweep_report", second_ctrl_c)
-    assert main(["sweep", str(spec_file), "--out", str(out), "--quiet"]) == 130
+    assert main(["sweep", str(spec_file), "--out", str(out), "--quiet"]) == 130  # still the stop's exit status
     assert capsys.readouterr().err.strip() == "ndso: stopped: 5 of 8 stored; the same command resumes"
     assert not (out / "summary.md").exists() and not (out / "summary.csv").exists()
+    assert not (out / "distribution.png").exists() and not (out / "map.png").exists()
     assert len(stored(out)) == 5
+
+
+def test_a_report_removes_a_figure_it_no_longer_draws(tmp_path, monkeypatch):
+    """No run finished: no distribution figure, and an earlier report's is not left to describe other rows."""
+    from ndso.sweep import write_sweep_report
+
+    spec_file = write(tmp_path, SMALL)
+    out = tmp_path / "o"
+    _stopped_after(load_sweep(spec_file), out, 2, 5, monkeypatch)  # every row an error
+    (out / "distribution.png").write_bytes(b"an earlier report's")
+    drawn = write_sweep_report(out)
+    assert "distribution" not in drawn and not (out / "distribution.png").exists()
 
 
 def test_ctrl_c_stops_with_one_line_and_exit_130(tmp_path):

@@ -246,19 +246,20 @@ def _summarise_stopped_sweep(out: str) -> None:
     The summary is written only by a sweep that ends: without this, the one of an earlier
     invocation would stay, counting fewer rows. It says "N of M runs" as any partial sweep's
     (:func:`ndso.sweep.report.summarise`). Nothing to do where the sweep stopped before its first
-    row (no rows.sqlite: the folder was not kept). A second Ctrl-C, or a file that cannot be
-    written, leaves no summary rather than a stale one; the rows stay, and ``ndso sweep --report``
-    writes it.
+    row (no rows.sqlite: the folder was not kept). A second Ctrl-C, or any error meanwhile (a
+    file that cannot be written), leaves no summary and no figure rather than stale ones, and the
+    command still ends as stopped; the rows stay, and ``ndso sweep --report`` writes them.
     """
     from .sweep import write_sweep_report
+    from .sweep.report import REPORT_FIGURES
 
     folder = Path(out)
     if not (folder / "rows.sqlite").exists():
         return
     try:
         write_sweep_report(folder)
-    except (KeyboardInterrupt, OSError, NDSOError):
-        for name in ("summary.md", "summary.csv"):
+    except (KeyboardInterrupt, Exception):  # noqa: BLE001 - the stop is what to report; the report is redone on demand
+        for name in ("summary.md", "summary.csv", *(f"{f}.png" for f in REPORT_FIGURES)):
             (folder / name).unlink(missing_ok=True)
 
 

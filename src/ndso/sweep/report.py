@@ -224,8 +224,16 @@ def _share_map(ax, done: np.ndarray, runs: np.ndarray, pooled: str) -> None:
                  fontsize=9)  # fmt: skip
 
 
+#: the figures of a sweep's report, each drawn where the rows allow (``<name>.<fmt>``)
+REPORT_FIGURES = ("distribution", "map")
+
+
 def write_sweep_report(folder: str | os.PathLike, fmt: str = "png") -> dict[str, str]:
     """Write summary.md, summary.csv and figures into ``folder`` from its stored rows.
+
+    The figures are :data:`REPORT_FIGURES`: the distribution where some run finished, the map
+    where two parameters are swept; one that this report does not draw is removed (an earlier
+    report's would describe other rows).
 
     The number of runs the sweep defines is the store's meta ``runs`` (written by
     :func:`ndso.sweep.runner.run_sweep`): rows that cover fewer are summarised as a partial sweep
@@ -274,4 +282,7 @@ def write_sweep_report(folder: str | os.PathLike, fmt: str = "png") -> dict[str,
             ax.set_ylabel(PARAM_LABELS.get(b, b))
         fig.tight_layout()
         out["map"] = os.path.basename(save(fig, os.fspath(folder / f"map.{fmt}")))
+    for figure in REPORT_FIGURES:  # one an earlier report drew and this one does not would be stale
+        if figure not in out:
+            (folder / f"{figure}.{fmt}").unlink(missing_ok=True)
     return out
