@@ -181,3 +181,18 @@ def test_stopped_workers_have_ended_when_stop_workers_returns():
 
     _stop_workers(Pool314())
     assert all(p.exitcode == -signal.SIGTERM for p in procs)
+
+
+def test_the_folders_made_for_results_that_never_came_go_again_parents_too(tmp_path):
+    from ndso.report.reproduce import _folder_for_results
+
+    out = tmp_path / "new" / "a" / "b"
+    with pytest.raises(KeyboardInterrupt), _folder_for_results(out):
+        assert out.is_dir()
+        raise KeyboardInterrupt
+    assert list(tmp_path.iterdir()) == []
+    # one that holds a file (a diverged run's summary) stays, and so do its parents
+    with pytest.raises(RuntimeError), _folder_for_results(out):
+        (out / "summary.json").write_text("{}")
+        raise RuntimeError("diverged")
+    assert (out / "summary.json").exists()

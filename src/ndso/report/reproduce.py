@@ -11,10 +11,11 @@ import sys
 import tempfile
 import time
 from collections.abc import Callable, Iterator, Sequence
-from contextlib import contextmanager, suppress
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
+from .._folders import missing_dirs, remove_empty
 from .._interrupts import sigint_held
 from ..config import Experiment, load_experiment, shipped_ids
 from ..exceptions import ConfigError
@@ -108,16 +109,15 @@ def _writable(out: Path) -> None:
 
 @contextmanager
 def _folder_for_results(out: Path) -> Iterator[None]:
-    """``out`` made where it is missing, and checked writable; where what the block does fails or
-    is interrupted, a folder made here goes again if nothing was written into it."""
-    made = not out.exists()
-    _writable(out)
+    """``out`` made where it is missing (with its missing parents), and checked writable; where
+    the check or what the block does fails or is interrupted, the folders made here go again if
+    nothing was written into them (a diverged run's summary, a file of the user's: kept)."""
+    made = missing_dirs(out)
     try:
+        _writable(out)
         yield
     except BaseException:
-        if made:
-            with suppress(OSError):  # not empty (a diverged run's summary, a file of the user's): kept
-                out.rmdir()
+        remove_empty(made)
         raise
 
 

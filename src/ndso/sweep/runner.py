@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._folders import missing_dirs, remove_empty
 from .._interrupts import sigint_held
 from ..exceptions import ConfigError
 from ..outcome import classify, from_exception
@@ -161,7 +162,7 @@ def run_sweep(spec: SweepSpec, out: str, scheduler: str | None = None, workers: 
         raise ConfigError(f"--count must be at least 1, got {count}")
     if batch is not None and (isinstance(batch, bool) or not isinstance(batch, int) or batch < 1):
         raise ConfigError(f"batch must be a positive integer (runs per Dask task), got {batch!r}")
-    new_dirs = _missing_dirs(Path(out))
+    new_dirs = missing_dirs(Path(out))
     had_store = (Path(out) / "rows.sqlite").exists()
     store = RowStore(out, spec.name, spec.hash)
     try:
@@ -233,16 +234,6 @@ def run_sweep(spec: SweepSpec, out: str, scheduler: str | None = None, workers: 
         store.close()
 
 
-def _missing_dirs(folder: Path) -> list[Path]:
-    """``folder`` and those of its parents that do not exist yet, innermost first."""
-    out = []
-    p = folder.absolute()
-    while not p.exists() and p != p.parent:
-        out.append(p)
-        p = p.parent
-    return out
-
-
 def _discard_new_store(store: RowStore, new_dirs: list[Path]) -> None:
     """Remove the store this call created, if it holds no run, and the folders made for it.
 
@@ -256,8 +247,7 @@ def _discard_new_store(store: RowStore, new_dirs: list[Path]) -> None:
         store.close()
         for suffix in ("", "-wal", "-shm", "-journal"):
             (store.path.parent / f"rows.sqlite{suffix}").unlink(missing_ok=True)
-        for d in new_dirs:  # innermost first; one that holds anything else stays, and so do its parents
-            d.rmdir()
+        remove_empty(new_dirs)  # one that holds anything else stays, and so do its parents
     except (OSError, sqlite3.Error):
         pass
 
