@@ -172,7 +172,7 @@ def _run(args) -> int:
     compile_notice(line)  # before the experiment's build, which compiles its first kernels
     exp = build_experiment(spec)
     out = args.out or os.path.join(RUN_FOLDER, exp.id + suffix)  # not results/<id>: reproduce's run folder
-    try:  # a folder made for results that never came goes again (nothing partial)
+    try:  # a diverged run leaves its summary only (reproduce removes a folder it made for nothing)
         fmt = None if args.no_figures else args.format
         summary = reproduce(out, fmt=fmt, progress=line, experiments=[exp])
     except IntegrationError as exc:
