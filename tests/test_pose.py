@@ -503,3 +503,45 @@ def test_a_duration_parameter_scales_the_orientation_turns_with_their_path():
     assert spec["paths"]["P"]["orientation"]["times"] == [t * 2.0 / base["paths"]["P"]["duration"] for t in turns]
     exp = build_experiment(spec)  # refused before: the turns lasted 4 s, the path 2 s
     assert exp.task.orientations[0].duration == pytest.approx(2.0 * turns[-1] / base["paths"]["P"]["duration"])
+
+
+PLANAR = """id: planar
+robot:
+  dh: [[0.3, 0, 0, 0], [0.3, 0, 0, 0], [0.2, 0, 0, 0], [0.1, 0, 0, 0]]
+  arms:
+    A: {xyz: [0, 0, 0]}
+initial_state:
+  A: [0.3, 0.6, 0.6, 0.3]
+limits:
+  A: {angle_lower: [-3, -3, -3, -3], angle_upper: [3, 3, 3, 3], velocity_lower: [-2, -2, -2, -2],
+      velocity_upper: [2, 2, 2, 2], acceleration_lower: [-10, -10, -10, -10], acceleration_upper: [10, 10, 10, 10]}
+paths:
+  A: {shape: circle, radius: 0.05, duration: 1.0, u_axis: [1, 0, 0], v_axis: [0, 1, 0], task: [x, y]}
+simulation: {duration: 1.0}
+"""
+
+
+def test_a_task_that_leaves_z_untracked_is_drawn_animated_and_viewed(tmp_path, capsys):
+    """``task: [x, y]`` records no z: the figures, the animation and the 3-D view draw the arm's z from
+    forward kinematics (and the desired path at it) instead of failing on NaN axis limits."""
+    from ndso.cli import main
+    from ndso.config import load_experiment
+    from ndso.report.scene import drawn_paths
+    from ndso.result import SimulationResult
+
+    (tmp_path / "planar.yaml").write_text(PLANAR)
+    out = tmp_path / "out"
+    assert main(["run", str(tmp_path / "planar.yaml"), "--out", str(out), "--quiet"]) == 0, capsys.readouterr().err
+    run = out / "planar"
+    assert all((run / f).stat().st_size > 0 for f in ("3d.png", "path.png", "joints.png", "error.png"))
+    assert main(["animate", str(run), "--quiet"]) == 0 and (run / "animation.gif").stat().st_size > 0
+    assert main(["view", str(run)]) == 0 and (run / "view.html").stat().st_size > 0
+    res = SimulationResult.load(run / "result.npz")
+    system = load_experiment(str(tmp_path / "planar.yaml")).task.system
+    assert np.isnan(res.r[:, 2]).all() and np.isnan(res.rd[:, 2]).all()  # nothing recorded on z
+    rd, r = drawn_paths(res, system)
+    assert np.isfinite(rd).all() and np.isfinite(r).all()
+    for i in (0, len(res.t) // 2, len(res.t) - 1):
+        assert np.allclose(r[i], system.positions(res.q[i]), atol=1e-12)
+    assert np.array_equal(r[:, :2], res.r[:, :2]) and np.array_equal(rd[:, :2], res.rd[:, :2])  # tracked: as recorded
+    assert np.array_equal(rd[:, 2], r[:, 2])  # the desired path is drawn at the arm's z

@@ -17,7 +17,7 @@ from ..exceptions import ConfigError  # noqa: E402
 from ..result import SimulationResult, atomic_write  # noqa: E402
 from ..robot import MultiArm  # noqa: E402
 from .figures import ARM_COLOURS, _equal_box, _few_ticks  # noqa: E402
-from .scene import pedestal, scene_points  # noqa: E402
+from .scene import drawn_paths, pedestal, scene_points  # noqa: E402
 
 __all__ = ["animate", "animation_figure", "writable_file"]
 
@@ -69,15 +69,16 @@ def animation_figure(res: SimulationResult, system: MultiArm, title: str = "", f
     ax = fig.add_subplot(projection="3d")
     idx = np.unique(np.linspace(0, len(res.t) - 1, frames).astype(int))
     lines, traces = [], []
+    rd_all, r_all = drawn_paths(res, system)  # an untracked axis from forward kinematics
     for k, arm in enumerate(system.arms):
         col = ARM_COLOURS.get(arm.name, "k")
-        rd = res.rd[:, 3 * k : 3 * k + 3]
+        rd = rd_all[:, 3 * k : 3 * k + 3]
         ped = pedestal(arm)
         ax.plot(ped[:, 0], ped[:, 1], ped[:, 2], color="0.4", lw=4)
         ax.plot(rd[:, 0], rd[:, 1], rd[:, 2], "k--", lw=0.6, label="desired r_d" if k == 0 else None)
         lines.append(ax.plot([], [], [], "-o", color=col, lw=2, ms=3)[0])
         traces.append(ax.plot([], [], [], color=col, lw=1.2, label=f"{arm.name}: tracked f(θ)")[0])
-    _equal_box(ax, scene_points(res, system))
+    _equal_box(ax, scene_points(res, system, paths=(rd_all, r_all)))
     _few_ticks(ax)
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
@@ -90,7 +91,7 @@ def animation_figure(res: SimulationResult, system: MultiArm, title: str = "", f
         for k, arm in enumerate(system.arms):
             p = arm.frame_origins(res.q[i, system.arm_slice(k)])
             lines[k].set_data_3d(p[:, 0], p[:, 1], p[:, 2])
-            r = res.r[: i + 1, 3 * k : 3 * k + 3]
+            r = r_all[: i + 1, 3 * k : 3 * k + 3]
             traces[k].set_data_3d(r[:, 0], r[:, 1], r[:, 2])
         head.set_text(f"{title}\nt = {res.t[i]:.2f} s".strip())
         return lines + traces

@@ -17,7 +17,7 @@ import numpy as np
 from ..outcome import EXCESS_TOL
 from ..result import SimulationResult, atomic_write
 from .parallel import beside
-from .scene import pedestal, scene_points
+from .scene import drawn_paths, pedestal, scene_points
 
 if TYPE_CHECKING:  # the arms' kinematics (Numba kernels): a process that only draws never loads them
     from ..robot import MultiArm
@@ -188,11 +188,15 @@ class ArmsScene(NamedTuple):
     kinematics are Numba kernels), so that a process that only draws needs neither.
 
     ``poses``: per drawn instant, per arm (name, pedestal (2, 3), frame origins (m, 3)) [m];
-    ``points``: the (k, 3) points the view must hold (:func:`ndso.report.scene.scene_points`) [m].
+    ``points``: the (k, 3) points the view must hold (:func:`ndso.report.scene.scene_points`) [m];
+    ``rd``, ``r`` (k, 3K): the desired and tracked paths as drawn (:func:`ndso.report.scene.drawn_paths`:
+    an untracked axis taken from forward kinematics) [m].
     """
 
     poses: list[list[tuple[str, np.ndarray, np.ndarray]]]
     points: np.ndarray
+    rd: np.ndarray
+    r: np.ndarray
 
 
 def arms_scene(res: SimulationResult, system: MultiArm, n_poses: int = 5) -> ArmsScene:
@@ -200,7 +204,8 @@ def arms_scene(res: SimulationResult, system: MultiArm, n_poses: int = 5) -> Arm
     idx = np.linspace(0, len(res.t) - 1, n_poses).astype(int)
     poses = [[(arm.name, pedestal(arm), arm.frame_origins(res.q[i][system.arm_slice(k)]))
               for k, arm in enumerate(system.arms)] for i in idx]  # fmt: skip
-    return ArmsScene(poses, scene_points(res, system, n_poses))
+    paths = drawn_paths(res, system)
+    return ArmsScene(poses, scene_points(res, system, n_poses, paths), *paths)
 
 
 def figure_3d(res: SimulationResult, system: MultiArm | ArmsScene, title: str, n_poses: int = 5, paper: str = ""):
@@ -214,7 +219,7 @@ def figure_3d(res: SimulationResult, system: MultiArm | ArmsScene, title: str, n
             _draw_arm(ax, name, ped, pts, alpha=0.25 + 0.75 * (j == 0 or j == len(scene.poses) - 1))
     for k, name in enumerate(res.arm_names):
         col = ARM_COLOURS.get(name, "k")
-        rd, r = res.rd[:, 3 * k : 3 * k + 3], res.r[:, 3 * k : 3 * k + 3]
+        rd, r = scene.rd[:, 3 * k : 3 * k + 3], scene.r[:, 3 * k : 3 * k + 3]
         ax.plot(r[:, 0], r[:, 1], r[:, 2], color=col, lw=1.2, label=f"{name}: end-effector")
         ax.plot(rd[:, 0], rd[:, 1], rd[:, 2], "k--", lw=0.7)
     ax.set_xlabel("x [m]")
@@ -231,7 +236,7 @@ def run_figures_3d_path(res: SimulationResult, scene: ArmsScene, title: str, exp
                         files: dict[str, str]) -> None:  # fmt: skip
     """The 3-D and path figures of a run saved into ``files["3d"]``, ``files["path"]``."""
     save(figure_3d(res, scene, title, paper=PAPER_FIGURES.get(exp_id, {}).get("3d", "")), files["3d"])
-    save(figure_path(res, title, exp_id), files["path"])
+    save(figure_path(res, title, exp_id, (scene.rd, scene.r)), files["path"])
 
 
 def run_figures_joints_error(res: SimulationResult, title: str, exp_id: str, files: dict[str, str]) -> None:
@@ -422,6 +427,8 @@ def figure_error(res: SimulationResult, title: str, exp_id: str = ""):
         eps = res.position_error(name)
         ax = axes[0, c]
         for a, axis in enumerate("xyz"):
+            if np.isnan(eps[:, a]).all():  # an axis the task does not track: no error to draw
+                continue
             ax.plot(res.t, eps[:, a], lw=1, label=f"ε_{axis}{name}")
         ax.set_title(_with_paper(f"arm {name}: ε_{name}", paper_panel(exp_id, "error", "error", name)), fontsize=9)
         ax.set_xlabel("t [s]")
@@ -450,14 +457,18 @@ def drawing_plane(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarra
     return c, u, v
 
 
-def figure_path(res: SimulationResult, title: str, exp_id: str = ""):
+def figure_path(res: SimulationResult, title: str, exp_id: str = "",
+                paths: tuple[np.ndarray, np.ndarray] | None = None):  # fmt: skip
     """Per arm (columns): desired against tracked path in its drawing plane (top, with an inset at the
-    largest error), and a 3-D close-up of both paths (bottom) [m]."""
+    largest error), and a 3-D close-up of both paths (bottom) [m]. ``paths``: (r_d, r) as drawn
+    (:func:`ndso.report.scene.drawn_paths`; needed where a task leaves an axis untracked), else the
+    run's recorded ones."""
     arms = res.arm_names
+    rd_all, r_all = paths if paths is not None else (res.rd, res.r)
     fig = plt.figure(figsize=(5 * len(arms), 9), dpi=DPI)
     for k, name in enumerate(arms):
         col = ARM_COLOURS.get(name, "k")
-        rd, r = res.rd[:, 3 * k : 3 * k + 3], res.r[:, 3 * k : 3 * k + 3]
+        rd, r = rd_all[:, 3 * k : 3 * k + 3], r_all[:, 3 * k : 3 * k + 3]
         c, u, v = drawing_plane(rd)
         pd, pa = np.c_[(rd - c) @ u, (rd - c) @ v], np.c_[(r - c) @ u, (r - c) @ v]
         ax = fig.add_subplot(2, len(arms), k + 1)

@@ -10,16 +10,40 @@ if TYPE_CHECKING:  # annotations only: drawing a scene worked out beforehand nee
     from ..result import SimulationResult
     from ..robot import MultiArm
 
-__all__ = ["scene_points", "pedestal"]
+__all__ = ["scene_points", "drawn_paths", "pedestal"]
 
 
-def scene_points(res: SimulationResult, system: MultiArm, n_poses: int = 10) -> np.ndarray:
-    """(k, 3) world points [m]: desired and tracked paths, every arm's frame origins at ``n_poses``
-    instants spread over the run, and the feet of the pedestals (enough to bound a view's axes)."""
+def drawn_paths(res: SimulationResult, system: MultiArm) -> tuple[np.ndarray, np.ndarray]:
+    """(r_d, r) (k, 3K) [m]: the desired and tracked end-effector paths as a figure draws them.
+
+    An axis the task does not track (``task: [x, y]``, or orientation only) has no recorded value
+    (NaN in ``res.rd``, ``res.r``): the end-effector's comes from θ by forward kinematics, and the
+    desired path takes it on that axis (drawn where the arm put it, since nothing asked otherwise).
+    Instants where θ itself is not finite stay NaN.
+    """
+    rd, r = res.rd, res.r
+    if not (np.isnan(rd).any() or np.isnan(r).any()):
+        return rd, r
+    ee = np.full(r.shape, np.nan)
+    finite = np.flatnonzero(np.isfinite(res.q).all(axis=1))
+    for i in finite:
+        ee[i] = system.positions(res.q[i])
+    r = np.where(np.isnan(r), ee, r)
+    return np.where(np.isnan(rd), r, rd), r
+
+
+def scene_points(res: SimulationResult, system: MultiArm, n_poses: int = 10,
+                 paths: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:  # fmt: skip
+    """(k, 3) world points [m]: desired and tracked paths (``paths``, else :func:`drawn_paths`), every
+    arm's frame origins at ``n_poses`` instants spread over the run, and the feet of the pedestals
+    (enough to bound a view's axes); no NaN."""
+    rd, r = paths if paths is not None else drawn_paths(res, system)
     idx = np.unique(np.linspace(0, len(res.t) - 1, max(2, n_poses)).astype(int))
-    arms = [arm.frame_origins(res.q[i, system.arm_slice(k)]) for i in idx for k, arm in enumerate(system.arms)]
+    arms = [arm.frame_origins(res.q[i, system.arm_slice(k)]) for i in idx for k, arm in enumerate(system.arms)
+            if np.isfinite(res.q[i]).all()]  # fmt: skip
     feet = [pedestal(arm)[0] for arm in system.arms]
-    return np.vstack([res.rd.reshape(-1, 3), res.r.reshape(-1, 3), *arms, np.array(feet).reshape(-1, 3)])
+    pts = np.vstack([rd.reshape(-1, 3), r.reshape(-1, 3), *arms, np.array(feet).reshape(-1, 3)])
+    return pts[np.isfinite(pts).all(axis=1)]
 
 
 def pedestal(arm) -> np.ndarray:

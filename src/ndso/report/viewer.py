@@ -19,7 +19,7 @@ import numpy as np
 from ..exceptions import ConfigError
 from ..result import SimulationResult, atomic_write
 from ..robot import MultiArm, SerialChain
-from .scene import pedestal, scene_points
+from .scene import drawn_paths, pedestal, scene_points
 
 __all__ = ["arms_from_setup", "viewer_spec", "viewer_figure", "write_viewer", "view_run", "viewer_div", "plotly_script",
            "load_run", "viewer_camera"]  # fmt: skip
@@ -131,9 +131,10 @@ def viewer_spec(res: SimulationResult, system: MultiArm, title: str = "") -> dic
     idx = np.unique(np.linspace(0, len(res.t) - 1, min(MAX_FRAMES, len(res.t))).astype(int))
     keep = np.unique(np.linspace(0, len(res.t) - 1, min(MAX_PATH_POINTS, len(res.t))).astype(int))
     static = []
+    rd_all, r_all = drawn_paths(res, system)  # an untracked axis from forward kinematics
     for k, name in enumerate(res.arm_names):
         col = COLOURS[k % len(COLOURS)]
-        rd, r = res.rd[keep, 3 * k : 3 * k + 3], res.r[keep, 3 * k : 3 * k + 3]
+        rd, r = rd_all[keep, 3 * k : 3 * k + 3], r_all[keep, 3 * k : 3 * k + 3]
         static.append(_trace(rd, line={"color": "black", "dash": "dash", "width": 2}, mode="lines",
                              name=f"{name}: desired r_d"))  # fmt: skip
         static.append(_trace(r, line={"color": col, "width": 4}, mode="lines", name=f"{name}: tracked f(θ)"))
@@ -157,7 +158,7 @@ def viewer_spec(res: SimulationResult, system: MultiArm, title: str = "") -> dic
     frames = [{"data": arm_traces(int(i)), "name": repr(float(res.t[i])), "traces": arm_ids} for i in idx]
     digits = _decimals(res.t[idx])
     labels = [f"{res.t[i]:.{digits}f}" for i in idx]
-    everything = scene_points(res, system)
+    everything = scene_points(res, system, paths=(rd_all, r_all))
     lo, hi = everything.min(axis=0), everything.max(axis=0)
     centre, half = (lo + hi) / 2, max(float(np.max(hi - lo)) / 2, 1e-3) * 1.05
     axis = {f"{a}axis": {"title": {"text": f"{a} [m]"}, "range": [float(centre[j] - half), float(centre[j] + half)]}
@@ -168,7 +169,7 @@ def viewer_spec(res: SimulationResult, system: MultiArm, title: str = "") -> dic
     text_colour = template.get("layout", {}).get("font", {}).get("color", "#2a3f5f")
     layout = {
         "template": template,
-        "scene": {**axis, "aspectmode": "cube", "camera": viewer_camera(res.rd)},
+        "scene": {**axis, "aspectmode": "cube", "camera": viewer_camera(rd_all)},
         "margin": {"l": 0, "r": 0, "t": 40, "b": 0},
         "legend": {"x": 0.0, "y": 1.0},
         "title": {"text": title or "ndso run"},
