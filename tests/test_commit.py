@@ -160,6 +160,59 @@ def test_ctrl_c_to_reproduce_and_its_workers_is_one_line_and_leaves_no_folder(tm
     assert not out.exists()  # the folder made for the results goes again
 
 
+def _session_members(sid: int) -> list[int]:
+    """Live (not zombie) processes of session ``sid``."""
+    out = []
+    for d in os.listdir("/proc"):
+        if d.isdigit():
+            try:
+                fields = open(f"/proc/{d}/stat").read().rsplit(")", 1)[1].split()
+            except (FileNotFoundError, ProcessLookupError):
+                continue
+            if int(fields[3]) == sid and fields[0] != "Z":  # fields: state, ppid, pgrp, session
+                out.append(int(d))
+    return out
+
+
+def test_sigterm_to_reproduce_stops_it_as_ctrl_c_does_workers_included(tmp_path):
+    """``kill <pid>`` (SIGTERM to the command alone): one line, exit 143, no folder, no worker left."""
+    out = tmp_path / "new"
+    proc = subprocess.Popen([sys.executable, "-m", "ndso", "reproduce", "--out", str(out), "--only", "4.1-set4",
+                             "4.2", "4.3"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)  # fmt: skip
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and not list(out.glob(".staging-*")):
+        time.sleep(0.05)
+    time.sleep(1.0)
+    proc.terminate()
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 143, err
+    assert "Traceback" not in err, err
+    assert err.strip().splitlines()[-1].startswith("ndso: terminated (SIGTERM); nothing partial was written")
+    assert not out.exists()
+    deadline = time.monotonic() + 20
+    while time.monotonic() < deadline and _session_members(proc.pid):
+        time.sleep(0.1)
+    assert _session_members(proc.pid) == []
+
+
+def test_a_staging_folder_left_by_a_killed_process_goes_at_the_next_run(tmp_path):
+    from ndso.report.commit import new_stage
+
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True,
+                          text=True).stdout.strip()  # fmt: skip
+    left = tmp_path / f".staging-{dead}-abc"
+    (left / "A").mkdir(parents=True)
+    (left / "A" / "trajectory.csv").write_text("half")
+    aside = tmp_path / ".replaced-xyz"  # old results a failed put-back kept: never touched
+    aside.mkdir()
+    mine = tmp_path / f".staging-{os.getpid()}-def"  # a live process's (this one's)
+    mine.mkdir()
+    stage = new_stage(tmp_path)
+    assert stage.name.startswith(f".staging-{os.getpid()}-") and stage.is_dir()
+    assert not left.exists() and aside.exists() and mine.exists()
+
+
 def test_stopped_workers_have_ended_when_stop_workers_returns():
     """Python 3.14's ``terminate_workers`` only sends the signal: the wait is ours, so that no worker
     still writes into the staging folder when it is removed."""

@@ -6,6 +6,7 @@ import os
 import signal
 import subprocess
 import sys
+import time
 
 import pytest
 
@@ -53,7 +54,7 @@ def test_a_worker_that_took_ctrl_c_while_starting_ends_quietly_at_its_set_up():
     code = ("import os, signal\n"
             "os.kill(os.getpid(), signal.SIGINT)\n"  # held: the worker is still importing
             "from ndso.report.reproduce import _worker_quiet_on_interrupt\n"
-            "_worker_quiet_on_interrupt()\n"
+            "_worker_quiet_on_interrupt(os.getppid())\n"
             "print('survived')\n")  # fmt: skip
     with sigint_held():
         proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
@@ -86,10 +87,38 @@ def test_an_ignored_sigint_stays_ignored_in_the_command_and_its_workers():
             "from ndso.report.reproduce import _worker_quiet_on_interrupt\n"
             "with sigint_held():\n"
             "    os.kill(os.getpid(), signal.SIGINT)\n"
-            "_worker_quiet_on_interrupt()\n"
+            "_worker_quiet_on_interrupt(os.getppid())\n"
             "os.kill(os.getpid(), signal.SIGINT)\n"
             "print('survived')\n")  # fmt: skip
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
                           preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))  # fmt: skip
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout == "survived\n" and proc.stderr == ""
+
+
+def test_a_worker_ends_with_its_command_even_one_killed_outright(tmp_path):
+    """A reproduce worker whose command is SIGKILLed does not live on alone (holding the caller's pipes)."""
+    code = ("import os, subprocess, sys, time\n"
+            "child = subprocess.Popen([sys.executable, '-c', 'import os, time\\n"
+            "from ndso.report.reproduce import _worker_quiet_on_interrupt\\n"
+            "_worker_quiet_on_interrupt(os.getppid())\\n"
+            "print(os.getpid(), flush=True)\\n"
+            "time.sleep(60)'], stdout=subprocess.PIPE, text=True)\n"
+            "print(child.stdout.readline().strip(), flush=True)\n"
+            "time.sleep(60)\n")  # fmt: skip
+    middle = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    worker = int(middle.stdout.readline())
+    middle.kill()
+    middle.wait()
+    deadline = time.monotonic() + 20
+    while time.monotonic() < deadline and _alive(worker):
+        time.sleep(0.05)
+    assert not _alive(worker)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()[0]
+    except FileNotFoundError:
+        return False
+    return state != "Z"

@@ -15,7 +15,33 @@ import signal
 import threading
 from collections.abc import Iterator
 
-__all__ = ["sigint_held"]
+__all__ = ["sigint_held", "Terminated", "stop_on_sigterm", "was_terminated"]
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM to the command (``kill``, ``timeout``, a supervisor): it stops as Ctrl-C stops it,
+    with the same clean-up (workers stopped, nothing partial left), and says so."""
+
+
+_terminated: list[bool] = []
+
+
+def _raise_terminated(signum, frame) -> None:
+    _terminated.append(True)
+    raise Terminated
+
+
+def stop_on_sigterm() -> None:
+    """From now on SIGTERM raises :class:`Terminated` in the main thread, where SIGTERM is at its
+    default (which would end the process at once, leaving its staging folder and worker processes
+    behind). Elsewhere, or where a handler is set already, nothing changes."""
+    if threading.current_thread() is threading.main_thread() and signal.getsignal(signal.SIGTERM) is signal.SIG_DFL:
+        signal.signal(signal.SIGTERM, _raise_terminated)
+
+
+def was_terminated() -> bool:
+    """Whether a SIGTERM reached :func:`stop_on_sigterm`'s handler in this process."""
+    return bool(_terminated)
 
 
 @contextlib.contextmanager

@@ -336,9 +336,12 @@ def main(argv: list[str] | None = None) -> int:
     """Run one command; every failure is one line on stderr and an exit code (see ``ndso.outcome``)."""
     try:
         return _main(argv)
-    except KeyboardInterrupt:  # Ctrl-C before a command started (while parsing, importing)
-        print("\nndso: interrupted; nothing was written", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt:  # Ctrl-C or SIGTERM before a command started (while parsing, importing)
+        from ._interrupts import was_terminated
+
+        print(f"\nndso: {'terminated (SIGTERM)' if was_terminated() else 'interrupted'}; nothing was written",
+              file=sys.stderr)  # fmt: skip
+        return 143 if was_terminated() else 130
 
 
 def console_main() -> int:
@@ -351,7 +354,13 @@ def console_main() -> int:
     them: the atexit handlers, the joining of threads and the release of every object that is not
     in a cycle happen as before; the memory of the cycles goes back to the operating system with
     the process. ndso closes its files itself (each written atomically), so none waits on it.
+
+    SIGTERM stops the command as Ctrl-C does (:func:`ndso._interrupts.stop_on_sigterm`): its
+    worker processes stopped, nothing partial left, one line, exit 143.
     """
+    from ._interrupts import stop_on_sigterm
+
+    stop_on_sigterm()
     code = main()
     gc.freeze()
     return code
@@ -391,8 +400,9 @@ def _main(argv: list[str] | None) -> int:
         "sweep": _cmd_sweep,
         "view": _cmd_view,
     }[args.command]
+    from ._interrupts import was_terminated
     from .exceptions import IntegrationError
-    from .outcome import EXIT_BAD_INPUT, EXIT_DIVERGED, EXIT_ERROR, EXIT_INTERRUPTED
+    from .outcome import EXIT_BAD_INPUT, EXIT_DIVERGED, EXIT_ERROR, EXIT_INTERRUPTED, EXIT_TERMINATED
 
     try:
         return handler(args)
@@ -404,7 +414,7 @@ def _main(argv: list[str] | None) -> int:
         return EXIT_BAD_INPUT
     except _sweep_interrupted() as exc:  # evaluated only when an exception gets here
         print(f"\nndso: {exc}", file=sys.stderr)
-        return EXIT_INTERRUPTED
+        return EXIT_TERMINATED if was_terminated() else EXIT_INTERRUPTED
     except BrokenPipeError:  # the reader of stdout left (`| head`): stop, as a command killed by SIGPIPE
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())  # no second error when Python flushes stdout at exit
@@ -412,9 +422,10 @@ def _main(argv: list[str] | None) -> int:
     except OSError as exc:  # a file or folder that cannot be read or written: bad input, one line
         print(_os_error_line(exc), file=sys.stderr)
         return EXIT_BAD_INPUT
-    except KeyboardInterrupt:
-        print("\nndso: interrupted; nothing partial was written (previous results are untouched)", file=sys.stderr)
-        return EXIT_INTERRUPTED
+    except KeyboardInterrupt:  # Ctrl-C, or SIGTERM (:func:`ndso._interrupts.stop_on_sigterm`)
+        what = "terminated (SIGTERM)" if was_terminated() else "interrupted"
+        print(f"\nndso: {what}; nothing partial was written (previous results are untouched)", file=sys.stderr)
+        return EXIT_TERMINATED if was_terminated() else EXIT_INTERRUPTED
     except Exception as exc:  # one line, not a traceback; NDSO_DEBUG=1 shows it
         if os.environ.get("NDSO_DEBUG"):
             raise

@@ -23,10 +23,36 @@ from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 
-__all__ = ["commit", "SUMMARY"]
+__all__ = ["commit", "new_stage", "SUMMARY"]
 
 #: the file that says what the folder holds: moved in last, so it never describes files not yet there
 SUMMARY = "summary.json"
+
+
+#: the staging folders' prefix: ``.staging-<pid>-<random>``, the pid of the process that writes it
+STAGE_PREFIX = ".staging-"
+
+
+def new_stage(out: Path) -> Path:
+    """A new staging folder inside ``out`` (``.staging-<pid>-…``), after removing those that a process
+    no longer running left there (killed before it could clean up: SIGKILL, a power cut). A folder
+    aside after a failed put-back (``.replaced-*``, named by its error) is never touched."""
+    for old in out.glob(f"{STAGE_PREFIX}*-*"):
+        pid = old.name[len(STAGE_PREFIX) :].split("-", 1)[0]
+        if pid.isdigit() and int(pid) != os.getpid() and not _running(int(pid)):
+            shutil.rmtree(old, ignore_errors=True)
+    return Path(tempfile.mkdtemp(dir=out, prefix=f"{STAGE_PREFIX}{os.getpid()}-"))
+
+
+def _running(pid: int) -> bool:
+    """Whether a process ``pid`` exists (one of another user's counts: it may be writing)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:  # PermissionError: it exists
+        return True
+    return True
 
 
 @contextmanager

@@ -22,7 +22,7 @@ from ..exceptions import ConfigError
 from ..outcome import EXCESS_TOL, EXIT_INTERRUPTED, classify
 from ..result import SimulationResult, atomic_write
 from .claims import judge, monte_carlo_claims
-from .commit import SUMMARY, commit
+from .commit import SUMMARY, commit, new_stage
 from .cycles import cycle_drift, cycle_table, cycles_of, figure_cycles
 from .figures import (
     arms_scene,
@@ -295,7 +295,7 @@ def run_experiments(
 
     t0 = time.perf_counter()
     pool = ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("spawn"),
-                               initializer=_worker_quiet_on_interrupt)  # fmt: skip
+                               initializer=_worker_quiet_on_interrupt, initargs=(os.getpid(),))  # fmt: skip
     try:
         futures: dict[Any, tuple[Any, str]] = {}
         with sigint_held():  # the workers start (here, in submit) with Ctrl-C held until they can end quietly
@@ -324,16 +324,34 @@ def run_experiments(
     return out
 
 
-def _worker_quiet_on_interrupt() -> None:
+def _worker_quiet_on_interrupt(parent: int) -> None:
     """In each worker of :func:`run_experiments`: Ctrl-C (the terminal's SIGINT reaches every process
     of the command) ends the worker at once and silently; the command itself reports the
     interruption, in its one line. The worker starts with SIGINT held (:func:`ndso._interrupts.sigint_held`):
     one that came while it was starting ends it here. A SIGINT ignored since the command started
-    (inherited) stays ignored."""
+    (inherited) stays ignored. The worker also ends with its command (``parent``, its pid), even
+    one killed outright (SIGKILL), rather than live on alone holding the caller's pipes
+    (:func:`_end_with_parent`)."""
+    _end_with_parent(parent)
     if signal.getsignal(signal.SIGINT) is not signal.SIG_IGN:
         signal.signal(signal.SIGINT, lambda *_: os._exit(EXIT_INTERRUPTED))
     if hasattr(signal, "pthread_sigmask"):
         signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+
+
+def _end_with_parent(parent: int) -> None:
+    """Have the kernel send SIGTERM to this process when ``parent`` ends (Linux's
+    ``PR_SET_PDEATHSIG``); where it ended already, end now. Elsewhere nothing is set."""
+    if not sys.platform.startswith("linux"):
+        return
+    import ctypes
+
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)  # 1 = PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        return
+    if os.getppid() != parent:  # the command ended before the request took effect
+        os._exit(EXIT_INTERRUPTED)
 
 
 def _stop_workers(pool) -> None:
@@ -549,7 +567,7 @@ def reproduce(
         compile_notice(progress)
         if experiments is None:
             experiments = [load_experiment(i) for i in sorted(needed, key=valid.index)]
-        stage = Path(tempfile.mkdtemp(dir=out, prefix=".staging-"))
+        stage = new_stage(out)
         try:
             by_id = {e.id: e for e in experiments}
             study = _load_study() if shipped and "4.5" in ids else None
@@ -606,7 +624,7 @@ def write_failed_run(out: str | os.PathLike, exp_id: str, entry: dict) -> None:
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    stage = Path(tempfile.mkdtemp(dir=out, prefix=".staging-"))
+    stage = new_stage(out)
     try:
         _write_json(stage / SUMMARY, {exp_id: entry})
         commit(out, stage, (exp_id, *_REPLACED))
