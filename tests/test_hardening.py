@@ -187,6 +187,26 @@ def test_solver_options_are_checked_per_solver(tmp_path, capsys, solver, message
     assert message in err and "bad.yaml:13" in err
 
 
+def test_every_solver_option_a_refusal_lists_can_be_given_in_a_file(tmp_path):
+    """What "its options: …" lists, the file takes (the Python API's warm starts aside)."""
+    from ndso.config.keys import SOLVER_KEYS, SOLVER_OPTIONS_NOT_IN_FILES
+    from ndso.solvers.registry import solver_option_names
+
+    names = ("lvi-pdnn", "lvi-pdnn-perturbed", "pinv", "exact", "dual-newton")
+    listed = {o for n in names for o in solver_option_names(n)} - set(SOLVER_OPTIONS_NOT_IN_FILES)
+    assert listed <= set(SOLVER_KEYS), sorted(listed - set(SOLVER_KEYS))
+    for solver, given in (("{name: exact, infeasible_tol: 1.0e-6}", {"infeasible_tol": 1e-6}),
+                          ("{name: lvi-pdnn, tol: 1.0e-10, max_steps: 1000}", {"tol": 1e-10, "max_steps": 1000}),
+                          ("{name: dual-newton, tol: 1.0e-11, max_iter: 30, fallback: daqp}",
+                           {"tol": 1e-11, "max_iter": 30, "fallback": "daqp"})):  # fmt: skip
+        path = tmp_path / "s.yaml"
+        path.write_text(SQUARE.replace("solver: {name: lvi-pdnn, gamma: 1.0e5}", f"solver: {solver}"))
+        exp = load_experiment(str(path))
+        assert {k: exp.solver_options[k] for k in given} == given
+        built = get_solver(exp.solver, **exp.solver_options)
+        assert all(getattr(built, k) == v for k, v in given.items() if k != "fallback")
+
+
 def test_a_seed_needs_a_solver_with_randomness(tmp_path, capsys):
     assert "has no randomness" in refused(tmp_path, capsys, SQUARE + "seed: 3\n")
     assert main(["run", "4.2", "--seed", "3", "--out", str(tmp_path / "o"), "--quiet"]) == 2

@@ -22,6 +22,7 @@ __all__ = [
     "SCHEME_KEYS",
     "SIMULATION_KEYS",
     "SOLVER_KEYS",
+    "SOLVER_OPTIONS_NOT_IN_FILES",
     "PATH_SHAPES",
     "PATH_REPEAT_KEYS",
     "PATH_TASK_KEYS",
@@ -116,7 +117,14 @@ SOLVER_KEYS = {
     "kin_every": "posint",
     "network_integrator": "str",
     "path_node_dt": "pos",
+    "tol": "pos",
+    "max_steps": "posint",
+    "infeasible_tol": "pos",
+    "max_iter": "posint",
+    "fallback": "str",
 }
+#: solver options a file cannot give (``dual-newton``'s ``starts``: the Python API's warm starts)
+SOLVER_OPTIONS_NOT_IN_FILES = ("starts",)
 PATH_SHAPES = {
     "pentagram": {"radius": "pos", "duration": "pos", "u_axis": "vec3", "v_axis": "vec3"},
     "number47": {"height": "pos", "duration": "pos", "u_axis": "vec3", "v_axis": "vec3"},
