@@ -347,6 +347,24 @@ def test_crossed_urdf_range_is_refused_as_crossed(tmp_path, capsys):
     assert (info.value.lower, info.value.upper) == (1.0, -1.0)
 
 
+@pytest.mark.parametrize(
+    "hold, message",
+    [("{panda_joint9: 0.3}", "hold names joint 'panda_joint9', which the URDF does not have (did you mean"),
+     ("{panda_joint8: 0.3}", "hold names joint 'panda_joint8', which is on no arm's chain from the URDF's root to "
+                             "its tip (fixed, or on another branch); joints it can hold: panda_joint1, ")],
+)  # fmt: skip
+def test_a_hold_of_a_joint_no_arm_moves_is_refused_at_its_line(tmp_path, capsys, hold, message):
+    text = _panda_yaml().replace("  arms:\n", f"  hold: {hold}\n  arms:\n")
+    msg = _one_line_error(tmp_path, capsys, text)
+    assert "exp.yaml:4: " in msg and message in msg, msg
+
+
+def test_a_held_joint_of_the_arm_is_named_when_the_initial_state_counts_it(tmp_path, capsys):
+    text = _panda_yaml().replace("  arms:\n", "  hold: {panda_joint1: 0.3}\n  arms:\n")
+    msg = _one_line_error(tmp_path, capsys, text)
+    assert "arm 'P' has 6 joints, initial_state gives 7 (robot.hold holds panda_joint1: a held joint is not" in msg
+
+
 def test_arm_name_in_paths_not_defined(tmp_path, capsys):
     text = _panda_yaml(paths="P: {shape: circle, radius: 0.05}\n  Q: {mirror_of: P}")
     msg = _one_line_error(tmp_path, capsys, text)

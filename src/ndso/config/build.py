@@ -132,7 +132,8 @@ def _build_robot(spec: dict) -> tuple[MultiArm, dict | None]:
         path = os.path.join(base_dir, robot["urdf"])
         if not os.path.isfile(path):
             raise ConfigError(f"{_where(spec, 'robot.urdf')}: no URDF file {robot['urdf']!r} (looked in {base_dir})")
-        return urdf_arms(path, _urdf_specs(robot), {a: _where(spec, f"robot.arms.{a}") for a in arms})
+        return urdf_arms(path, _urdf_specs(robot), {a: _where(spec, f"robot.arms.{a}") for a in arms},
+                         _where(spec, "robot.hold") if "hold" in robot else "robot.hold")  # fmt: skip
     if robot["form"] == "preset":
         try:
             dh = load_dh(robot["preset"])[0]
@@ -349,8 +350,10 @@ def _build(spec: dict) -> Experiment:
     for a in names:
         n = system.arms[system.index(a)].n_joints
         if len(q0[a]) != n:
+            hold = spec["robot"].get("hold") or {}
+            why = f" (robot.hold holds {', '.join(hold)}: a held joint is not one of the arm's)" if hold else ""
             raise ConfigError(
-                f"{_where(spec, 'initial_state')}: arm {a!r} has {n} joints, initial_state gives {len(q0[a])}"
+                f"{_where(spec, 'initial_state')}: arm {a!r} has {n} joints, initial_state gives {len(q0[a])}{why}"
             )
     q = np.concatenate([q0[a] for a in names])
     for k, a in enumerate(names):

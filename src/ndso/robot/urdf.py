@@ -153,6 +153,18 @@ def _check_joint(j, where: str) -> None:
         raise ConfigError(f"{where}: joint {j.name!r} has a zero axis")
 
 
+def _unheld(robot, name: str, reachable: set[str]) -> str:
+    """Why ``name`` cannot be held: no such joint (the closest name), or not on an arm's chain."""
+    import difflib
+
+    if name not in robot.joint_map:
+        close = difflib.get_close_matches(name, list(robot.joint_map), n=1)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        return f"hold names joint {name!r}, which the URDF does not have{hint}"
+    return (f"hold names joint {name!r}, which is on no arm's chain from the URDF's root to its tip "
+            f"(fixed, or on another branch); joints it can hold: {', '.join(sorted(reachable)) or 'none'}")  # fmt: skip
+
+
 def urdf_chain(
     robot,
     arm: UrdfArm,
@@ -211,20 +223,27 @@ def urdf_chain(
 
 
 def urdf_arms(
-    path: str | os.PathLike, arms: Sequence[UrdfArm], where: Mapping[str, str] | None = None
-) -> tuple[MultiArm, dict[str, dict[str, np.ndarray]]]:
+    path: str | os.PathLike, arms: Sequence[UrdfArm], where: Mapping[str, str] | None = None,
+    hold_where: str = "hold",
+) -> tuple[MultiArm, dict[str, dict[str, np.ndarray]]]:  # fmt: skip
     """Arms of one URDF as a :class:`MultiArm`, and the limits the URDF gives for each arm.
 
-    ``where`` maps an arm name to the place to name in its errors (file:line of the experiment).
-    Joints on the chains of two or more arms with the same placement are held fixed (see the
-    module docstring).
+    ``where`` maps an arm name to the place to name in its errors (file:line of the experiment),
+    ``hold_where`` the place of the arms' ``hold`` (a joint it names must be a moving joint on
+    some arm's chain from the URDF's root to its tip). Joints on the chains of two or more arms
+    with the same placement are held fixed (see the module docstring).
     """
     robot = load_urdf(path)
     where = dict(where or {})
     joints_of = {}
+    reachable: set[str] = set()  # the moving joints from the root to some arm's tip: what hold can name
     for a in arms:
         w = where.get(a.name, f"arm {a.name!r}")
         joints_of[a.name] = {j.name for j in _path_joints(robot, a.base, a.tip, w) if j.type != "fixed"}
+        reachable |= {j.name for j in _path_joints(robot, robot.get_root(), a.tip, w) if j.type != "fixed"}
+    for name in sorted({n for a in arms for n in a.hold}):
+        if name not in reachable:
+            raise ConfigError(f"{hold_where}: {_unheld(robot, name, reachable)}")
     held: dict[str, set[str]] = {a.name: set() for a in arms}
     for i, a in enumerate(arms):
         for b in arms[i + 1 :]:
