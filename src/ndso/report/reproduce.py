@@ -291,31 +291,40 @@ def run_experiments(
                 progress(f"[{len(experiments) + k + 1}/{n}] 4.5 stored seed {seed} re-run", 1.0, done=True)
         return out
     import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor, as_completed
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
     t0 = time.perf_counter()
     pool = ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("spawn"),
                                initializer=_worker_quiet_on_interrupt, initargs=(os.getpid(),))  # fmt: skip
     try:
-        futures: dict[Any, tuple[Any, str]] = {}
+        futures: dict[Any, tuple[Any, str, float]] = {}  # future → (key, label, rough cost)
         with sigint_held():  # the workers start (here, in submit) with Ctrl-C held until they can end quietly
             for exp in sorted(experiments, key=_cost, reverse=True):
                 fut = pool.submit(_run_spec, exp.spec, wants(exp.id))
-                futures[fut] = (exp.id, _label(exp))
+                futures[fut] = (exp.id, _label(exp), _cost(exp))
             for spec, seed in seeds:
-                futures[pool.submit(_run_seed, spec, seed)] = (("seed", seed), f"4.5 stored seed {seed} re-run")
+                futures[pool.submit(_run_seed, spec, seed)] = (("seed", seed), f"4.5 stored seed {seed} re-run", 4.0)
         if progress is not None:  # the first run ends only after ≈30 s: say at once what is under way
             progress(f"running {n} runs on {jobs} processes, longest first", None, done=True)
-        for k, fut in enumerate(as_completed(futures)):
-            key, label = futures[fut]
-            if isinstance(key, tuple):
-                out[key] = fut.result()
-            else:
-                out[key], figs = fut.result()
-                if figs is not None:
-                    out[("figures", key)] = figs
-            if progress is not None:
-                progress(f"[{k + 1}/{n}] {label} — done at {time.perf_counter() - t0:.1f} s", 1.0, done=True)
+        total = sum(c for _, _, c in futures.values())
+        ticking = progress is not None and getattr(progress, "tty", False)  # a terminal: a live line meanwhile
+        pending, finished, k = set(futures), 0.0, 0
+        while pending:
+            ready, pending = wait(pending, timeout=1.0 if ticking else None, return_when=FIRST_COMPLETED)
+            for fut in ready:
+                key, label, cost = futures[fut]
+                if isinstance(key, tuple):
+                    out[key] = fut.result()
+                else:
+                    out[key], figs = fut.result()
+                    if figs is not None:
+                        out[("figures", key)] = figs
+                k, finished = k + 1, finished + cost
+                if progress is not None:
+                    progress(f"[{k}/{n}] {label} — done at {time.perf_counter() - t0:.1f} s", 1.0, done=True)
+            if ticking and pending:  # the share of the (roughly weighed) work done, and the time so far
+                progress(f"{k} of {n} runs done, {len(pending)} running or waiting — "
+                         f"{time.perf_counter() - t0:.0f} s", finished / total)  # fmt: skip
     except BaseException:  # a run's error or Ctrl-C: the other runs are not wanted, nor waited for
         _stop_workers(pool)
         raise
