@@ -147,7 +147,7 @@ def _file(tmp_path, text, name="bad.yaml"):
         ("collision:\n  margin: -0.01\n", ["margin d_safe", "non-negative", "-0.01"]),
         ("collision:\n  pairs: [[A.link5, A.link9]]\n", ["unknown link or obstacle 'A.link9'", "A.link7"]),
         ("collision:\n  exclude: [[A.link7, shelf]]\n", ["unknown link or obstacle 'shelf'"]),
-        ("collision:\n  obstacles:\n    - {type: cone, center: [1, 0, 0]}\n", ["type: one of sphere, capsule"]),
+        ("collision:\n  obstacles:\n    - {type: cone, center: [1, 0, 0]}\n", ["type: one of sphere, capsule", "not 'cone'"]),
         ("collision:\n  influence: 0.04\n", ["influence", "must exceed the margin"]),
     ],
 )

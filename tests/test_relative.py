@@ -157,7 +157,7 @@ def test_shipped_carry_holds_the_relative_pose(tmp_path):
     "r_path,message",
     [
         ("{relative_to: Q}", "relative_to names arm 'Q'"),
-        ("{relative_to: R}", "relative_to names arm 'R'"),
+        ("{relative_to: R}", "paths.R.relative_to names itself: it must name the other arm"),
         ("{relative_to: L, task: pose}", "relative_to sets the task"),
     ],
 )

@@ -298,7 +298,7 @@ def _one_line_error(tmp_path, capsys, text, urdf_text=None, urdf_name="panda.urd
 def test_urdf_that_does_not_parse_names_file_and_line(tmp_path, capsys):
     broken = '<?xml version="1.0"?>\n<robot name="x">\n  <link name="a"/>\n  <joint name="j" type="fixed">\n</robot>\n'
     msg = _one_line_error(tmp_path, capsys, _panda_yaml(urdf="broken.urdf"), broken, "broken.urdf")
-    assert "broken.urdf:5" in msg and "malformed URDF" in msg
+    assert "broken.urdf:5" in msg and "malformed URDF: " in msg and "(XML error at column" in msg
     no_type = MIXED.replace(' type="continuous"', "")
     msg = _one_line_error(tmp_path, capsys, _panda_yaml(urdf="notype.urdf"), no_type, "notype.urdf")
     assert "notype.urdf" in msg and "invalid URDF" in msg

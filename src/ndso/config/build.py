@@ -369,8 +369,9 @@ def _build(spec: dict) -> Experiment:
         ref = spec["paths"][a].get("relative_to")
         if ref is not None:
             if ref not in names or ref == a:
+                what = "itself: it must name the other arm" if ref == a else f"arm {ref!r}"
                 raise ConfigError(
-                    f"{_where(spec, f'paths.{a}')}: paths.{a}.relative_to names arm {ref!r}; arms: {', '.join(names)}"
+                    f"{_where(spec, f'paths.{a}')}: paths.{a}.relative_to names {what}; arms: {', '.join(names)}"
                 )
             built[a] = None
             continue

@@ -219,7 +219,8 @@ def _collision(node: Located) -> dict:
             else:
                 kind = e.value.get("type") if isinstance(e.value, dict) else None
                 if kind is None or kind.value not in spec_of:
-                    raise located_error(e, f"{what} needs type: one of {', '.join(spec_of)}")
+                    given = "" if kind is None else f", not {kind.plain()!r}"
+                    raise located_error(kind or e, f"{what} needs type: one of {', '.join(spec_of)}{given}")
                 spec = {"type": "str", "name": "str", **spec_of[kind.value]}
             d = _typed_mapping(e, spec, what)
             need = [k for k in spec if k not in d and k not in ("rpy", "name")]

@@ -82,7 +82,8 @@ def load_urdf(path: str | os.PathLike):
         ET.fromstring(text.encode("utf-8"))
     except ET.ParseError as exc:
         line, col = exc.position
-        raise ConfigError(f"{p}:{line}: malformed URDF (XML error at column {col + 1})") from None
+        reason = str(exc).split(":", 1)[0]  # "mismatched tag", "no element found", … (its position follows)
+        raise ConfigError(f"{p}:{line}: malformed URDF: {reason} (XML error at column {col + 1})") from None
     saved = core.on_error
     core.on_error = lambda message: None  # unknown tags (gazebo, transmission details) are not errors
     try:
