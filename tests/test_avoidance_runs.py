@@ -25,11 +25,13 @@ TABLE = os.path.join(ROOT, "examples", "table_circle.yaml")
 TOL = 1e-6
 
 
-def _run(path, tmp_path, capsys):
-    """``ndso run path``: (exit code, the summary entry, the saved result)."""
+def _run(path, tmp_path, capsys, printed: list | None = None):
+    """``ndso run path``: (exit code, the summary entry, the saved result); its stdout into ``printed``."""
     out = tmp_path / os.path.basename(path)
     code = main(["run", path, "--out", str(out), "--quiet"])
-    capsys.readouterr()
+    text = capsys.readouterr().out
+    if printed is not None:
+        printed.append(text)
     exp_id = load_experiment(path).id
     entry = json.loads((out / "summary.json").read_text())[exp_id]
     assert (out / exp_id / "distance.png").is_file()
@@ -48,8 +50,11 @@ def _recomputed_min(path, res):
 
 
 def test_crossing_paths_collide_without_avoidance(tmp_path, capsys):
-    code, entry, res = _run(CROSSING, tmp_path, capsys)
+    printed = []
+    code, entry, res = _run(CROSSING, tmp_path, capsys, printed)
     c = entry["collision"]
+    # the one line says what made it a collision: the distance and the pair
+    assert f"min distance {c['min_distance_m']:.4g} m ({c['pair']}; floor 0 m)" in printed[0], printed[0]
     assert c["min_distance_m"] < 0.0 and c["floor_m"] == 0.0 and c["rows_given_up_instants"] == 0
     assert entry["outcome"]["class"] == COLLISION and not entry["outcome"]["ok"] and code == 3
     assert abs(_recomputed_min(CROSSING, res) - c["min_distance_m"]) < 1e-12
@@ -147,7 +152,7 @@ def _file(tmp_path, text, name="bad.yaml"):
         ("collision:\n  margin: -0.01\n", ["margin d_safe", "non-negative", "-0.01"]),
         ("collision:\n  pairs: [[A.link5, A.link9]]\n", ["unknown link or obstacle 'A.link9'", "A.link7"]),
         ("collision:\n  exclude: [[A.link7, shelf]]\n", ["unknown link or obstacle 'shelf'"]),
-        ("collision:\n  obstacles:\n    - {type: cone, center: [1, 0, 0]}\n", ["type: one of sphere, capsule", "not 'cone'"]),
+        ("collision:\n  obstacles:\n    - {type: cone, center: [1, 0, 0]}\n", ["one of sphere, capsule", "not 'cone'"]),
         ("collision:\n  influence: 0.04\n", ["influence", "must exceed the margin"]),
     ],
 )

@@ -107,6 +107,8 @@ def _run_line(exp_id: str, oc: dict, drift: float | None, out: str) -> str:
         oc.get("limits_active_steps"), oc.get("message", ""),
         max_orientation_error_rad=oc.get("max_orientation_error_rad"),
         max_relative_pose_error=None if rel is None else (rel, oc["max_relative_orientation_error_rad"]),
+        min_distance=None if oc.get("min_distance_m") is None else (
+            oc["min_distance_m"], oc["distance_floor_m"], oc["closest_pair"]),
     ).describe()  # fmt: skip
     if oc["class"] not in ("diverged", "error"):  # the class, then what decided it
         name, _, rest = text.partition(", ")
