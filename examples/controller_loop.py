@@ -12,7 +12,10 @@ import time
 import numpy as np
 
 import ndso
+from ndso.report.reproduce import COMPILE_NOTICE, kernels_cached
 
+if not kernels_cached():  # a first run: say why nothing appears for a minute or two
+    print(COMPILE_NOTICE, flush=True)
 for duration in (4.0, 3.5):
     task = ndso.tasks.paper_pentagram(duration=duration)  # the §4.1 dual-arm pentagram
     ctl = ndso.Controller(task)

@@ -5,7 +5,8 @@
 
 Each picture is the top of an experiment's section of ``report.html``: its heading, outcome and
 claims, and its first figure (for a run that breaks a limit, the joints with the inset on the
-excess). Needs chromium and chromedriver (Debian: ``apt-get install chromium chromium-driver``).
+excess). Needs Selenium (``pip install -e ".[test]"`` installs it, or ``pip install selenium``)
+and chromium and chromedriver (Debian: ``apt-get install chromium chromium-driver``).
 """
 
 from __future__ import annotations
@@ -21,8 +22,11 @@ from pathlib import Path
 
 def browser(width: int = 1200, height: int = 1000):
     """A headless Chromium driven by Selenium through the OS's chromedriver."""
-    from selenium import webdriver
-    from selenium.webdriver.chrome.service import Service
+    try:
+        from selenium import webdriver
+        from selenium.webdriver.chrome.service import Service
+    except ImportError:
+        sys.exit('needs Selenium: pip install selenium (or pip install -e ".[test]", which has it)')
 
     chromium = shutil.which("chromium") or shutil.which("chromium-browser")
     driver_path = shutil.which("chromedriver")

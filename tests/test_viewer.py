@@ -235,3 +235,10 @@ def test_viewer_last_frame_is_the_runs_last_instant_and_the_slider_reads_it(shor
     assert [step["args"][0] for step in slider["steps"]] == [[f["name"]] for f in frames]
     assert slider["currentvalue"]["suffix"] == f" s of {res.t[-1]:.3f} s"
     assert slider["font"]["color"] == "rgba(0,0,0,0)"  # tick labels hidden: Plotly draws every k-th, crowded
+
+
+def test_a_view_file_not_named_html_is_refused(view_file, capsys):
+    bad = view_file.parent / "v.txt"
+    assert main(["view", str(view_file.parent / "4.2"), "--out", str(bad)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "its name must end in .html" in err and len(err.splitlines()) == 1 and not bad.exists()

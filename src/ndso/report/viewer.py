@@ -256,6 +256,8 @@ def view_run(run_dir: str | os.PathLike, out: str | os.PathLike | None = None) -
     res, system, config = load_run(run)
     title = config.get("experiment", {}).get("title") or config.get("experiment", {}).get("id", run.name)
     target = Path(out) if out is not None else run / "view.html"
+    if target.suffix.lower() not in (".html", ".htm"):  # one HTML page: a browser opens it by its name
+        raise ConfigError(f"the 3-D view is an HTML file: its name must end in .html, got {os.fspath(target)!r}")
     if not target.parent.is_dir():
         raise ConfigError(f"cannot write {target}: folder {target.parent} does not exist")
     try:
