@@ -322,7 +322,7 @@ def run_experiments(
                 k, finished = k + 1, finished + cost
                 if progress is not None:
                     progress(f"[{k}/{n}] {label} — done at {time.perf_counter() - t0:.1f} s", 1.0, done=True)
-            if ticking and pending:  # the share of the (roughly weighed) work done, and the time so far
+            if ticking and pending and progress is not None:  # the share of the weighed work done, the time
                 progress(f"{k} of {n} runs done, {len(pending)} running or waiting — "
                          f"{time.perf_counter() - t0:.0f} s", finished / total)  # fmt: skip
     except BaseException:  # a run's error or Ctrl-C: the other runs are not wanted, nor waited for
