@@ -406,3 +406,14 @@ def test_an_unusable_urdf_limit_is_refused_at_the_line_of_robot_urdf(tmp_path, c
     err = refused(tmp_path, capsys, text)
     assert "arm 'P' joint 1 (panda_joint1) has no angle_lower in the URDF" in err
     assert f"bad.yaml:{_line_of(text, 'urdf:')}: " in err, err
+
+
+def test_the_checks_of_ndso_run_are_there_for_a_python_caller():
+    """README: ``ndso.config.check_before_running(task, options)`` refuses what ``ndso run`` refuses."""
+    import ndso
+    from ndso.config import check_before_running
+
+    task = ndso.tasks.paper_pentagram()
+    check_before_running(task, ndso.SimulationOptions())  # the whole run: fine
+    with pytest.raises(ConfigError, match="shorter than the paths' duration 4 s"):
+        check_before_running(task, ndso.SimulationOptions(duration=1.0))
