@@ -149,7 +149,8 @@ def _check_folder(out: Path, ids: Sequence[str]) -> None:
         other = [i for i in old if i not in ids]
         if other:
             shown = ", ".join(other[:4]) + (", ..." if len(other) > 4 else "")
-            what = "summary and report" if (out / "report.md").exists() else "summary"  # --no-figures: no report
+            report = any((out / n).exists() for n in ("report.html", "report.md"))  # --no-figures: none
+            what = "summary and report" if report else "summary"
             raise ConfigError(f"{os.fspath(out)!r} holds the {what} of {len(other)} other run(s) "
                               f"({shown}); writing {', '.join(ids)} there would replace them: choose another "
                               "output folder (--out), or remove that one")  # fmt: skip
