@@ -413,3 +413,32 @@ paths: {A: {shape: circle, radius: 0.02, duration: 1.0}, B: {mirror_of: A}}
         qp = build_qp(task, SchemeSettings(), ref.t[i], ref.q[i], ref.dq[i])
         np.testing.assert_allclose(x, exact.solve(qp).x, atol=1e-9)
         assert ctl.last_status == SolveStatus.SOLVED and ctl.fallbacks == 0
+
+
+RRRP = """<robot name="rrrp">
+  <link name="base"/><link name="l1"/><link name="l2"/><link name="l3"/><link name="tip"/>
+  <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/><origin xyz="0 0 0.3"/>
+    <axis xyz="0 0 1"/><limit lower="-3" upper="3" velocity="2" effort="1"/></joint>
+  <joint name="j2" type="revolute"><parent link="l1"/><child link="l2"/><origin xyz="0 0 0.1"/>
+    <axis xyz="0 1 0"/><limit lower="-2" upper="2" velocity="2" effort="1"/></joint>
+  <joint name="j3" type="revolute"><parent link="l2"/><child link="l3"/><origin xyz="0.4 0 0"/>
+    <axis xyz="0 1 0"/><limit lower="-2.5" upper="2.5" velocity="2" effort="1"/></joint>
+  <joint name="j4" type="prismatic"><parent link="l3"/><child link="tip"/><origin xyz="0.3 0 0"/>
+    <axis xyz="1 0 0"/><limit lower="-0.1" upper="0.1" velocity="0.5" effort="1"/></joint>
+</robot>
+"""
+
+
+def test_a_sliding_joint_is_spoken_of_in_metres(tmp_path, capsys):
+    """A prismatic joint outside its range is a position in m, not an angle in rad; the run's line
+    says its drift mixes the two."""
+    (tmp_path / "rrrp.urdf").write_text(RRRP)
+    text = ("id: rrrp\nrobot:\n  urdf: rrrp.urdf\n  arms:\n    A: {base: base, tip: tip}\n  acceleration_limit: 5\n"
+            "initial_state: {A: [0.2, 0.4, 0.8, Q4]}\npaths:\n  A: {shape: circle, radius: 0.04, duration: 3.0}\n"
+            "simulation: {duration: 3.0}\n")  # fmt: skip
+    (tmp_path / "out.yaml").write_text(text.replace("Q4", "0.2"))
+    assert main(["run", str(tmp_path / "out.yaml"), "--out", str(tmp_path / "o1"), "--quiet"]) == 2
+    assert "joint 4: position 0.2 m is outside its limits [-0.1, 0.1] m" in capsys.readouterr().err
+    (tmp_path / "in.yaml").write_text(text.replace("Q4", "0.05"))
+    assert main(["run", str(tmp_path / "in.yaml"), "--out", str(tmp_path / "o2"), "--quiet", "--no-figures"]) == 0
+    assert " rad (m for sliding joints); wrote " in capsys.readouterr().out

@@ -95,9 +95,9 @@ def _cmd_reproduce(args) -> int:
     return 0  # every experiment ran; set 2 and the pseudo-inverse break limits by design
 
 
-def _run_line(exp_id: str, oc: dict, drift: float | None, out: str) -> str:
+def _run_line(exp_id: str, oc: dict, drift: float | None, out: str, drift_unit: str = "rad") -> str:
     """The one-line summary of ``ndso run``: :meth:`ndso.outcome.Outcome.describe` of the outcome
-    (as written into summary.json), the largest |drift| and where the files went."""
+    (as written into summary.json), the largest |drift| [``drift_unit``] and where the files went."""
     from .outcome import Outcome
 
     lv, rel = oc.get("worst_limit_excess"), oc.get("max_relative_position_error_m")
@@ -113,7 +113,7 @@ def _run_line(exp_id: str, oc: dict, drift: float | None, out: str) -> str:
     if oc["class"] not in ("diverged", "error"):  # the class, then what decided it
         name, _, rest = text.partition(", ")
         text = f"{name} — {rest}"
-    return f"{exp_id}: {text}" + ("" if drift is None else f", max |drift| {drift:.3e} rad") + f"; wrote {out}"
+    return f"{exp_id}: {text}" + ("" if drift is None else f", max |drift| {drift:.3e} {drift_unit}") + f"; wrote {out}"
 
 
 def _experiment_spec(id_or_file: str) -> dict:
@@ -152,6 +152,7 @@ def _run(args) -> int:
     from .exceptions import IntegrationError
     from .outcome import EXIT_CODES, from_exception
     from .report.reproduce import ProgressLine, compile_notice, reproduce, write_failed_run
+    from .robot import PRISMATIC
 
     _numba_fast_start()
     line = ProgressLine(quiet=args.quiet)
@@ -186,7 +187,9 @@ def _run(args) -> int:
     m = summary[exp.id]
     drift = max(abs(v) for arm in m["drift_rad"].values() for v in arm)
     line.close()  # the summary starts a line of its own, also after a progress line left open on a terminal
-    print(_run_line(exp.id, m["outcome"], drift, os.path.join(out, exp.id)))  # the run folder, for `ndso view`
+    slides = any((arm.joints.kind == PRISMATIC).any() for arm in exp.task.system.arms)
+    unit = "rad (m for sliding joints)" if slides else "rad"
+    print(_run_line(exp.id, m["outcome"], drift, os.path.join(out, exp.id), unit))  # the run folder, for `ndso view`
     return EXIT_CODES[m["outcome"]["class"]]
 
 

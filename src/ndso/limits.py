@@ -156,19 +156,24 @@ class JointLimits:
             **{f: np.concatenate([getattr(p, f) for p in parts]) for f in LIMIT_FIELDS}, name=name, jerk=jerk
         )
 
-    def check_state(self, q: object, dq: object | None = None, margin: float = 0.0) -> None:
+    def check_state(self, q: object, dq: object | None = None, margin: float = 0.0,
+                    prismatic: object | None = None) -> None:  # fmt: skip
         """Raise :class:`LimitError` naming the arm and joint if ``q`` (or ``dq``) is outside.
 
         ``margin`` [rad] shrinks the angle range on both sides (the scheme's critical area ϑ).
+        ``prismatic`` (n,) bool, optional: the joints that slide, whose message is a position in m
+        (m/s) rather than an angle in rad (rad/s); the fields are the same.
         """
         qv = finite_array(f"joint angles of arm {self.name!r}", q, (self.n_joints,))
+        slides = np.zeros(self.n_joints, bool) if prismatic is None else np.asarray(prismatic, bool)
         lo, hi = self.angle_lower + margin, self.angle_upper - margin
         bad = np.flatnonzero((qv < lo) | (qv > hi))
         if bad.size:
             i = int(bad[0])
+            what, unit = ("position", "m") if slides[i] else ("angle", "rad")
             raise LimitError(
-                f"arm {self.name!r} joint {i + 1}: angle {qv[i]:.6g} rad is outside its limits "
-                f"[{lo[i]:.6g}, {hi[i]:.6g}] rad",
+                f"arm {self.name!r} joint {i + 1}: {what} {qv[i]:.6g} {unit} is outside its limits "
+                f"[{lo[i]:.6g}, {hi[i]:.6g}] {unit}",
                 arm=self.name, joint=i + 1, level="angle", value=float(qv[i]), lower=float(lo[i]),
                 upper=float(hi[i]),
             )
@@ -177,9 +182,10 @@ class JointLimits:
             bad = np.flatnonzero((dv < self.velocity_lower) | (dv > self.velocity_upper))
             if bad.size:
                 i = int(bad[0])
+                unit = "m/s" if slides[i] else "rad/s"
                 raise LimitError(
-                    f"arm {self.name!r} joint {i + 1}: velocity {dv[i]:.6g} rad/s is outside its "
-                    f"limits [{self.velocity_lower[i]:.6g}, {self.velocity_upper[i]:.6g}] rad/s",
+                    f"arm {self.name!r} joint {i + 1}: velocity {dv[i]:.6g} {unit} is outside its "
+                    f"limits [{self.velocity_lower[i]:.6g}, {self.velocity_upper[i]:.6g}] {unit}",
                     arm=self.name, joint=i + 1, level="velocity", value=float(dv[i]),
                     lower=float(self.velocity_lower[i]), upper=float(self.velocity_upper[i]),
                 )

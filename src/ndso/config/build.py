@@ -358,7 +358,7 @@ def _build(spec: dict) -> Experiment:
     q = np.concatenate([q0[a] for a in names])
     for k, a in enumerate(names):
         try:
-            limits[a].check_state(q[system.arm_slice(k)])
+            limits[a].check_state(q[system.arm_slice(k)], prismatic=system.arms[k].joints.kind == PRISMATIC)
         except LimitError as exc:
             raise _located_limit_error(exc, f"{_where(spec, f'initial_state.{a}')}: {exc}") from None
     f0 = system.positions(q)
