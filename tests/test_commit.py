@@ -83,7 +83,7 @@ def test_where_putting_back_fails_too_the_old_items_are_kept_and_named(tmp_path,
         real(a, b)
 
     monkeypatch.setattr(commit_mod.os, "replace", fail_on_the_fifth_and_sixth)
-    with pytest.raises(OSError, match=r"could not put .* back after PermissionError.*previous results") as info:
+    with pytest.raises(OSError, match=r"could not put back A .* after PermissionError.*previous results") as info:
         commit(out, stage, ("report.md",))
     assert isinstance(info.value.__cause__, PermissionError)
     aside = [p for p in out.iterdir() if p.name.startswith(".replaced-")]
@@ -93,6 +93,9 @@ def test_where_putting_back_fails_too_the_old_items_are_kept_and_named(tmp_path,
     for name, text in {"A/result.npz": "old A", "A/setup.json": "old setup", "report.md": "old report",
                        "summary.json": "old summary"}.items():  # fmt: skip
         assert kept.get(name) == text or kept.get(f"{aside[0].name}/{name}") == text, name
+    # no summary in place describes the folder, which is not whole: the old one stays aside
+    assert "summary.json" not in kept and kept[f"{aside[0].name}/summary.json"] == "old summary"
+    assert kept["report.md"] == "old report"  # what could come back did
 
 
 def test_ctrl_c_during_the_swap_does_not_cut_it_and_the_handler_comes_back(tmp_path, monkeypatch):
@@ -174,7 +177,8 @@ def _session_members(sid: int) -> list[int]:
     return out
 
 
-def test_sigterm_to_reproduce_stops_it_as_ctrl_c_does_workers_included(tmp_path):
+@pytest.mark.parametrize("after_s", [0.0, 1.0])  # while the workers start; while they run
+def test_sigterm_to_reproduce_stops_it_as_ctrl_c_does_workers_included(tmp_path, after_s):
     """``kill <pid>`` (SIGTERM to the command alone): one line, exit 143, no folder, no worker left."""
     out = tmp_path / "new"
     proc = subprocess.Popen([sys.executable, "-m", "ndso", "reproduce", "--out", str(out), "--only", "4.1-set4",
@@ -183,7 +187,7 @@ def test_sigterm_to_reproduce_stops_it_as_ctrl_c_does_workers_included(tmp_path)
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and not list(out.glob(".staging-*")):
         time.sleep(0.05)
-    time.sleep(1.0)
+    time.sleep(after_s)
     proc.terminate()
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 143, err
@@ -201,16 +205,19 @@ def test_a_staging_folder_left_by_a_killed_process_goes_at_the_next_run(tmp_path
 
     dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True,
                           text=True).stdout.strip()  # fmt: skip
-    left = tmp_path / f".staging-{dead}-abc"
+    host = commit_mod._owner().rsplit(".", 1)[0]
+    left = tmp_path / f".staging-{host}.{dead}-abc"
     (left / "A").mkdir(parents=True)
     (left / "A" / "trajectory.csv").write_text("half")
     aside = tmp_path / ".replaced-xyz"  # old results a failed put-back kept: never touched
     aside.mkdir()
-    mine = tmp_path / f".staging-{os.getpid()}-def"  # a live process's (this one's)
+    mine = tmp_path / f".staging-{host}.{os.getpid()}-def"  # a live process's (this one's)
     mine.mkdir()
+    elsewhere = tmp_path / f".staging-another_host.{dead}-ghi"  # its pids are not this machine's
+    elsewhere.mkdir()
     stage = new_stage(tmp_path)
-    assert stage.name.startswith(f".staging-{os.getpid()}-") and stage.is_dir()
-    assert not left.exists() and aside.exists() and mine.exists()
+    assert stage.name.startswith(f".staging-{host}.{os.getpid()}-") and stage.is_dir()
+    assert not left.exists() and aside.exists() and mine.exists() and elsewhere.exists()
 
 
 def test_stopped_workers_have_ended_when_stop_workers_returns():
@@ -249,3 +256,14 @@ def test_the_folders_made_for_results_that_never_came_go_again_parents_too(tmp_p
         (out / "summary.json").write_text("{}")
         raise RuntimeError("diverged")
     assert (out / "summary.json").exists()
+
+
+def test_a_folder_that_was_never_made_is_passed_over_and_its_made_parents_still_go(tmp_path):
+    from ndso._folders import missing_dirs, remove_empty
+
+    dirs = missing_dirs(tmp_path / "new" / ("x" * 300))  # the innermost name is too long to make
+    with pytest.raises(OSError):
+        dirs[0].mkdir(parents=True)
+    assert (tmp_path / "new").is_dir()
+    remove_empty(dirs)
+    assert list(tmp_path.iterdir()) == []

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import errno
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -20,9 +21,11 @@ def missing_dirs(folder: Path) -> list[Path]:
 
 def remove_empty(dirs: Sequence[Path]) -> None:
     """Remove ``dirs`` (innermost first, as :func:`missing_dirs` lists them) while each is empty: one
-    that holds anything stays, and so do its parents. Best effort: never raises."""
+    that holds anything stays, and so do its parents; one never made (its ``mkdir`` failed: a name
+    too long, no permission) is passed over. Best effort: never raises."""
     for d in dirs:
         try:
             d.rmdir()
-        except OSError:
-            return
+        except OSError as exc:
+            if exc.errno in (errno.ENOTEMPTY, errno.EEXIST):  # holds something: so do its parents
+                return

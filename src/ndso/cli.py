@@ -363,10 +363,15 @@ def console_main() -> int:
     SIGTERM stops the command as Ctrl-C does (:func:`ndso._interrupts.stop_on_sigterm`): its
     worker processes stopped, nothing partial left, one line, exit 143.
     """
+    import signal
+
     from ._interrupts import stop_on_sigterm
 
     stop_on_sigterm()
-    code = main()
+    try:
+        code = main()
+    finally:  # the command has said how it ended: a SIGTERM during the exit just ends the process
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
     gc.freeze()
     return code
 

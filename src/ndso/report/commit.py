@@ -17,6 +17,7 @@ from __future__ import annotations
 import os
 import shutil
 import signal
+import socket
 import tempfile
 import threading
 from collections.abc import Iterator, Sequence
@@ -29,19 +30,29 @@ __all__ = ["commit", "new_stage", "SUMMARY"]
 SUMMARY = "summary.json"
 
 
-#: the staging folders' prefix: ``.staging-<pid>-<random>``, the pid of the process that writes it
+#: the staging folders' prefix: ``.staging-<host>.<pid>-<random>``, the machine (its host name) and
+#: pid of the process that writes it
 STAGE_PREFIX = ".staging-"
 
 
+def _owner() -> str:
+    """``<host>.<pid>`` of this process: the host name keeps apart the pids of other machines, and
+    of containers, that write into a shared folder (each its own name and its own pids)."""
+    host = "".join(c if c.isalnum() else "_" for c in socket.gethostname()) or "host"
+    return f"{host}.{os.getpid()}"
+
+
 def new_stage(out: Path) -> Path:
-    """A new staging folder inside ``out`` (``.staging-<pid>-…``), after removing those that a process
-    no longer running left there (killed before it could clean up: SIGKILL, a power cut). A folder
-    aside after a failed put-back (``.replaced-*``, named by its error) is never touched."""
-    for old in out.glob(f"{STAGE_PREFIX}*-*"):
-        pid = old.name[len(STAGE_PREFIX) :].split("-", 1)[0]
+    """A new staging folder inside ``out`` (``.staging-<host>.<pid>-…``), after removing those that a
+    process of this machine no longer running left there (killed before it could clean up:
+    SIGKILL, a power cut). Another machine's, or one whose name says no owner, is never touched;
+    nor is a folder aside after a failed put-back (``.replaced-*``, named by its error)."""
+    host = _owner().rsplit(".", 1)[0]
+    for old in out.glob(f"{STAGE_PREFIX}{host}.*-*"):
+        pid = old.name[len(STAGE_PREFIX) + len(host) + 1 :].split("-", 1)[0]
         if pid.isdigit() and int(pid) != os.getpid() and not _running(int(pid)):
             shutil.rmtree(old, ignore_errors=True)
-    return Path(tempfile.mkdtemp(dir=out, prefix=f"{STAGE_PREFIX}{os.getpid()}-"))
+    return Path(tempfile.mkdtemp(dir=out, prefix=f"{STAGE_PREFIX}{_owner()}-"))
 
 
 def _running(pid: int) -> bool:
@@ -63,8 +74,10 @@ def _uninterrupted() -> Iterator[None]:
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    held = {s: signal.signal(s, signal.SIG_IGN) for s in (signal.SIGINT, signal.SIGTERM)}
-    try:
+    held = {}
+    try:  # each handler put back, also where a signal came between the two swaps
+        for s in (signal.SIGINT, signal.SIGTERM):
+            held[s] = signal.signal(s, signal.SIG_IGN)
         yield
     finally:
         for s, handler in held.items():
@@ -100,15 +113,24 @@ def commit(out: Path, stage: Path, stale: Sequence[str] = ()) -> None:
 
 
 def _put_back(moved: Sequence[tuple[Path, Path]], aside: Path, exc: BaseException) -> None:
-    """Undo the renames ``moved`` (latest first) after ``exc``; then remove the emptied ``aside``.
+    """Undo the renames ``moved`` after ``exc``: the new items back into the stage (latest first),
+    then the old ones back from ``aside``, :data:`SUMMARY` last; then remove the emptied ``aside``.
 
-    Where a rename back fails too, nothing more is removed: what is not yet back stays in
-    ``aside``, which the error names (raised from ``exc``).
+    Where a rename back fails, the others are still tried, but the old summary stays aside with
+    what did not come back, so that no summary describes a folder missing some of its items; the
+    error names ``aside`` (raised from ``exc``).
     """
-    for src, dst in reversed(moved):
+    new = [m for m in moved if m[1].parent != aside]
+    old = sorted((m for m in moved if m[1].parent == aside), key=lambda m: m[0].name == SUMMARY)
+    failed: list[str] = []
+    for src, dst in [*reversed(new), *old]:
+        if failed and src.name == SUMMARY and dst.parent == aside:
+            continue  # the old summary stays aside: the folder is not as it describes
         try:
             os.replace(dst, src)
         except OSError as undo:
-            raise OSError(f"could not put {src.name} back after {type(exc).__name__}: {exc} ({undo}); "
-                          f"the previous results not yet back are in {aside}") from exc  # fmt: skip
+            failed.append(f"{src.name} ({undo.strerror or undo})")
+    if failed:
+        raise OSError(f"could not put back {', '.join(failed)} after {type(exc).__name__}: {exc}; "
+                      f"the previous results not yet back are in {aside}") from exc  # fmt: skip
     shutil.rmtree(aside, ignore_errors=True)

@@ -190,13 +190,14 @@ class ArmsScene(NamedTuple):
     ``poses``: per drawn instant, per arm (name, pedestal (2, 3), frame origins (m, 3)) [m];
     ``points``: the (k, 3) points the view must hold (:func:`ndso.report.scene.scene_points`) [m];
     ``rd``, ``r`` (k, 3K): the desired and tracked paths as drawn (:func:`ndso.report.scene.drawn_paths`:
-    an untracked axis taken from forward kinematics) [m].
+    an untracked axis taken from forward kinematics) [m], or None where the run recorded every
+    axis (the run's own are drawn).
     """
 
     poses: list[list[tuple[str, np.ndarray, np.ndarray]]]
     points: np.ndarray
-    rd: np.ndarray
-    r: np.ndarray
+    rd: np.ndarray | None = None
+    r: np.ndarray | None = None
 
 
 def arms_scene(res: SimulationResult, system: MultiArm, n_poses: int = 5) -> ArmsScene:
@@ -205,7 +206,8 @@ def arms_scene(res: SimulationResult, system: MultiArm, n_poses: int = 5) -> Arm
     poses = [[(arm.name, pedestal(arm), arm.frame_origins(res.q[i][system.arm_slice(k)]))
               for k, arm in enumerate(system.arms)] for i in idx]  # fmt: skip
     paths = drawn_paths(res, system)
-    return ArmsScene(poses, scene_points(res, system, n_poses, paths), *paths)
+    filled = paths[0] is not res.rd or paths[1] is not res.r  # else the run's own: not sent twice
+    return ArmsScene(poses, scene_points(res, system, n_poses, paths), *(paths if filled else (None, None)))
 
 
 def figure_3d(res: SimulationResult, system: MultiArm | ArmsScene, title: str, n_poses: int = 5, paper: str = ""):
@@ -219,7 +221,8 @@ def figure_3d(res: SimulationResult, system: MultiArm | ArmsScene, title: str, n
             _draw_arm(ax, name, ped, pts, alpha=0.25 + 0.75 * (j == 0 or j == len(scene.poses) - 1))
     for k, name in enumerate(res.arm_names):
         col = ARM_COLOURS.get(name, "k")
-        rd, r = scene.rd[:, 3 * k : 3 * k + 3], scene.r[:, 3 * k : 3 * k + 3]
+        rd_all, r_all = (res.rd, res.r) if scene.rd is None or scene.r is None else (scene.rd, scene.r)
+        rd, r = rd_all[:, 3 * k : 3 * k + 3], r_all[:, 3 * k : 3 * k + 3]
         ax.plot(r[:, 0], r[:, 1], r[:, 2], color=col, lw=1.2, label=f"{name}: end-effector")
         ax.plot(rd[:, 0], rd[:, 1], rd[:, 2], "k--", lw=0.7)
     ax.set_xlabel("x [m]")
@@ -236,7 +239,8 @@ def run_figures_3d_path(res: SimulationResult, scene: ArmsScene, title: str, exp
                         files: dict[str, str]) -> None:  # fmt: skip
     """The 3-D and path figures of a run saved into ``files["3d"]``, ``files["path"]``."""
     save(figure_3d(res, scene, title, paper=PAPER_FIGURES.get(exp_id, {}).get("3d", "")), files["3d"])
-    save(figure_path(res, title, exp_id, (scene.rd, scene.r)), files["path"])
+    paths = None if scene.rd is None or scene.r is None else (scene.rd, scene.r)
+    save(figure_path(res, title, exp_id, paths), files["path"])
 
 
 def run_figures_joints_error(res: SimulationResult, title: str, exp_id: str, files: dict[str, str]) -> None:

@@ -76,6 +76,24 @@ def _spare(loadavg: str, cores: int) -> bool:
     return running < cores
 
 
+def _fork() -> int:
+    """``os.fork()``, with SIGINT and SIGTERM blocked across it and, in the child, back at their
+    defaults before they are unblocked: a signal in the instant after the fork ends the child
+    outright instead of unwinding it through the parent's frames (removing the parent's staging
+    folder, printing the command's line a second time). The parent's mask is as before."""
+    if not hasattr(signal, "pthread_sigmask"):
+        return os.fork()
+    mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+    try:
+        pid = os.fork()
+        if pid == 0:
+            signal.signal(signal.SIGINT, signal.SIG_DFL)
+            signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, mask)
+    return pid
+
+
 def beside(job: Callable[[], object], here: Callable[[], T], outputs: Sequence[os.PathLike | str] = (),
            busy: bool = False) -> T:  # fmt: skip
     """``here()``, with ``job()`` run meanwhile in a forked child; returns ``here()``'s value once both are done.
@@ -92,7 +110,7 @@ def beside(job: Callable[[], object], here: Callable[[], T], outputs: Sequence[o
     # collection writes to every object it visits, which would copy the pages the two processes share
     gc.freeze()
     try:
-        pid = os.fork()
+        pid = _fork()
     except OSError:  # no process to be had (memory, process limits): both here, as without a core free
         gc.unfreeze()
         value = here()
@@ -157,7 +175,7 @@ def start_painter(warm: Callable[[], object]) -> bool:
         return False
     read, write = os.pipe()
     try:
-        pid = os.fork()
+        pid = _fork()
     except OSError:  # no process to be had: no painter, the figures are drawn as without one
         os.close(read)
         os.close(write)

@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from .._folders import missing_dirs, remove_empty
-from .._interrupts import sigint_held
+from .._interrupts import stops_held
 from ..config import Experiment, load_experiment, shipped_ids
 from ..exceptions import ConfigError
 from ..outcome import EXCESS_TOL, EXIT_INTERRUPTED, classify
@@ -300,7 +300,7 @@ def run_experiments(
                                initializer=_worker_quiet_on_interrupt, initargs=(os.getpid(),))  # fmt: skip
     try:
         futures: dict[Any, tuple[Any, str, float]] = {}  # future → (key, label, rough cost)
-        with sigint_held():  # the workers start (here, in submit) with Ctrl-C held until they can end quietly
+        with stops_held():  # the workers start (here, in submit) with Ctrl-C held till they can end quietly
             for exp in sorted(experiments, key=_cost, reverse=True):
                 fut = pool.submit(_run_spec, exp.spec, wants(exp.id))
                 futures[fut] = (exp.id, _label(exp), _cost(exp))
@@ -338,16 +338,17 @@ def run_experiments(
 def _worker_quiet_on_interrupt(parent: int) -> None:
     """In each worker of :func:`run_experiments`: Ctrl-C (the terminal's SIGINT reaches every process
     of the command) ends the worker at once and silently; the command itself reports the
-    interruption, in its one line. The worker starts with SIGINT held (:func:`ndso._interrupts.sigint_held`):
+    interruption, in its one line. The worker starts with SIGINT held (:func:`ndso._interrupts.stops_held`):
     one that came while it was starting ends it here. A SIGINT ignored since the command started
-    (inherited) stays ignored. The worker also ends with its command (``parent``, its pid), even
-    one killed outright (SIGKILL), rather than live on alone holding the caller's pipes
-    (:func:`_end_with_parent`)."""
+    (inherited) stays ignored. SIGTERM (held too, where the command stops on it) is unblocked at
+    its default: the command's stop of its workers, and :func:`_end_with_parent`, end the worker.
+    The worker also ends with its command (``parent``, its pid), even one killed outright
+    (SIGKILL), rather than live on alone holding the caller's pipes."""
     _end_with_parent(parent)
     if signal.getsignal(signal.SIGINT) is not signal.SIG_IGN:
         signal.signal(signal.SIGINT, lambda *_: os._exit(EXIT_INTERRUPTED))
     if hasattr(signal, "pthread_sigmask"):
-        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT, signal.SIGTERM})
 
 
 def _end_with_parent(parent: int) -> None:

@@ -10,24 +10,34 @@ if TYPE_CHECKING:  # annotations only: drawing a scene worked out beforehand nee
     from ..result import SimulationResult
     from ..robot import MultiArm
 
-__all__ = ["scene_points", "drawn_paths", "pedestal"]
+__all__ = ["scene_points", "drawn_paths", "pedestal", "MAX_DRAWN_FK"]
+
+
+#: at most this many instants of a run are computed by forward kinematics for an untracked axis;
+#: the others are interpolated linearly between them (a drawing needs no more)
+MAX_DRAWN_FK = 4000
 
 
 def drawn_paths(res: SimulationResult, system: MultiArm) -> tuple[np.ndarray, np.ndarray]:
     """(r_d, r) (k, 3K) [m]: the desired and tracked end-effector paths as a figure draws them.
 
     An axis the task does not track (``task: [x, y]``, or orientation only) has no recorded value
-    (NaN in ``res.rd``, ``res.r``): the end-effector's comes from θ by forward kinematics, and the
-    desired path takes it on that axis (drawn where the arm put it, since nothing asked otherwise).
-    Instants where θ itself is not finite stay NaN.
+    (NaN in ``res.rd``, ``res.r``): the end-effector's comes from θ by forward kinematics, at
+    most :data:`MAX_DRAWN_FK` instants spread over the run and linear in between, and the desired
+    path takes it on that axis (drawn where the arm put it, since nothing asked otherwise).
+    Instants where θ itself is not finite stay NaN. A run with every axis recorded is returned
+    as it is (the same arrays).
     """
     rd, r = res.rd, res.r
     if not (np.isnan(rd).any() or np.isnan(r).any()):
         return rd, r
-    ee = np.full(r.shape, np.nan)
     finite = np.flatnonzero(np.isfinite(res.q).all(axis=1))
-    for i in finite:
-        ee[i] = system.positions(res.q[i])
+    ee = np.full(r.shape, np.nan)
+    if finite.size:
+        at = finite[np.unique(np.linspace(0, finite.size - 1, min(finite.size, MAX_DRAWN_FK)).astype(int))]
+        sampled = np.array([system.positions(res.q[i]) for i in at])
+        for c in range(r.shape[1]):
+            ee[finite, c] = np.interp(res.t[finite], res.t[at], sampled[:, c])
     r = np.where(np.isnan(r), ee, r)
     return np.where(np.isnan(rd), r, rd), r
 

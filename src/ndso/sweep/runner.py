@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from .._folders import missing_dirs, remove_empty
-from .._interrupts import sigint_held
+from .._interrupts import stops_held
 from ..exceptions import ConfigError
 from ..outcome import classify, from_exception
 from .batch import batch_size, batches, run_batch
@@ -103,7 +103,7 @@ def _client(scheduler: str | None, workers: int | None, timeout_s: float):
             ) from exc
     cluster = None
     try:
-        with sigint_held(), warnings.catch_warnings(), dask.config.set(LOCAL_WORKER_CONFIG):
+        with stops_held(), warnings.catch_warnings(), dask.config.set(LOCAL_WORKER_CONFIG):
             # another local cluster holds the default dashboard port: no matter
             warnings.filterwarnings("ignore", message=r"Port \d+ is already in use", category=UserWarning)
             before = {k: os.environ.get(k) for k in dask.config.get("distributed.nanny.pre-spawn-environ")}
