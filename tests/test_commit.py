@@ -220,6 +220,28 @@ def test_a_staging_folder_left_by_a_killed_process_goes_at_the_next_run(tmp_path
     assert not left.exists() and aside.exists() and mine.exists() and elsewhere.exists()
 
 
+def test_a_ctrl_c_after_the_results_are_in_place_says_so(tmp_path, capsys, monkeypatch):
+    """Not "previous results are untouched": the new ones were written, whole."""
+    from ndso.report import reproduce as rep
+
+    real = rep.commit
+
+    def commit_then_ctrl_c(*a, **k):
+        real(*a, **k)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(rep, "commit", commit_then_ctrl_c)
+    out = tmp_path / "out"
+    assert main(["run", "4.1-set4", "--out", str(out), "--no-figures", "--quiet"]) == 130
+    err = capsys.readouterr().err.strip()
+    assert err == f"ndso: interrupted after the results were written, whole, to {out}", err
+    assert json.loads((out / "summary.json").read_text())["4.1-set4"]["outcome"]["ok"]
+    monkeypatch.setattr(rep, "commit", real)  # the next command of this process starts afresh
+    monkeypatch.setattr(rep, "run_experiments", lambda *a, **k: (_ for _ in ()).throw(KeyboardInterrupt))
+    assert main(["run", "4.1-set4", "--out", str(tmp_path / "other"), "--no-figures", "--quiet"]) == 130
+    assert "nothing partial was written" in capsys.readouterr().err
+
+
 def test_stopped_workers_have_ended_when_stop_workers_returns():
     """Python 3.14's ``terminate_workers`` only sends the signal: the wait is ours, so that no worker
     still writes into the staging folder when it is removed."""

@@ -339,6 +339,9 @@ def _cmd_view(args) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     """Run one command; every failure is one line on stderr and an exit code (see ``ndso.outcome``)."""
+    commit = sys.modules.get("ndso.report.commit")
+    if commit is not None:  # an earlier command of this process (a test, a notebook) wrote those
+        commit.COMMITTED.clear()
     try:
         return _main(argv)
     except KeyboardInterrupt:  # Ctrl-C or SIGTERM before a command started (while parsing, importing)
@@ -434,7 +437,13 @@ def _main(argv: list[str] | None) -> int:
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:  # Ctrl-C, or SIGTERM (:func:`ndso._interrupts.stop_on_sigterm`)
         what = "terminated (SIGTERM)" if was_terminated() else "interrupted"
-        print(f"\nndso: {what}; nothing partial was written (previous results are untouched)", file=sys.stderr)
+        commit = sys.modules.get("ndso.report.commit")  # loaded only by a command that writes results
+        done = list(commit.COMMITTED) if commit is not None else []
+        if done:  # the stop came after the results were in place, as they were meant to be
+            print(f"\nndso: {what} after the results were written, whole, to {os.fspath(done[-1])}",
+                  file=sys.stderr)  # fmt: skip
+        else:
+            print(f"\nndso: {what}; nothing partial was written (previous results are untouched)", file=sys.stderr)
         return EXIT_TERMINATED if was_terminated() else EXIT_INTERRUPTED
     except Exception as exc:  # one line, not a traceback; NDSO_DEBUG=1 shows it
         if os.environ.get("NDSO_DEBUG"):

@@ -24,7 +24,7 @@ from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 
-__all__ = ["commit", "new_stage", "SUMMARY"]
+__all__ = ["commit", "new_stage", "SUMMARY", "COMMITTED"]
 
 #: the file that says what the folder holds: moved in last, so it never describes files not yet there
 SUMMARY = "summary.json"
@@ -110,6 +110,12 @@ def commit(out: Path, stage: Path, stale: Sequence[str] = ()) -> None:
             _put_back(moved, aside, exc)
             raise
         shutil.rmtree(aside, ignore_errors=True)
+        COMMITTED.append(out)
+
+
+#: the folders :func:`commit` filled in this process, in order: a Ctrl-C that comes after is not
+#: reported as having left the previous results untouched (ndso.cli)
+COMMITTED: list[Path] = []
 
 
 def _put_back(moved: Sequence[tuple[Path, Path]], aside: Path, exc: BaseException) -> None:
