@@ -417,3 +417,17 @@ def test_the_checks_of_ndso_run_are_there_for_a_python_caller():
     check_before_running(task, ndso.SimulationOptions())  # the whole run: fine
     with pytest.raises(ConfigError, match="shorter than the paths' duration 4 s"):
         check_before_running(task, ndso.SimulationOptions(duration=1.0))
+
+
+@pytest.mark.parametrize(
+    "name, given",
+    [("exact", {"infeasible_tol": 1e-6}), ("dual-newton", {"tol": 1e-11, "max_iter": 30, "fallback": "daqp"}),
+     ("pinv", {"rcond": 1e-10}), ("lvi-pdnn", {"gamma": 2e5})],
+)  # fmt: skip
+def test_a_solvers_recorded_options_rebuild_it(name, given):
+    """setup.json records ``{"name": ..., **solver.options()}``: what was given is among them, and
+    they build the same solver again."""
+    solver = get_solver(name, **given)
+    recorded = solver.options()
+    assert {k: recorded[k] for k in given} == given
+    assert get_solver(name, **recorded).options() == recorded

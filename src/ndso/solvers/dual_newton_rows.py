@@ -255,7 +255,7 @@ class DualNewtonRowsSolver(Solver):
 
     def options(self) -> dict:
         """The settings that, with the name, rebuild this solver exactly."""
-        return {"tol": self.tol, "max_iter": self.max_iter}
+        return {"tol": self.tol, "max_iter": self.max_iter, "fallback": self._fallback.backend}
 
     def solve(self, qp: QP, warm_start: np.ndarray | None = None) -> QPSolution:
         """Solve one QP (see :meth:`ndso.solvers.Solver.solve`)."""

@@ -259,7 +259,7 @@ class ExactQPSolver(Solver):
 
     def options(self) -> dict:
         """The settings that, with the name, rebuild this solver exactly."""
-        return {"backend": self.backend}
+        return {"backend": self.backend, "infeasible_tol": self.infeasible_tol}
 
     def _solve(self, qp: QP, h: np.ndarray, b: np.ndarray):
         if not qp.n_ineq:
