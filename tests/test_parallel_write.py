@@ -81,8 +81,8 @@ def test_a_child_killed_mid_write_leaves_no_stray_file(tmp_path):
     assert [p.name for p in tmp_path.iterdir()] == ["a.txt"]
 
 
-@needs_fork
-def test_an_error_here_stops_the_child_at_once_and_goes_on(monkeypatch):
+def _count_forks(monkeypatch) -> list[int]:
+    """The pids of the children ``ndso.report.parallel`` forks from now on (in this test), in order."""
     forked, real_fork = [], os.fork
 
     def fork():
@@ -92,6 +92,12 @@ def test_an_error_here_stops_the_child_at_once_and_goes_on(monkeypatch):
         return pid
 
     monkeypatch.setattr(parallel.os, "fork", fork)
+    return forked
+
+
+@needs_fork
+def test_an_error_here_stops_the_child_at_once_and_goes_on(monkeypatch):
+    forked = _count_forks(monkeypatch)
     t0 = time.perf_counter()
     with pytest.raises(KeyError):
         parallel.beside(lambda: time.sleep(60), lambda: {}["missing"])
@@ -381,15 +387,7 @@ def test_the_series_split_over_two_processes_are_the_files_written_in_turn(tmp_p
 
         short_run = build_experiment(apply_params(load_experiment("4.1-set4").spec, {"duration": 0.001}, None)).run()
         assert int(len(short_run.series["t"]) * reproduce.CSV_SHARE_HERE) == 0
-    forked, real_fork = [], os.fork
-
-    def fork():
-        pid = real_fork()
-        if pid:
-            forked.append(pid)
-        return pid
-
-    monkeypatch.setattr(parallel.os, "fork", fork)
+    forked = _count_forks(monkeypatch)
     monkeypatch.setattr(parallel, "spare_core", lambda: True)  # a busy host would keep both pieces here
     here, split = tmp_path / "here", tmp_path / "split"
     here.mkdir(), split.mkdir()
