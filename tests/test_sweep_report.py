@@ -7,20 +7,21 @@ from ndso.sweep import report as sweep_report
 from ndso.sweep.store import METRIC_COLUMNS, RowStore
 
 
+def _row(run_id: str, params: dict, seed, outcome: str) -> dict:
+    """A stored row of outcome ``outcome`` ("error": the run raised), its metrics all 1e-4."""
+    row = {"run_id": run_id, "params": params, "seed": seed, "wall_time_s": 0.1, "drift_rad": [1e-4], "flags": []}
+    if outcome == "error":
+        return row | {"status": "error", "error": "raised", "outcome": "error"}
+    metrics = dict.fromkeys(METRIC_COLUMNS, 1e-4) | {"infeasible_steps": 0}
+    return row | {"status": "ok", "error": None, "outcome": outcome} | metrics
+
+
 def _rows(folder, grid_a, grid_b, outcome_of):
     store = RowStore(folder, "map-test", "h")
     k = 0
     for a in grid_a:
         for b in grid_b:
-            oc = outcome_of(a, b)
-            row = {"run_id": f"r{k:03d}", "params": {"path_scale": a, "duration": b}, "seed": None,
-                   "wall_time_s": 0.1, "drift_rad": [1e-4], "flags": []}  # fmt: skip
-            if oc == "error":
-                row |= {"status": "error", "error": "raised", "outcome": "error"}
-            else:
-                row |= {"status": "ok", "error": None, "outcome": oc} | dict.fromkeys(METRIC_COLUMNS, 1e-4)
-                row["infeasible_steps"] = 0
-            store.add(row, 1)
+            store.add(_row(f"r{k:03d}", {"path_scale": a, "duration": b}, None, outcome_of(a, b)), 1)
             k += 1
     store.close()
 
@@ -101,15 +102,9 @@ def _seeded_rows(outcome_of):
     for a in (2.0, 4.0):
         for b in (1.0, 10.0):
             for seed in range(100, 105):
-                oc = outcome_of(a, b, seed)
-                row = {"run_id": f"a{a:g}-r{b:g}-s{seed}", "params": {"alpha": a, "rho_p": b}, "seed": seed,
-                       "wall_time_s": 0.1, "drift_rad": [1e-4], "flags": []}  # fmt: skip
-                if oc == "error":
-                    row |= {"status": "error", "error": "raised", "outcome": "error"}
-                else:
-                    row |= {"status": "ok", "error": None, "outcome": oc} | dict.fromkeys(METRIC_COLUMNS, 1e-4)
+                row = _row(f"a{a:g}-r{b:g}-s{seed}", {"alpha": a, "rho_p": b}, seed, outcome_of(a, b, seed))
+                if row["status"] == "ok":
                     row["max_abs_drift_rad"] = 1e-4 * (1 + seed - 100)  # seed 104 drifts most: 5e-4 rad
-                    row["infeasible_steps"] = 0
                 rows.append(row)
     return rows
 
